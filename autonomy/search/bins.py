@@ -1,0 +1,154 @@
+"""Survey bins: one fixed, nested grid for the whole mission (paper section V, Fig. 5).
+
+Level 0 bins have side ``spacing0`` and tile the plane from ``origin``. A bin at level k splits
+into 3 x 3 children at level k+1 of one third the side, so bin (i, j) at level k has children
+(3i + a, 3j + b), a, b in {0, 1, 2}. Level-0 bins exist everywhere; finer bins exist only where a
+local maximum and its neighbours were partitioned ("Partition bin and bin.neighbors()").
+
+Every survey sample adds to the level-0 bin under it and to every partitioned finer bin under it
+(mean and max kept). A bin is a *local maximum* when each of its 8 same-level neighbours has a
+smaller max value; a neighbour that does not exist or holds no sample counts as smaller (the
+paper's reading) unless ``require_closed_contour`` is set (the "closed contours" extension).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+BinKey = tuple[int, int, int]  # (level, i, j)
+
+NEIGHBOUR_OFFSETS = tuple((di, dj) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (di, dj) != (0, 0))
+
+
+@dataclass(slots=True)
+class BinStats:
+    """Running statistics of the samples in one bin (values in field units)."""
+
+    count: int = 0
+    total: float = 0.0
+    max: float = -math.inf
+
+    @property
+    def mean(self) -> float:
+        """Mean of the samples (NaN when empty)."""
+        return self.total / self.count if self.count else math.nan
+
+    def add(self, value: float) -> None:
+        self.count += 1
+        self.total += value
+        if value > self.max:
+            self.max = value
+
+
+@dataclass
+class SurveyBins:
+    """The mission's nested bin grid. ``origin`` (m) is a level-0 bin corner; ``spacing0`` (m)."""
+
+    spacing0: float
+    origin: tuple[float, float] = (0.0, 0.0)
+    stats: dict[BinKey, BinStats] = field(default_factory=dict)
+    partitioned: set[BinKey] = field(default_factory=set)  # finer bins that exist (level >= 1)
+    surveyed: set[BinKey] = field(default_factory=set)     # bins flown by a survey of their spacing
+    max_level: int = 0
+
+    def spacing(self, level: int) -> float:
+        """Side (m) of a bin at ``level``."""
+        return self.spacing0 / 3**level
+
+    def index(self, level: int, x: float, y: float) -> tuple[int, int]:
+        """(i, j) of the bin at ``level`` that holds the point (x, y)."""
+        s = self.spacing(level)
+        return math.floor((x - self.origin[0]) / s), math.floor((y - self.origin[1]) / s)
+
+    def centre(self, key: BinKey) -> tuple[float, float]:
+        """Centre (m) of a bin."""
+        level, i, j = key
+        s = self.spacing(level)
+        return self.origin[0] + (i + 0.5) * s, self.origin[1] + (j + 0.5) * s
+
+    def corner(self, key: BinKey) -> tuple[float, float]:
+        """South-west corner (m) of a bin."""
+        level, i, j = key
+        s = self.spacing(level)
+        return self.origin[0] + i * s, self.origin[1] + j * s
+
+    def nearest_vertex(self, x: float, y: float) -> tuple[float, float]:
+        """The level-0 grid vertex (bin corner) nearest to (x, y) (paper: the quadrant corner)."""
+        s = self.spacing0
+        return (self.origin[0] + round((x - self.origin[0]) / s) * s,
+                self.origin[1] + round((y - self.origin[1]) / s) * s)
+
+    def exists(self, key: BinKey) -> bool:
+        """Level-0 bins always exist; finer ones once partitioned."""
+        return key[0] == 0 or key in self.partitioned
+
+    def add_sample(self, x: float, y: float, value: float) -> None:
+        """Add one reading at (x, y) to every existing bin that holds it. NaN is never added."""
+        if value != value:  # NaN: data missing, not a zero reading
+            return
+        i, j = self.index(0, x, y)
+        key: BinKey = (0, i, j)
+        self._stat(key).add(value)
+        for level in range(1, self.max_level + 1):
+            i, j = self.index(level, x, y)
+            key = (level, i, j)
+            if key in self.partitioned:  # finer bins exist only where partitioned
+                self._stat(key).add(value)
+
+    def _stat(self, key: BinKey) -> BinStats:
+        st = self.stats.get(key)
+        if st is None:
+            st = self.stats[key] = BinStats()
+        return st
+
+    def get(self, key: BinKey) -> BinStats | None:
+        """Statistics of a bin, or None when it holds no sample."""
+        st = self.stats.get(key)
+        return st if st is not None and st.count else None
+
+    def neighbours(self, key: BinKey) -> list[BinKey]:
+        """The 8 same-level neighbours of a bin."""
+        level, i, j = key
+        return [(level, i + di, j + dj) for di, dj in NEIGHBOUR_OFFSETS]
+
+    def is_local_maximum(self, key: BinKey, require_closed_contour: bool = False) -> bool:
+        """True when every same-level neighbour's max is smaller than this bin's max."""
+        st = self.get(key)
+        if st is None:
+            return False
+        for nb in self.neighbours(key):
+            ns = self.get(nb) if self.exists(nb) else None
+            if ns is None:
+                if require_closed_contour:
+                    return False
+                continue
+            if not ns.max < st.max:
+                return False
+        return True
+
+    def local_maxima(self, level: int, require_closed_contour: bool = False) -> list[BinKey]:
+        """Local maxima at ``level``, strongest (by max value) first; ties by key for determinism."""
+        found = [k for k, st in self.stats.items()
+                 if k[0] == level and st.count and self.exists(k)
+                 and self.is_local_maximum(k, require_closed_contour)]
+        found.sort(key=lambda k: (-self.stats[k].max, k))
+        return found
+
+    def partition(self, key: BinKey) -> list[BinKey]:
+        """Split a bin and its 8 neighbours into 3 x 3 children each: the 9 x 9 block of Fig. 5.
+
+        Samples already in the parent area are *not* redistributed (their positions are not
+        kept here); the children fill from the nested survey. Returns the 81 child keys,
+        row by row from the south-west.
+        """
+        level, i, j = key
+        child_level = level + 1
+        self.max_level = max(self.max_level, child_level)
+        block = [(child_level, 3 * (i - 1) + a, 3 * (j - 1) + b) for b in range(9) for a in range(9)]
+        self.partitioned.update(block)
+        return block
+
+    def mark_surveyed(self, keys: list[BinKey]) -> None:
+        """Record that a survey of their spacing flew through these bins."""
+        self.surveyed.update(keys)

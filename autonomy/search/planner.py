@@ -1,0 +1,230 @@
+"""Algorithm 1, the autonomous nested search: a plan stack fed one observation per tick.
+
+The stack starts with the spiral. A profile whose maximum reaches ``plume_t`` outside the area
+already explored fixes the survey depth (highest-mean profile bin) and pushes four dynamic
+lawnmowers around the nearest bin corner, pushed (90,0), (-90,0), (-90,180), (90,180) so the
+last runs first. When a survey completes, local maxima are looked for (strongest first, each
+refined once): at the completed survey's level, then coarser levels; the first unvisited one
+and its 8 neighbours are partitioned and flown as a nested lawnmower one third the spacing.
+When no maximum is left, the interrupted dynamic lawnmowers resume, then the spiral. The search
+is *localized* when a survey at or below ``final_spacing`` completes; *exhausted* when the stack
+empties.
+"""
+
+from __future__ import annotations
+
+import math
+
+from autonomy.search.bins import BinKey, SurveyBins
+from autonomy.search.geometry import Point, Region, spiral_waypoints
+from autonomy.search.params import SearchParams
+from autonomy.search.plans import (DYNAMIC_LAWNMOWER, NESTED_LAWNMOWER, SPIRAL, Decision,
+                                   DynamicLawnmower, NestedLawnmower, Observation, Plan,
+                                   SpiralWithProfiles, Target)
+from autonomy.search.profile import Profile, plume_height
+
+#: the paper's four quadrants as (along-track, across-track) pattern angles, in push order
+QUADRANTS: tuple[tuple[float, float], ...] = ((90.0, 0.0), (-90.0, 0.0), (-90.0, 180.0), (90.0, 180.0))
+
+
+class NestedSearchPlanner:
+    """The plan stack of Algorithm 1 with its bins, visited set and decision log."""
+
+    def __init__(self, params: SearchParams, start: Point, region: Region | None = None) -> None:
+        self.params = params
+        self.region = region
+        self.bins = SurveyBins(params.spacing0, params.grid_origin)
+        self.visited: set[BinKey] = set()
+        self.explored: set[tuple[int, int]] = set()  # level-0 bins flown by dynamic lawnmowers
+        self.decisions: list[Decision] = []
+        self.outcome: str | None = None  # "localized" | "exhausted"
+        self.final_plan: NestedLawnmower | None = None
+        self.survey_depth: float | None = None
+        self.completed: list[Plan] = []
+        self.detections: list[dict] = []
+        self.samples_binned = 0
+        self._t = 0.0
+        self._xy: Point = start
+        radius = params.spiral_max_radius or self._far_radius(start)
+        spiral = SpiralWithProfiles(spiral_waypoints(start, params.spiral_spacing, radius, region=region),
+                                    params.spiral_spacing, params.profile_min_depth, params.profile_max_depth,
+                                    params.speed)
+        self.stack: list[Plan] = [spiral]
+        self._top_id = id(spiral)
+
+    def _far_radius(self, start: Point) -> float:
+        if self.region is None:
+            return 1500.0
+        return max(math.hypot(v[0] - start[0], v[1] - start[1]) for v in self.region.vertices)
+
+    # ------------------------------------------------------------------------------------
+    def log(self, kind: str, text: str, data: dict | None = None) -> None:
+        """Record a decision with its reason at the current time."""
+        self.decisions.append(Decision(self._t, kind, text, data or {}))
+
+    @property
+    def top(self) -> Plan | None:
+        return self.stack[-1] if self.stack else None
+
+    @property
+    def active_kind(self) -> str | None:
+        """Kind of the plan being flown (spiral / dynamic_lawnmower / nested_lawnmower), or None."""
+        return None if self.outcome or not self.stack else self.stack[-1].kind
+
+    def step(self, obs: Observation) -> Target | None:
+        """Feed this tick's observation to the plan on top; return where to go (None when over)."""
+        if self.outcome:
+            return None
+        self._t = obs.t
+        self._xy = (obs.x, obs.y)
+        top = self.stack[-1]
+        if id(top) != self._top_id:
+            top.resume(obs)
+            self._top_id = id(top)
+        top.update(obs, self.log)
+        if top.collecting() and abs(obs.depth - top.depth) <= self.params.depth_tolerance:
+            self.bins.add_sample(obs.x, obs.y, obs.value)
+            if obs.value == obs.value:
+                self.samples_binned += 1
+            if top.kind == DYNAMIC_LAWNMOWER:
+                self.explored.add(self.bins.index(0, obs.x, obs.y))
+        if isinstance(top, SpiralWithProfiles) and top.finished_profile is not None:
+            self._on_profile(top.finished_profile)
+        if isinstance(top, DynamicLawnmower) and top.line_just_ended and not top.done \
+                and self.params.maxima_check == "during_survey":
+            self._refine_next(0)
+        while self.stack and self.stack[-1].done:
+            finished = self.stack.pop()
+            self.completed.append(finished)
+            self._on_complete(finished)
+            if self.outcome:
+                return None
+        if not self.stack:
+            self.outcome = "exhausted"
+            self.log("exhausted", "plan stack empty: spiral and every survey complete, no source localized")
+            return None
+        new_top = self.stack[-1]
+        if id(new_top) != self._top_id:
+            new_top.resume(obs)
+            self._top_id = id(new_top)
+            new_top.update(obs, self.log)
+        return new_top.target()
+
+    # ------------------------------------------------------------------------------------
+    def _on_profile(self, profile: Profile) -> None:
+        peak = profile.peak()
+        if peak is None:
+            return
+        d, px, py, pdepth = peak
+        if d < self.params.plume_t:
+            return
+        key0 = self.bins.index(0, px, py)
+        if key0 in self.explored:
+            self.log("detection_ignored", f"profile max {d:.2f} >= plume_t {self.params.plume_t:g} at "
+                     f"({px:.0f}, {py:.0f}) is inside the explored area")
+            return
+        if self.params.survey_depth >= 0:
+            ph, table = self.params.survey_depth, []
+        else:
+            ph, table = plume_height(profile.depths, profile.values, self.params.profile_bin,
+                                     top=0.0)
+        cx, cy = self.bins.nearest_vertex(px, py)
+        self.survey_depth = ph
+        self.detections.append({"t": self._t, "x": px, "y": py, "value": d, "depth": pdepth,
+                                "survey_depth": ph, "corner": (cx, cy), "profile_bins": table})
+        self.log("detection", f"plume detected: profile max {d:.2f} >= plume_t {self.params.plume_t:g} at "
+                 f"({px:.0f}, {py:.0f}); survey depth {ph:.2f} m (highest mean bin); "
+                 f"dynamic lawnmowers around corner ({cx:.0f}, {cy:.0f})",
+                 {"x": px, "y": py, "value": d, "depth": ph})
+        p = self.params
+        for along_deg, across_deg in QUADRANTS:
+            self.stack.append(DynamicLawnmower((cx, cy), ph, along_deg, across_deg, p.spacing0, p.plume_t,
+                                               p.min_sections, p.sections_limit, p.speed, self.region))
+
+    def _on_complete(self, plan: Plan) -> None:
+        if plan.kind == SPIRAL:
+            return
+        if plan.kind == NESTED_LAWNMOWER:
+            assert isinstance(plan, NestedLawnmower)
+            for keys in plan.completed_rows:
+                self.bins.mark_surveyed(keys)
+            if plan.spacing <= self.params.final_spacing * (1 + 1e-9):
+                self.outcome = "localized"
+                self.final_plan = plan
+                best = self.candidates(1)
+                where = f" best bin at ({best[0]['x']:.0f}, {best[0]['y']:.0f}) value {best[0]['value']:.2f}" if best else ""
+                self.log("localized", f"final survey at {plan.spacing:.1f} m <= final_spacing "
+                         f"{self.params.final_spacing:g} m complete;{where}")
+                return
+        self._refine_next(plan.level)
+
+    def _refine_next(self, level: int) -> bool:
+        """Push a nested lawnmower on the strongest unvisited maximum, finest level first."""
+        for lvl in range(level, -1, -1):
+            for key in self.bins.local_maxima(lvl, self.params.require_closed_contour):
+                if key in self.visited:
+                    continue
+                if self.bins.spacing(lvl) <= self.params.final_spacing * (1 + 1e-9):
+                    continue  # already at the final resolution
+                self.visited.add(key)
+                plan = self._nested_for(key)
+                st = self.bins.stats[key]
+                nb = [self.bins.get(n) for n in self.bins.neighbours(key)]
+                nb_max = max((s.max for s in nb if s is not None), default=float("nan"))
+                self.log("refine", f"refining maximum at bin {key[1:]} (level {lvl}, {self.bins.spacing(lvl):.1f} m): "
+                         f"max {st.max:.2f} > neighbours' {nb_max:.2f}; nested survey at {plan.spacing:.1f} m, "
+                         f"{len(plan.legs)} track lines", {"key": key, "value": st.max})
+                self.stack.append(plan)
+                return True
+        return False
+
+    def _nested_for(self, key: BinKey) -> NestedLawnmower:
+        block = self.bins.partition(key)
+        child = block[0][0]
+        s = self.bins.spacing(child)
+        x0, y0 = self.bins.corner(block[0])
+        rows = []
+        for r in range(9):
+            keys = [k for k in block[r * 9:(r + 1) * 9]
+                    if k not in self.bins.surveyed
+                    and (self.region is None or self.region.contains(*self.bins.centre(k)))]
+            if not keys:
+                continue
+            ys = self.bins.centre(keys[0])[1]
+            xw = self.bins.corner(keys[0])[0]
+            xe = self.bins.corner(keys[-1])[0] + s
+            if self.region is not None:  # keep the line ends inside the region
+                xw = max(xw, self.bins.centre(keys[0])[0] - s / 2 + 0.5)
+                while not self.region.contains(xw, ys) and xw < xe:
+                    xw += s / 4
+                while not self.region.contains(xe, ys) and xe > xw:
+                    xe -= s / 4
+            rows.append(((xw, ys), (xe, ys), keys))
+        depth = self.survey_depth if self.survey_depth is not None else self.params.profile_min_depth
+        here = self._last_xy()
+        return NestedLawnmower(key, block, (x0, y0), 9 * s, rows, depth, self.params.speed, here)
+
+    def _last_xy(self) -> Point:
+        return self._xy
+
+    # ------------------------------------------------------------------------------------
+    def candidates(self, n: int = 5) -> list[dict]:
+        """The best source candidates: local maxima of the finest surveyed level, strongest first.
+
+        Each is {x, y, depth, value, spacing, level, key}. Within the final survey's block when the
+        search is localized; else over the finest level that holds samples.
+        """
+        levels = sorted({k[0] for k, st in self.bins.stats.items() if st.count}, reverse=True)
+        for lvl in levels:
+            keys = [k for k in self.bins.local_maxima(lvl) if k[0] == lvl]
+            if self.final_plan is not None and lvl == self.final_plan.level:
+                keys = [k for k in keys if self.final_plan.contains(*self.bins.centre(k))] or keys
+            if keys:
+                out = []
+                for k in keys[:n]:
+                    x, y = self.bins.centre(k)
+                    st = self.bins.stats[k]
+                    out.append({"x": x, "y": y, "depth": self.survey_depth, "value": st.max, "mean": st.mean,
+                                "spacing": self.bins.spacing(lvl), "level": lvl, "key": list(k)})
+                return out
+        return []

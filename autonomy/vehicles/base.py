@@ -1,0 +1,84 @@
+"""The vehicle interface every link implements: the simulator, the Iver2 backseat, MAVLink.
+
+Units are SI throughout (m, s, m/s, rad, Wh); the local frame is x east, y north, z depth
+positive down. Heading is compass: 0 = north, clockwise, radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+
+@dataclass(slots=True)
+class VehicleState:
+    """What the autonomy knows of the vehicle at one instant (its *navigated* estimate).
+
+    ``time_s`` is the vehicle's clock (simulation time in simulation), never the wall clock.
+    ``reading`` is the plume sensor value at the vehicle (NaN when there is none this tick).
+    ``state_age_s`` is how long ago the link last heard from the vehicle (0 for the simulator).
+    """
+
+    time_s: float
+    x: float
+    y: float
+    depth: float
+    heading: float = 0.0
+    speed: float = 0.0
+    altitude: float = math.nan
+    reading: float = math.nan
+    battery_wh: float = math.nan
+    battery_capacity_wh: float = math.nan
+    gps_fix: bool = False
+    gps_fix_age_s: float = math.inf
+    state_age_s: float = 0.0
+    current_east: float = math.nan
+    current_north: float = math.nan
+    accepts_commands: bool = True
+    true_x: float = math.nan
+    true_y: float = math.nan
+    faults: tuple[str, ...] = ()
+
+
+@dataclass(slots=True, frozen=True)
+class DesiredCourse:
+    """The helm's output: compass heading (rad), depth (m, down) and speed (m/s)."""
+
+    heading: float
+    depth: float
+    speed: float
+
+    @staticmethod
+    def stop(depth: float = 0.0) -> "DesiredCourse":
+        """All-stop at a depth (0 = surface)."""
+        return DesiredCourse(heading=0.0, depth=depth, speed=0.0)
+
+
+@dataclass(slots=True)
+class LinkStatus:
+    """Counters a real link keeps; the simulator keeps them at zero."""
+
+    sentences_ok: int = 0
+    checksum_errors: int = 0
+    garbled: int = 0
+    rejected_commands: int = 0
+    extra: dict[str, int] = field(default_factory=dict)
+
+
+@runtime_checkable
+class VehicleInterface(Protocol):
+    """One tick of the mission loop talks to a vehicle through these three calls.
+
+    ``wait_for_tick(period_s)`` returns the state ``period_s`` of *vehicle* time after the
+    previous one: the simulator integrates that long with the last command; a real link
+    reads sentences until its clock has advanced that far (or a wall-clock limit expires,
+    in which case the returned state carries a growing ``state_age_s``).
+    ``command(course)`` sends the desired course; ``close()`` releases the link.
+    """
+
+    def wait_for_tick(self, period_s: float) -> VehicleState: ...
+
+    def command(self, course: DesiredCourse) -> None: ...
+
+    def close(self) -> None: ...

@@ -1,0 +1,88 @@
+"""Plume fields: what a sensor at (t, x, y, z) would read.
+
+Every field implements :class:`PlumeField`. ``sample`` is vectorised: it takes scalars or arrays
+(broadcast together) of time (s), x east (m), y north (m) and depth z (m, positive down) in the
+mission's local frame and returns float values; NaN where the field has no data (outside the
+model, below its bottom) -- never a guess, never a zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+
+@runtime_checkable
+class PlumeField(Protocol):
+    """A scalar field sampled in the mission's local frame."""
+
+    #: true source position (x, y) in the local frame, or None when unknown (real data)
+    source_xy: tuple[float, float] | None
+    #: name of the quantity (e.g. "DYE", "temp")
+    variable: str
+
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class Blob:
+    """One Gaussian patch of the analytic field.
+
+    ``x``, ``y`` centre (m); ``depth`` of its core (m); ``peak`` value at the core;
+    ``sigma_xy`` horizontal and ``sigma_z`` vertical e-folding scales (m);
+    ``period_s``/``pulse`` make its strength breathe: peak * (1 + pulse*sin(2 pi t / period)).
+    """
+
+    x: float
+    y: float
+    depth: float
+    peak: float
+    sigma_xy: float
+    sigma_z: float
+    period_s: float = 0.0
+    pulse: float = 0.0
+
+
+@dataclass
+class AnalyticPlume:
+    """Sum of Gaussian blobs: the true source first, then any decoys.
+
+    The test and default field until FVCOM-format worlds replace it. ``max_depth`` is the model
+    bottom: below it the field returns NaN (the paper's day-2 run dipped below the model).
+    ``drift`` (m/s, east, north) advects every blob with time, a crude tide.
+    """
+
+    blobs: list[Blob]
+    source_xy: tuple[float, float] | None = None
+    max_depth: float = np.inf
+    drift: tuple[float, float] = (0.0, 0.0)
+    variable: str = "DYE"
+    tide_amplitude_m: float = 0.0
+    tide_period_s: float = 44714.0
+    _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.blobs:
+            raise ValueError("an analytic plume needs at least one blob")
+        if self.source_xy is None:
+            self.source_xy = (self.blobs[0].x, self.blobs[0].y)
+        cols = [np.array([getattr(b, k) for b in self.blobs], dtype=float)
+                for k in ("x", "y", "depth", "peak", "sigma_xy", "sigma_z", "period_s", "pulse")]
+        self._arrays = tuple(cols)
+
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+        """Field value at (t s, x m, y m, z m down); NaN above the surface or below ``max_depth``."""
+        t, x, y, z = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (t, x, y, z)))
+        bx, by, bz, peak, sxy, sz, per, pulse = self._arrays
+        shift = self.tide_amplitude_m * np.sin(2 * np.pi * t / self.tide_period_s)
+        cx = bx + self.drift[0] * t[..., None] + shift[..., None]
+        cy = by + self.drift[1] * t[..., None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            strength = peak * (1 + pulse * np.where(per > 0, np.sin(2 * np.pi * t[..., None] / np.where(per > 0, per, 1)), 0))
+        d2 = ((x[..., None] - cx) ** 2 + (y[..., None] - cy) ** 2) / (2 * sxy**2) + (z[..., None] - bz) ** 2 / (2 * sz**2)
+        value = np.sum(strength * np.exp(-d2), axis=-1)
+        value = np.minimum(value, 100.0)
+        return np.where((z < 0) | (z > self.max_depth), np.nan, value)
