@@ -8,6 +8,7 @@ model, below its bottom) -- never a guess, never a zero.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -75,6 +76,8 @@ class AnalyticPlume:
 
     def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
         """Field value at (t s, x m, y m, z m down); NaN above the surface or below ``max_depth``."""
+        if all(isinstance(a, (int, float)) for a in (t, x, y, z)):
+            return np.float64(self._sample_scalar(float(t), float(x), float(y), float(z)))
         t, x, y, z = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (t, x, y, z)))
         bx, by, bz, peak, sxy, sz, per, pulse = self._arrays
         shift = self.tide_amplitude_m * np.sin(2 * np.pi * t / self.tide_period_s)
@@ -86,3 +89,17 @@ class AnalyticPlume:
         value = np.sum(strength * np.exp(-d2), axis=-1)
         value = np.minimum(value, 100.0)
         return np.where((z < 0) | (z > self.max_depth), np.nan, value)
+
+    def _sample_scalar(self, t: float, x: float, y: float, z: float) -> float:
+        """The same field for one point, in plain floats (the simulator's per-tick call)."""
+        if z < 0 or z > self.max_depth:
+            return math.nan
+        shift = self.tide_amplitude_m * math.sin(2 * math.pi * t / self.tide_period_s)
+        total = 0.0
+        for b in self.blobs:
+            cx = b.x + self.drift[0] * t + shift
+            cy = b.y + self.drift[1] * t
+            strength = b.peak * (1 + (b.pulse * math.sin(2 * math.pi * t / b.period_s) if b.period_s > 0 else 0.0))
+            d2 = ((x - cx) ** 2 + (y - cy) ** 2) / (2 * b.sigma_xy**2) + (z - b.depth) ** 2 / (2 * b.sigma_z**2)
+            total += strength * math.exp(-d2)
+        return min(total, 100.0)

@@ -209,22 +209,27 @@ class NestedSearchPlanner:
 
     # ------------------------------------------------------------------------------------
     def candidates(self, n: int = 5) -> list[dict]:
-        """The best source candidates: local maxima of the finest surveyed level, strongest first.
+        """The best source candidates, best first: {x, y, depth, value, mean, spacing, level, key}.
 
-        Each is {x, y, depth, value, spacing, level, key}. Within the final survey's block when the
-        search is localized; else over the finest level that holds samples.
+        When localized, the bins of the final survey ranked by their mean reading (the max of a
+        single bin is one noisy sample; the mean of a bin flown through is steadier); otherwise
+        the local maxima of the finest level that holds samples, strongest first.
         """
-        levels = sorted({k[0] for k, st in self.bins.stats.items() if st.count}, reverse=True)
-        for lvl in levels:
-            keys = [k for k in self.bins.local_maxima(lvl) if k[0] == lvl]
-            if self.final_plan is not None and lvl == self.final_plan.level:
-                keys = [k for k in keys if self.final_plan.contains(*self.bins.centre(k))] or keys
-            if keys:
-                out = []
-                for k in keys[:n]:
-                    x, y = self.bins.centre(k)
-                    st = self.bins.stats[k]
-                    out.append({"x": x, "y": y, "depth": self.survey_depth, "value": st.max, "mean": st.mean,
-                                "spacing": self.bins.spacing(lvl), "level": lvl, "key": list(k)})
-                return out
-        return []
+        if self.final_plan is not None:
+            lvl = self.final_plan.level
+            keys = [k for k in self.final_plan.block if (st := self.bins.get(k)) is not None and st.count >= 2]
+            keys.sort(key=lambda k: (-self.bins.stats[k].mean, k))
+        else:
+            keys = []
+            levels = sorted({k[0] for k, st in self.bins.stats.items() if st.count}, reverse=True)
+            for lvl in levels:
+                keys = self.bins.local_maxima(lvl)
+                if keys:
+                    break
+        out = []
+        for k in keys[:n]:
+            x, y = self.bins.centre(k)
+            st = self.bins.stats[k]
+            out.append({"x": x, "y": y, "depth": self.survey_depth, "value": st.max, "mean": st.mean,
+                        "spacing": self.bins.spacing(k[0]), "level": k[0], "key": list(k)})
+        return out

@@ -216,7 +216,8 @@ class DynamicLawnmower(Plan):
 
     def __init__(self, corner: Point, depth: float, along_deg: float, across_deg: float, spacing: float,
                  plume_t: float, min_sections: int, sections_limit: int, speed: float,
-                 region: Region | None = None, max_lines: int = 40, max_line_m: float = 5000.0) -> None:
+                 region: Region | None = None, max_lines: int = 40, max_line_m: float = 5000.0,
+                 edge_margin_m: float = 20.0) -> None:
         super().__init__(spacing, 0, depth, speed)
         self.corner = corner
         self.along_deg, self.across_deg = along_deg, across_deg
@@ -228,6 +229,7 @@ class DynamicLawnmower(Plan):
         self.region = region
         self.max_lines = max_lines
         self.max_line_m = max_line_m
+        self.edge_margin_m = edge_margin_m
         self.name = f"DL({along_deg:g},{across_deg:g})"
         self.line = 0
         self.direction = 1.0
@@ -249,14 +251,15 @@ class DynamicLawnmower(Plan):
 
     def _limit(self, origin: Point, direction: float) -> float:
         """Length (m) available to a line from ``origin``: the quadrant edge and the region."""
-        if self.region is not None and not self.region.contains(*origin):
+        if self.region is not None and (not self.region.contains(*origin)
+                                        or self.region.distance_inside(*origin) < self.edge_margin_m * 0.5):
             return 0.0
         L = self.max_line_m
         if direction < 0:  # heading back toward the corner's across-track edge
             L = min(L, along(origin, self.corner, self.u_al))
         if self.region is not None:
             d = (self.u_al[0] * direction, self.u_al[1] * direction)
-            L = min(L, self.region.exit_distance(origin, d) - 1.0)
+            L = min(L, self.region.exit_distance(origin, d) - self.edge_margin_m)
         return max(0.0, L)
 
     # state machine ----------------------------------------------------------------------

@@ -1,0 +1,192 @@
+"""``nestsearch``: fly missions, show trees, generate plumes, start emulators, benchmark.
+
+A user's mistake (bad tree, mission, plume file, link URL) ends with one clear message on stderr
+and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from autonomy.errors import UserError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="nestsearch", description="Autonomous nested search for plume sources.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="fly a mission (default: the Chesapeake 2019 demo on the simulator)")
+    r.add_argument("mission", nargs="?", help="mission .toml (default: trees/chesapeake_2019.toml)")
+    r.add_argument("--tree", help="behaviour tree .xml (default: the mission's, else trees/nested_search.xml)")
+    r.add_argument("--seed", type=int, help="override the mission's seed")
+    r.add_argument("--summary", metavar="PATH.json", help="write the summary JSON here")
+    r.add_argument("--vehicle", default="sim", help="sim (default), iver2+tcp://HOST:PORT, "
+                   "iver2+serial:///dev/ttyUSB0?baud=19200, mavlink+udpin://127.0.0.1:14550")
+    r.add_argument("--rrd", metavar="PATH", help="save a rerun recording")
+    r.add_argument("--spawn", action="store_true", help="stream to a native rerun viewer")
+    r.add_argument("--connect", metavar="URL", help="stream to a running rerun viewer (gRPC URL)")
+    r.add_argument("--serve", action="store_true", help="serve a web viewer on loopback")
+    r.add_argument("--plot", metavar="PATH.png", help="write a picture of the mission")
+    r.add_argument("--quiet", action="store_true", help="print only the outcome line")
+
+    t = sub.add_parser("tree", help="show or check behaviour trees")
+    tsub = t.add_subparsers(dest="tree_command", required=True)
+    ts = tsub.add_parser("show", help="print a tree")
+    ts.add_argument("tree", nargs="?", help="tree .xml (default: trees/nested_search.xml)")
+    tc = tsub.add_parser("check", help="check a tree and say what is wrong")
+    tc.add_argument("tree")
+    tsub.add_parser("nodes", help="list the nodes a tree may use, with their ports")
+
+    b = sub.add_parser("bench", help="benchmarks")
+    bsub = b.add_subparsers(dest="bench_command", required=True)
+    bs = bsub.add_parser("speed", help="fly the default mission and print simulation speed and tick times")
+    bs.add_argument("mission", nargs="?")
+    bs.add_argument("--repeat", type=int, default=3)
+    bs.add_argument("--json", metavar="PATH")
+
+    sy = sub.add_parser("synth", help="generate a synthetic FVCOM-format plume", add_help=False)
+    sy.add_argument("rest", nargs=argparse.REMAINDER)
+    fs = sub.add_parser("frontseat", help="start a vehicle emulator (iver2 | mavlink)", add_help=False)
+    fs.add_argument("rest", nargs=argparse.REMAINDER)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["synth"]:
+        return _guard(lambda: _synth(argv[1:]))
+    if argv[:1] == ["frontseat"]:
+        return _guard(lambda: _frontseat(argv[1:]))
+    args = _parser().parse_args(argv)
+    return _guard(lambda: _dispatch(args))
+
+
+def _guard(fn) -> int:
+    try:
+        return int(fn() or 0)
+    except UserError as e:
+        print(f"nestsearch: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("nestsearch: interrupted", file=sys.stderr)
+        return 130
+
+
+def _synth(rest: list[str]) -> int:
+    from sim.synth import cli_main
+
+    return cli_main(rest)
+
+
+def _frontseat(rest: list[str]) -> int:
+    if not rest or rest[0] not in ("iver2", "mavlink"):
+        raise UserError("frontseat: say which emulator: nestsearch frontseat iver2|mavlink [options]")
+    if rest[0] == "iver2":
+        from sim.frontseat_iver2 import cli_main
+    else:
+        from sim.frontseat_mavlink import cli_main
+    return cli_main(rest[1:])
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "run":
+        return _run(args)
+    if args.command == "tree":
+        from autonomy.config import DEFAULT_TREE
+        from autonomy.tree import check_tree, describe_nodes, show_tree
+
+        if args.tree_command == "show":
+            print(show_tree(args.tree or DEFAULT_TREE))
+        elif args.tree_command == "check":
+            check_tree(Path(args.tree))
+            from autonomy.tree import load_tree
+
+            load_tree(args.tree)
+            print(f"{args.tree}: ok")
+        else:
+            print(describe_nodes())
+        return 0
+    if args.command == "bench":
+        from autonomy.bench import speed
+
+        return speed(args.mission, args.repeat, args.json)
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from autonomy.config import load_mission
+    from autonomy.mission import run_mission
+
+    mission = load_mission(args.mission)
+    if args.seed is not None:
+        mission = dataclasses.replace(mission, seed=args.seed, _plume=None)
+    if args.tree:
+        from autonomy.tree import check_tree
+
+        check_tree(Path(args.tree))
+    vehicle = None
+    if args.vehicle != "sim":
+        from autonomy.vehicles.links import open_vehicle
+
+        vehicle = open_vehicle(args.vehicle, frame=mission.frame,
+                               plume=mission.plume() if mission.sensor == "model" else None,
+                               sensor=mission.sensor, stale_after_s=mission.safety.link_stale_s)
+    else:
+        mission.plume()  # a bad plume file is the user's mistake: say so before flying
+    recorder = None
+    if args.rrd or args.spawn or args.connect or args.serve:
+        from autonomy.recording import RerunRecorder
+
+        recorder = RerunRecorder(rrd=args.rrd, spawn=args.spawn, connect=args.connect, serve=args.serve)
+    summary = run_mission(mission, vehicle, tree_path=args.tree, recorder=recorder)
+    if args.summary:
+        path = Path(args.summary)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(summary, indent=2))
+        except OSError as e:
+            raise UserError(f"{path}: cannot write the summary: {e.strerror}") from None
+    if args.plot:
+        from autonomy.plot import plot_mission
+
+        plot_mission(summary, mission, args.plot)
+    print(format_summary(summary, quiet=args.quiet))
+    return 0
+
+
+def format_summary(s: dict, quiet: bool = False) -> str:
+    """A readable account of a mission summary."""
+    head = (f"{s['mission']}: {s['outcome']}"
+            + (f", error {s['error_m']:.1f} m" if s.get("error_m") is not None else "")
+            + (f", final survey {'contains' if s['final_survey_contains_vent'] else 'misses'} the source"
+               if s.get("final_survey_contains_vent") is not None else ""))
+    if quiet:
+        return head
+    lines = [head,
+             f"  sim time {s['sim_time_s'] / 3600:.2f} h (search {((s.get('search_time_s') or 0) / 3600):.2f} h), "
+             f"distance {s['distance_m'] / 1000:.2f} km, {s['ticks']} ticks in {s['wall_time_s']:.2f} s wall "
+             f"({s.get('speedup') or 0:.0f}x real time)",
+             f"  tree tick median {s['tick_ms']['median']:.3f} ms, p99 {s['tick_ms']['p99']:.3f} ms; "
+             f"surfacings {s['surfacings']}; energy {s.get('energy_used_wh')} Wh"]
+    if s.get("vent"):
+        lines.append(f"  true source ({s['vent']['x']:.0f}, {s['vent']['y']:.0f})")
+    for i, c in enumerate(s["candidates"][:3]):
+        lines.append(f"  candidate {i + 1}: ({c['x']:.0f}, {c['y']:.0f}) = {c['lat']:.6f}, {c['lon']:.6f}, "
+                     f"depth {c['depth']} m, value {c['value']:.2f} at {c['spacing']:.1f} m bins")
+    lines.append("  decisions:")
+    for d in s["decisions"]:
+        lines.append(f"    {d['t']:8.0f} s  {d['text']}")
+    safety = [e for e in s["events"] if e["kind"] not in ("gps_surfacing", "gps_fix")]
+    if safety:
+        lines.append("  safety events:")
+        for e in safety:
+            lines.append(f"    {e['t']:8.0f} s  {e['detail']}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,218 @@
+"""The tick loop: vehicle -> blackboard -> tree -> vehicle, on the vehicle's clock.
+
+    state = vehicle.wait_for_tick(tick_s)     # the simulator integrates; a link reads sentences
+    blackboard["vehicle_state"] = state
+    root.tick_once()                          # guards first, then the nested search
+    vehicle.command(blackboard["course"])
+    recorder.on_tick(...)                      # rerun / mission log, when asked for
+
+Nothing here sleeps or reads the wall clock for a decision; ``perf_counter`` only measures the
+tree's own tick time for the summary.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import py_trees
+
+from autonomy.config import Mission
+from autonomy.safety import GpsSurfacing, MissionStatus, RegionMonitor
+from autonomy.search.planner import NestedSearchPlanner
+from autonomy.tree import load_tree
+from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState
+
+S = py_trees.common.Status
+
+
+class Recorder(Protocol):
+    """Receives every tick (rerun logging, mission log). All methods are optional to act on."""
+
+    def on_start(self, run: "MissionRun") -> None: ...
+
+    def on_tick(self, run: "MissionRun", state: VehicleState, course: DesiredCourse) -> None: ...
+
+    def on_end(self, run: "MissionRun", summary: dict) -> None: ...
+
+
+def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
+    """The in-process simulated Iver2 for a mission (its [vehicle] table)."""
+    from sim.iver2 import Iver2Params
+    from sim.vehicle import NavErrorParams, SensorParams, SimVehicle
+
+    try:
+        params = Iver2Params(**mission.sim.iver2)
+    except TypeError as e:
+        from autonomy.errors import UserError
+
+        raise UserError(f"{mission.path}: [vehicle] iver2: {e}; known: {', '.join(Iver2Params.__dataclass_fields__)}") from None
+    sim = mission.sim
+    return SimVehicle(plume, mission.start, params=params,
+                      nav=NavErrorParams(sim.drift_fraction, sim.random_walk_m_per_sqrt_s, fix_delay_s=sim.fix_delay_s),
+                      sensor=SensorParams(sim.sensor_noise), current=sim.current,
+                      start_heading=math.radians(sim.start_heading_deg), seed=mission.seed)
+
+
+@dataclass
+class MissionRun:
+    """Everything one flight holds: the mission, the tree, the planner, the status, counters."""
+
+    mission: Mission
+    vehicle: VehicleInterface
+    root: py_trees.behaviour.Behaviour
+    planner: NestedSearchPlanner
+    status: MissionStatus
+    blackboard: py_trees.blackboard.Client
+    ticks: int = 0
+    distance_m: float = 0.0
+    last_state: VehicleState | None = None
+
+
+def new_status(mission: Mission) -> MissionStatus:
+    """The safety status for a mission's [safety] table."""
+    s = mission.safety
+    return MissionStatus(
+        gps=GpsSurfacing(s.gps_period_s, s.gps_max_surface_s),
+        region=RegionMonitor(mission.region, s.region_margin_m, s.region_trigger_exit_s, s.region_trigger_entry_s,
+                             s.max_depth, s.min_altitude),
+        timeout_s=s.timeout_s, recovery=mission.recovery, reserve_wh=s.battery_reserve_wh,
+        return_speed=s.return_speed, link_stale_s=s.link_stale_s)
+
+
+def prepare(mission: Mission, vehicle: VehicleInterface | None = None,
+            tree_path: str | Path | None = None) -> MissionRun:
+    """Build the tree, planner and vehicle for a mission (the simulator when ``vehicle`` is None)."""
+    py_trees.blackboard.Blackboard.clear()
+    root = load_tree(tree_path or mission.tree)
+    if vehicle is None:
+        vehicle = make_sim_vehicle(mission, mission.plume())
+    planner = NestedSearchPlanner(mission.search, mission.start, mission.region)
+    status = new_status(mission)
+    bb = py_trees.blackboard.Client(name="MissionLoop")
+    for key in ("vehicle_state", "planner", "status", "course"):
+        bb.register_key(key=f"/{key}", access=py_trees.common.Access.WRITE)
+    bb.set("/planner", planner)
+    bb.set("/status", status)
+    bb.set("/course", DesiredCourse.stop())
+    return MissionRun(mission, vehicle, root, planner, status, bb)
+
+
+def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
+                tree_path: str | Path | None = None, recorder: Recorder | None = None,
+                run: MissionRun | None = None) -> dict:
+    """Fly a mission to its end and return the summary (see :func:`summarize`)."""
+    wall0 = time.perf_counter()
+    run = run or prepare(mission, vehicle, tree_path)
+    if recorder is not None:
+        recorder.on_start(run)
+    tick_s = mission.tick_s
+    hard_stop = mission.safety.max_mission_s or (mission.safety.timeout_s + 3600.0)
+    max_ticks = int(hard_stop / tick_s * 2) + 10
+    tick_times: list[float] = []
+    aborted_why = None
+    bb = run.blackboard
+    root = run.root
+    prev = None
+    try:
+        while True:
+            state = run.vehicle.wait_for_tick(tick_s)
+            if prev is not None:
+                run.distance_m += math.hypot(state.x - prev.x, state.y - prev.y)
+            prev = state
+            run.last_state = state
+            bb.set("/vehicle_state", state)
+            t0 = time.perf_counter()
+            root.tick_once()
+            tick_times.append(time.perf_counter() - t0)
+            run.ticks += 1
+            course = bb.get("/course")
+            run.vehicle.command(course)
+            if recorder is not None:
+                recorder.on_tick(run, state, course)
+            if root.status == S.SUCCESS:
+                break
+            if root.status == S.FAILURE:
+                aborted_why = "the tree failed: no branch could run"
+                break
+            if state.time_s >= hard_stop or run.ticks >= max_ticks:
+                aborted_why = f"hard stop at {state.time_s:.0f} s (max_mission_s)"
+                break
+    finally:
+        run.vehicle.close()
+    if aborted_why:
+        run.status.note(run.last_state.time_s if run.last_state else 0.0, "abort", aborted_why)
+    summary = summarize(run, tick_times, time.perf_counter() - wall0, aborted_why)
+    if recorder is not None:
+        recorder.on_end(run, summary)
+    return summary
+
+
+def outcome_of(run: MissionRun, aborted: bool) -> str:
+    """localized | timeout | exhausted | aborted."""
+    if run.planner.outcome == "localized":
+        return "localized"
+    if aborted:
+        return "aborted"
+    if run.status.returning == "timeout":
+        return "timeout"
+    if run.status.returning == "battery":
+        return "aborted"
+    if run.planner.outcome == "exhausted":
+        return "exhausted"
+    return "aborted"
+
+
+def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_why: str | None) -> dict:
+    """The mission summary (JSON-ready); keys documented in docs/summary.md."""
+    m, planner = run.mission, run.planner
+    vent = m.true_source() if m.sensor == "model" or m.vent_xy else None
+    cands = []
+    for c in planner.candidates(5):
+        lat, lon = m.frame.to_geodetic(c["x"], c["y"])
+        cands.append({"x": round(c["x"], 2), "y": round(c["y"], 2), "lat": round(float(lat), 7),
+                      "lon": round(float(lon), 7), "depth": None if c["depth"] is None else round(c["depth"], 2),
+                      "value": round(c["value"], 3), "spacing": round(c["spacing"], 2)})
+    contains = None
+    if vent is not None:
+        fp = planner.final_plan
+        contains = bool(fp is not None and fp.contains(*vent))
+    error = None
+    if vent is not None and cands:
+        error = round(math.hypot(cands[0]["x"] - vent[0], cands[0]["y"] - vent[1]), 2)
+    st = run.last_state
+    tt = np.array(tick_times) * 1000.0 if tick_times else np.zeros(1)
+    energy = None
+    if st is not None and st.battery_wh == st.battery_wh:
+        energy = round(st.battery_capacity_wh - st.battery_wh, 2)
+    search_time = next((d.t for d in planner.decisions if d.kind in ("localized", "exhausted")), None)
+    sim_time = st.time_s if st else 0.0
+    return {
+        "mission": m.name,
+        "outcome": outcome_of(run, aborted_why is not None),
+        "final_survey_contains_vent": contains,
+        "candidates": cands,
+        "vent": None if vent is None else {"x": round(vent[0], 2), "y": round(vent[1], 2)},
+        "error_m": error,
+        "sim_time_s": round(sim_time, 2),
+        "search_time_s": search_time,
+        "distance_m": round(run.distance_m, 1),
+        "ticks": run.ticks,
+        "wall_time_s": round(wall_s, 3),
+        "speedup": round(sim_time / wall_s, 1) if wall_s > 0 else None,
+        "tick_ms": {"median": round(float(np.median(tt)), 4), "p99": round(float(np.percentile(tt, 99)), 4),
+                    "max": round(float(tt.max()), 4)},
+        "surfacings": run.status.gps.surfacings,
+        "energy_used_wh": energy,
+        "events": [e.as_dict() for e in run.status.events],
+        "decisions": [{"t": round(d.t, 1), "kind": d.kind, "text": d.text} for d in planner.decisions],
+        "survey_depth_m": planner.survey_depth,
+        "samples_binned": planner.samples_binned,
+        "sensor_nan": run.status.sensor_nan,
+        "abort_reason": aborted_why,
+        "seed": m.seed,
+    }

@@ -1,0 +1,189 @@
+"""Safety logic above the search, free of py_trees: each monitor decides from the vehicle state.
+
+Modelled on the MOOS-IvP behaviours the paper's vehicle ran: BHV_PeriodicSurface (GPS fix every
+``period``), BHV_OpRegion (polygon, trigger times, depth envelope), a battery gate on a return
+behaviour, and a mission timeout. Times are vehicle time (s), never the wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from autonomy.search.geometry import Point, Region
+from autonomy.vehicles.base import VehicleState
+
+
+@dataclass(slots=True)
+class SafetyEvent:
+    """A safety action for the summary and the log: time s, kind, detail."""
+
+    t: float
+    kind: str
+    detail: str
+
+    def as_dict(self) -> dict:
+        return {"t": round(self.t, 1), "kind": self.kind, "detail": self.detail}
+
+
+class GpsSurfacing:
+    """Surface for a GPS fix every ``period_s``: waiting -> surfacing -> (fix | max time) -> waiting.
+
+    The timer restarts at every fix, so a surfaced transit keeps it reset. ``max_surface_s``
+    bounds the time waiting at the surface for a fix (GPS denied): then the vehicle dives again
+    and the next attempt is due ``period_s`` later.
+    """
+
+    def __init__(self, period_s: float, max_surface_s: float, surface_depth: float = 0.5) -> None:
+        self.period_s = period_s
+        self.max_surface_s = max_surface_s
+        self.surface_depth = surface_depth
+        self.last_fix_s = 0.0
+        self.active = False
+        self.started_s = 0.0
+        self.at_surface_since: float | None = None
+        self.surfacings = 0
+        self.failed = 0
+
+    def due(self, state: VehicleState, events: list[SafetyEvent]) -> bool:
+        """True while a surfacing is needed or under way."""
+        if state.gps_fix:
+            self.last_fix_s = state.time_s
+        if self.active:
+            return True
+        if state.time_s - self.last_fix_s >= self.period_s:
+            self.active = True
+            self.started_s = state.time_s
+            self.at_surface_since = None
+            self.surfacings += 1
+            events.append(SafetyEvent(state.time_s, "gps_surfacing",
+                                      f"surfacing for GPS: {state.time_s - self.last_fix_s:.0f} s since last fix"))
+            return True
+        return False
+
+    def progress(self, state: VehicleState, events: list[SafetyEvent]) -> str:
+        """Advance an active surfacing: "ascending", "waiting", "fixed" or "gave_up"."""
+        if state.depth > self.surface_depth:
+            self.at_surface_since = None
+            return "ascending"
+        if self.at_surface_since is None:
+            self.at_surface_since = state.time_s
+        if state.gps_fix:
+            self.active = False
+            self.last_fix_s = state.time_s
+            events.append(SafetyEvent(state.time_s, "gps_fix",
+                                      f"GPS fix after {state.time_s - self.started_s:.0f} s; diving to resume the survey"))
+            return "fixed"
+        if state.time_s - self.at_surface_since >= self.max_surface_s:
+            self.active = False
+            self.failed += 1
+            self.last_fix_s = state.time_s  # try again one period later
+            events.append(SafetyEvent(state.time_s, "gps_denied",
+                                      f"no GPS fix in {self.max_surface_s:.0f} s at the surface; resuming without one"))
+            return "gave_up"
+        return "waiting"
+
+
+class RegionMonitor:
+    """BHV_OpRegion-style: outside for ``trigger_exit_s`` starts a re-entry; inside again for
+    ``trigger_entry_s`` ends it. Depth envelope: ``max_depth`` and ``min_altitude`` (0 disables)."""
+
+    def __init__(self, region: Region | None, margin_m: float, trigger_exit_s: float,
+                 trigger_entry_s: float, max_depth: float = 0.0, min_altitude: float = 0.0) -> None:
+        self.region = region
+        self.margin_m = margin_m
+        self.trigger_exit_s = trigger_exit_s
+        self.trigger_entry_s = trigger_entry_s
+        self.max_depth = max_depth
+        self.min_altitude = min_altitude
+        self.outside_since: float | None = None
+        self.inside_since: float | None = None
+        self.reentering = False
+        self.violations = 0
+
+    def outside(self, state: VehicleState, events: list[SafetyEvent]) -> bool:
+        """True while the vehicle must go back inside the region."""
+        if self.region is None:
+            return False
+        inside = self.region.contains(state.x, state.y)
+        t = state.time_s
+        if not self.reentering:
+            if inside:
+                self.outside_since = None
+                return False
+            if self.outside_since is None:
+                self.outside_since = t
+            if t - self.outside_since >= self.trigger_exit_s:
+                self.reentering = True
+                self.inside_since = None
+                self.violations += 1
+                events.append(SafetyEvent(t, "region_exit",
+                                          f"outside the operating region at ({state.x:.0f}, {state.y:.0f}); going back in"))
+            return self.reentering
+        if inside and self.region.distance_inside(state.x, state.y) >= min(self.margin_m, 5.0):
+            if self.inside_since is None:
+                self.inside_since = t
+            if t - self.inside_since >= self.trigger_entry_s:
+                self.reentering = False
+                self.outside_since = None
+                events.append(SafetyEvent(t, "region_entry", "back inside the operating region; resuming"))
+                return False
+        else:
+            self.inside_since = None
+        return True
+
+    def reentry_point(self, state: VehicleState) -> Point:
+        """Where to go to be back inside with margin."""
+        assert self.region is not None
+        return self.region.nearest_inside(state.x, state.y, self.margin_m)
+
+    def depth_violation(self, state: VehicleState) -> str | None:
+        """Why the depth envelope is broken, or None."""
+        if self.max_depth > 0 and state.depth > self.max_depth:
+            return f"depth {state.depth:.1f} m > max_depth {self.max_depth:g} m"
+        if self.min_altitude > 0 and state.altitude == state.altitude and state.altitude < self.min_altitude:
+            return f"altitude {state.altitude:.1f} m < min_altitude {self.min_altitude:g} m"
+        return None
+
+
+def energy_to_return_wh(state: VehicleState, recovery: Point, speed: float, hotel_w: float,
+                        propulsion_w_per_m3s3: float) -> float:
+    """Energy (Wh) to transit from the navigated position to ``recovery`` at ``speed`` m/s."""
+    d = math.hypot(recovery[0] - state.x, recovery[1] - state.y)
+    power = hotel_w + propulsion_w_per_m3s3 * speed**3
+    return d / max(speed, 0.1) * power / 3600.0
+
+
+@dataclass
+class MissionStatus:
+    """Mutable state shared by the tree's behaviours: monitors, events, counters, end reason."""
+
+    gps: GpsSurfacing
+    region: RegionMonitor
+    timeout_s: float
+    recovery: Point
+    reserve_wh: float
+    return_speed: float
+    link_stale_s: float
+    hotel_w: float = 40.0
+    propulsion_w_per_m3s3: float = 22.8
+    events: list[SafetyEvent] = field(default_factory=list)
+    end_reason: str | None = None   # "localized" | "exhausted" | "timeout" | "battery" | "aborted"
+    returning: str | None = None    # why the vehicle is heading home
+    sensor_nan: int = 0
+    sensor_ok: int = 0
+    link_faults: int = 0
+    link_lost: bool = False
+
+    def note(self, t: float, kind: str, detail: str) -> None:
+        self.events.append(SafetyEvent(t, kind, detail))
+
+    def battery_low(self, state: VehicleState) -> bool:
+        """True when what is left, less the reserve, no longer covers the way home."""
+        if state.battery_wh != state.battery_wh:
+            return False
+        need = energy_to_return_wh(state, self.recovery, self.return_speed, self.hotel_w, self.propulsion_w_per_m3s3)
+        return state.battery_wh - self.reserve_wh <= need * 1.1
+
+    def link_stale(self, state: VehicleState) -> bool:
+        return state.state_age_s > self.link_stale_s

@@ -1,0 +1,72 @@
+"""The nested search as three behaviours, one per plan kind on top of the planner's stack.
+
+Each runs only while its kind of survey is on top of Algorithm 1's plan stack (else FAILURE,
+so the selector tries the next); it feeds the tick's observation to the planner and steers
+along the plan. The search state lives in the planner, so preemption by a safety branch loses
+nothing: the survey resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+from autonomy.guidance import follow
+from autonomy.search.planner import NestedSearchPlanner
+from autonomy.search.plans import DYNAMIC_LAWNMOWER, NESTED_LAWNMOWER, SPIRAL, Observation
+from autonomy.vehicles.base import DesiredCourse, VehicleState
+from behaviours.base import Node, S, node, port
+
+SEARCH_PORTS = {"state": port(VehicleState, "navigated vehicle state"),
+                "planner": port(NestedSearchPlanner, "the nested-search planner (Algorithm 1)")}
+COURSE_PORT = {"course": port(DesiredCourse, "desired heading, depth, speed")}
+
+
+class _FlySearchPlan(Node):
+    """Fly the planner's top plan while it is of kind ``plan_kind``."""
+
+    plan_kind = ""
+    INPUT_PORTS = SEARCH_PORTS
+    OUTPUT_PORTS = COURSE_PORT
+
+    def update(self) -> S:
+        planner: NestedSearchPlanner = self.read("planner")
+        if planner.active_kind != self.plan_kind:
+            return S.FAILURE
+        state: VehicleState = self.read("state")
+        target = planner.step(Observation(state.time_s, state.x, state.y, state.depth, state.reading))
+        if target is None:  # the search just ended: hold on; the completion branch takes over next tick
+            self.steer(DesiredCourse(state.heading, state.depth, 0.0))
+            return S.RUNNING
+        self.steer(follow(target, state.x, state.y))
+        return S.RUNNING
+
+
+@node
+class FlyNestedLawnmower(_FlySearchPlan):
+    """Refine a local maximum: a lawnmower over its 9 x 9 nested bins."""
+
+    plan_kind = NESTED_LAWNMOWER
+
+
+@node
+class FlyDynamicLawnmowers(_FlySearchPlan):
+    """The four quadrant lawnmowers of Algorithm 2 around the detection."""
+
+    plan_kind = DYNAMIC_LAWNMOWER
+
+
+@node
+class FlySpiralWithProfiles(_FlySearchPlan):
+    """The spiral from the start with vertical profiles, until a plume detection."""
+
+    plan_kind = SPIRAL
+
+
+@node
+class SearchFinished(Node):
+    """SUCCESS once the search has an outcome (localized or exhausted); records it."""
+
+    INPUT_PORTS = {"planner": SEARCH_PORTS["planner"]}
+    OUTPUT_PORTS = {}
+
+    def update(self) -> S:
+        planner: NestedSearchPlanner = self.read("planner")
+        return S.SUCCESS if planner.outcome else S.FAILURE

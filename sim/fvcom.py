@@ -1,0 +1,565 @@
+"""FVCOM output as a plume field: read any FVCOM netCDF, place it in the mission frame, sample it.
+
+Reading (:func:`read_fvcom`) accepts what FVCOM writes: unstructured triangles (``nv``, 1-based),
+sigma layers (``siglay``), bathymetry ``h`` and free surface ``zeta``, horizontal coordinates as
+``x``/``y`` metres or, when those are absent, ``lon``/``lat`` degrees (0-360 allowed), projected
+to the mission's local frame about its origin. Time comes from ``Itime``/``Itime2`` when present,
+else ``Times``, else ``time`` with its units. Any node variable can be read by name.
+
+Placement (:class:`Placement`) applies the paper's transforms to the model: keep N layers of the
+plume-bearing part of the column, flatten them to uniform layers over a given depth, scale x/y
+about the model source and move that source to a chosen local position, and offset time.
+
+Sampling (:class:`FvcomPlume`) is linear in the host triangle (barycentric), linear between sigma
+layers at each node, and linear between records. Depth is measured down from the instantaneous
+free surface (what a pressure sensor reads), so layer k at node n lies at
+``-siglay[k, n] * (h[n] + zeta[n])`` below the surface. Inside the water column but above the
+shallowest layer centre (or below the deepest) the nearest layer's value is used; above the
+surface (z < 0), below the seabed (z > h + zeta) and outside the triangles the answer is NaN.
+Outside the records' time span the mission's ``time_outside`` decides: ``clamp`` holds the first
+or last record, ``loop`` wraps time around the span.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from bisect import bisect_right
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from autonomy.errors import UserError
+from autonomy.geo import LocalFrame, wrap_longitude
+from sim.mesh import TriangleLocator, bisect_interval
+
+#: [plume] keys understood by ``kind = "fvcom"`` (see docs/plume-worlds.md)
+FVCOM_KEYS = frozenset({"kind", "file", "variable", "coordinates"})
+#: placement keys shared by ``kind = "fvcom"`` and ``kind = "synthetic"``
+PLACEMENT_KEYS = frozenset({"time_outside", "time_offset_s", "scale_xy", "keep_layers", "plume_threshold",
+                            "flatten_depth_m", "model_source", "source_at", "source_xy"})
+TIME_OUTSIDE_CHOICES = ("clamp", "loop")
+MJD_EPOCH = datetime(1858, 11, 17)
+
+
+# ----------------------------------------------------------------------------------------------
+# reading
+
+
+@dataclass
+class FvcomData:
+    """One variable of an FVCOM file, as arrays (float64, NaN for missing).
+
+    ``node_model`` (n_node, 2): x/y metres or lon/lat degrees, per ``coordinates`` ("xy" | "lonlat").
+    ``triangles`` (n_tri, 3) 0-based. ``sigma_down`` (n_layer, n_node): -siglay, 0 at the surface,
+    1 at the seabed. ``h`` (n_node,) m. ``zeta`` (n_time, n_node) m. ``values`` (n_time, n_layer,
+    n_node); a 2-D variable gets one layer spanning the column. ``record_s`` (n_time,) seconds
+    since the first record, whose date is ``start`` (None when the file's time has no usable date).
+    ``model_source`` is the source position a nestsearch synthetic file records (model coordinates).
+    """
+
+    path: Path
+    variable: str
+    coordinates: str
+    node_model: np.ndarray
+    triangles: np.ndarray
+    sigma_down: np.ndarray
+    h: np.ndarray
+    zeta: np.ndarray
+    values: np.ndarray
+    record_s: np.ndarray
+    start: datetime | None = None
+    model_source: tuple[float, float] | None = None
+    attributes: dict = field(default_factory=dict)
+
+
+def _inventory(ds) -> str:
+    dims = ", ".join(f"{k}({len(v)})" for k, v in ds.dimensions.items()) or "none"
+    variables = ", ".join(f"{k}{tuple(v.dimensions)}".replace("'", "") for k, v in ds.variables.items()) or "none"
+    return f"it has dimensions: {dims}; variables: {variables}"
+
+
+def _array(ds, name: str) -> np.ndarray:
+    """Variable as float64 with NaN where masked/_FillValue."""
+    data = ds.variables[name][:]
+    if np.ma.isMaskedArray(data):
+        return np.ma.filled(data.astype(np.float64), np.nan)
+    return np.asarray(data, dtype=np.float64)
+
+
+def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
+    """Seconds since the first record, and the first record's date: Itime/Itime2, Times, or time."""
+    v = ds.variables
+    n = len(ds.dimensions["time"])
+    if "Itime" in v and "Itime2" in v:
+        days = np.asarray(v["Itime"][:], dtype=np.int64).ravel()
+        msec = np.asarray(v["Itime2"][:], dtype=np.int64).ravel()
+        rel = (days - days[0]) * 86400.0 + (msec - msec[0]) / 1000.0
+        epoch = MJD_EPOCH
+        units = getattr(v["Itime"], "units", "")
+        m = re.search(r"since\s+(\d{4}-\d{1,2}-\d{1,2})", units)
+        if m:
+            epoch = datetime.fromisoformat(m.group(1))
+        return rel, epoch + timedelta(days=int(days[0]), milliseconds=int(msec[0]))
+    if "Times" in v:
+        raw = v["Times"][:]
+        try:
+            texts = [b"".join(np.ma.filled(row, b" ")).decode("ascii").strip() if raw.ndim == 2 else str(row)
+                     for row in raw]
+            stamps = [datetime.fromisoformat(s.replace("Z", "").replace(" ", "T")[:26]) for s in texts]
+        except (ValueError, UnicodeDecodeError) as err:
+            raise UserError(f"{path}: variable Times: expected YYYY-MM-DDThh:mm:ss.ffffff dates ({err})") from None
+        rel = np.array([(s - stamps[0]).total_seconds() for s in stamps])
+        return rel, stamps[0]
+    if "time" in v:
+        units = getattr(v["time"], "units", "")
+        m = re.match(r"\s*(days|day|hours|hour|minutes|minute|seconds|second|s)\s+since\s+(.+)", units)
+        if not m:
+            raise UserError(f"{path}: variable time: expected units like 'days since 1858-11-17 00:00:00', "
+                            f"got {units!r}")
+        factor = {"d": 86400.0, "h": 3600.0, "m": 60.0, "s": 1.0}[m.group(1)[0]]
+        t = np.asarray(v["time"][:], dtype=np.float64).ravel()
+        rel = np.round((t - t[0]) * factor, 3)
+        try:
+            ref = datetime.fromisoformat(m.group(2).strip().replace(" ", "T")[:19])
+            start = ref + timedelta(seconds=float(t[0] * factor))
+        except ValueError:
+            start = None
+        return rel, start
+    if n == 1:
+        return np.zeros(1), None
+    raise UserError(f"{path}: no time variable (expected Itime+Itime2, Times or time); {_inventory(ds)}")
+
+
+def read_fvcom(path: Path, variable: str = "DYE", coordinates: str = "auto") -> FvcomData:
+    """Read ``variable`` and the grid from FVCOM output at ``path``; UserError on anything amiss.
+
+    ``coordinates``: "xy" (use x/y metres), "lonlat" (use lon/lat degrees), or "auto" (x/y when
+    present and not all zero, else lon/lat).
+    """
+    import netCDF4
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: plume file does not exist")
+    try:
+        ds = netCDF4.Dataset(path, "r")
+    except (OSError, RuntimeError, ValueError) as err:
+        raise UserError(f"{path}: not a readable netCDF file ({err}); expected FVCOM output") from None
+    try:
+        ds.set_auto_mask(True)
+        return _read_open(ds, path, variable, coordinates)
+    except UserError:
+        raise
+    except (OSError, RuntimeError, ValueError, IndexError, KeyError) as err:
+        raise UserError(f"{path}: could not read FVCOM data ({type(err).__name__}: {err}); "
+                        "the file may be truncated or damaged") from None
+    finally:
+        ds.close()
+
+
+def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
+    dims, v = ds.dimensions, ds.variables
+    missing = [d for d in ("node", "nele", "siglay", "time") if d not in dims]
+    missing += [name for name in ("nv", "siglay", "h") if name not in v]
+    if missing:
+        raise UserError(f"{path}: not FVCOM output: missing {', '.join(missing)}; {_inventory(ds)}")
+    has_xy = "x" in v and "y" in v
+    has_ll = "lon" in v and "lat" in v
+    if coordinates == "auto":
+        coordinates = "xy" if has_xy and np.any(np.asarray(v["x"][:]) != 0) else "lonlat" if has_ll else "xy"
+    if coordinates == "xy" and not has_xy or coordinates == "lonlat" and not has_ll:
+        want = "x and y" if coordinates == "xy" else "lon and lat"
+        raise UserError(f"{path}: not FVCOM output: no node coordinates ({want}); {_inventory(ds)}")
+    if variable not in v:
+        node_vars = sorted(k for k, var in v.items() if var.dimensions[-1:] == ("node",) and "time" in var.dimensions)
+        raise UserError(f"{path}: no variable {variable!r}; node variables in this file: "
+                        f"{', '.join(node_vars) or 'none'}; {_inventory(ds)}")
+    var = v[variable]
+    vdims = tuple(var.dimensions)
+    if vdims not in (("time", "siglay", "node"), ("time", "node")):
+        node_vars = sorted(k for k, x in v.items() if x.dimensions[-1:] == ("node",) and "time" in x.dimensions)
+        raise UserError(f"{path}: variable {variable!r} has dimensions {vdims}; expected (time, siglay, node) "
+                        f"or (time, node); node variables in this file: {', '.join(node_vars) or 'none'}")
+
+    n_node, n_layer, n_time = len(dims["node"]), len(dims["siglay"]), len(dims["time"])
+    if n_time == 0:
+        raise UserError(f"{path}: no time records")
+    if coordinates == "xy":
+        node_model = np.column_stack([_array(ds, "x"), _array(ds, "y")])
+    else:
+        node_model = np.column_stack([wrap_longitude(_array(ds, "lon")), _array(ds, "lat")])
+    if node_model.shape != (n_node, 2) or not np.all(np.isfinite(node_model)):
+        raise UserError(f"{path}: node coordinates ({coordinates}) are missing values or have the wrong shape")
+
+    nv = np.asarray(v["nv"][:], dtype=np.int64)
+    if nv.ndim != 2 or 3 not in nv.shape:
+        raise UserError(f"{path}: nv has shape {nv.shape}; expected (three, nele)")
+    triangles = (nv if nv.shape[1] == 3 and nv.shape[0] != 3 else nv.T) - 1
+    if triangles.min() < 0 or triangles.max() >= n_node:
+        raise UserError(f"{path}: nv holds node numbers outside 1..{n_node} (FVCOM's nv is 1-based)")
+
+    siglay = _array(ds, "siglay")
+    if siglay.ndim == 1:
+        siglay = np.repeat(siglay[:, None], n_node, axis=1)
+    if siglay.shape != (n_layer, n_node) or not np.all(np.isfinite(siglay)):
+        raise UserError(f"{path}: siglay has shape {siglay.shape} or missing values; expected (siglay, node) in [-1, 0]")
+    sigma_down = -siglay
+    if np.any(np.diff(sigma_down, axis=0) <= 0):
+        raise UserError(f"{path}: siglay must decrease from the surface layer (index 0) to the bottom")
+    h = _array(ds, "h").ravel()
+    if h.shape != (n_node,) or not np.all(np.isfinite(h)):
+        raise UserError(f"{path}: h (bathymetry) is missing values or has the wrong shape")
+    zeta = _array(ds, "zeta") if "zeta" in v else np.zeros((n_time, n_node))
+    zeta = np.where(np.isfinite(zeta), zeta, 0.0).reshape(n_time, n_node)
+
+    values = _array(ds, variable)
+    if not np.any(np.isfinite(values)):
+        raise UserError(f"{path}: variable {variable!r} holds no data (all NaN or _FillValue)")
+    if values.ndim == 2:
+        values = values[:, None, :]
+        sigma_down = np.full((1, n_node), 0.5)
+    values = np.ascontiguousarray(values.reshape(n_time, -1, n_node))
+
+    record_s, start = _record_times(ds, path)
+    if len(record_s) != n_time or (n_time > 1 and np.any(np.diff(record_s) <= 0)):
+        raise UserError(f"{path}: record times must increase strictly (got {record_s[:5]} ...)")
+    attrs = {k: ds.getncattr(k) for k in ds.ncattrs()}
+    model_source = None
+    if "nestsearch_source_x" in attrs and "nestsearch_source_y" in attrs:
+        model_source = (float(attrs["nestsearch_source_x"]), float(attrs["nestsearch_source_y"]))
+    return FvcomData(path, variable, coordinates, node_model, triangles, sigma_down, h, zeta, values,
+                     np.asarray(record_s, dtype=float), start, model_source, attrs)
+
+
+# ----------------------------------------------------------------------------------------------
+# placement: the paper's transforms
+
+
+def _number(section: dict, key: str, default: float | None, where: str, positive: bool = False) -> float | None:
+    if key not in section:
+        return default
+    val = section[key]
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or (positive and val <= 0):
+        raise UserError(f"{where}: {key} = {val!r}: expected a {'positive ' if positive else ''}number")
+    return float(val)
+
+
+def _pair(section: dict, key: str, where: str) -> tuple[float, float] | None:
+    if key not in section:
+        return None
+    val = section[key]
+    if (not isinstance(val, (list, tuple)) or len(val) != 2
+            or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in val)):
+        raise UserError(f"{where}: {key} = {val!r}: expected two numbers [x, y]")
+    return float(val[0]), float(val[1])
+
+
+@dataclass(frozen=True)
+class Placement:
+    """How a model is put into the mission: the [plume] keys shared by fvcom and synthetic plumes.
+
+    ``time_outside``: "clamp" or "loop". ``time_offset_s``: model seconds after the first record at
+    mission t = 0. ``scale_xy``: horizontal scale factor (the paper: 1/8). ``keep_layers``: keep this
+    many layers chosen uniformly from the plume-bearing ones (max >= ``plume_threshold`` x the
+    variable's max). ``flatten_depth_m``: make the layers uniform over this depth with a flat seabed
+    there (zeta ignored). ``model_source``: the model point that is the source/pivot (model
+    coordinates: m for x/y files, [lon, lat] for lon/lat files). ``source_at``: local (x, y) m the
+    pivot moves to. ``source_xy``: the true source (local m) when it is known otherwise.
+    """
+
+    time_outside: str
+    time_offset_s: float = 0.0
+    scale_xy: float = 1.0
+    keep_layers: int | None = None
+    plume_threshold: float = 0.01
+    flatten_depth_m: float | None = None
+    model_source: tuple[float, float] | None = None
+    source_at: tuple[float, float] | None = None
+    source_xy: tuple[float, float] | None = None
+
+    @classmethod
+    def from_section(cls, section: dict, where: str = "[plume]") -> Placement:
+        """Parse and check the placement keys of a [plume] table (others are ignored here)."""
+        outside = section.get("time_outside")
+        if outside not in TIME_OUTSIDE_CHOICES:
+            raise UserError(f"{where}: time_outside = {outside!r}: expected \"clamp\" or \"loop\" "
+                            "(what the plume does before the first or after the last record)")
+        keep = section.get("keep_layers")
+        if keep is not None and (isinstance(keep, bool) or not isinstance(keep, int) or keep < 1):
+            raise UserError(f"{where}: keep_layers = {keep!r}: expected a whole number >= 1")
+        threshold = _number(section, "plume_threshold", 0.01, where)
+        if not 0 <= threshold < 1:
+            raise UserError(f"{where}: plume_threshold = {threshold!r}: expected a fraction in [0, 1)")
+        return cls(time_outside=outside,
+                   time_offset_s=_number(section, "time_offset_s", 0.0, where),
+                   scale_xy=_number(section, "scale_xy", 1.0, where, positive=True),
+                   keep_layers=keep,
+                   plume_threshold=threshold,
+                   flatten_depth_m=_number(section, "flatten_depth_m", None, where, positive=True),
+                   model_source=_pair(section, "model_source", where),
+                   source_at=_pair(section, "source_at", where),
+                   source_xy=_pair(section, "source_xy", where))
+
+
+def plume_bearing_layers(values: np.ndarray, keep: int, threshold: float) -> np.ndarray:
+    """Indices of ``keep`` layers spread uniformly over the plume-bearing part of the column.
+
+    A layer bears plume when its maximum over time and nodes is at least ``threshold`` times the
+    overall maximum; the part runs from the shallowest to the deepest such layer, widened by
+    neighbours when it has fewer than ``keep`` layers.
+    """
+    n_layer = values.shape[1]
+    if keep > n_layer:
+        raise ValueError(f"keep_layers = {keep} but the model has only {n_layer} layers")
+    with np.errstate(all="ignore"):
+        layer_max = np.nanmax(values, axis=(0, 2))
+    top = np.nanmax(layer_max)
+    bearing = np.flatnonzero(layer_max >= threshold * top) if np.isfinite(top) else np.arange(n_layer)
+    k0, k1 = (int(bearing[0]), int(bearing[-1])) if len(bearing) else (0, n_layer - 1)
+    while k1 - k0 + 1 < keep:
+        if k0 > 0:
+            k0 -= 1
+        if k1 - k0 + 1 < keep and k1 < n_layer - 1:
+            k1 += 1
+    return np.unique(np.round(np.linspace(k0, k1, keep)).astype(int))
+
+
+# ----------------------------------------------------------------------------------------------
+# the field
+
+
+class FvcomPlume:
+    """A :class:`sim.plume.PlumeField` on FVCOM data placed in the mission's local frame.
+
+    Attributes: ``source_xy`` (local m or None), ``variable``, ``node_xy`` (n_node, 2) local m,
+    ``triangles`` (0-based), ``layer_depth_m`` (n_layer, n_node) at the first record,
+    ``record_s`` (mission seconds of the records), ``time_outside``.
+    """
+
+    def __init__(self, data: FvcomData, placement: Placement, origin_latlon: tuple[float, float]) -> None:
+        self.variable = data.variable
+        self.path = data.path
+        self.time_outside = placement.time_outside
+        values, sigma, h, zeta = data.values, data.sigma_down, data.h, data.zeta
+        if placement.keep_layers is not None:
+            try:
+                idx = plume_bearing_layers(values, placement.keep_layers, placement.plume_threshold)
+            except ValueError as err:
+                raise UserError(f"[plume] {err} ({data.path})") from None
+            values, sigma = values[:, idx, :], sigma[idx, :]
+        if placement.flatten_depth_m is not None:
+            n_layer = values.shape[1]
+            sigma = np.repeat(((np.arange(n_layer) + 0.5) / n_layer)[:, None], len(h), axis=1)
+            h = np.full_like(h, placement.flatten_depth_m)
+            zeta = np.zeros_like(zeta)
+
+        # horizontal: local = source_at + scale * (model point in the local frame - pivot)
+        frame = LocalFrame(*origin_latlon)
+        if data.coordinates == "lonlat":
+            ex, ny = frame.to_local(data.node_model[:, 1], data.node_model[:, 0])
+            node_local = np.column_stack([ex, ny])
+        else:
+            node_local = data.node_model.astype(float)
+        model_source = placement.model_source or data.model_source
+        if model_source is None:
+            pivot = (0.0, 0.0)
+        elif data.coordinates == "lonlat":
+            px, py = frame.to_local(model_source[1], model_source[0])
+            pivot = (float(px), float(py))
+        else:
+            pivot = model_source
+        dest = placement.source_at if placement.source_at is not None else pivot
+        node_local = np.column_stack([dest[0] + placement.scale_xy * (node_local[:, 0] - pivot[0]),
+                                      dest[1] + placement.scale_xy * (node_local[:, 1] - pivot[1])])
+        if placement.source_xy is not None:
+            self.source_xy: tuple[float, float] | None = placement.source_xy
+        elif placement.source_at is not None or data.model_source is not None:
+            self.source_xy = (float(dest[0]), float(dest[1]))
+        else:
+            self.source_xy = None
+
+        self.node_xy = node_local
+        self.triangles = data.triangles
+        self._locator = TriangleLocator(node_local, data.triangles)
+        self._tri_list = data.triangles.tolist()
+        self._values = np.ascontiguousarray(values, dtype=np.float64)
+        self._n_time, self._n_layer, self._n_node = self._values.shape
+        self._sigma = np.ascontiguousarray(sigma, dtype=np.float64)
+        self._h = np.asarray(h, dtype=np.float64)
+        self._zeta = np.ascontiguousarray(zeta, dtype=np.float64)
+        self._uniform_sigma = bool(np.all(np.ptp(self._sigma, axis=1) < 1e-9))
+        self._sigma_lists = ([self._sigma[:, 0].tolist()] if self._uniform_sigma
+                             else self._sigma.T.tolist())
+        self._h_list = self._h.tolist()
+        self._record_model = np.asarray(data.record_s, dtype=float)
+        self._record_list = self._record_model.tolist()
+        self._span = float(self._record_model[-1])
+        self._offset = placement.time_offset_s
+        self.record_s = self._record_model - self._offset
+        self.layer_depth_m = self._sigma * (self._h + self._zeta[0])[None, :]
+
+    # -- time ------------------------------------------------------------------------------
+    def _model_time(self, t: float) -> float:
+        tm = t + self._offset
+        if self.time_outside == "clamp":
+            return min(max(tm, 0.0), self._span)
+        return tm % self._span if self._span > 0 else 0.0
+
+    def _model_times(self, t: np.ndarray) -> np.ndarray:
+        tm = t + self._offset
+        if self.time_outside == "clamp":
+            return np.clip(tm, 0.0, self._span)
+        return np.mod(tm, self._span) if self._span > 0 else np.zeros_like(tm)
+
+    # -- sampling --------------------------------------------------------------------------
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+        """Value at (t s since mission start, x east m, y north m, z depth m); NaN where no data."""
+        if type(t) in _SCALARS and type(x) in _SCALARS and type(y) in _SCALARS and type(z) in _SCALARS:
+            return np.array(self._sample_scalar(float(t), float(x), float(y), float(z)))
+        t, x, y, z = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (t, x, y, z)))
+        return self._sample_arrays(t.ravel(), x.ravel(), y.ravel(), z.ravel()).reshape(t.shape)
+
+    def _sample_scalar(self, t: float, x: float, y: float, z: float) -> float:
+        if not z >= 0.0 or t != t:
+            return math.nan
+        tri, (l1, l2, l3) = self._locator.locate_scalar(x, y)
+        if tri < 0:
+            return math.nan
+        tm = self._model_time(t)
+        rec = self._record_list
+        if self._n_time > 1:
+            i = bisect_interval(rec, tm)
+            w = (tm - rec[i]) / (rec[i + 1] - rec[i])
+            w = 0.0 if w < 0.0 else 1.0 if w > 1.0 else w
+            i1 = i + 1
+        else:
+            i, i1, w = 0, 0, 0.0
+        vals, zeta, h = self._values, self._zeta, self._h_list
+        uniform = self._uniform_sigma
+        total = 0.0
+        bottom = 0.0
+        n_layer = self._n_layer
+        for node, lam in zip(self._tri_list[tri], (l1, l2, l3)):
+            depth = h[node] + (1.0 - w) * zeta.item(i, node) + w * zeta.item(i1, node)
+            bottom += lam * depth
+            if n_layer == 1:
+                value = (1.0 - w) * vals.item(i, 0, node) + w * vals.item(i1, 0, node)
+            else:
+                sig = self._sigma_lists[0] if uniform else self._sigma_lists[node]
+                s = z / depth if depth > 0 else math.inf
+                k = bisect_interval(sig, s)
+                f = (s - sig[k]) / (sig[k + 1] - sig[k])
+                f = 0.0 if f < 0.0 else 1.0 if f > 1.0 else f
+                a = (1.0 - w) * vals.item(i, k, node) + w * vals.item(i1, k, node)
+                b = (1.0 - w) * vals.item(i, k + 1, node) + w * vals.item(i1, k + 1, node)
+                value = a + f * (b - a)
+            total += lam * value
+        if z > bottom:
+            return math.nan
+        return total
+
+    def _sample_arrays(self, t: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+        out = np.full(t.shape, np.nan)
+        host, lam = self._locator.locate(x, y)
+        ok = np.flatnonzero((host >= 0) & (z >= 0) & np.isfinite(t))
+        if not len(ok):
+            return out
+        lam = lam[ok]
+        nodes = self.triangles[host[ok]]                      # (n, 3)
+        zq = z[ok][:, None]
+        tm = self._model_times(t[ok])
+        if self._n_time > 1:
+            i = np.clip(np.searchsorted(self._record_model, tm, side="right") - 1, 0, self._n_time - 2)
+            w = np.clip((tm - self._record_model[i]) / (self._record_model[i + 1] - self._record_model[i]), 0.0, 1.0)
+            i1 = i + 1
+        else:
+            i = np.zeros(len(ok), dtype=np.int64)
+            i1, w = i, np.zeros(len(ok))
+        i, i1, w = i[:, None], i1[:, None], w[:, None]
+        depth = self._h[nodes] + (1.0 - w) * self._zeta[i, nodes] + w * self._zeta[i1, nodes]
+        bottom = np.sum(lam * depth, axis=1)
+        if self._n_layer == 1:
+            node_val = (1.0 - w) * self._values[i, 0, nodes] + w * self._values[i1, 0, nodes]
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = np.where(depth > 0, zq / depth, np.inf)
+            if self._uniform_sigma:
+                sig = self._sigma[:, 0]
+                k = np.clip(np.searchsorted(sig, s, side="right") - 1, 0, self._n_layer - 2)
+                s_lo, s_hi = sig[k], sig[k + 1]
+            else:
+                sig_nodes = self._sigma[:, nodes]             # (layer, n, 3)
+                k = np.clip(np.sum(sig_nodes <= s[None], axis=0) - 1, 0, self._n_layer - 2)
+                s_lo = np.take_along_axis(sig_nodes, k[None], axis=0)[0]
+                s_hi = np.take_along_axis(sig_nodes, k[None] + 1, axis=0)[0]
+            f = np.clip((s - s_lo) / (s_hi - s_lo), 0.0, 1.0)
+            v = self._values
+            a = (1.0 - w) * v[i, k, nodes] + w * v[i1, k, nodes]
+            b = (1.0 - w) * v[i, k + 1, nodes] + w * v[i1, k + 1, nodes]
+            node_val = a + f * (b - a)
+        result = np.sum(lam * node_val, axis=1)
+        result[z[ok] > bottom] = np.nan
+        out[ok] = result
+        return out
+
+
+_SCALARS = frozenset({float, int, np.float64, np.float32, np.int64, np.int32})
+
+
+# ----------------------------------------------------------------------------------------------
+# entry point
+
+
+def check_keys(section: dict, allowed: frozenset, where: str) -> None:
+    """UserError naming any key of ``section`` not in ``allowed``."""
+    unknown = sorted(set(section) - allowed)
+    if unknown:
+        raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; expected some of: {', '.join(sorted(allowed))}")
+
+
+def resolve_file(section: dict, key: str, base_dir: Path, where: str) -> Path:
+    """``section[key]`` as a path, relative to ``base_dir``; UserError when absent or missing."""
+    value = section.get(key)
+    if not isinstance(value, str) or not value:
+        raise UserError(f"{where}: {key}: expected a file path (relative to {base_dir})")
+    path = Path(os.path.expanduser(value))
+    path = path if path.is_absolute() else Path(base_dir) / path
+    if not path.is_file():
+        raise UserError(f"{where}: {key} = {value!r}: no such file {path}")
+    return path
+
+
+@lru_cache(maxsize=8)
+def _cached_plume(path: Path, stamp: tuple, variable: str, coordinates: str, placement: Placement,
+                  origin: tuple[float, float]) -> FvcomPlume:
+    return FvcomPlume(read_fvcom(path, variable, coordinates), placement, origin)
+
+
+def plume_from_file(path: Path, variable: str, coordinates: str, placement: Placement,
+                    origin_latlon: tuple[float, float]) -> FvcomPlume:
+    """Open (or reuse, when the file is unchanged) the placed field of ``variable`` in ``path``."""
+    path = Path(path).resolve()
+    st = path.stat()
+    return _cached_plume(path, (st.st_mtime_ns, st.st_size), variable, coordinates, placement,
+                         (float(origin_latlon[0]), float(origin_latlon[1])))
+
+
+def open_fvcom_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float]) -> FvcomPlume:
+    """The mission's ``[plume] kind = "fvcom"`` table -> a placed FVCOM field (keys: docs/plume-worlds.md)."""
+    where = "[plume]"
+    check_keys(section, FVCOM_KEYS | PLACEMENT_KEYS, where)
+    path = resolve_file(section, "file", Path(base_dir), where)
+    variable = section.get("variable", "DYE")
+    if not isinstance(variable, str) or not variable:
+        raise UserError(f"{where}: variable = {variable!r}: expected a variable name such as \"DYE\" or \"temp\"")
+    coordinates = section.get("coordinates", "auto")
+    if coordinates not in ("auto", "xy", "lonlat"):
+        raise UserError(f"{where}: coordinates = {coordinates!r}: expected \"auto\", \"xy\" or \"lonlat\"")
+    placement = Placement.from_section(section, where)
+    return plume_from_file(path, variable, coordinates, placement, origin_latlon)
