@@ -103,7 +103,10 @@ def check_tree(path: Path) -> ET.Element:
                 continue
             if name in cls.OUTPUT_PORTS:
                 raise UserError(f"{where}: output port {name} must name a blackboard key like \"{{{name}}}\", got {value!r}")
-            ok, _ = convert_str_to_type(value, info.data_type)
+            try:
+                ok, _ = convert_str_to_type(value, info.data_type)
+            except (ValueError, TypeError):
+                ok = False
             if not ok or not _simple(info.data_type):
                 raise UserError(f"{where}: port {name}={value!r} is not a {_type_name(info.data_type)}")
     return root

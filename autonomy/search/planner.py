@@ -194,7 +194,6 @@ class NestedSearchPlanner:
             xw = self.bins.corner(keys[0])[0]
             xe = self.bins.corner(keys[-1])[0] + s
             if self.region is not None:  # keep the line ends inside the region
-                xw = max(xw, self.bins.centre(keys[0])[0] - s / 2 + 0.5)
                 while not self.region.contains(xw, ys) and xw < xe:
                     xw += s / 4
                 while not self.region.contains(xe, ys) and xe > xw:

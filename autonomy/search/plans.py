@@ -252,8 +252,8 @@ class DynamicLawnmower(Plan):
     def _limit(self, origin: Point, direction: float) -> float:
         """Length (m) available to a line from ``origin``: the quadrant edge and the region."""
         if self.region is not None and (not self.region.contains(*origin)
-                                        or self.region.distance_inside(*origin) < self.edge_margin_m * 0.5):
-            return 0.0
+                                        or self.region.exit_distance(origin, self.u_ac) < self.edge_margin_m):
+            return 0.0  # outside, or the line would run along the region's side edge
         L = self.max_line_m
         if direction < 0:  # heading back toward the corner's across-track edge
             L = min(L, along(origin, self.corner, self.u_al))

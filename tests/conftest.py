@@ -1,0 +1,33 @@
+"""Shared fixtures: the default mission and variants built from it without touching files."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import py_trees
+import pytest
+
+from autonomy.config import load_mission
+
+ROOT = Path(__file__).resolve().parent.parent
+SHARED = ROOT.parent / "shared"
+
+
+@pytest.fixture(autouse=True)
+def clean_blackboard():
+    """py_trees' blackboard is class-global: clear it around every test."""
+    py_trees.blackboard.Blackboard.clear()
+    yield
+    py_trees.blackboard.Blackboard.clear()
+
+
+def analytic_mission(blobs: list[dict], **changes):
+    """The default mission with an analytic plume of ``blobs`` and optional field changes."""
+    m = load_mission(ROOT / "trees" / "chesapeake_2019.toml")
+    plume = {"kind": "analytic", "max_depth": 6.0, "blobs": blobs}
+    safety = changes.pop("safety", None)
+    m = dataclasses.replace(m, plume_section=plume, _plume=None, **changes)
+    if safety:
+        m = dataclasses.replace(m, safety=dataclasses.replace(m.safety, **safety))
+    return m

@@ -1,0 +1,83 @@
+"""Vertical profile binning, spiral geometry, regions and guidance."""
+
+import math
+
+import pytest
+
+from autonomy.guidance import cross_track_error, follow
+from autonomy.search.geometry import Region, pattern_to_compass, spiral_waypoints
+from autonomy.search.plans import Target
+from autonomy.search.profile import Profile, plume_height
+
+
+def test_highest_mean_bin_gives_the_plume_height():
+    depths = [1, 3, 8, 12, 14, 18, 22, 25, 28]
+    values = [0, 1, 2, 9, 9, 3, 20, 0, 0]  # one spike at 22 m, but 10-20 m has the higher mean
+    h, table = plume_height(depths, values, 10.0)
+    assert h == 15.0
+    assert [row[0] for row in table] == [5.0, 15.0, 25.0]
+    # a single strong reading can win when its bin's mean is highest
+    h2, _ = plume_height([1, 12, 22], [0, 5, 20], 10.0)
+    assert h2 == 25.0
+
+
+def test_profile_bin_size_is_configurable_and_nan_is_skipped():
+    h, table = plume_height([0.1, 0.7, 1.5, 2.1], [1, 5, math.nan, 2], 0.66)
+    assert h == pytest.approx(0.99)
+    assert sum(n for _, _, n in table) == 3
+    with pytest.raises(ValueError):
+        plume_height([1.0], [math.nan], 1.0)
+
+
+def test_profile_peak_keeps_where_the_maximum_was():
+    p = Profile()
+    p.add(1, 2, 3.0, 4.0)
+    p.add(5, 6, 4.0, 9.0)
+    p.add(7, 8, 5.0, math.nan)
+    assert p.peak() == (9.0, 5, 6, 4.0)
+
+
+def test_spiral_arms_are_spiral_spacing_apart():
+    pts = spiral_waypoints((0.0, 0.0), 200.0, 1000.0, step=5.0)
+    # along the +x ray the spiral crosses at r = 0, 200, 400, ...
+    crossings = [math.hypot(*p) for p in pts if abs(p[1]) < 3 and p[0] > 50]
+    radii = sorted({round(r / 200) for r in crossings})
+    assert radii[:4] == [1, 2, 3, 4]
+    gaps = [math.hypot(*b) - math.hypot(*a) for a, b in zip(pts, pts[1:])]
+    assert max(gaps) < 10.0
+    steps = [math.dist(a, b) for a, b in zip(pts, pts[1:])]
+    assert max(steps) < 8.0
+
+
+def test_spiral_clipped_to_region():
+    square = Region(((0, 0), (500, 0), (500, 500), (0, 500)))
+    pts = spiral_waypoints((250.0, 100.0), 100.0, 800.0, region=square)
+    assert pts and all(square.contains(*p) for p in pts)
+
+
+def test_region_exit_distance_and_containment():
+    square = Region(((0, 0), (100, 0), (100, 100), (0, 100)))
+    assert square.contains(50, 50) and not square.contains(150, 50)
+    assert square.exit_distance((50, 50), (1, 0)) == pytest.approx(50)
+    assert square.exit_distance((50, 50), (0, -1)) == pytest.approx(50)
+    assert square.distance_inside(10, 50) == pytest.approx(10)
+    assert square.distance_inside(-10, 50) == pytest.approx(-10)
+
+
+def test_pattern_angles_map_to_compass_headings():
+    assert pattern_to_compass(0.0) == pytest.approx(math.pi / 2)   # east
+    assert pattern_to_compass(math.pi / 2) == pytest.approx(0.0)   # north
+    assert pattern_to_compass(math.pi) == pytest.approx(3 * math.pi / 2)  # west
+
+
+def test_guidance_steers_back_onto_the_track_line():
+    line = Target(b=(0.0, 100.0), a=(0.0, 0.0), depth=3.0, speed=1.3)
+    on = follow(line, 0.0, 50.0)
+    assert on.heading == pytest.approx(0.0) and on.depth == 3.0 and on.speed == 1.3
+    west = follow(line, -20.0, 50.0)  # left of a northbound line: steer right (east of north)
+    assert 0 < west.heading < math.pi / 2
+    east = follow(line, 20.0, 50.0)
+    assert 3 * math.pi / 2 < east.heading < 2 * math.pi
+    assert cross_track_error(-20.0, 50.0, (0, 0), (0, 100)) == pytest.approx(20.0)
+    direct = follow(Target(b=(100.0, 0.0), depth=1.0, speed=1.0), 0.0, 0.0)
+    assert direct.heading == pytest.approx(math.pi / 2)
