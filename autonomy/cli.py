@@ -31,6 +31,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--connect", metavar="URL", help="stream to a running rerun viewer (gRPC URL)")
     r.add_argument("--serve", action="store_true", help="serve a web viewer on loopback")
     r.add_argument("--plot", metavar="PATH.png", help="write a picture of the mission")
+    r.add_argument("--log", metavar="PATH.jsonl", help="write the mission log (flushed every tick)")
+    r.add_argument("--resume", metavar="LOG", help="continue the mission in this log (appends to it)")
+    r.add_argument("--samples", metavar="PATH.nc", help="write the samples as a CF trajectory netCDF")
+    r.add_argument("--fault", action="append", default=[], metavar="KIND@T[+DUR][:VALUE]",
+                   help="inject a fault in simulation (repeatable), e.g. battery_drop@3600:300")
     r.add_argument("--quiet", action="store_true", help="print only the outcome line")
 
     t = sub.add_parser("tree", help="show or check behaviour trees")
@@ -121,9 +126,18 @@ def _run(args: argparse.Namespace) -> int:
     from autonomy.config import load_mission
     from autonomy.mission import run_mission
 
-    mission = load_mission(args.mission)
+    mission_path = args.mission
+    if args.resume and mission_path is None:
+        from autonomy.missionlog import read_log
+
+        mission_path = read_log(args.resume).header.get("mission")
+    mission = load_mission(mission_path)
     if args.seed is not None:
         mission = dataclasses.replace(mission, seed=args.seed, _plume=None)
+    if args.fault:
+        from sim.faults import parse_fault_arg
+
+        mission = dataclasses.replace(mission, faults=list(mission.faults) + [parse_fault_arg(f) for f in args.fault])
     if args.tree:
         from autonomy.tree import check_tree
 
@@ -137,12 +151,24 @@ def _run(args: argparse.Namespace) -> int:
                                sensor=mission.sensor, stale_after_s=mission.safety.link_stale_s)
     else:
         mission.plume()  # a bad plume file is the user's mistake: say so before flying
-    recorder = None
+    from autonomy.mission import Recorders, prepare, resume
+
+    run = resume(mission, args.resume, vehicle, args.tree) if args.resume else prepare(mission, vehicle, args.tree)
+    recorders: list = []
+    log_path = args.log or args.resume
+    if log_path:
+        from autonomy.missionlog import MissionLog
+
+        recorders.append(MissionLog(log_path, append=bool(args.resume) and log_path == args.resume))
+    if args.samples:
+        from autonomy.samples_nc import SamplesWriter
+
+        recorders.append(SamplesWriter(args.samples))
     if args.rrd or args.spawn or args.connect or args.serve:
         from autonomy.recording import RerunRecorder
 
-        recorder = RerunRecorder(rrd=args.rrd, spawn=args.spawn, connect=args.connect, serve=args.serve)
-    summary = run_mission(mission, vehicle, tree_path=args.tree, recorder=recorder)
+        recorders.append(RerunRecorder(rrd=args.rrd, spawn=args.spawn, connect=args.connect, serve=args.serve))
+    summary = run_mission(mission, run=run, recorder=Recorders(recorders) if recorders else None)
     if args.summary:
         path = Path(args.summary)
         try:

@@ -73,6 +73,7 @@ class Mission:
     sensor: str = "model"
     faults: list[dict] = field(default_factory=list)
     vent_xy: Point | None = None
+    start_time: str = "2000-01-01T00:00:00Z"
     _plume: Any = None
 
     @property
@@ -98,7 +99,7 @@ class Mission:
 
 SECTIONS = {"mission", "search", "safety", "vehicle", "plume", "faults"}
 MISSION_KEYS = {"name", "origin", "start", "recovery", "region", "region_latlon", "tick_s", "seed",
-                "tree", "sensor", "vent", "timeout_s"}
+                "tree", "sensor", "vent", "timeout_s", "start_time"}
 SAFETY_KEYS = set(SafetyConfig.__dataclass_fields__)
 SIM_KEYS = set(SimConfig.__dataclass_fields__)
 
@@ -216,6 +217,13 @@ def load_mission(path: str | Path | None = None) -> Mission:
     if sensor not in ("model", "vehicle"):
         m.fail("sensor", f"expected \"model\" or \"vehicle\", got {sensor!r}")
     vent = m.point("vent") if "vent" in m.table else None
+    start_time = m.string("start_time", "2000-01-01T00:00:00Z")
+    try:
+        from datetime import datetime
+
+        datetime.fromisoformat(start_time.replace("Z", "+00:00"))
+    except ValueError:
+        m.fail("start_time", f"expected an ISO 8601 time like 2019-06-07T13:00:00Z, got {start_time!r}")
 
     s = data.get("search", {})
     sr = _Reader(path, "search", s, set(SearchParams.keys()))
@@ -272,4 +280,4 @@ def load_mission(path: str | Path | None = None) -> Mission:
     return Mission(path=path, name=m.string("name", path.stem), frame=frame, start=start, recovery=recovery,
                    region=region, tick_s=m.number("tick_s", 1.0, positive=True), seed=m.integer("seed", 0),
                    search=search, safety=safety, sim=sim, plume_section=plume, tree=tree_path, sensor=sensor,
-                   faults=faults, vent_xy=vent)
+                   faults=faults, vent_xy=vent, start_time=start_time)

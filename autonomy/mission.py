@@ -40,8 +40,28 @@ class Recorder(Protocol):
     def on_end(self, run: "MissionRun", summary: dict) -> None: ...
 
 
+class Recorders:
+    """Several recorders as one (mission log, samples file, rerun)."""
+
+    def __init__(self, recorders: list) -> None:
+        self.recorders = [r for r in recorders if r is not None]
+
+    def on_start(self, run: "MissionRun") -> None:
+        for r in self.recorders:
+            r.on_start(run)
+
+    def on_tick(self, run: "MissionRun", state: VehicleState, course: DesiredCourse) -> None:
+        for r in self.recorders:
+            r.on_tick(run, state, course)
+
+    def on_end(self, run: "MissionRun", summary: dict) -> None:
+        for r in self.recorders:
+            r.on_end(run, summary)
+
+
 def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
     """The in-process simulated Iver2 for a mission (its [vehicle] table)."""
+    from sim.faults import FaultSchedule, parse_fault_table
     from sim.iver2 import Iver2Params
     from sim.vehicle import NavErrorParams, SensorParams, SimVehicle
 
@@ -52,7 +72,9 @@ def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
 
         raise UserError(f"{mission.path}: [vehicle] iver2: {e}; known: {', '.join(Iver2Params.__dataclass_fields__)}") from None
     sim = mission.sim
-    return SimVehicle(plume, mission.start, params=params,
+    faults = FaultSchedule([f if not isinstance(f, dict) else parse_fault_table(f, f"{mission.path}: [faults] events[{k}]")
+                            for k, f in enumerate(mission.faults)])
+    return SimVehicle(plume, mission.start, params=params, faults=faults,
                       nav=NavErrorParams(sim.drift_fraction, sim.random_walk_m_per_sqrt_s, fix_delay_s=sim.fix_delay_s),
                       sensor=SensorParams(sim.sensor_noise), current=sim.current,
                       start_heading=math.radians(sim.start_heading_deg), seed=mission.seed)
@@ -102,6 +124,33 @@ def prepare(mission: Mission, vehicle: VehicleInterface | None = None,
     return MissionRun(mission, vehicle, root, planner, status, bb)
 
 
+def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | None = None,
+           tree_path: str | Path | None = None) -> MissionRun:
+    """A run continuing the mission in a mission log: the planner rebuilt by replaying every
+    logged observation (same bins, visited maxima, plan stack), the safety status restored, and
+    the simulated vehicle put back where the log left it."""
+    from autonomy.missionlog import read_log, restore_status
+
+    logged = read_log(log_path)
+    if logged.ended:
+        from autonomy.errors import UserError
+
+        raise UserError(f"{log_path}: that mission already ended ({logged.ended}); nothing to resume")
+    run = prepare(mission, vehicle, tree_path)
+    run.planner.replay(logged.observations)
+    restore_status(run, logged)
+    last = logged.last_tick
+    restore = getattr(run.vehicle, "restore", None)
+    if vehicle is None and restore is not None:
+        restore(last["s"])
+    run.distance_m = float(last.get("dist", 0.0))
+    run.ticks = logged.ticks
+    run.last_state = VehicleState(**{k: last["s"][k] for k in last["s"] if k in VehicleState.__slots__})
+    run.status.note(last["t"], "resume", f"resumed from {log_path} after {logged.ticks} ticks, "
+                    f"{len(logged.observations)} observations replayed")
+    return run
+
+
 def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
                 tree_path: str | Path | None = None, recorder: Recorder | None = None,
                 run: MissionRun | None = None) -> dict:
@@ -114,10 +163,11 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     hard_stop = mission.safety.max_mission_s or (mission.safety.timeout_s + 3600.0)
     max_ticks = int(hard_stop / tick_s * 2) + 10
     tick_times: list[float] = []
+    start_ticks = run.ticks
     aborted_why = None
     bb = run.blackboard
     root = run.root
-    prev = None
+    prev = run.last_state
     try:
         while True:
             state = run.vehicle.wait_for_tick(tick_s)
@@ -139,7 +189,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
             if root.status == S.FAILURE:
                 aborted_why = "the tree failed: no branch could run"
                 break
-            if state.time_s >= hard_stop or run.ticks >= max_ticks:
+            if state.time_s >= hard_stop or run.ticks - start_ticks >= max_ticks:
                 aborted_why = f"hard stop at {state.time_s:.0f} s (max_mission_s)"
                 break
     finally:

@@ -7,6 +7,7 @@ the last commanded course, then reads the plume sensor at the *true* position an
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from autonomy.vehicles.base import DesiredCourse, VehicleState
 from sim.iver2 import Iver2Body, Iver2Params, step_body
+from sim.faults import FaultSchedule
 from sim.plume import PlumeField
 
 
@@ -42,7 +44,8 @@ class SimVehicle:
     def __init__(self, plume: PlumeField | None, start_xy: tuple[float, float], *,
                  params: Iver2Params = Iver2Params(), nav: NavErrorParams = NavErrorParams(),
                  sensor: SensorParams = SensorParams(), current: tuple[float, float] = (0.0, 0.0),
-                 start_heading: float = 0.0, seed: int = 0, start_time_s: float = 0.0) -> None:
+                 start_heading: float = 0.0, seed: int = 0, start_time_s: float = 0.0,
+                 faults: FaultSchedule | None = None) -> None:
         self.plume = plume
         self.params = params
         self.nav = nav
@@ -58,6 +61,8 @@ class SimVehicle:
         self._last_fix_s = start_time_s
         self.gps_fixes = 0
         self.last_nav_jump_m = 0.0
+        self.faults = faults or FaultSchedule([])
+        self._last_report: VehicleState | None = None
 
     # -- VehicleInterface -------------------------------------------------------------------
     def command(self, course: DesiredCourse) -> None:
@@ -70,9 +75,14 @@ class SimVehicle:
         n = max(1, int(math.ceil(period_s / dt_max - 1e-9)))
         dt = period_s / n
         b, c = self.body, self._course
+        current = self.current
+        if self.faults:
+            push = self.faults.extra_current(self.time_s)
+            current = (current[0] + push[0], current[1] + push[1])
+            b.energy_used_wh += self.faults.battery_drops(self.time_s)
         for _ in range(n):
             x0, y0 = b.x, b.y
-            step_body(b, self.params, c.heading, c.depth, c.speed, self.current, dt, self.rng)
+            step_body(b, self.params, c.heading, c.depth, c.speed, current, dt, self.rng)
             # navigation integrates what the DVL/compass measure: water-relative motion, minus drift
             step = math.hypot(b.x - x0, b.y - y0)
             ex = self.nav.drift_fraction * step * math.cos(self._drift_dir)
@@ -84,15 +94,39 @@ class SimVehicle:
             self.nav_y += (b.y - y0) + ey
         self.time_s += period_s
         self._update_gps()
-        return self.state()
+        if self.faults and self._last_report is not None and self.faults.active("state_silence", self.time_s):
+            # the vehicle has gone quiet: the autonomy keeps its clock but sees an ageing state
+            stale = self._last_report
+            return dataclasses.replace(stale, time_s=self.time_s, state_age_s=self.time_s - stale.time_s)
+        self._last_report = self.state()
+        return self._last_report
 
     def close(self) -> None:
         """Nothing to release in simulation."""
 
+    def restore(self, logged: dict) -> None:
+        """Continue from a logged state (``--resume``): time, true and navigated position, depth,
+        heading, speed, energy used and the last GPS fix."""
+        b = self.body
+        self.time_s = float(logged["time_s"])
+        tx, ty = logged.get("true_x"), logged.get("true_y")
+        b.x = float(tx) if tx is not None and math.isfinite(tx) else float(logged["x"])
+        b.y = float(ty) if ty is not None and math.isfinite(ty) else float(logged["y"])
+        b.depth = b.depth_nominal = float(logged["depth"])
+        b.heading = float(logged["heading"])
+        b.speed = float(logged["speed"])
+        cap = float(logged.get("battery_capacity_wh") or self.params.battery_capacity_wh)
+        if logged.get("battery_wh") is not None and math.isfinite(logged["battery_wh"]):
+            b.energy_used_wh = cap - float(logged["battery_wh"])
+        self.nav_x, self.nav_y = float(logged["x"]), float(logged["y"])
+        age = logged.get("gps_fix_age_s")
+        self._last_fix_s = self.time_s - (float(age) if age is not None and math.isfinite(age) else 0.0)
+        self._last_report = None
+
     # -- helpers ----------------------------------------------------------------------------
     def _update_gps(self) -> None:
         at_surface = self.body.depth < self.nav.gps_depth_m
-        if not at_surface:
+        if not at_surface or (self.faults and self.faults.active("gps_denied", self.time_s)):
             self._fix_due_at = None
             return
         if self._fix_due_at is None:
@@ -107,7 +141,7 @@ class SimVehicle:
 
     def read_sensor(self) -> float:
         """Plume value at the true hull position (NaN where the field has no data)."""
-        if self.plume is None:
+        if self.plume is None or (self.faults and self.faults.active("sensor_dropout", self.time_s)):
             return math.nan
         b = self.body
         v = float(self.plume.sample(self.time_s, b.x, b.y, b.depth))

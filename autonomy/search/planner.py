@@ -43,6 +43,9 @@ class NestedSearchPlanner:
         self.completed: list[Plan] = []
         self.detections: list[dict] = []
         self.samples_binned = 0
+        #: every observation fed to :meth:`step`, in order: replaying them rebuilds this planner
+        #: exactly (bins, visited maxima, plan stack) -- how ``--resume`` restores a mission
+        self.observations: list[tuple[float, float, float, float, float]] = []
         self._t = 0.0
         self._xy: Point = start
         radius = params.spiral_max_radius or self._far_radius(start)
@@ -75,17 +78,21 @@ class NestedSearchPlanner:
         """Feed this tick's observation to the plan on top; return where to go (None when over)."""
         if self.outcome:
             return None
+        self.observations.append((obs.t, obs.x, obs.y, obs.depth, obs.value))
         self._t = obs.t
         self._xy = (obs.x, obs.y)
         top = self.stack[-1]
         if id(top) != self._top_id:
             top.resume(obs)
             self._top_id = id(top)
+        if top.kind != SPIRAL and abs(obs.depth - top.depth) > self.params.depth_tolerance:
+            # off the survey depth (diving back after a GPS fix, a depth excursion): the position
+            # still moves the survey along, the reading is not survey data for sections or bins
+            obs = Observation(obs.t, obs.x, obs.y, obs.depth, math.nan)
         top.update(obs, self.log)
-        if top.collecting() and abs(obs.depth - top.depth) <= self.params.depth_tolerance:
+        if top.collecting() and obs.value == obs.value:
             self.bins.add_sample(obs.x, obs.y, obs.value)
-            if obs.value == obs.value:
-                self.samples_binned += 1
+            self.samples_binned += 1
             if top.kind == DYNAMIC_LAWNMOWER:
                 self.explored.add(self.bins.index(0, obs.x, obs.y))
         if isinstance(top, SpiralWithProfiles) and top.finished_profile is not None:
@@ -205,6 +212,11 @@ class NestedSearchPlanner:
 
     def _last_xy(self) -> Point:
         return self._xy
+
+    def replay(self, observations: list[tuple[float, float, float, float, float]]) -> None:
+        """Feed recorded observations (t, x, y, depth, value) again, in order."""
+        for t, x, y, d, v in observations:
+            self.step(Observation(t, x, y, d, v))
 
     # ------------------------------------------------------------------------------------
     def candidates(self, n: int = 5) -> list[dict]:

@@ -1,0 +1,251 @@
+"""Safety above the search: GPS surfacing, faults injected into the simulator, log and resume."""
+
+import dataclasses
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import netCDF4
+import numpy as np
+import pytest
+
+from autonomy.config import load_mission
+from autonomy.missionlog import MissionLog, read_log
+from autonomy.mission import Recorders, prepare, resume, run_mission
+from autonomy.safety import GpsSurfacing, RegionMonitor, SafetyEvent
+from autonomy.search.geometry import Region
+from autonomy.vehicles.base import VehicleState
+from sim.faults import Fault, parse_fault_arg
+
+
+def with_faults(*faults):
+    m = load_mission()
+    return dataclasses.replace(m, faults=list(faults))
+
+
+def test_gps_surfacing_is_due_every_period_and_ends_with_a_fix():
+    g = GpsSurfacing(600.0, 120.0)
+    ev: list[SafetyEvent] = []
+    st = VehicleState(time_s=599.0, x=0, y=0, depth=3.0)
+    assert not g.due(st, ev)
+    st.time_s = 600.0
+    assert g.due(st, ev) and ev[-1].kind == "gps_surfacing"
+    assert g.progress(st, ev) == "ascending"
+    st.depth, st.time_s = 0.2, 640.0
+    assert g.progress(st, ev) == "waiting"
+    st.gps_fix, st.time_s = True, 655.0
+    assert g.progress(st, ev) == "fixed" and not g.active
+    st.gps_fix, st.depth, st.time_s = False, 3.0, 1200.0
+    assert not g.due(st, ev)  # the period counts from the fix, not from the last surfacing
+    st.time_s = 1255.0
+    assert g.due(st, ev)
+
+
+def test_gps_denied_gives_up_after_the_maximum_time_at_the_surface():
+    g = GpsSurfacing(600.0, 120.0)
+    ev: list[SafetyEvent] = []
+    st = VehicleState(time_s=600.0, x=0, y=0, depth=0.1)
+    g.due(st, ev)
+    g.progress(st, ev)
+    st.time_s = 719.0
+    assert g.progress(st, ev) == "waiting"
+    st.time_s = 721.0
+    assert g.progress(st, ev) == "gave_up" and ev[-1].kind == "gps_denied"
+    assert g.failed == 1
+
+
+def test_region_monitor_uses_trigger_times_both_ways():
+    r = RegionMonitor(Region(((0, 0), (100, 0), (100, 100), (0, 100))), 10.0, 2.0, 3.0)
+    ev: list[SafetyEvent] = []
+    out = VehicleState(time_s=0.0, x=110, y=50, depth=1)
+    assert not r.outside(out, ev)
+    out.time_s = 2.5
+    assert r.outside(out, ev) and ev[-1].kind == "region_exit"
+    inside = VehicleState(time_s=3.0, x=50, y=50, depth=1)
+    assert r.outside(inside, ev)          # not yet inside long enough
+    inside.time_s = 6.5
+    assert not r.outside(inside, ev) and ev[-1].kind == "region_entry"
+
+
+def test_default_mission_surfaces_about_every_ten_minutes_and_still_localizes():
+    s = run_mission(load_mission())
+    assert s["outcome"] == "localized"
+    expected = s["sim_time_s"] // 600
+    assert expected - 2 <= s["surfacings"] <= expected + 1
+    fixes = [e["t"] for e in s["events"] if e["kind"] == "gps_fix"]
+    assert len(fixes) >= s["surfacings"] - 1
+    assert all(b - a < 600 + 200 for a, b in zip(fixes, fixes[1:]))
+    assert s["energy_used_wh"] > 0
+
+
+def test_a_surfacing_mid_track_resumes_the_same_track_line():
+    """The first surfacing during a dynamic lawnmower: the track in progress before it is the
+    track in progress after it, and no reading taken off the survey depth entered a bin."""
+    m = load_mission()
+    run = prepare(m)
+    seen = []
+
+    class Watch:
+        def on_start(self, run): pass
+
+        def on_tick(self, run, state, course):
+            top = run.planner.top
+            seen.append((state.time_s, run.status.gps.active, getattr(top, "name", None),
+                         getattr(top, "line", None), state.depth))
+
+        def on_end(self, run, summary): pass
+
+    s = run_mission(m, run=run, recorder=Watch())
+    assert s["outcome"] == "localized"
+    checked = 0
+    for k in range(1, len(seen)):
+        if seen[k][1] and not seen[k - 1][1] and seen[k - 1][2] and seen[k - 1][2].startswith("DL"):
+            before = seen[k - 1]
+            after = next(x for x in seen[k:] if not x[1])
+            assert (after[2], after[3]) == (before[2], before[3])
+            checked += 1
+    assert checked >= 1
+    tol = m.search.depth_tolerance
+    depth = run.planner.survey_depth
+    binned = sum(st.count for k, st in run.planner.bins.stats.items() if k[0] == 0)
+    at_depth = sum(1 for t, x, y, d, v in run.planner.observations if v == v and abs(d - depth) <= tol
+                   and t >= run.planner.detections[0]["t"])
+    assert binned <= at_depth
+
+
+def test_battery_drop_sends_the_vehicle_home():
+    s = run_mission(with_faults(Fault("battery_drop", 3000.0, wh=480.0)))
+    kinds = [e["kind"] for e in s["events"]]
+    assert "battery_reserve" in kinds
+    assert s["outcome"] == "aborted"
+    t_low = next(e["t"] for e in s["events"] if e["kind"] == "battery_reserve")
+    assert t_low <= 3002
+    assert s["energy_used_wh"] < 580  # home before the battery ran out
+
+
+def test_gps_denied_for_a_while_then_the_search_goes_on():
+    s = run_mission(with_faults(Fault("gps_denied", 1100.0, 700.0)))
+    kinds = [e["kind"] for e in s["events"]]
+    assert "gps_denied" in kinds
+    assert s["outcome"] == "localized" and s["final_survey_contains_vent"]
+
+
+def test_a_current_push_out_of_the_region_is_answered_by_going_back_in():
+    s = run_mission(with_faults(Fault("current_push", 800.0, 900.0, current=(-2.5, 0.0))))
+    kinds = [e["kind"] for e in s["events"]]
+    assert "region_exit" in kinds and "region_entry" in kinds
+    assert kinds.index("region_exit") < kinds.index("region_entry")
+    assert s["outcome"] == "localized"
+
+
+def test_sensor_dropout_is_counted_and_never_read_as_zero():
+    m = with_faults(Fault("sensor_dropout", 3200.0, 400.0))
+    run = prepare(m)
+    s = run_mission(m, run=run)
+    assert s["sensor_nan"] >= 399
+    assert s["outcome"] == "localized"
+    during = [o for o in run.planner.observations if 3201 <= o[0] < 3600]
+    assert during and all(math.isnan(o[4]) for o in during)
+    assert all(st.count > 0 and math.isfinite(st.mean) for st in run.planner.bins.stats.values() if st.count)
+
+
+def test_state_silence_takes_the_link_fault_branch_then_resumes():
+    s = run_mission(with_faults(Fault("state_silence", 2500.0, 40.0)))
+    kinds = [e["kind"] for e in s["events"]]
+    assert "link_lost" in kinds and "link_restored" in kinds
+    lost = next(e["t"] for e in s["events"] if e["kind"] == "link_lost")
+    assert 2500 + m_stale() <= lost <= 2500 + m_stale() + 2
+    assert s["outcome"] == "localized"
+
+
+def m_stale():
+    return load_mission().safety.link_stale_s
+
+
+def test_fault_arguments_parse_and_refuse_nonsense():
+    f = parse_fault_arg("current_push@2000+600:0.8,-0.2")
+    assert (f.kind, f.t, f.duration_s, f.current) == ("current_push", 2000.0, 600.0, (0.8, -0.2))
+    assert parse_fault_arg("battery_drop@3600:300").wh == 300.0
+    from autonomy.errors import UserError
+
+    for bad in ("meteor@100", "gps_denied@soon", "gps_denied@100"):
+        with pytest.raises(UserError):
+            parse_fault_arg(bad)
+
+
+class Crash(Exception):
+    pass
+
+
+def test_a_crashed_mission_resumes_with_the_same_bins_visited_maxima_and_plan_stack(tmp_path):
+    log = tmp_path / "m.jsonl"
+    m = load_mission()
+    crashed = prepare(m)
+
+    class CrashAt:
+        def on_start(self, run): pass
+
+        def on_tick(self, run, state, course):
+            if state.time_s >= 5000:
+                raise Crash()
+
+        def on_end(self, run, summary): pass
+
+    with pytest.raises(Crash):
+        run_mission(m, run=crashed, recorder=Recorders([MissionLog(log), CrashAt()]))
+    logged = read_log(log)
+    assert logged.ticks == crashed.ticks and logged.ended is None
+    back = resume(m, log)
+    a, b = crashed.planner, back.planner
+    assert {k: (s.count, s.max) for k, s in a.bins.stats.items()} == {k: (s.count, s.max) for k, s in b.bins.stats.items()}
+    assert a.visited == b.visited and a.visited
+    assert [p.name for p in a.stack] == [p.name for p in b.stack]
+    assert [d.text for d in a.decisions] == [d.text for d in b.decisions]
+    s = run_mission(m, run=back, recorder=MissionLog(log, append=True))
+    assert s["outcome"] == "localized" and s["final_survey_contains_vent"]
+    assert s["samples_binned"] > a.samples_binned
+    assert read_log(log).ended == "localized"
+
+
+def test_a_killed_process_resumes_from_its_log(tmp_path):
+    log = tmp_path / "kill.jsonl"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen([sys.executable, "-m", "autonomy.cli", "run", "--log", str(log), "--quiet"], env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not log.exists() or log.stat().st_size < 1_200_000):
+        time.sleep(0.02)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    logged = read_log(log)
+    assert logged.ended is None and logged.ticks > 1000
+    from autonomy.cli import main
+
+    out = tmp_path / "s.json"
+    assert main(["run", "--resume", str(log), "--summary", str(out), "--quiet"]) == 0
+    s = json.loads(out.read_text())
+    assert s["outcome"] == "localized"
+    assert s["ticks"] > logged.ticks
+    assert any(e["kind"] == "resume" for e in s["events"])
+
+
+def test_samples_netcdf_is_a_cf_trajectory(tmp_path):
+    from autonomy.cli import main
+
+    nc = tmp_path / "samples.nc"
+    assert main(["run", "--samples", str(nc), "--quiet"]) == 0
+    with netCDF4.Dataset(nc) as d:
+        assert d.featureType == "trajectory" and d.Conventions.startswith("CF-")
+        assert d["trajectory"].cf_role == "trajectory_id"
+        assert d["time"].units.startswith("seconds since 2019-06-07")
+        assert d["depth"].positive == "down"
+        n = d.dimensions["obs"].size
+        assert n > 5000
+        lat, lon = d["lat"][:], d["lon"][:]
+        assert 38.6 < float(lat.min()) and float(lat.max()) < 38.8 and -76.6 < float(lon.min())
+        assert np.all(np.diff(d["time"][:]) > 0)
+        assert "lat_true" in d.variables
