@@ -46,12 +46,22 @@ def _parser() -> argparse.ArgumentParser:
     tc.add_argument("tree")
     tsub.add_parser("nodes", help="list the nodes a tree may use, with their ports")
 
-    b = sub.add_parser("bench", help="benchmarks")
-    bsub = b.add_subparsers(dest="bench_command", required=True)
-    bs = bsub.add_parser("speed", help="fly the default mission and print simulation speed and tick times")
-    bs.add_argument("mission", nargs="?")
-    bs.add_argument("--repeat", type=int, default=3)
-    bs.add_argument("--json", metavar="PATH")
+    b = sub.add_parser("bench", help="Monte Carlo comparison of strategies; 'bench speed' for speed")
+    b.add_argument("what", nargs="?", default="missions", choices=["missions", "speed", "recording"],
+                   help="missions (default): fly N missions per strategy; speed: simulation speed and tick "
+                        "time; recording: the cost of a rerun recording")
+    b.add_argument("--missions", type=int, default=20, help="missions per strategy (default 20)")
+    b.add_argument("--strategies", default="nested,lawnmower,moth,oracle",
+                   help="comma-separated: nested, lawnmower, moth, oracle, or paths to tree .xml files")
+    b.add_argument("--mission", "--world", dest="mission", metavar="FILE", help="mission .toml (default: the demo)")
+    b.add_argument("--seed", type=int, default=1, help="one seed fixes every variation (default 1)")
+    b.add_argument("--decoys", type=float, default=0.3, help="fraction of missions with a decoy patch (0.3)")
+    b.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    b.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
+    b.add_argument("--json", metavar="PATH")
+    b.add_argument("--csv", metavar="PATH")
+    b.add_argument("--plot", metavar="PATH.png")
+    b.add_argument("--repeat", type=int, default=3, help="bench speed: repeats")
 
     sy = sub.add_parser("synth", help="generate a synthetic FVCOM-format plume", add_help=False)
     sy.add_argument("rest", nargs=argparse.REMAINDER)
@@ -79,6 +89,9 @@ def _guard(fn) -> int:
     except KeyboardInterrupt:
         print("nestsearch: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into head & co.
+        sys.stderr.close()
+        return 0
 
 
 def _synth(rest: list[str]) -> int:
@@ -116,9 +129,22 @@ def _dispatch(args: argparse.Namespace) -> int:
             print(describe_nodes())
         return 0
     if args.command == "bench":
-        from autonomy.bench import speed
+        if args.what == "speed":
+            from autonomy.bench import speed
 
-        return speed(args.mission, args.repeat, args.json)
+            return speed(args.mission, args.repeat, args.json)
+        if args.what == "recording":
+            from autonomy.bench_recording import recording
+
+            return recording(args.mission, args.json)
+        from autonomy.benchmark import bench
+
+        names = [s.strip() for s in args.strategies.split(",") if s.strip()]
+        if not names:
+            raise UserError("--strategies: name at least one strategy")
+        bench(args.mission, names, args.missions, args.seed, args.json, args.csv, args.plot, args.scheduler,
+              args.workers, decoy_fraction=args.decoys)
+        return 0
     return 0
 
 
@@ -164,10 +190,18 @@ def _run(args: argparse.Namespace) -> int:
         from autonomy.samples_nc import SamplesWriter
 
         recorders.append(SamplesWriter(args.samples))
+    rerun_recorder = None
     if args.rrd or args.spawn or args.connect or args.serve:
         from autonomy.recording import RerunRecorder
 
-        recorders.append(RerunRecorder(rrd=args.rrd, spawn=args.spawn, connect=args.connect, serve=args.serve))
+        rerun_recorder = RerunRecorder(rrd=args.rrd, spawn=args.spawn, connect=args.connect, serve=args.serve)
+        recorders.append(rerun_recorder)
+    track = None
+    if args.plot:
+        from autonomy.plot import TrackRecorder
+
+        track = TrackRecorder()
+        recorders.append(track)
     summary = run_mission(mission, run=run, recorder=Recorders(recorders) if recorders else None)
     if args.summary:
         path = Path(args.summary)
@@ -179,8 +213,10 @@ def _run(args: argparse.Namespace) -> int:
     if args.plot:
         from autonomy.plot import plot_mission
 
-        plot_mission(summary, mission, args.plot)
+        plot_mission(summary, mission, args.plot, track=track)
     print(format_summary(summary, quiet=args.quiet))
+    if rerun_recorder is not None:
+        rerun_recorder.finish()  # --serve: keep the web viewer up until Ctrl-C
     return 0
 
 

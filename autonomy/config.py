@@ -89,6 +89,19 @@ class Mission:
                                      self.seed, where=f"{self.path}: [plume]")
         return self._plume
 
+    def true_source_3d(self) -> tuple[float, float, float] | None:
+        """(x, y, depth) of the true source: depth where the plume is strongest above it at t=0."""
+        xy = self.true_source()
+        if xy is None:
+            return None
+        import numpy as np
+
+        depths = np.linspace(self.search.profile_min_depth, self.search.profile_max_depth, 41)
+        vals = np.asarray(self.plume().sample(0.0, xy[0], xy[1], depths), dtype=float)
+        if not np.isfinite(vals).any():
+            return (xy[0], xy[1], float("nan"))
+        return (xy[0], xy[1], float(depths[int(np.nanargmax(vals))]))
+
     def true_source(self) -> Point | None:
         """The true source (m) when known: the mission's ``vent`` or the plume's own."""
         if self.vent_xy is not None:

@@ -111,9 +111,12 @@ def prepare(mission: Mission, vehicle: VehicleInterface | None = None,
     """Build the tree, planner and vehicle for a mission (the simulator when ``vehicle`` is None)."""
     py_trees.blackboard.Blackboard.clear()
     root = load_tree(tree_path or mission.tree)
+    simulated = vehicle is None
     if vehicle is None:
         vehicle = make_sim_vehicle(mission, mission.plume())
     planner = NestedSearchPlanner(mission.search, mission.start, mission.region)
+    if simulated:
+        planner.truth = mission.true_source_3d()
     status = new_status(mission)
     bb = py_trees.blackboard.Client(name="MissionLoop")
     for key in ("vehicle_state", "planner", "status", "course"):
@@ -121,7 +124,24 @@ def prepare(mission: Mission, vehicle: VehicleInterface | None = None,
     bb.set("/planner", planner)
     bb.set("/status", status)
     bb.set("/course", DesiredCourse.stop())
+    choose_strategy(root, planner, tree_path or mission.tree)
     return MissionRun(mission, vehicle, root, planner, status, bb)
+
+
+def choose_strategy(root: py_trees.behaviour.Behaviour, planner: NestedSearchPlanner, tree_path: object) -> None:
+    """Set the planner up for the strategy the tree's ChooseStrategy node names (nested if none)."""
+    from autonomy.errors import UserError
+    from behaviours.search import ChooseStrategy
+
+    nodes = [n for n in root.iterate() if isinstance(n, ChooseStrategy)]
+    names = {n.get_input("strategy") for n in nodes}
+    if len(names) > 1:
+        raise UserError(f"{tree_path}: ChooseStrategy names several strategies: {sorted(names)}")
+    if names:
+        try:
+            planner.use_strategy(names.pop(), planner.truth)
+        except ValueError as e:
+            raise UserError(f"{tree_path}: <ChooseStrategy>: {e}") from None
 
 
 def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | None = None,
@@ -160,7 +180,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     if recorder is not None:
         recorder.on_start(run)
     tick_s = mission.tick_s
-    hard_stop = mission.safety.max_mission_s or (mission.safety.timeout_s + 3600.0)
+    hard_stop = mission.safety.max_mission_s or default_hard_stop(run.root, mission)
     max_ticks = int(hard_stop / tick_s * 2) + 10
     tick_times: list[float] = []
     start_ticks = run.ticks
@@ -200,6 +220,16 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     if recorder is not None:
         recorder.on_end(run, summary)
     return summary
+
+
+def default_hard_stop(root: py_trees.behaviour.Behaviour, mission: Mission) -> float:
+    """The loop's last-resort stop (s): an hour past the timeout when the tree has a timeout
+    guard; three days for trees that fly without one (the exhaustive-lawnmower baseline)."""
+    from behaviours.safety import MissionTimedOut
+
+    if any(isinstance(n, MissionTimedOut) for n in root.iterate()):
+        return mission.safety.timeout_s + 3600.0
+    return 72 * 3600.0
 
 
 def outcome_of(run: MissionRun, aborted: bool) -> str:

@@ -9,7 +9,8 @@ nothing: the survey resumes where it stopped.
 from __future__ import annotations
 
 from autonomy.guidance import follow
-from autonomy.search.planner import NestedSearchPlanner
+from autonomy.search.baselines import LAWNMOWER, MOTH, TRANSIT
+from autonomy.search.planner import STRATEGIES, NestedSearchPlanner
 from autonomy.search.plans import DYNAMIC_LAWNMOWER, NESTED_LAWNMOWER, SPIRAL, Observation
 from autonomy.vehicles.base import DesiredCourse, VehicleState
 from behaviours.base import Node, S, node, port
@@ -31,7 +32,8 @@ class _FlySearchPlan(Node):
         if planner.active_kind != self.plan_kind:
             return S.FAILURE
         state: VehicleState = self.read("state")
-        target = planner.step(Observation(state.time_s, state.x, state.y, state.depth, state.reading))
+        target = planner.step(Observation(state.time_s, state.x, state.y, state.depth, state.reading,
+                                          (state.current_east, state.current_north)))
         if target is None:  # the search just ended: hold on; the completion branch takes over next tick
             self.steer(DesiredCourse(state.heading, state.depth, 0.0))
             return S.RUNNING
@@ -58,6 +60,44 @@ class FlySpiralWithProfiles(_FlySearchPlan):
     """The spiral from the start with vertical profiles, until a plume detection."""
 
     plan_kind = SPIRAL
+
+
+@node
+class FlyExhaustiveLawnmower(_FlySearchPlan):
+    """Baseline: a boustrophedon over the whole region at final_spacing."""
+
+    plan_kind = LAWNMOWER
+
+
+@node
+class FlyToPoint(_FlySearchPlan):
+    """Go straight to a point (the oracle's transit to the true source)."""
+
+    plan_kind = TRANSIT
+
+
+@node
+class TracePlumeUpCurrent(_FlySearchPlan):
+    """Baseline: moth-style plume tracing (surge up-current on contact, cast on loss)."""
+
+    plan_kind = MOTH
+
+
+@node
+class ChooseStrategy(Node):
+    """Names the search strategy this tree flies: nested (the paper's), lawnmower, oracle, moth.
+
+    The mission loop reads it when the tree is built and sets the planner up; ticking it only
+    confirms the planner runs that strategy.
+    """
+
+    INPUT_PORTS = {"planner": SEARCH_PORTS["planner"],
+                   "strategy": port(str, f"one of {', '.join(STRATEGIES)}", "nested")}
+    OUTPUT_PORTS = {}
+
+    def update(self) -> S:
+        planner: NestedSearchPlanner = self.read("planner")
+        return S.SUCCESS if planner.strategy == self.read("strategy") else S.FAILURE
 
 
 @node

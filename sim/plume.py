@@ -103,3 +103,42 @@ class AnalyticPlume:
             d2 = ((x - cx) ** 2 + (y - cy) ** 2) / (2 * b.sigma_xy**2) + (z - b.depth) ** 2 / (2 * b.sigma_z**2)
             total += strength * math.exp(-d2)
         return min(total, 100.0)
+
+
+class ShiftedField:
+    """Any field moved by (``dx``, ``dy``) m and read ``dt`` s later: the benchmark's way of moving
+    a world's origin (the paper moved its model's origin each day) and offsetting its time."""
+
+    def __init__(self, base: PlumeField, dx: float = 0.0, dy: float = 0.0, dt: float = 0.0) -> None:
+        self.base, self.dx, self.dy, self.dt = base, dx, dy, dt
+        self.variable = base.variable
+        src = base.source_xy
+        self.source_xy = None if src is None else (src[0] + dx, src[1] + dy)
+
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+        if isinstance(x, (int, float)) and isinstance(y, (int, float)) and isinstance(t, (int, float)):
+            return self.base.sample(t + self.dt, x - self.dx, y - self.dy, z)
+        return self.base.sample(np.asarray(t, dtype=float) + self.dt, np.asarray(x, dtype=float) - self.dx,
+                                np.asarray(y, dtype=float) - self.dy, z)
+
+    def current(self, t: float, x: float, y: float, z: float) -> tuple[float, float]:
+        fn = getattr(self.base, "current", None)
+        return fn(t + self.dt, x - self.dx, y - self.dy, z) if fn else (0.0, 0.0)
+
+
+class FieldWithDecoys:
+    """A field plus Gaussian decoy patches (``blobs``) that are not the source (NaN stays NaN)."""
+
+    def __init__(self, base: PlumeField, blobs: list[Blob]) -> None:
+        self.base = base
+        self.decoys = AnalyticPlume(blobs, source_xy=(math.nan, math.nan))
+        self.variable = base.variable
+        self.source_xy = base.source_xy
+
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+        v = self.base.sample(t, x, y, z)
+        return np.minimum(v + self.decoys.sample(t, x, y, z), 100.0)
+
+    def current(self, t: float, x: float, y: float, z: float) -> tuple[float, float]:
+        fn = getattr(self.base, "current", None)
+        return fn(t, x, y, z) if fn else (0.0, 0.0)

@@ -18,6 +18,7 @@
   <BehaviorTree ID="NestedSearchMission">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
+      <ChooseStrategy planner="{planner}" strategy="nested"/>
       <Selector name="SafetyThenSearch" memory="false">
         <Sequence name="LinkLoss" memory="false">
           <LinkLost state="{state}" status="{status}"/>

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+from autonomy.search.baselines import LAWNMOWER, MOTH, TRANSIT, ExhaustiveLawnmower, MothTracer, Transit
 from autonomy.search.bins import BinKey, SurveyBins
 from autonomy.search.geometry import Point, Region, spiral_waypoints
 from autonomy.search.params import SearchParams
@@ -22,6 +23,8 @@ from autonomy.search.plans import (DYNAMIC_LAWNMOWER, NESTED_LAWNMOWER, SPIRAL, 
                                    DynamicLawnmower, NestedLawnmower, Observation, Plan,
                                    SpiralWithProfiles, Target)
 from autonomy.search.profile import Profile, plume_height
+
+STRATEGIES = ("nested", "lawnmower", "oracle", "moth")
 
 #: the paper's four quadrants as (along-track, across-track) pattern angles, in push order
 QUADRANTS: tuple[tuple[float, float], ...] = ((90.0, 0.0), (-90.0, 0.0), (-90.0, 180.0), (90.0, 180.0))
@@ -38,14 +41,18 @@ class NestedSearchPlanner:
         self.explored: set[tuple[int, int]] = set()  # level-0 bins flown by dynamic lawnmowers
         self.decisions: list[Decision] = []
         self.outcome: str | None = None  # "localized" | "exhausted"
-        self.final_plan: NestedLawnmower | None = None
+        self.final_plan: NestedLawnmower | ExhaustiveLawnmower | None = None
+        self.truth: tuple[float, float, float] | None = None  # (x, y, depth) of the source, simulation only
         self.survey_depth: float | None = None
         self.completed: list[Plan] = []
         self.detections: list[dict] = []
         self.samples_binned = 0
         #: every observation fed to :meth:`step`, in order: replaying them rebuilds this planner
         #: exactly (bins, visited maxima, plan stack) -- how ``--resume`` restores a mission
-        self.observations: list[tuple[float, float, float, float, float]] = []
+        self.observations: list[tuple[float, ...]] = []
+        self.strategy = "nested"
+        self.start = start
+
         self._t = 0.0
         self._xy: Point = start
         radius = params.spiral_max_radius or self._far_radius(start)
@@ -78,17 +85,17 @@ class NestedSearchPlanner:
         """Feed this tick's observation to the plan on top; return where to go (None when over)."""
         if self.outcome:
             return None
-        self.observations.append((obs.t, obs.x, obs.y, obs.depth, obs.value))
+        self.observations.append((obs.t, obs.x, obs.y, obs.depth, obs.value, *obs.current))
         self._t = obs.t
         self._xy = (obs.x, obs.y)
         top = self.stack[-1]
         if id(top) != self._top_id:
             top.resume(obs)
             self._top_id = id(top)
-        if top.kind != SPIRAL and abs(obs.depth - top.depth) > self.params.depth_tolerance:
+        if top.kind not in (SPIRAL, TRANSIT) and abs(obs.depth - top.depth) > self.params.depth_tolerance:
             # off the survey depth (diving back after a GPS fix, a depth excursion): the position
             # still moves the survey along, the reading is not survey data for sections or bins
-            obs = Observation(obs.t, obs.x, obs.y, obs.depth, math.nan)
+            obs = Observation(obs.t, obs.x, obs.y, obs.depth, math.nan, obs.current)
         top.update(obs, self.log)
         if top.collecting() and obs.value == obs.value:
             self.bins.add_sample(obs.x, obs.y, obs.value)
@@ -149,7 +156,19 @@ class NestedSearchPlanner:
                                                p.min_sections, p.sections_limit, p.speed, self.region))
 
     def _on_complete(self, plan: Plan) -> None:
-        if plan.kind == SPIRAL:
+        if plan.kind in (SPIRAL, TRANSIT):
+            return
+        if plan.kind == LAWNMOWER:
+            self.outcome = "localized"
+            self.final_plan = plan  # type: ignore[assignment]
+            self.log("localized", f"{plan.name} complete; candidate: its strongest bin")
+            return
+        if plan.kind == MOTH:
+            assert isinstance(plan, MothTracer)
+            if plan.declared is not None:
+                self.stack.append(self._final_survey_at(*plan.declared))
+                self.log("refine", f"final survey around the moth's declared source ({plan.declared[0]:.0f}, "
+                         f"{plan.declared[1]:.0f})")
             return
         if plan.kind == NESTED_LAWNMOWER:
             assert isinstance(plan, NestedLawnmower)
@@ -213,10 +232,57 @@ class NestedSearchPlanner:
     def _last_xy(self) -> Point:
         return self._xy
 
-    def replay(self, observations: list[tuple[float, float, float, float, float]]) -> None:
-        """Feed recorded observations (t, x, y, depth, value) again, in order."""
-        for t, x, y, d, v in observations:
-            self.step(Observation(t, x, y, d, v))
+    def replay(self, observations: list[tuple[float, ...]]) -> None:
+        """Feed recorded observations (t, x, y, depth, value[, current east, north]) again, in order."""
+        for o in observations:
+            cur = (o[5], o[6]) if len(o) >= 7 else (math.nan, math.nan)
+            self.step(Observation(o[0], o[1], o[2], o[3], o[4], cur))
+
+    # -- strategies -----------------------------------------------------------------------
+    def default_depth(self) -> float:
+        """Survey depth for strategies that do not measure it: the mission's fixed
+        ``survey_depth``, else the middle of the profile range."""
+        p = self.params
+        return p.survey_depth if p.survey_depth >= 0 else (p.profile_min_depth + p.profile_max_depth) / 2
+
+    def use_strategy(self, strategy: str, truth: tuple[float, float, float] | None = None) -> None:
+        """Replace the plan stack by another strategy's: ``nested`` (the paper's), ``lawnmower``
+        (exhaustive at final_spacing), ``oracle`` (straight to ``truth`` = (x, y, depth), then
+        one final survey), ``moth`` (reactive plume tracing, then one final survey)."""
+        if strategy not in STRATEGIES:
+            raise ValueError(f"unknown strategy {strategy!r}; known: {', '.join(STRATEGIES)}")
+        if self.observations:
+            raise RuntimeError("choose the strategy before the first observation")
+        self.strategy = strategy
+        p = self.params
+        if strategy == "nested":
+            return
+        if strategy == "lawnmower":
+            if self.region is None:
+                raise ValueError("the lawnmower strategy needs an operating region to cover")
+            self.bins = SurveyBins(p.final_spacing, p.grid_origin)
+            self.survey_depth = self.default_depth()
+            self.stack = [ExhaustiveLawnmower(self.region, p.final_spacing, self.survey_depth, p.speed, self.start)]
+        elif strategy == "oracle":
+            if truth is None:
+                raise ValueError("the oracle strategy needs the true source, known only in simulation")
+            x, y, depth = truth
+            self.survey_depth = depth if depth == depth else self.default_depth()
+            final = self._final_survey_at(x, y)
+            self.stack = [final, Transit((x, y), self.survey_depth, p.speed)]
+        else:
+            self.survey_depth = self.default_depth()
+            self.stack = [MothTracer(self.start, self.survey_depth, p.speed, p.plume_t, self.region,
+                                     p.spiral_spacing, p.spiral_max_radius or self._far_radius(self.start))]
+        self._top_id = id(self.stack[-1])
+        self.log("strategy", f"strategy {strategy}: {self.stack[-1].name}")
+
+    def _final_survey_at(self, x: float, y: float) -> NestedLawnmower:
+        """One nested survey at the final resolution around (x, y)."""
+        parent_level = len(self.params.levels()) - 2
+        key = (parent_level, *self.bins.index(parent_level, x, y))
+        self.visited.add(key)
+        return self._nested_for(key)
 
     # ------------------------------------------------------------------------------------
     def candidates(self, n: int = 5) -> list[dict]:
@@ -227,8 +293,9 @@ class NestedSearchPlanner:
         the local maxima of the finest level that holds samples, strongest first.
         """
         if self.final_plan is not None:
-            lvl = self.final_plan.level
-            keys = [k for k in self.final_plan.block if (st := self.bins.get(k)) is not None and st.count >= 2]
+            fp = self.final_plan
+            pool = fp.block if isinstance(fp, NestedLawnmower) else [k for k in self.bins.stats if k[0] == 0]
+            keys = [k for k in pool if (st := self.bins.get(k)) is not None and st.count >= 2]
             keys.sort(key=lambda k: (-self.bins.stats[k].mean, k))
         else:
             keys = []

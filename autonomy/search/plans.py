@@ -30,6 +30,7 @@ class Observation:
     y: float
     depth: float
     value: float
+    current: tuple[float, float] = (math.nan, math.nan)  # measured water current, east/north m/s
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,323 @@
+"""``nestsearch bench``: a Monte Carlo comparison of search strategies on varied worlds.
+
+Each mission index i draws one variation of the base mission from ``seed`` (a
+``numpy.random.SeedSequence`` spawned per index): the world's origin moved (the source shifted),
+a start position south of the source, a time offset into the plume record, the vehicle's seed,
+and sometimes a decoy patch. Every strategy flies the same variations, so the comparison is
+paired, and one seed fixes the whole table. Missions run in local worker processes, or on a Dask
+cluster with ``--scheduler``; each is deterministic, so both give the same rows.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from autonomy.errors import UserError
+
+TREES = Path(__file__).resolve().parent.parent / "trees"
+#: strategies without the mission timeout and energy limit: their full cost is measured
+UNLIMITED = {"lawnmower", "oracle"}
+
+
+@dataclass(frozen=True)
+class Variation:
+    """One mission's draw: source shift (m), start (m), time offset (s), vehicle seed, decoy."""
+
+    index: int
+    seed: int
+    shift: tuple[float, float]
+    start: tuple[float, float]
+    time_offset_s: float
+    decoy: tuple[float, float, float] | None  # x, y, peak as a fraction of the source's
+
+
+def strategy_tree(name: str) -> Path:
+    """``trees/NAME.xml`` (``nested`` is ``nested_search.xml``), or a path to a user's tree."""
+    p = Path(name)
+    if p.suffix == ".xml":
+        if not p.exists():
+            raise UserError(f"--strategies: tree file {p} not found")
+        return p
+    f = TREES / ("nested_search.xml" if name == "nested" else f"{name}.xml")
+    if not f.exists():
+        known = sorted(["nested"] + [t.stem for t in TREES.glob("*.xml") if t.stem != "nested_search"])
+        raise UserError(f"--strategies: unknown strategy {name!r}; known: {', '.join(known)} "
+                        "(or give a tree .xml)")
+    return f
+
+
+def draw_variations(mission: Any, n: int, seed: int, decoy_fraction: float = 0.3) -> list[Variation]:
+    """``n`` variations of ``mission``, the same for the same seed."""
+    src = mission.true_source()
+    if src is None:
+        raise UserError(f"{mission.path}: the benchmark needs a world whose true source is known")
+    xs = [v[0] for v in mission.region.vertices] if mission.region else [src[0] - 750, src[0] + 750]
+    ys = [v[1] for v in mission.region.vertices] if mission.region else [src[1] - 750, src[1] + 750]
+    out = []
+    for i, ss in enumerate(np.random.SeedSequence(seed).spawn(n)):
+        rng = np.random.default_rng(ss)
+        for _ in range(100):  # the moved source and the start stay well inside the region
+            dx, dy = rng.uniform(-200, 200, size=2)
+            sx, sy = src[0] + dx, src[1] + dy
+            start = (sx + rng.uniform(-250, 250), sy - rng.uniform(350, 650))
+            inside = (min(xs) + 150 <= sx <= max(xs) - 150 and min(ys) + 150 <= sy <= max(ys) - 150
+                      and min(xs) + 50 <= start[0] <= max(xs) - 50 and min(ys) + 50 <= start[1])
+            if inside and (mission.region is None or mission.region.contains(*start)):
+                break
+        decoy = None
+        if rng.random() < decoy_fraction:
+            ang = rng.uniform(0, 2 * math.pi)
+            r = rng.uniform(200, 400)
+            decoy = (sx + r * math.cos(ang), sy + r * math.sin(ang), float(rng.uniform(0.4, 0.8)))
+        out.append(Variation(i, int(rng.integers(2**31)), (float(dx), float(dy)),
+                             (float(start[0]), float(start[1])), float(rng.uniform(0, 3 * 3600)), decoy))
+    return out
+
+
+_PLUME_CACHE: dict[str, Any] = {}
+
+
+def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
+    """The base mission with one variation applied (the base plume is loaded once per process)."""
+    from autonomy.config import load_mission
+    from sim.plume import Blob, FieldWithDecoys, ShiftedField
+
+    m = load_mission(mission_path)
+    base = _PLUME_CACHE.get(mission_path)
+    if base is None:
+        base = _PLUME_CACHE[mission_path] = m.plume()
+    field: Any = ShiftedField(base, v.shift[0], v.shift[1], v.time_offset_s)
+    if v.decoy is not None:
+        src = field.source_xy
+        peak = float(np.nanmax(field.sample(0.0, src[0], src[1], np.linspace(m.search.profile_min_depth,
+                                                                            m.search.profile_max_depth, 21))))
+        depth = m.true_source_3d()[2] if m.true_source_3d() else m.search.profile_max_depth / 2
+        field = FieldWithDecoys(field, [Blob(v.decoy[0], v.decoy[1], depth, v.decoy[2] * peak, 50.0, 1.5)])
+    safety = m.safety
+    if unlimited:
+        safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0)
+    return dataclasses.replace(m, seed=v.seed, start=v.start, vent_xy=None, _plume=field, safety=safety)
+
+
+def fly_one(mission_path: str, strategy: str, tree: str, v: Variation, success_radius_m: float) -> dict:
+    """Fly one mission of the benchmark; a crash is a failed row with its error, never an exception."""
+    from autonomy.mission import run_mission
+
+    row: dict = {"index": v.index, "strategy": strategy, "seed": v.seed, "shift_x": round(v.shift[0], 1),
+                 "shift_y": round(v.shift[1], 1), "start_x": round(v.start[0], 1), "start_y": round(v.start[1], 1),
+                 "time_offset_s": round(v.time_offset_s), "decoy": v.decoy is not None}
+    t0 = time.perf_counter()
+    try:
+        m = varied_mission(mission_path, v, strategy in UNLIMITED)
+        s = run_mission(m, tree_path=tree)
+    except Exception as e:  # recorded as a failure; the benchmark goes on
+        row.update({"outcome": "crashed", "success": False, "error": f"{type(e).__name__}: {e}",
+                    "wall_s": round(time.perf_counter() - t0, 3)})
+        return row
+    err = s["error_m"]
+    success = bool(s["outcome"] == "localized" and s["final_survey_contains_vent"]
+                   and err is not None and err <= success_radius_m)
+    timeout = m.safety.timeout_s
+    row.update({
+        "outcome": s["outcome"], "success": success,
+        "success_within_timeout": success and (s["search_time_s"] or math.inf) <= timeout,
+        "contains_vent": s["final_survey_contains_vent"], "error_m": err,
+        "distance_m": s["distance_m"], "sim_time_s": s["sim_time_s"], "search_time_s": s["search_time_s"],
+        "energy_wh": s["energy_used_wh"], "timed_out": s["outcome"] == "timeout", "ticks": s["ticks"],
+        "wall_s": round(time.perf_counter() - t0, 3), "error": None,
+    })
+    return row
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    return round(float(np.percentile(vals, q)), 2) if vals else None
+
+
+def aggregate(rows: list[dict], strategies: list[str]) -> dict:
+    """Figures per strategy and the ratios against the baselines."""
+    out: dict = {}
+    for name in strategies:
+        rs = [r for r in rows if r["strategy"] == name]
+        ok = [r for r in rs if r.get("outcome") != "crashed"]
+        fig = {"missions": len(rs), "success_rate": round(sum(r["success"] for r in rs) / max(1, len(rs)), 4),
+               "success_within_timeout_rate": round(sum(bool(r.get("success_within_timeout")) for r in rs) / max(1, len(rs)), 4),
+               "timeouts": sum(bool(r.get("timed_out")) for r in rs), "crashed": len(rs) - len(ok)}
+        for key, label in (("error_m", "error_m"), ("distance_m", "distance_m"), ("sim_time_s", "sim_time_s"),
+                           ("energy_wh", "energy_wh")):
+            vals = [r.get(key) for r in ok]
+            fig[f"median_{label}"] = _pct(vals, 50)
+            fig[f"p90_{label}"] = _pct(vals, 90)
+        out[name] = fig
+    ratios: dict = {}
+    if "nested" in out:
+        for base in ("oracle", "lawnmower"):
+            if base in out:
+                for key in ("distance_m", "sim_time_s"):
+                    a, b = out["nested"][f"median_{key}"], out[base][f"median_{key}"]
+                    ratios[f"nested/{base} {key}"] = round(a / b, 3) if a and b else None
+    return {"strategies": out, "ratios": ratios}
+
+
+class Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, total: int) -> None:
+        self.total, self.done, self.t0 = total, 0, time.perf_counter()
+
+    def step(self, row: dict) -> None:
+        self.done += 1
+        el = time.perf_counter() - self.t0
+        eta = el / self.done * (self.total - self.done)
+        bar = "#" * int(30 * self.done / self.total)
+        print(f"\r[{bar:<30}] {self.done}/{self.total} missions, {el:.0f} s, eta {eta:.0f} s "
+              f"({row['strategy']} #{row['index']}: {row.get('outcome')})   ", end="", file=sys.stderr, flush=True)
+        if self.done == self.total:
+            print(file=sys.stderr)
+
+
+def run_local(jobs: list[tuple], workers: int, on_row: Callable[[dict], None]) -> list[dict]:
+    """Missions in local worker processes (forked, so the loaded plume is shared)."""
+    import multiprocessing as mp
+
+    rows = []
+    if workers <= 1:
+        for j in jobs:
+            rows.append(fly_one(*j))
+            on_row(rows[-1])
+        return rows
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(fly_one, *j) for j in jobs]
+        for f in as_completed(futures):
+            rows.append(f.result())
+            on_row(rows[-1])
+    return rows
+
+
+def connect_scheduler(address: str) -> Any:
+    """A Dask client for ``tcp://HOST:PORT``; UserError when it cannot be reached."""
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise UserError("--scheduler needs dask.distributed: pip install 'nestsearch[cluster]'") from None
+    try:
+        return Client(address, timeout="5s")
+    except (OSError, TimeoutError, ValueError) as e:
+        raise UserError(f"--scheduler {address}: cannot reach the Dask scheduler ({e})") from None
+
+
+def run_dask(client: Any, jobs: list[tuple], on_row: Callable[[dict], None]) -> list[dict]:
+    """The same missions on a Dask cluster."""
+    from dask.distributed import as_completed as dask_completed
+
+    futures = [client.submit(fly_one, *j, pure=False) for j in jobs]
+    rows = []
+    for f in dask_completed(futures):
+        rows.append(f.result())
+        on_row(rows[-1])
+    return rows
+
+
+def format_table(result: dict) -> str:
+    """The figures per strategy as a Markdown table, ratios below."""
+    head = ("| strategy | missions | success | success in 3.5 h | median error m | p90 error m | median distance km "
+            "| p90 distance km | median time h | p90 time h | median energy Wh | timeouts | crashed |")
+    lines = [head, "|" + "---|" * 13]
+    for name, f in result["strategies"].items():
+        def km(v): return "-" if v is None else f"{v / 1000:.1f}"
+        def h(v): return "-" if v is None else f"{v / 3600:.2f}"
+        def m(v): return "-" if v is None else f"{v:.1f}"
+        lines.append(f"| {name} | {f['missions']} | {f['success_rate']:.0%} | {f['success_within_timeout_rate']:.0%} | "
+                     f"{m(f['median_error_m'])} | {m(f['p90_error_m'])} | {km(f['median_distance_m'])} | "
+                     f"{km(f['p90_distance_m'])} | {h(f['median_sim_time_s'])} | {h(f['p90_sim_time_s'])} | "
+                     f"{m(f['median_energy_wh'])} | {f['timeouts']} | {f['crashed']} |")
+    if result["ratios"]:
+        lines.append("")
+        lines.append("ratios of medians: " + ", ".join(f"{k} = {v}" for k, v in result["ratios"].items()))
+    return "\n".join(lines)
+
+
+def bench(mission_path: str | None, strategies: list[str], missions: int, seed: int, json_path: str | None,
+          csv_path: str | None, plot_path: str | None, scheduler: str | None, workers: int | None,
+          success_radius_m: float | None = None, decoy_fraction: float = 0.3) -> dict:
+    """Run the benchmark and write what was asked for; returns the JSON-shaped result."""
+    from autonomy.config import DEFAULT_MISSION, load_mission
+
+    if missions < 1:
+        raise UserError(f"--missions must be at least 1, got {missions}")
+    mission_path = str(mission_path or DEFAULT_MISSION)
+    mission = load_mission(mission_path)   # a world that fails to load fails here, before any mission
+    mission.plume()
+    trees = {s: str(strategy_tree(s)) for s in strategies}
+    for path in (json_path, csv_path, plot_path):
+        if path and not Path(path).resolve().parent.exists():
+            raise UserError(f"{path}: folder does not exist")
+    client = connect_scheduler(scheduler) if scheduler else None
+    radius = success_radius_m or 2 * mission.search.final_spacing
+    variations = draw_variations(mission, missions, seed, decoy_fraction)
+    jobs = [(mission_path, s, trees[s], v, radius) for s in strategies for v in variations]
+    progress = Progress(len(jobs))
+    t0 = time.perf_counter()
+    if client is not None:
+        rows = run_dask(client, jobs, progress.step)
+    else:
+        rows = run_local(jobs, workers or os.cpu_count() or 1, progress.step)
+    wall = time.perf_counter() - t0
+    rows.sort(key=lambda r: (strategies.index(r["strategy"]), r["index"]))
+    result = aggregate(rows, strategies)
+    result.update({"mission": mission_path, "seed": seed, "missions_per_strategy": missions,
+                   "success_radius_m": radius, "wall_time_s": round(wall, 1),
+                   "missions_per_minute": round(len(rows) / wall * 60, 1), "missions": rows})
+    print(format_table(result))
+    print(f"{len(rows)} missions in {wall:.0f} s ({result['missions_per_minute']:.0f} missions/min)")
+    if json_path:
+        Path(json_path).write_text(json.dumps(result, indent=2))
+    if csv_path:
+        keys = sorted({k for r in rows for k in r})
+        with open(csv_path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+    if plot_path:
+        plot_bench(result, plot_path)
+    return result
+
+
+def plot_bench(result: dict, path: str) -> None:
+    """Box plots of distance, time and error per strategy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(result["strategies"])
+    rows = result["missions"]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2))
+    for ax, (key, label, scale) in zip(axes, (("distance_m", "distance flown (km)", 1e-3),
+                                              ("sim_time_s", "mission time (h)", 1 / 3600),
+                                              ("error_m", "localization error (m)", 1.0))):
+        data = [[r[key] * scale for r in rows if r["strategy"] == n and r.get(key) is not None] for n in names]
+        ax.boxplot(data, tick_labels=names, showfliers=True)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[1].axhline(3.5, color="tab:red", lw=1, ls="--", label="3.5 h timeout")
+    axes[1].legend(loc="upper left", fontsize=8)
+    fig.suptitle(f"nestsearch bench: {result['missions_per_strategy']} missions per strategy, seed {result['seed']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+

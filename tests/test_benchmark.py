@@ -1,0 +1,133 @@
+"""The Monte Carlo benchmark and its baseline strategies."""
+
+import dataclasses
+import json
+import math
+
+import pytest
+
+from autonomy import benchmark
+from autonomy.benchmark import aggregate, bench, draw_variations, fly_one, strategy_tree
+from autonomy.config import load_mission
+from autonomy.errors import UserError
+from autonomy.mission import run_mission
+from autonomy.search.baselines import ExhaustiveLawnmower, MothTracer
+from autonomy.search.geometry import Region
+from autonomy.search.plans import Observation
+
+
+def test_variations_are_fixed_by_the_seed_and_stay_inside_the_region():
+    m = load_mission()
+    a = draw_variations(m, 12, seed=5)
+    b = draw_variations(m, 12, seed=5)
+    c = draw_variations(m, 12, seed=6)
+    assert a == b and a != c
+    src = m.true_source()
+    for v in a:
+        assert m.region.contains(*v.start)
+        assert abs(v.shift[0]) <= 200 and abs(v.shift[1]) <= 200
+        assert v.start[1] < src[1] + v.shift[1]  # the vehicle starts south of the source
+    assert any(v.decoy for v in a) and not all(v.decoy for v in a)
+
+
+def test_oracle_flies_straight_to_the_source_then_one_final_survey():
+    s = run_mission(load_mission(), tree_path=strategy_tree("oracle"))
+    assert s["outcome"] == "localized" and s["final_survey_contains_vent"]
+    kinds = [d["kind"] for d in s["decisions"]]
+    assert kinds[:2] == ["strategy", "transit_done"] and kinds.count("survey_end") == 1
+    nested = run_mission(load_mission())
+    assert s["distance_m"] < nested["distance_m"] / 2
+
+
+def test_exhaustive_lawnmower_covers_the_region_at_final_spacing():
+    region = Region(((0, 0), (300, 0), (300, 200), (0, 200)))
+    lm = ExhaustiveLawnmower(region, 25.0, 3.0, 1.3, (150.0, 0.0), margin_m=10.0)
+    ys = sorted(a[1] for a, b in lm.legs)
+    assert ys == pytest.approx([12.5 + 25 * k for k in range(8)])
+    assert all(min(a[0], b[0]) >= 10 - 1e-9 and max(a[0], b[0]) <= 290 + 1e-9 for a, b in lm.legs)
+    dirs = [b[0] - a[0] for a, b in lm.legs]
+    assert all(d1 * d2 < 0 for d1, d2 in zip(dirs, dirs[1:]))
+
+
+def test_moth_surges_up_current_on_contact_and_declares_where_contact_keeps_ending():
+    logs = []
+    moth = MothTracer((0.0, 0.0), 3.0, 1.3, 10.0, None, 200.0, 500.0, lost_after_s=5.0,
+                      declare_after=2, declare_radius_m=30.0)
+    log = lambda *a: logs.append(a)
+    current = (0.0, -0.3)  # flowing south: up-current is north
+    moth.update(Observation(0.0, 0.0, 0.0, 3.0, 20.0, current), log)
+    assert moth.phase == "surge"
+    assert moth.target().b[1] > 50.0 and abs(moth.target().b[0]) < 1e-6
+    for k in range(2):  # contact lost twice at the same place
+        moth.update(Observation(10.0 + 20 * k, 0.0, 100.0, 3.0, 20.0, current), log)
+        moth.update(Observation(16.0 + 20 * k, 0.0, 110.0, 3.0, 1.0, current), log)
+    assert moth.done and moth.declared == pytest.approx((0.0, 100.0))
+    assert logs[-1][0] == "moth_declare"
+
+
+def test_a_crashing_mission_is_a_failed_row_and_the_rest_completes(monkeypatch):
+    real = benchmark.varied_mission
+
+    def sometimes(path, v, unlimited):
+        if v.index == 1:
+            raise RuntimeError("simulated crash")
+        return real(path, v, unlimited)
+
+    monkeypatch.setattr(benchmark, "varied_mission", sometimes)
+    m = load_mission()
+    vs = draw_variations(m, 3, seed=2)
+    rows = [fly_one(str(m.path), "oracle", str(strategy_tree("oracle")), v, 50.0) for v in vs]
+    assert [r["outcome"] == "crashed" for r in rows] == [False, True, False]
+    assert "simulated crash" in rows[1]["error"]
+    agg = aggregate(rows, ["oracle"])["strategies"]["oracle"]
+    assert agg["crashed"] == 1 and agg["missions"] == 3 and agg["success_rate"] == pytest.approx(2 / 3, abs=1e-3)
+
+
+def test_bench_writes_json_and_csv_with_the_documented_shape(tmp_path):
+    js, cv = tmp_path / "b.json", tmp_path / "b.csv"
+    res = bench(None, ["oracle", "nested"], 2, 11, str(js), str(cv), None, None, workers=2)
+    data = json.loads(js.read_text())
+    for name in ("oracle", "nested"):
+        f = data["strategies"][name]
+        for key in ("missions", "success_rate", "median_error_m", "median_distance_m", "median_sim_time_s",
+                    "p90_error_m", "p90_distance_m", "p90_sim_time_s", "median_energy_wh", "timeouts"):
+            assert key in f
+        assert f["missions"] == 2
+    assert len(data["missions"]) == 4
+    assert "nested/oracle distance_m" in data["ratios"] and data["ratios"]["nested/oracle distance_m"] > 1
+    assert cv.read_text().count("\n") == 5
+    # the same seed gives the same table
+    again = bench(None, ["oracle", "nested"], 2, 11, None, None, None, None, workers=1)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    assert strip(again["missions"]) == strip(res["missions"])
+
+
+def test_the_same_missions_on_a_dask_cluster_give_the_same_rows():
+    distributed = pytest.importorskip("dask.distributed")
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None)
+    try:
+        remote = bench(None, ["oracle"], 2, 4, None, None, None, cluster.scheduler_address, None)
+    finally:
+        cluster.close()
+    local = bench(None, ["oracle"], 2, 4, None, None, None, None, workers=1)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    assert strip(remote["missions"]) == strip(local["missions"])
+
+
+@pytest.mark.parametrize("kwargs,expected", [
+    ({"strategies": ["nested", "teleport"]}, "unknown strategy 'teleport'"),
+    ({"scheduler": "tcp://127.0.0.1:9"}, "cannot reach the Dask scheduler"),
+    ({"mission_path": "/nonexistent/world.toml"}, "mission file not found"),
+    ({"missions": 0}, "--missions must be at least 1"),
+])
+def test_bad_benchmark_input_fails_before_any_mission(kwargs, expected, monkeypatch):
+    flown = []
+    monkeypatch.setattr(benchmark, "fly_one", lambda *a: flown.append(a))
+    args = dict(mission_path=None, strategies=["nested"], missions=2, seed=1, json_path=None, csv_path=None,
+                plot_path=None, scheduler=None, workers=1)
+    args.update(kwargs)
+    with pytest.raises(UserError) as e:
+        bench(**args)
+    assert expected in str(e.value)
+    assert not flown
