@@ -253,7 +253,7 @@ def format_table(result: dict) -> str:
 
 def bench(mission_path: str | None, strategies: list[str], missions: int, seed: int, json_path: str | None,
           csv_path: str | None, plot_path: str | None, scheduler: str | None, workers: int | None,
-          success_radius_m: float | None = None, decoy_fraction: float = 0.3) -> dict:
+          success_radius_m: float | None = None, decoy_fraction: float = 0.3, quiet: bool = False) -> dict:
     """Run the benchmark and write what was asked for; returns the JSON-shaped result."""
     from autonomy.config import DEFAULT_MISSION, load_mission
 
@@ -270,20 +270,22 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
     radius = success_radius_m or 2 * mission.search.final_spacing
     variations = draw_variations(mission, missions, seed, decoy_fraction)
     jobs = [(mission_path, s, trees[s], v, radius) for s in strategies for v in variations]
-    progress = Progress(len(jobs))
+    progress = Progress(len(jobs)) if not quiet else None
+    on_row = progress.step if progress else (lambda row: None)
     t0 = time.perf_counter()
     if client is not None:
-        rows = run_dask(client, jobs, progress.step)
+        rows = run_dask(client, jobs, on_row)
     else:
-        rows = run_local(jobs, workers or os.cpu_count() or 1, progress.step)
+        rows = run_local(jobs, workers or os.cpu_count() or 1, on_row)
     wall = time.perf_counter() - t0
     rows.sort(key=lambda r: (strategies.index(r["strategy"]), r["index"]))
     result = aggregate(rows, strategies)
     result.update({"mission": mission_path, "seed": seed, "missions_per_strategy": missions,
                    "success_radius_m": radius, "wall_time_s": round(wall, 1),
                    "missions_per_minute": round(len(rows) / wall * 60, 1), "missions": rows})
-    print(format_table(result))
-    print(f"{len(rows)} missions in {wall:.0f} s ({result['missions_per_minute']:.0f} missions/min)")
+    if not quiet:
+        print(format_table(result))
+        print(f"{len(rows)} missions in {wall:.0f} s ({result['missions_per_minute']:.0f} missions/min)")
     if json_path:
         Path(json_path).write_text(json.dumps(result, indent=2))
     if csv_path:

@@ -26,6 +26,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--summary", metavar="PATH.json", help="write the summary JSON here")
     r.add_argument("--vehicle", default="sim", help="sim (default), iver2+tcp://HOST:PORT, "
                    "iver2+serial:///dev/ttyUSB0?baud=19200, mavlink+udpin://127.0.0.1:14550")
+    r.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file (MAVLink links)")
+    r.add_argument("--system-id", type=int, default=1, help="MAVLink system id to obey (default 1)")
+    r.add_argument("--component-id", type=int, default=1, help="MAVLink component id to obey (default 1)")
     r.add_argument("--rrd", metavar="PATH", help="save a rerun recording")
     r.add_argument("--spawn", action="store_true", help="stream to a native rerun viewer")
     r.add_argument("--connect", metavar="URL", help="stream to a running rerun viewer (gRPC URL)")
@@ -174,7 +177,9 @@ def _run(args: argparse.Namespace) -> int:
 
         vehicle = open_vehicle(args.vehicle, frame=mission.frame,
                                plume=mission.plume() if mission.sensor == "model" else None,
-                               sensor=mission.sensor, stale_after_s=mission.safety.link_stale_s)
+                               sensor=mission.sensor, stale_after_s=mission.safety.link_stale_s,
+                               signing_key=Path(args.signing_key) if args.signing_key else None,
+                               system_id=args.system_id, component_id=args.component_id)
     else:
         mission.plume()  # a bad plume file is the user's mistake: say so before flying
     from autonomy.mission import Recorders, prepare, resume

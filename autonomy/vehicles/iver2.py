@@ -271,14 +271,13 @@ class Iver2Vehicle:
             target = None
             limit = start + self.first_data_wall_s
         else:
-            target = self._tick_t + period_s
+            target = self._returned_t + period_s
             limit = start + max(self.min_silence_wall_s, min(2.0 * self.clock.wall_seconds(period_s),
                                                              2.0 * period_s + 1.0))
         prev_t = self._returned_t
-        tolerance = min(0.5 * period_s, 0.25)
+        tolerance = min(0.1 * period_s, 0.1)
         while True:
             now = wall_clock()
-            self._service(now, target)
             if self._have_position and self._last_heard_t > prev_t and (
                     self._last_heard_t >= target - tolerance if target is not None
                     else self._replies >= PRIME_REPLIES):
@@ -290,9 +289,9 @@ class Iver2Vehicle:
                 else:
                     t = self.clock.now(now) if target is None else max(target, self.clock.now(now))
                 break
+            self._service(now, target)
             self._pump(min(limit - now, self._next_service_in(now, target), 0.05))
-        # keep the nominal grid unless the vehicle ran well ahead of it (then re-base)
-        self._tick_t = t if target is None or abs(t - target) > 0.5 * period_s else target
+        self._tick_t = t
         self._returned_t = t
         return self._state(t, prev_t)
 

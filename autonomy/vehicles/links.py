@@ -60,26 +60,23 @@ class VehicleClock:
         self._samples: deque[tuple[float, float]] = deque()
 
     def observe(self, stamp: float, wall: float) -> float:
-        """Record a vehicle stamp (s) received at ``wall`` (s); return its mission time."""
+        """Record a vehicle stamp (s) received at ``wall`` (s); return mission time at ``wall``."""
         if self._offset is None:
             base = self.now(wall) if self._anchor_t is not None else 0.0
             self._offset = base - stamp
-        mission = stamp + self._offset
-        if mission < self._last_out - 1.0:  # the vehicle clock went back: re-base
-            self._offset += self._last_out - mission
-            mission = self._last_out
+        elif self._samples and stamp < self._samples[-1][1] - 1.0:  # vehicle clock went back
+            self._offset = self._last_out - stamp
             self._samples.clear()
-        mission = max(mission, self._last_out)
         self._samples.append((wall, stamp))
         while len(self._samples) > 2 and wall - self._samples[0][0] > self.window_wall_s:
             self._samples.popleft()
         w0, s0 = self._samples[0]
-        if wall - w0 >= 0.1 and stamp > s0:
+        if wall - w0 >= 0.02 and stamp > s0:
             self.rate = min(1e5, max(0.01, (stamp - s0) / (wall - w0)))
-        self._anchor_t, self._anchor_wall = mission, wall
-        self._last_out = mission
+        # the anchor is the vehicle's word; only the output is held monotonic
+        self._anchor_t, self._anchor_wall = stamp + self._offset, wall
         self.stamps_seen += 1
-        return mission
+        return self.now(wall)
 
     def now(self, wall: float) -> float:
         """Estimated mission time (s) at wall time ``wall``."""

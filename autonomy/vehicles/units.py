@@ -14,6 +14,12 @@ MPS_PER_KNOT = 1852.0 / 3600.0  # 0.514444... m/s
 TWO_PI = 2.0 * math.pi
 
 
+def wrap_heading(radians: float) -> float:
+    """Any angle (rad) as a compass heading in [0, 2 pi) (a tiny negative angle gives 0, not 2 pi)."""
+    wrapped = radians % TWO_PI
+    return 0.0 if wrapped >= TWO_PI else wrapped
+
+
 def feet_to_metres(feet: float) -> float:
     """Feet -> metres."""
     return feet * METRES_PER_FOOT
@@ -36,7 +42,7 @@ def mps_to_knots(mps: float) -> float:
 
 def heading_deg_to_rad(degrees: float) -> float:
     """Heading in degrees clockwise from north -> compass radians in [0, 2 pi)."""
-    return math.radians(degrees) % TWO_PI
+    return wrap_heading(math.radians(degrees))
 
 
 def heading_rad_to_deg(radians: float) -> float:
@@ -77,7 +83,7 @@ def cms_to_mps(cms: float) -> float:
 
 def cdeg_to_rad(cdeg: float) -> float:
     """MAVLink heading in centidegrees -> compass radians in [0, 2 pi)."""
-    return math.radians(cdeg / 100.0) % TWO_PI
+    return wrap_heading(math.radians(cdeg / 100.0))
 
 
 def rad_to_cdeg(radians: float) -> int:

@@ -1,0 +1,523 @@
+"""The Iver2 backseat driver against the frontseat emulator, over TCP and a pseudo-terminal."""
+
+from __future__ import annotations
+
+import math
+import random
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from autonomy.errors import UserError
+from autonomy.geo import LocalFrame
+from autonomy.vehicles import nmea
+from autonomy.vehicles.base import DesiredCourse, VehicleInterface
+from autonomy.vehicles.iver2 import Iver2Vehicle, TcpByteLink
+from autonomy.vehicles.links import ModelSensor, VehicleClock, open_vehicle
+from sim.frontseat_iver2 import FrontseatRules, Iver2Frontseat
+from sim.plume import AnalyticPlume, Blob
+from sim.vehicle import SimVehicle
+
+FRAME = LocalFrame(38.70, -76.54)
+START = (750.0, 300.0)
+WARP = 100.0
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def emulator(transport: str = "tcp", warp: float = WARP, **kw) -> Iver2Frontseat:
+    plume = kw.pop("plume", None)
+    return Iver2Frontseat(SimVehicle(None, START, seed=3), frame=FRAME, time_warp=warp,
+                          transport=transport, plume=plume, **kw).start()
+
+
+@pytest.fixture
+def link():
+    """A running TCP emulator and a driver (vehicle sensor) connected to it."""
+    em = emulator(rules=FrontseatRules(max_depth_m=20.0, park_time_s=20.0))
+    # OMS timeout 15 s: 150 ms of wall time at 100x, slack for a busy machine
+    drv = open_vehicle(em.url + "?oms_timeout=15", frame=FRAME, plume=None, sensor="vehicle")
+    yield em, drv
+    drv.close()
+    em.stop()
+
+
+def tick_until(drv: VehicleInterface, predicate, max_ticks: int = 400, period: float = 1.0, course=None):
+    """Tick (re-sending ``course`` each tick) until ``predicate(state)``; return that state."""
+    for _ in range(max_ticks):
+        state = drv.wait_for_tick(period)
+        if predicate(state):
+            return state
+        if course is not None:
+            drv.command(course)
+    raise AssertionError(f"condition not met in {max_ticks} ticks; last state {state}")
+
+
+def wait_wall(predicate, timeout_s: float = 5.0) -> None:
+    end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError("condition not met in time")
+        time.sleep(0.005)
+
+
+# -- state, clock, commands ----------------------------------------------------------------------
+def test_state_comes_from_the_frontseat_and_time_from_its_clock():
+    warp = 25.0  # slow enough that a busy machine still turns each tick around in time
+    em = emulator(warp=warp)
+    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        first = drv.wait_for_tick(1.0)
+        assert math.hypot(first.x - START[0], first.y - START[1]) < 1.0
+        assert first.depth == pytest.approx(0.0, abs=0.05) and first.accepts_commands
+        assert first.battery_capacity_wh == pytest.approx(580.0, rel=0.02)
+        assert first.state_age_s < 1.0 and first.faults == ()
+        fixed = tick_until(drv, lambda s: s.gps_fix, max_ticks=40)  # GPS at the surface, after a delay
+        assert fixed.gps_fix_age_s <= 1.5
+        em_t0, wall0 = em.time_s, time.monotonic()
+        times = [fixed.time_s] + [drv.wait_for_tick(1.0).time_s for _ in range(30)]
+        wall = time.monotonic() - wall0
+    finally:
+        drv.close()
+        em.stop()
+    steps = sorted(b - a for a, b in zip(times, times[1:]))
+    assert steps[0] >= 0.9  # never less than the period (less a 10 % tolerance)
+    assert steps[len(steps) // 2] == pytest.approx(1.0, abs=0.3)
+    # the autonomy follows the vehicle's (time-warped) clock, not the wall clock
+    assert (times[-1] - times[0]) / wall > warp / 4
+    assert abs((em.time_s - em_t0) - (times[-1] - times[0])) < 3.0
+
+
+def test_a_course_reaches_the_frontseat_as_oms_in_its_units_and_is_kept_alive(link):
+    em, drv = link
+    drv.wait_for_tick(1.0)
+    course = DesiredCourse(heading=math.radians(123.4), depth=4.0, speed=1.2)
+    drv.command(course)
+    wait_wall(lambda: em.mode == "A", 2.0)
+    got = em._oms_course
+    assert math.degrees(got.heading) == pytest.approx(123.4, abs=0.05)
+    assert got.depth == pytest.approx(4.0, abs=0.02)   # 13.1 ft
+    assert got.speed == pytest.approx(1.2, abs=0.03)   # 2.3 kn
+    oms_before = em.stats["oms"]
+    state = tick_until(drv, lambda s: s.time_s > 200.0)  # no more command() calls: the driver refreshes
+    assert em.mode == "A" and em.stats["handovers"] == 0
+    assert em.stats["oms"] - oms_before >= (state.time_s - 20.0) / 5.0 * 0.8  # every third of 15 s
+    assert math.degrees(state.heading) == pytest.approx(123.4, abs=1.0)
+    assert state.depth == pytest.approx(4.0, abs=0.5) and state.speed == pytest.approx(1.2, abs=0.1)
+    assert not state.gps_fix and state.gps_fix_age_s > 60.0
+
+
+def test_when_oms_stop_the_frontseat_parks_then_resumes_its_own_mission(link):
+    em, drv = link
+    drv.wait_for_tick(1.0)
+    drv.command(DesiredCourse(math.radians(90.0), 2.0, 1.3))
+    wait_wall(lambda: em.mode == "A", 2.0)
+    # the backseat stops talking: the OMS timeout (15 s of vehicle time) hands control back
+    wait_wall(lambda: em.mode == "P", 2.0)
+    assert em.stats["handovers"] == 1
+    parked = drv.wait_for_tick(1.0)
+    assert not parked.accepts_commands
+    drv.command(DesiredCourse(math.radians(90.0), 2.5, 1.3))
+    refused = tick_until(drv, lambda s: "ack_error_26" in s.faults, max_ticks=10)
+    assert drv.link_status.rejected_commands >= 1 and not refused.accepts_commands
+    # after the park the frontseat runs its own mission (W), which takes backseat commands again
+    # (the driver's refreshed OMS is then accepted at once: W -> A)
+    resumed = tick_until(drv, lambda s: s.accepts_commands, max_ticks=60)
+    assert resumed.time_s - parked.time_s >= 15.0 and em.mode in ("W", "A")
+    drv.command(DesiredCourse(math.radians(180.0), 2.0, 1.0))
+    ok = tick_until(drv, lambda s: em.mode == "A" and "ack_error_26" not in s.faults, max_ticks=10)
+    assert ok.accepts_commands
+
+
+def test_frontseat_safety_rules_refuse_with_ack_26_and_report_their_error():
+    em = emulator(rules=FrontseatRules(max_depth_m=5.0, time_limit_s=60.0))
+    drv = open_vehicle(em.url + "?oms_timeout=15", frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        drv.wait_for_tick(1.0)
+        drv.command(DesiredCourse(0.0, depth=8.0, speed=1.0))  # deeper than the frontseat allows
+        s = tick_until(drv, lambda s: "ack_error_26" in s.faults, max_ticks=10)
+        assert em.mode == "W" and em._oms_course is None and s.accepts_commands
+        drv.command(DesiredCourse(0.0, depth=3.0, speed=1.0))
+        tick_until(drv, lambda s: "ack_error_26" not in s.faults and em.mode == "A", max_ticks=10)
+        # the mission time limit aborts: the error code shows and commands stop being taken
+        s = tick_until(drv, lambda s: "frontseat_error_Stl" in s.faults, max_ticks=200,
+                       course=DesiredCourse(0.0, 3.0, 1.0))
+        assert em.mode == "S" and not s.accepts_commands and s.time_s >= 55.0
+    finally:
+        drv.close()
+        em.stop()
+
+
+# -- link faults ----------------------------------------------------------------------------------
+def test_a_silent_frontseat_goes_stale_without_blocking_the_tick(link):
+    em, drv = link
+    drv.wait_for_tick(1.0)
+    tick_until(drv, lambda s: s.time_s > 5.0)
+    em.silent = True
+    ages, times = [], []
+    for _ in range(8):
+        w = time.monotonic()
+        s = drv.wait_for_tick(1.0)
+        assert time.monotonic() - w < 1.0  # bounded wall wait, never stuck
+        ages.append(s.state_age_s)
+        times.append(s.time_s)
+    assert all(b > a for a, b in zip(ages, ages[1:])) and all(b > a for a, b in zip(times, times[1:]))
+    assert ages[-1] > 10.0 and "link_stale" in s.faults and not s.accepts_commands
+    em.silent = False
+    back = tick_until(drv, lambda s: s.state_age_s < 1.0, max_ticks=20)
+    assert "link_stale" not in back.faults and back.accepts_commands
+
+
+def test_bad_checksums_garbled_and_partial_lines_are_dropped_and_counted(link):
+    em, drv = link
+    good = drv.wait_for_tick(1.0)
+    bogus = nmea.build_osi(mode="S", lat=38.71, lon=-76.53, speed_kn=0.0)
+    bad_checksum = bogus[:-4] + (b"00" if not bogus[-4:-2] == b"00" else b"01") + b"\r\n"
+    garbled = nmea.frame("OSI,8080808080,W,1,abc,def,2.5")
+    em.inject(b"\x00\xff noise " + bad_checksum + garbled + b"$OSI,80808080,S,1,38.71" + b"$GPRMC,1200")
+    s = tick_until(drv, lambda s: drv.link_status.checksum_errors >= 1 and drv.link_status.garbled >= 2,
+                   max_ticks=20)
+    assert s.accepts_commands  # the bogus "S" never took effect
+    assert math.hypot(s.x - good.x, s.y - good.y) < 5.0  # nor did the bogus position (~1 km away)
+    assert drv.link_status.extra["noise_bytes"] >= 7
+    assert s.state_age_s < 2.0
+
+
+def test_a_flood_of_garbage_does_not_stall_the_tick():
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    stop = threading.Event()
+
+    def flood():
+        conn, _ = server.accept()
+        rng = random.Random(5)
+        chunk = rng.randbytes(65536)
+        with conn:
+            while not stop.is_set():
+                try:
+                    conn.sendall(chunk)
+                except OSError:
+                    return
+
+    th = threading.Thread(target=flood, daemon=True)
+    th.start()
+    link = TcpByteLink.connect("test", "127.0.0.1", server.getsockname()[1])
+    drv = Iver2Vehicle(link, frame=FRAME, first_data_wall_s=0.5)
+    try:
+        w = time.monotonic()
+        first = drv.wait_for_tick(1.0)
+        assert time.monotonic() - w < 1.0
+        w = time.monotonic()
+        for _ in range(4):
+            s = drv.wait_for_tick(0.25)
+        assert time.monotonic() - w < 3.0  # each tick gives up after its wall limit
+        noise, garbled = drv.link_status.extra["noise_bytes"], drv.link_status.garbled
+        print(f"garbage flood: {noise / 1e6:.0f} MB of noise and {garbled} garbled lines "
+              f"absorbed in {time.monotonic() - w:.1f} s of ticks")
+        assert noise > 1_000_000 and garbled > 0 and math.isnan(s.x) and s.state_age_s == math.inf
+        assert first.time_s < s.time_s
+    finally:
+        stop.set()
+        drv.close()
+        server.close()
+
+
+class _NullLink:
+    def fileno(self) -> int:
+        raise OSError("offline")
+
+    def read_available(self) -> bytes:
+        return b""
+
+    def write(self, data: bytes) -> int:
+        return len(data)
+
+    def reopen(self) -> bool:
+        return False
+
+    def close(self) -> None:
+        pass
+
+
+def _frontseat_stream(n: int = 5) -> bytes:
+    out = b""
+    for i in range(n):
+        out += nmea.build_ack(8, 0, 0)
+        out += nmea.build_gprmc(1559743200.0 + i, lat=38.7, lon=-76.54, valid=True)
+        out += nmea.build_compass(100.0 + i, 0.0, 0.0, 20.0, 3.0 + i)
+        out += nmea.build_osi(mode="A", lat=38.701 + i * 1e-4, lon=-76.539, speed_kn=2.5, true_heading_deg=111.0 + i,
+                              depth_ft=3.0 + i, declination_deg=-11.0)
+        out += nmea.build_opi(90, 520.0, 60.0, 16.0, 3.7, 500)
+        out += nmea.build_sensor_value("PLUME", 7.5 + i)
+    return out
+
+
+def _offline_state(drv: Iver2Vehicle):
+    return drv._state(drv.clock.now(0.0), -math.inf)
+
+
+def test_byte_by_byte_delivery_gives_the_same_state_as_whole_sentences():
+    stream = _frontseat_stream()
+    a, b = Iver2Vehicle(_NullLink(), frame=FRAME), Iver2Vehicle(_NullLink(), frame=FRAME)
+    a.handle_bytes(stream, wall=0.0)
+    for i in range(len(stream)):
+        b.handle_bytes(stream[i:i + 1], wall=0.0)
+    sa, sb = _offline_state(a), _offline_state(b)
+    assert sa == sb
+    assert a.link_status.sentences_ok == 30 and a.link_status.checksum_errors == 0
+    assert math.degrees(sa.heading) == pytest.approx(115.0) and sa.depth == pytest.approx(7.0 * 0.3048)
+    assert sa.speed == pytest.approx(2.5 * 0.514444, abs=1e-5) and sa.reading == 11.5
+    x, y = FRAME.to_local(38.7014, -76.539)
+    assert (sa.x, sa.y) == pytest.approx((float(x), float(y)))
+    assert sa.battery_wh == 520.0 and sa.battery_capacity_wh == pytest.approx(577.78, abs=0.01)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.binary(max_size=400), st.lists(st.tuples(st.integers(0, 5000), st.integers(0, 255)), max_size=30),
+       st.integers(1, 64))
+def test_random_and_mutated_streams_never_raise_out_of_the_driver(junk, edits, chunk):
+    stream = bytearray(_frontseat_stream(3))
+    for pos, byte in edits:
+        stream[pos % len(stream)] = byte
+    data = junk + bytes(stream) + junk
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    for i in range(0, len(data), chunk):
+        drv.handle_bytes(data[i:i + chunk], wall=i * 1e-4)
+    s = _offline_state(drv)
+    assert math.isnan(s.x) or math.isfinite(s.x)
+    assert s.time_s >= 0.0
+
+
+def test_vehicle_clock_measures_the_time_warp_and_never_runs_backwards():
+    clock = VehicleClock()
+    outs = [clock.observe(1000.0 + 50.0 * i, wall=0.01 * i) for i in range(50)]
+    assert clock.rate == pytest.approx(5000.0, rel=1e-6) and outs[0] == 0.0
+    assert clock.now(0.495) == pytest.approx(2475.0)
+    # a clock reset (vehicle reboot) is re-based: mission time carries on
+    after = clock.observe(3.0, wall=0.5)
+    assert after >= outs[-1] and clock.observe(53.0, wall=0.51) > after
+
+
+# -- the serial path, sensors, bad input ------------------------------------------------------------
+def test_the_serial_path_over_a_pseudo_terminal():
+    em = emulator("pty")
+    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        assert em.url.startswith("iver2+serial:///dev/")
+        s = drv.wait_for_tick(1.0)
+        assert math.hypot(s.x - START[0], s.y - START[1]) < 1.0 and s.accepts_commands
+        drv.command(DesiredCourse(math.radians(45.0), 1.5, 1.0))
+        s = tick_until(drv, lambda s: s.depth > 1.0 and em.mode == "A", max_ticks=100)
+        assert drv.link_status.checksum_errors == 0 and drv.link_status.sentences_ok > 20
+    finally:
+        drv.close()
+        em.stop()
+
+
+PLUME = AnalyticPlume([Blob(x=760.0, y=320.0, depth=1.0, peak=50.0, sigma_xy=80.0, sigma_z=2.0)])
+
+
+def test_model_sensor_samples_the_plume_at_the_navigated_state():
+    em = emulator()  # the frontseat carries no plume
+    drv = open_vehicle(em.url, frame=FRAME, plume=PLUME, sensor="model")
+    try:
+        assert isinstance(drv, ModelSensor)
+        s = drv.wait_for_tick(1.0)
+        for _ in range(5):
+            s = drv.wait_for_tick(1.0)
+            assert s.reading == pytest.approx(float(PLUME.sample(s.time_s, s.x, s.y, s.depth)))
+        assert s.reading > 1.0 and drv.link_status.sentences_ok > 0  # attributes pass through
+        em.silent = True
+        stale = tick_until(drv, lambda s: s.state_age_s > 5.0, max_ticks=20)
+        assert math.isnan(stale.reading)
+    finally:
+        drv.close()
+        em.stop()
+
+
+def test_vehicle_sensor_takes_the_value_the_frontseat_reports():
+    em = emulator(plume=PLUME)
+    drv = open_vehicle(em.url + "?sensor_name=PLUME", frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        drv.wait_for_tick(1.0)
+        s = drv.wait_for_tick(1.0)
+        assert s.reading > 1.0
+        b = em.vehicle.body
+        assert s.reading == pytest.approx(float(PLUME.sample(em.time_s, b.x, b.y, b.depth)), rel=0.2)
+    finally:
+        drv.close()
+        em.stop()
+    bare = emulator()
+    drv = open_vehicle(bare.url, frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        assert math.isnan(drv.wait_for_tick(1.0).reading)
+    finally:
+        drv.close()
+        bare.stop()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("url, words", [
+    ("iver2+tcp://127.0.0.1:{free}", ["cannot connect", "127.0.0.1"]),
+    ("iver2+udp://127.0.0.1:10030", ["unknown scheme", "iver2+udp"]),
+    ("tcp://127.0.0.1:10030", ["unknown scheme"]),
+    ("iver2+serial:///dev/ttyNOPE0?baud=19200", ["does not exist", "/dev/ttyNOPE0"]),
+    ("iver2+tcp://127.0.0.1", ["HOST:PORT"]),
+    ("iver2+tcp://127.0.0.1:99999", ["HOST:PORT"]),
+    ("iver2+tcp://127.0.0.1:10030?bogus=1", ["unknown option", "bogus"]),
+    ("iver2+serial:///dev/null?baud=fast", ["baud", "int"]),
+])
+def test_bad_vehicle_urls_are_one_clear_user_error(url, words):
+    url = url.format(free=_free_port())
+    with pytest.raises(UserError) as err:
+        open_vehicle(url, frame=FRAME, plume=None, sensor="vehicle")
+    text = str(err.value)
+    assert url in text and all(w in text for w in words), text
+    assert err.value.exit_status == 2
+
+
+def test_model_sensor_without_a_plume_and_unknown_sensor_are_user_errors():
+    with pytest.raises(UserError, match="plume"):
+        open_vehicle("iver2+tcp://127.0.0.1:10030", frame=FRAME, plume=None, sensor="model")
+    with pytest.raises(UserError, match="sensor"):
+        open_vehicle("iver2+tcp://127.0.0.1:10030", frame=FRAME, plume=PLUME, sensor="sonar")
+
+
+def test_the_command_line_exits_2_for_an_unreachable_frontseat(capsys):
+    from autonomy.cli import main
+
+    url = f"iver2+tcp://127.0.0.1:{_free_port()}"
+    assert main(["run", "--vehicle", url]) == 2
+    err = capsys.readouterr().err
+    assert url in err and err.count("\n") == 1
+
+
+def test_frontseat_emulator_command_line_reports_a_busy_port(capsys):
+    from sim.frontseat_iver2 import cli_main
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        assert cli_main(["--port", str(busy.getsockname()[1]), "--duration", "0"]) == 2
+    assert "cannot listen" in capsys.readouterr().err
+
+
+# -- whole missions ----------------------------------------------------------------------------------
+COMPACT_MISSION = """
+[mission]
+name = "compact link rehearsal"
+origin = { lat = 38.70, lon = -76.54 }
+region = [[0, 0], [450, 0], [450, 450], [0, 450]]
+start = [220, 30]
+recovery = [220, 10]
+timeout_s = 5400
+tick_s = 1.0
+seed = 7
+
+[search]
+spiral_spacing = 100.0
+spacing0 = 90.0
+final_spacing = 30.0
+plume_t = 10.0
+min_sections = 2
+sections_limit = 2
+profile_bin = 0.66
+profile_min_depth = 0.7
+profile_max_depth = 5.6
+speed = 1.3
+
+[safety]
+gps_period_s = 600
+gps_max_surface_s = 120
+max_depth = 6.8
+battery_reserve_wh = 60
+
+[vehicle]
+drift_fraction = 0.01
+random_walk_m_per_sqrt_s = 0.02
+sensor_noise = 0.3
+
+[plume]
+kind = "analytic"
+max_depth = 6.0
+blobs = [{ x = 250, y = 260, depth = 3.4, peak = 95, sigma_xy = 110, sigma_z = 1.4 }]
+"""
+
+
+@pytest.fixture(scope="module")
+def compact_mission(tmp_path_factory):
+    pytest.importorskip("autonomy.mission")
+    from autonomy.config import load_mission
+
+    path = tmp_path_factory.mktemp("missions") / "compact.toml"
+    path.write_text(COMPACT_MISSION)
+    return load_mission(path)
+
+
+def fly_through_iver2(mission, transport: str, warp: float, during=None) -> tuple[dict, Iver2Frontseat]:
+    """The whole mission: emulator (simulated hull, no plume on board) <- link -> tick loop."""
+    from autonomy.mission import make_sim_vehicle, run_mission
+
+    em = Iver2Frontseat(make_sim_vehicle(mission, None), frame=mission.frame, time_warp=warp,
+                        transport=transport).start()
+    sep = "&" if "?" in em.url else "?"
+    # at K x the OMS timeout is K times shorter in wall time: give the tick loop some slack
+    drv = open_vehicle(em.url + sep + "oms_timeout=20", frame=mission.frame, plume=mission.plume(),
+                       sensor="model", stale_after_s=mission.safety.link_stale_s)
+    watcher = None
+    if during is not None:
+        watcher = threading.Thread(target=during, args=(em,), daemon=True)
+        watcher.start()
+    try:
+        summary = run_mission(mission, drv)
+    finally:
+        em.stop()
+    if watcher is not None:
+        watcher.join(timeout=1.0)
+    return summary, em
+
+
+@pytest.fixture(scope="module")
+def in_process_summary(compact_mission):
+    from autonomy.mission import run_mission
+
+    return run_mission(compact_mission)
+
+
+@pytest.mark.parametrize("transport", ["tcp", "pty"])
+def test_a_whole_mission_through_the_iver2_link_localizes_the_source(compact_mission, in_process_summary, transport):
+    summary, em = fly_through_iver2(compact_mission, transport, warp=400.0)
+    ref = in_process_summary
+    assert ref["outcome"] == "localized"
+    assert summary["outcome"] == "localized", summary["events"][-5:]
+    assert summary["final_survey_contains_vent"] is True
+    assert summary["error_m"] <= 30.0
+    assert summary["sim_time_s"] == pytest.approx(ref["sim_time_s"], rel=0.25)
+    assert summary["surfacings"] >= 1 and em.stats["oms"] > 100
+
+
+def test_the_link_goes_silent_mid_mission_and_the_tree_takes_its_safe_branch(compact_mission):
+    def silence(em: Iver2Frontseat) -> None:
+        wait_wall(lambda: em.time_s > 400.0, 30.0)
+        em.silent = True
+        wait_wall(lambda: em.time_s > 700.0, 30.0)
+        em.silent = False
+
+    summary, em = fly_through_iver2(compact_mission, "tcp", warp=400.0, during=silence)
+    kinds = [e["kind"] for e in summary["events"]]
+    assert "link_lost" in kinds and "link_restored" in kinds
+    assert kinds.index("link_lost") < kinds.index("link_restored")
+    lost = next(e for e in summary["events"] if e["kind"] == "link_lost")
+    assert 400.0 <= lost["t"] <= 760.0
+    # the backseat kept the vehicle under command (hold at the surface) through the outage
+    assert summary["outcome"] == "localized"

@@ -1,0 +1,407 @@
+"""The MAVLink driver against the ArduSub-style emulator, directly and through MAVProxy."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from autonomy.errors import UserError
+from autonomy.geo import LocalFrame
+from autonomy.vehicles import units
+from autonomy.vehicles.base import DesiredCourse
+from autonomy.vehicles.links import open_vehicle
+from autonomy.vehicles.mavlink import MODE_ALT_HOLD, MODE_SURFACE, MavlinkVehicle
+from sim.frontseat_mavlink import MavlinkSubEmulator, SubRules
+from sim.plume import AnalyticPlume, Blob
+from sim.vehicle import SimVehicle
+
+FRAME = LocalFrame(38.70, -76.54)
+START = (750.0, 300.0)
+WARP = 50.0
+KEY = bytes(range(32))
+
+
+def emulator(warp: float = WARP, **kw) -> MavlinkSubEmulator:
+    plume = kw.pop("plume", None)
+    return MavlinkSubEmulator(SimVehicle(None, START, seed=4), frame=FRAME, time_warp=warp, plume=plume,
+                              **kw).start()
+
+
+def tick_until(drv, predicate, max_ticks: int = 300, course=None):
+    for _ in range(max_ticks):
+        state = drv.wait_for_tick(1.0)
+        if predicate(state):
+            return state
+        if course is not None:
+            drv.command(course)
+    raise AssertionError(f"condition not met in {max_ticks} ticks; last state {state}")
+
+
+def wait_wall(predicate, timeout_s: float = 5.0) -> None:
+    end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError("condition not met in time")
+        time.sleep(0.005)
+
+
+@pytest.fixture
+def link():
+    em = emulator(rules=SubRules(max_depth_m=20.0, command_timeout_s=20.0))
+    drv = open_vehicle(em.url + "?battery_wh=580&connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
+    yield em, drv
+    drv.close()
+    em.stop()
+
+
+def test_heartbeat_state_and_taking_control(link):
+    em, drv = link
+    s = drv.wait_for_tick(1.0)
+    assert math.hypot(s.x - START[0], s.y - START[1]) < 1.0 and s.depth == pytest.approx(0.0, abs=0.01)
+    assert s.battery_capacity_wh == 580.0 and s.battery_wh == pytest.approx(580.0, abs=0.5)
+    # the driver arms the vehicle and selects ALT_HOLD; accepts_commands follows the heartbeat
+    s = tick_until(drv, lambda s: s.accepts_commands, max_ticks=20)
+    assert em.armed and em.mode == MODE_ALT_HOLD and drv.armed and drv.custom_mode == MODE_ALT_HOLD
+    assert s.faults == () and s.state_age_s < 1.0
+    fixed = tick_until(drv, lambda s: s.gps_fix, max_ticks=40)
+    assert fixed.gps_fix_age_s <= 1.5
+
+
+def test_course_targets_reach_the_vehicle_and_it_follows(link):
+    em, drv = link
+    drv.wait_for_tick(1.0)
+    course = DesiredCourse(heading=math.radians(250.0), depth=3.0, speed=1.1)
+    drv.command(course)
+    wait_wall(lambda: em._target_speed == pytest.approx(1.1) and em._target_depth == pytest.approx(3.0), 2.0)
+    assert math.degrees(em._target_heading) == pytest.approx(250.0, abs=1e-3)
+    s = tick_until(drv, lambda s: s.time_s > 100.0)  # no further command() calls: the driver refreshes
+    assert em.stats["failsafes"] == 0 and s.accepts_commands
+    assert math.degrees(s.heading) == pytest.approx(250.0, abs=1.0)
+    assert s.depth == pytest.approx(3.0, abs=0.5) and s.speed == pytest.approx(1.1, abs=0.1)
+    assert s.battery_wh < 580.0 and not s.gps_fix
+
+
+def test_time_follows_time_boot_ms():
+    warp = 25.0
+    em = emulator(warp=warp)
+    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        first = drv.wait_for_tick(1.0)
+        t0, wall0 = em.time_s, time.monotonic()
+        times = [first.time_s] + [drv.wait_for_tick(1.0).time_s for _ in range(30)]
+        wall = time.monotonic() - wall0
+    finally:
+        drv.close()
+        em.stop()
+    steps = sorted(b - a for a, b in zip(times, times[1:]))
+    assert steps[0] >= 0.9 and steps[len(steps) // 2] == pytest.approx(1.0, abs=0.3)
+    assert (times[-1] - times[0]) / wall > warp / 4
+    assert abs((em.time_s - t0) - (times[-1] - times[0])) < 3.0
+
+
+def test_heartbeat_loss_is_a_link_fault_and_the_tick_does_not_block(link):
+    em, drv = link
+    tick_until(drv, lambda s: s.accepts_commands and s.time_s > 10.0, max_ticks=30)
+    em.silent = True
+    ages = []
+    for _ in range(6):
+        w = time.monotonic()
+        s = drv.wait_for_tick(1.0)
+        assert time.monotonic() - w < 1.0
+        ages.append(s.state_age_s)
+    assert all(b > a for a, b in zip(ages, ages[1:]))
+    assert "heartbeat_lost" in s.faults and "link_stale" in s.faults and not s.accepts_commands
+    em.silent = False
+    back = tick_until(drv, lambda s: s.state_age_s < 1.0 and s.accepts_commands, max_ticks=20)
+    assert back.faults == ()
+
+
+def test_the_vehicle_fails_safe_to_surface_when_targets_stop():
+    em = emulator(rules=SubRules(command_timeout_s=5.0))
+    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    tick_until(drv, lambda s: s.accepts_commands, max_ticks=20)
+    drv.command(DesiredCourse(0.0, 2.0, 1.0))
+    drv.close()  # the autonomy is gone
+    try:
+        wait_wall(lambda: em.mode == MODE_SURFACE, 3.0)
+        assert em.stats["failsafes"] == 1 and any("Failsafe" in t for t in em.statustext)
+    finally:
+        em.stop()
+
+
+def test_only_the_configured_ids_are_obeyed(link):
+    em, drv = link
+    first = drv.wait_for_tick(1.0)
+    # an impostor (system 7) claims the vehicle is 5 km away and disarmed
+    impostor = mavlink2.MAVLink(None, srcSystem=7, srcComponent=1)
+    lat, lon = FRAME.to_geodetic(5000.0, 5000.0)
+    fake_pos = impostor.global_position_int_encode(10**9, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                                   0, 0, 0, 0, 0, 0).pack(impostor)
+    fake_hb = impostor.heartbeat_encode(mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 19, 0).pack(impostor)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for _ in range(5):
+        sock.sendto(fake_pos + fake_hb, ("127.0.0.1", drv.local_port))
+    sock.close()
+    s = tick_until(drv, lambda s: drv.link_status.extra.get("foreign_ids", 0) >= 10, max_ticks=20)
+    assert math.hypot(s.x - first.x, s.y - first.y) < 100.0 and s.time_s < 10**6
+    # a driver configured for another vehicle hears no heartbeat: one clear error
+    with pytest.raises(UserError, match="no heartbeat from MAVLink system 2"):
+        open_vehicle(em.url + "?connect_timeout=0.5", frame=FRAME, plume=None, sensor="vehicle", system_id=2)
+
+
+def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
+    key_file = tmp_path / "key.txt"
+    key_file.write_text(KEY.hex())
+    em = emulator(signing_key=KEY)
+    try:
+        drv = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle",
+                           signing_key=key_file)
+        s = tick_until(drv, lambda s: s.accepts_commands, max_ticks=30)  # signed commands were obeyed
+        assert em.armed and s.faults == ()
+        drv.close()
+        # an unsigned driver's commands are ignored by the signing vehicle
+        plain = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
+        targets = em.stats["targets"]
+        for _ in range(20):
+            plain.wait_for_tick(1.0)
+        plain.close()
+        assert em.stats["targets"] == targets
+        wrong = tmp_path / "wrong.txt"
+        wrong.write_text("a passphrase, not the key")
+        with pytest.raises(UserError, match="no heartbeat"):
+            open_vehicle(em.url + "?connect_timeout=0.5", frame=FRAME, plume=None, sensor="vehicle",
+                         signing_key=wrong)
+    finally:
+        em.stop()
+    unsigned_vehicle = emulator()
+    try:
+        with pytest.raises(UserError, match="no heartbeat"):  # an unsigned vehicle is not trusted
+            open_vehicle(unsigned_vehicle.url + "?connect_timeout=0.5", frame=FRAME, plume=None,
+                         sensor="vehicle", signing_key=key_file)
+    finally:
+        unsigned_vehicle.stop()
+
+
+def test_vehicle_sensor_reads_named_value_float():
+    plume = AnalyticPlume([Blob(x=760.0, y=320.0, depth=1.0, peak=50.0, sigma_xy=80.0, sigma_z=2.0)])
+    em = emulator(plume=plume)
+    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        drv.wait_for_tick(1.0)
+        s = drv.wait_for_tick(1.0)
+        assert s.reading > 1.0
+        b = em.vehicle.body
+        assert s.reading == pytest.approx(float(plume.sample(em.time_s, b.x, b.y, b.depth)), rel=0.2)
+    finally:
+        drv.close()
+        em.stop()
+
+
+@pytest.mark.parametrize("url, words", [
+    ("mavlink+udpin://192.0.2.1:14550", ["cannot listen", "192.0.2.1"]),
+    ("mavlink+tcp://127.0.0.1:{free}", ["cannot reach"]),
+    ("mavlink+udp://127.0.0.1:14550", ["unknown scheme"]),
+    ("mavlink+udpin://127.0.0.1:14550?take_control=maybe", ["take_control"]),
+    ("mavlink+udpout://127.0.0.1:{free}?connect_timeout=0.3", ["no heartbeat"]),
+])
+def test_bad_mavlink_urls_are_one_clear_user_error(url, words):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        free = s.getsockname()[1]
+    url = url.format(free=free)
+    with pytest.raises(UserError) as err:
+        open_vehicle(url, frame=FRAME, plume=None, sensor="vehicle")
+    assert url in str(err.value) and all(w in str(err.value) for w in words), str(err.value)
+
+
+def test_missing_signing_key_file_is_a_user_error(tmp_path):
+    with pytest.raises(UserError, match="signing key"):
+        open_vehicle("mavlink+udpin://127.0.0.1:14551", frame=FRAME, plume=None, sensor="vehicle",
+                     signing_key=tmp_path / "none.key")
+
+
+# -- hostile bytes -----------------------------------------------------------------------------------
+def _offline_driver() -> MavlinkVehicle:
+    return MavlinkVehicle("mavlink+udpin://127.0.0.1:0", "udpin", "127.0.0.1", 0, frame=FRAME)
+
+
+def _vehicle_frames() -> bytes:
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    lat, lon = FRAME.to_geodetic(*START)
+    msgs = [m.heartbeat_encode(12, 3, 129, 2, 4),
+            m.global_position_int_encode(1000, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                         -2000, -2000, 100, 0, 0, 9000),
+            m.attitude_encode(1000, 0.0, 0.0, 1.5, 0.0, 0.0, 0.0),
+            m.sys_status_encode(0, 0, 0, 0, 16000, 300, 90, 0, 0, 0, 0, 0, 0),
+            m.gps_raw_int_encode(1000, 3, 0, 0, 0, 0, 0, 0, 0, 9),
+            m.named_value_float_encode(1000, b"PLUME", 3.5),
+            m.command_ack_encode(176, 4, 0, 0, 255, 191)]
+    return b"".join(bytes(x.pack(m)) for x in msgs)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.binary(max_size=300), st.lists(st.tuples(st.integers(0, 2000), st.integers(0, 255)), max_size=20),
+       st.integers(1, 80))
+def test_random_and_mutated_mavlink_bytes_never_raise_out_of_the_driver(junk, edits, chunk):
+    data = bytearray(junk + _vehicle_frames() + junk)
+    for pos, byte in edits:
+        data[pos % len(data)] = byte
+    drv = _offline_driver()
+    try:
+        for i in range(0, len(data), chunk):
+            drv.handle_bytes(bytes(data[i:i + chunk]), wall=i * 1e-4)
+        s = drv._state(drv.clock.now(1.0), -math.inf)
+        assert math.isnan(s.x) or math.isfinite(s.x)
+    finally:
+        drv.close()
+
+
+int32 = st.integers(-2**31, 2**31 - 1)
+
+
+@settings(max_examples=150, deadline=None)
+@given(int32, int32, int32, st.integers(-2**15, 2**15 - 1), st.integers(0, 65535),
+       st.floats(allow_nan=True, allow_infinity=True, width=32), st.integers(0, 2**32 - 1))
+def test_well_formed_frames_with_wild_values_never_raise(lat, lon, alt, vx, hdg, yaw, boot_ms):
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    frames = [m.global_position_int_encode(boot_ms, lat, lon, alt, alt, vx, vx, vx, hdg),
+              m.attitude_encode(boot_ms, yaw, yaw, yaw, yaw, yaw, yaw),
+              m.named_value_float_encode(boot_ms, b"PLUME", yaw),
+              m.battery_status_encode(0, 0, 0, 0, [65535] * 10, -1, -1, lat, -1)]
+    drv = _offline_driver()
+    try:
+        drv.handle_bytes(b"".join(bytes(f.pack(m)) for f in frames), wall=0.0)
+        s = drv._state(drv.clock.now(0.0), -math.inf)
+        for v in (s.x, s.y, s.heading, s.reading):
+            assert math.isnan(v) or math.isfinite(v)
+        assert 0.0 <= s.heading < 2 * math.pi
+    finally:
+        drv.close()
+
+
+def test_mavlink_parse_rate():
+    data = _vehicle_frames() * 300
+    drv = _offline_driver()
+    try:
+        t0 = time.perf_counter()
+        drv.handle_bytes(data, wall=0.0)
+        rate = drv.link_status.sentences_ok / (time.perf_counter() - t0)
+    finally:
+        drv.close()
+    print(f"mavlink: {rate:,.0f} messages/s")
+    assert drv.link_status.sentences_ok == 7 * 300 and rate > 2_000
+
+
+# -- MAVProxy as a real ground station in the middle -------------------------------------------------
+MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class MavproxyBridge:
+    """``mavproxy.py`` headless: master = the emulator (udpout to its port), out = the driver's port."""
+
+    def __init__(self, emulator_port: int, driver_port: int, workdir: Path) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{emulator_port}",
+             f"--out=udpout:127.0.0.1:{driver_port}", "--non-interactive", "--default-modules=",
+             "--streamrate=-1", f"--state-basedir={workdir}"],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, cwd=workdir)
+
+    def close(self) -> str:
+        self.proc.terminate()
+        try:
+            out, _ = self.proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, _ = self.proc.communicate()
+        return out.decode(errors="replace")
+
+
+needs_mavproxy = pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy (PyPI) is not installed")
+
+
+@needs_mavproxy
+def test_through_mavproxy_heartbeats_positions_and_commands_pass(tmp_path):
+    em = emulator(warp=20.0, rules=SubRules(command_timeout_s=30.0))
+    drv = MavlinkVehicle("mavlink+udpin://127.0.0.1:0", "udpin", "127.0.0.1", 0, frame=FRAME,
+                         battery_capacity_wh=580.0)
+    bridge = MavproxyBridge(em.port, drv.local_port, tmp_path)
+    try:
+        assert drv.wait_connected(30.0), "no heartbeat through MAVProxy"
+        s = drv.wait_for_tick(1.0)
+        assert math.hypot(s.x - START[0], s.y - START[1]) < 5.0
+        drv.command(DesiredCourse(math.radians(90.0), 2.0, 1.2))
+        s = tick_until(drv, lambda s: s.accepts_commands and s.speed > 0.8, max_ticks=120)
+        assert em.armed and em.mode == MODE_ALT_HOLD and em._target_depth == pytest.approx(2.0)
+        assert s.x > START[0]  # heading east
+    finally:
+        out = bridge.close()
+        drv.close()
+        em.stop()
+    assert "Detected vehicle 1:1" in out or "ALT_HOLD" in out, out[-2000:]
+
+
+# -- whole missions ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def compact_mission(tmp_path_factory):
+    pytest.importorskip("autonomy.mission")
+    from autonomy.config import load_mission
+    from test_iver2_link import COMPACT_MISSION
+
+    path = tmp_path_factory.mktemp("missions") / "compact.toml"
+    path.write_text(COMPACT_MISSION)
+    return load_mission(path)
+
+
+def fly(mission, warp: float, via_mavproxy: Path | None = None) -> tuple[dict, MavlinkSubEmulator]:
+    from autonomy.mission import make_sim_vehicle, run_mission
+
+    em = MavlinkSubEmulator(make_sim_vehicle(mission, None), frame=mission.frame, time_warp=warp,
+                            rules=SubRules(command_timeout_s=30.0, max_depth_m=mission.safety.max_depth)).start()
+    bridge = None
+    try:
+        if via_mavproxy is None:
+            drv = open_vehicle(em.url + "?battery_wh=580", frame=mission.frame, plume=mission.plume(),
+                               sensor="model", stale_after_s=mission.safety.link_stale_s)
+        else:
+            port = _free_udp_port()
+            bridge = MavproxyBridge(em.port, port, via_mavproxy)
+            drv = open_vehicle(f"mavlink+udpin://127.0.0.1:{port}?battery_wh=580&connect_timeout=30",
+                               frame=mission.frame, plume=mission.plume(), sensor="model",
+                               stale_after_s=mission.safety.link_stale_s)
+        summary = run_mission(mission, drv)
+    finally:
+        if bridge is not None:
+            bridge.close()
+        em.stop()
+    return summary, em
+
+
+def test_a_whole_mission_through_the_mavlink_link_localizes_the_source(compact_mission):
+    summary, em = fly(compact_mission, warp=300.0)
+    assert summary["outcome"] == "localized", summary["events"][-5:]
+    assert summary["final_survey_contains_vent"] is True and summary["error_m"] <= 30.0
+    assert summary["surfacings"] >= 1 and em.stats["targets"] > 1000
+
+
+@needs_mavproxy
+@pytest.mark.slow
+def test_a_whole_mission_still_flies_with_mavproxy_in_the_middle(compact_mission, tmp_path):
+    summary, em = fly(compact_mission, warp=150.0, via_mavproxy=tmp_path)
+    assert summary["outcome"] == "localized", summary["events"][-5:]
+    assert summary["final_survey_contains_vent"] is True
