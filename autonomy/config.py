@@ -102,6 +102,14 @@ class Mission:
             return (xy[0], xy[1], float("nan"))
         return (xy[0], xy[1], float(depths[int(np.nanargmax(vals))]))
 
+    def true_sources(self) -> list[Point]:
+        """Every true source when the world has several (two-source worlds); else the one."""
+        many = getattr(self.plume(), "sources_xy", None)
+        if many and self.vent_xy is None:
+            return [(float(x), float(y)) for x, y in many]
+        one = self.true_source()
+        return [] if one is None else [one]
+
     def true_source(self) -> Point | None:
         """The true source (m) when known: the mission's ``vent`` or the plume's own."""
         if self.vent_xy is not None:

@@ -12,6 +12,7 @@ tree's own tick time for the summary.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -137,6 +138,15 @@ def choose_strategy(root: py_trees.behaviour.Behaviour, planner: NestedSearchPla
     names = {n.get_input("strategy") for n in nodes}
     if len(names) > 1:
         raise UserError(f"{tree_path}: ChooseStrategy names several strategies: {sorted(names)}")
+    options: dict = {}
+    for n in nodes:
+        for key in ("depth_adaptive", "closed_contours", "multi_source"):
+            if n.get_input(key):
+                options[key] = True
+        if n.get_input("bin_half_life_s") > 0:
+            options["bin_half_life_s"] = float(n.get_input("bin_half_life_s"))
+    if options:
+        planner.params = dataclasses.replace(planner.params, **options)
     if names:
         try:
             planner.use_strategy(names.pop(), planner.truth)
@@ -234,7 +244,7 @@ def default_hard_stop(root: py_trees.behaviour.Behaviour, mission: Mission) -> f
 
 def outcome_of(run: MissionRun, aborted: bool) -> str:
     """localized | timeout | exhausted | aborted."""
-    if run.planner.outcome == "localized":
+    if run.planner.outcome == "localized" or run.planner.sources:
         return "localized"
     if aborted:
         return "aborted"
@@ -271,6 +281,23 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         energy = round(st.battery_capacity_wh - st.battery_wh, 2)
     search_time = next((d.t for d in planner.decisions if d.kind in ("localized", "exhausted")), None)
     sim_time = st.time_s if st else 0.0
+    truths = m.true_sources() if vent is not None else []
+    radius = 2 * m.search.final_spacing
+    sources = []
+    for c in planner.sources:
+        lat, lon = m.frame.to_geodetic(c["x"], c["y"])
+        sources.append({"x": round(c["x"], 2), "y": round(c["y"], 2), "lat": round(float(lat), 7),
+                        "lon": round(float(lon), 7), "value": round(c["value"], 3)})
+    found = None
+    if truths and planner.params.multi_source:
+        found = sum(any(math.hypot(s["x"] - tx, s["y"] - ty) <= radius for s in sources) for tx, ty in truths) / len(truths)
+    false_refined = None
+    if truths:
+        false_refined = 0
+        for r in planner.refined:
+            half = 1.5 * planner.bins.spacing(r["key"][0])
+            if not any(abs(tx - r["x"]) <= half and abs(ty - r["y"]) <= half for tx, ty in truths):
+                false_refined += 1
     return {
         "mission": m.name,
         "outcome": outcome_of(run, aborted_why is not None),
@@ -294,5 +321,11 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "samples_binned": planner.samples_binned,
         "sensor_nan": run.status.sensor_nan,
         "abort_reason": aborted_why,
+        "sources": sources,
+        "true_sources": [{"x": round(x, 2), "y": round(y, 2)} for x, y in truths],
+        "sources_found_fraction": found,
+        "refined": len(planner.refined),
+        "false_refined": false_refined,
+        "false_maxima_avoided": planner.false_maxima_avoided,
         "seed": m.seed,
     }

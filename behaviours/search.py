@@ -85,14 +85,20 @@ class TracePlumeUpCurrent(_FlySearchPlan):
 
 @node
 class ChooseStrategy(Node):
-    """Names the search strategy this tree flies: nested (the paper's), lawnmower, oracle, moth.
+    """Names the search strategy this tree flies: nested (the paper's), lawnmower, oracle, moth,
+    and switches on options beyond the paper (depth_adaptive, closed_contours, bin_half_life_s,
+    multi_source) on top of the mission file's [search] table.
 
     The mission loop reads it when the tree is built and sets the planner up; ticking it only
     confirms the planner runs that strategy.
     """
 
     INPUT_PORTS = {"planner": SEARCH_PORTS["planner"],
-                   "strategy": port(str, f"one of {', '.join(STRATEGIES)}", "nested")}
+                   "strategy": port(str, f"one of {', '.join(STRATEGIES)}", "nested"),
+                   "depth_adaptive": port(bool, "re-profile at line ends and follow the plume's depth", False),
+                   "closed_contours": port(bool, "survey a maximum's unsampled neighbours before refining", False),
+                   "bin_half_life_s": port(float, "age bins: a max counts half per half-life, s (0: off)", 0.0),
+                   "multi_source": port(bool, "after a localization, go on to the next unexplained maximum", False)}
     OUTPUT_PORTS = {}
 
     def update(self) -> S:

@@ -63,6 +63,8 @@ class AnalyticPlume:
     variable: str = "DYE"
     tide_amplitude_m: float = 0.0
     tide_period_s: float = 44714.0
+    tilt: tuple[float, float] = (0.0, 0.0)  # m of depth per m east, per m north: a tilted plume layer
+    n_sources: int = 1  # the first n blobs are sources; the rest are decoys
     _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -70,9 +72,15 @@ class AnalyticPlume:
             raise ValueError("an analytic plume needs at least one blob")
         if self.source_xy is None:
             self.source_xy = (self.blobs[0].x, self.blobs[0].y)
+        self._ref = (self.blobs[0].x, self.blobs[0].y)
         cols = [np.array([getattr(b, k) for b in self.blobs], dtype=float)
                 for k in ("x", "y", "depth", "peak", "sigma_xy", "sigma_z", "period_s", "pulse")]
         self._arrays = tuple(cols)
+
+    @property
+    def sources_xy(self) -> list[tuple[float, float]]:
+        """Every true source (the first ``n_sources`` blobs)."""
+        return [(b.x, b.y) for b in self.blobs[: self.n_sources]]
 
     def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
         """Field value at (t s, x m, y m, z m down); NaN above the surface or below ``max_depth``."""
@@ -85,7 +93,9 @@ class AnalyticPlume:
         cy = by + self.drift[1] * t[..., None]
         with np.errstate(divide="ignore", invalid="ignore"):
             strength = peak * (1 + pulse * np.where(per > 0, np.sin(2 * np.pi * t[..., None] / np.where(per > 0, per, 1)), 0))
-        d2 = ((x[..., None] - cx) ** 2 + (y[..., None] - cy) ** 2) / (2 * sxy**2) + (z[..., None] - bz) ** 2 / (2 * sz**2)
+        layer = (self.tilt[0] * (x - self._ref[0]) + self.tilt[1] * (y - self._ref[1]))[..., None]
+        d2 = ((x[..., None] - cx) ** 2 + (y[..., None] - cy) ** 2) / (2 * sxy**2) + \
+            (z[..., None] - bz - layer) ** 2 / (2 * sz**2)
         value = np.sum(strength * np.exp(-d2), axis=-1)
         value = np.minimum(value, 100.0)
         return np.where((z < 0) | (z > self.max_depth), np.nan, value)
@@ -95,12 +105,13 @@ class AnalyticPlume:
         if z < 0 or z > self.max_depth:
             return math.nan
         shift = self.tide_amplitude_m * math.sin(2 * math.pi * t / self.tide_period_s)
+        layer = self.tilt[0] * (x - self._ref[0]) + self.tilt[1] * (y - self._ref[1])
         total = 0.0
         for b in self.blobs:
             cx = b.x + self.drift[0] * t + shift
             cy = b.y + self.drift[1] * t
             strength = b.peak * (1 + (b.pulse * math.sin(2 * math.pi * t / b.period_s) if b.period_s > 0 else 0.0))
-            d2 = ((x - cx) ** 2 + (y - cy) ** 2) / (2 * b.sigma_xy**2) + (z - b.depth) ** 2 / (2 * b.sigma_z**2)
+            d2 = ((x - cx) ** 2 + (y - cy) ** 2) / (2 * b.sigma_xy**2) + (z - b.depth - layer) ** 2 / (2 * b.sigma_z**2)
             total += strength * math.exp(-d2)
         return min(total, 100.0)
 
@@ -114,6 +125,8 @@ class ShiftedField:
         self.variable = base.variable
         src = base.source_xy
         self.source_xy = None if src is None else (src[0] + dx, src[1] + dy)
+        many = getattr(base, "sources_xy", None)
+        self.sources_xy = None if many is None else [(sx + dx, sy + dy) for sx, sy in many]
 
     def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
         if isinstance(x, (int, float)) and isinstance(y, (int, float)) and isinstance(t, (int, float)):
@@ -134,6 +147,7 @@ class FieldWithDecoys:
         self.decoys = AnalyticPlume(blobs, source_xy=(math.nan, math.nan))
         self.variable = base.variable
         self.source_xy = base.source_xy
+        self.sources_xy = getattr(base, "sources_xy", None)
 
     def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
         v = self.base.sample(t, x, y, z)

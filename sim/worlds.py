@@ -11,7 +11,8 @@ from sim.plume import AnalyticPlume, Blob, PlumeField
 
 KINDS = ("analytic", "fvcom", "synthetic", "none")
 BLOB_KEYS = {"x", "y", "depth", "peak", "sigma_xy", "sigma_z", "period_s", "pulse"}
-ANALYTIC_KEYS = {"kind", "blobs", "max_depth", "drift", "tide_amplitude_m", "tide_period_s", "variable"}
+ANALYTIC_KEYS = {"kind", "blobs", "max_depth", "drift", "tide_amplitude_m", "tide_period_s", "variable", "tilt",
+                 "sources"}
 
 
 def load_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float], seed: int,
@@ -65,8 +66,15 @@ def analytic_plume(section: dict, where: str = "[plume]") -> AnalyticPlume:
     drift = section.get("drift", [0.0, 0.0])
     if not isinstance(drift, list) or len(drift) != 2:
         raise UserError(f"{where} drift: expected [east, north] in m/s")
+    tilt = section.get("tilt", [0.0, 0.0])
+    if not isinstance(tilt, list) or len(tilt) != 2:
+        raise UserError(f"{where} tilt: expected [dz/dx, dz/dy] (m of depth per m east, per m north)")
+    n_sources = section.get("sources", 1)
+    if isinstance(n_sources, bool) or not isinstance(n_sources, int) or not 1 <= n_sources <= len(blobs):
+        raise UserError(f"{where} sources: expected how many of the first blobs are sources (1..{len(blobs)}), "
+                        f"got {n_sources!r}")
     return AnalyticPlume(
-        blobs, max_depth=_num(section.get("max_depth", math.inf), where, "max_depth") if "max_depth" in section else math.inf,
+        blobs, tilt=(_num(tilt[0], where, "tilt"), _num(tilt[1], where, "tilt")), n_sources=n_sources, max_depth=_num(section.get("max_depth", math.inf), where, "max_depth") if "max_depth" in section else math.inf,
         drift=(_num(drift[0], where, "drift"), _num(drift[1], where, "drift")),
         tide_amplitude_m=_num(section.get("tide_amplitude_m", 0.0), where, "tide_amplitude_m"),
         tide_period_s=_num(section.get("tide_period_s", 44714.0), where, "tide_period_s"),

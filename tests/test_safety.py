@@ -112,7 +112,7 @@ def test_a_surfacing_mid_track_resumes_the_same_track_line():
     tol = m.search.depth_tolerance
     depth = run.planner.survey_depth
     binned = sum(st.count for k, st in run.planner.bins.stats.items() if k[0] == 0)
-    at_depth = sum(1 for t, x, y, d, v in run.planner.observations if v == v and abs(d - depth) <= tol
+    at_depth = sum(1 for t, x, y, d, v, *_ in run.planner.observations if v == v and abs(d - depth) <= tol
                    and t >= run.planner.detections[0]["t"])
     assert binned <= at_depth
 

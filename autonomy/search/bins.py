@@ -28,17 +28,27 @@ class BinStats:
     count: int = 0
     total: float = 0.0
     max: float = -math.inf
+    t_max: float = 0.0   # time (s) of the strongest sample
+    t_last: float = 0.0  # time (s) of the latest sample
 
     @property
     def mean(self) -> float:
         """Mean of the samples (NaN when empty)."""
         return self.total / self.count if self.count else math.nan
 
-    def add(self, value: float) -> None:
+    def add(self, value: float, t: float = 0.0) -> None:
         self.count += 1
         self.total += value
+        self.t_last = t
         if value > self.max:
             self.max = value
+            self.t_max = t
+
+    def fresh_max(self, now: float, half_life_s: float) -> float:
+        """The max, halved for every ``half_life_s`` since it was seen (0: not aged)."""
+        if half_life_s <= 0 or now <= self.t_max:
+            return self.max
+        return self.max * 0.5 ** ((now - self.t_max) / half_life_s)
 
 
 @dataclass
@@ -83,18 +93,19 @@ class SurveyBins:
         """Level-0 bins always exist; finer ones once partitioned."""
         return key[0] == 0 or key in self.partitioned
 
-    def add_sample(self, x: float, y: float, value: float) -> None:
-        """Add one reading at (x, y) to every existing bin that holds it. NaN is never added."""
+    def add_sample(self, x: float, y: float, value: float, t: float = 0.0) -> None:
+        """Add one reading at (x, y), taken at time t (s), to every existing bin that holds it.
+        NaN is never added."""
         if value != value:  # NaN: data missing, not a zero reading
             return
         i, j = self.index(0, x, y)
         key: BinKey = (0, i, j)
-        self._stat(key).add(value)
+        self._stat(key).add(value, t)
         for level in range(1, self.max_level + 1):
             i, j = self.index(level, x, y)
             key = (level, i, j)
             if key in self.partitioned:  # finer bins exist only where partitioned
-                self._stat(key).add(value)
+                self._stat(key).add(value, t)
 
     def _stat(self, key: BinKey) -> BinStats:
         st = self.stats.get(key)
@@ -112,27 +123,38 @@ class SurveyBins:
         level, i, j = key
         return [(level, i + di, j + dj) for di, dj in NEIGHBOUR_OFFSETS]
 
-    def is_local_maximum(self, key: BinKey, require_closed_contour: bool = False) -> bool:
-        """True when every same-level neighbour's max is smaller than this bin's max."""
+    def is_local_maximum(self, key: BinKey, require_closed_contour: bool = False, now: float = 0.0,
+                         half_life_s: float = 0.0) -> bool:
+        """True when every same-level neighbour's max is smaller than this bin's max.
+
+        With ``half_life_s`` > 0 (time-aware bins) the maxima compared are aged to ``now``, so a
+        strong reading from hours ago does not outrank a live one.
+        """
         st = self.get(key)
         if st is None:
             return False
+        mine = st.fresh_max(now, half_life_s)
         for nb in self.neighbours(key):
             ns = self.get(nb) if self.exists(nb) else None
             if ns is None:
                 if require_closed_contour:
                     return False
                 continue
-            if not ns.max < st.max:
+            if not ns.fresh_max(now, half_life_s) < mine:
                 return False
         return True
 
-    def local_maxima(self, level: int, require_closed_contour: bool = False) -> list[BinKey]:
-        """Local maxima at ``level``, strongest (by max value) first; ties by key for determinism."""
+    def unsampled_neighbours(self, key: BinKey) -> list[BinKey]:
+        """The same-level neighbours of a bin that hold no sample (the open side of its contour)."""
+        return [nb for nb in self.neighbours(key) if self.get(nb) is None]
+
+    def local_maxima(self, level: int, require_closed_contour: bool = False, now: float = 0.0,
+                     half_life_s: float = 0.0) -> list[BinKey]:
+        """Local maxima at ``level``, strongest first; ties by key for determinism."""
         found = [k for k, st in self.stats.items()
                  if k[0] == level and st.count and self.exists(k)
-                 and self.is_local_maximum(k, require_closed_contour)]
-        found.sort(key=lambda k: (-self.stats[k].max, k))
+                 and self.is_local_maximum(k, require_closed_contour, now, half_life_s)]
+        found.sort(key=lambda k: (-self.stats[k].fresh_max(now, half_life_s), k))
         return found
 
     def partition(self, key: BinKey) -> list[BinKey]:

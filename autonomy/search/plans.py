@@ -384,14 +384,17 @@ class NestedLawnmower(Plan):
 
     def __init__(self, maximum: BinKey, block: list[BinKey], block_sw: Point, block_side: float,
                  rows: list[tuple[Point, Point, list[BinKey]]], depth: float, speed: float,
-                 start_from: Point) -> None:
-        spacing = block_side / 9
-        super().__init__(spacing, maximum[0] + 1, depth, speed)
+                 start_from: Point, closing: bool = False, spacing: float | None = None) -> None:
+        spacing = spacing or block_side / 9
+        super().__init__(spacing, maximum[0] if closing else maximum[0] + 1, depth, speed)
         self.maximum = maximum
         self.block = block
         self.block_sw = block_sw
         self.block_side = block_side
-        self.name = f"nested {spacing:.1f} m at bin {maximum}"
+        #: a contour-closing survey flies a maximum's unsampled neighbours at their own level
+        self.closing = closing
+        self.leg_just_completed = False
+        self.name = (f"closing contour of bin {maximum}" if closing else f"nested {spacing:.1f} m at bin {maximum}")
         # order rows from the end nearest the vehicle, alternate direction
         if rows and abs(start_from[1] - rows[-1][0][1]) < abs(start_from[1] - rows[0][0][1]):
             rows = rows[::-1]
@@ -415,6 +418,7 @@ class NestedLawnmower(Plan):
         return True
 
     def update(self, obs: Observation, log: Log) -> None:
+        self.leg_just_completed = False
         if self.done:
             return
         p = (obs.x, obs.y)
@@ -430,6 +434,7 @@ class NestedLawnmower(Plan):
             self.completed_rows.append(keys)
             self.leg += 1
             self.on_line = False
+            self.leg_just_completed = True
             if self.leg >= len(self.legs):
                 self.done = True
                 log("survey_end", f"{self.name}: complete, {len(self.legs)} track lines flown", {})

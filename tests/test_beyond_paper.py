@@ -1,0 +1,91 @@
+"""Options beyond the paper (issue 7): each off by default, each switched on by its tree."""
+
+import math
+
+import pytest
+from conftest import analytic_mission
+
+from autonomy.config import load_mission
+from autonomy.mission import prepare, run_mission
+from autonomy.search.bins import SurveyBins
+from autonomy.search.geometry import Region
+from autonomy.search.params import SearchParams
+from autonomy.search.planner import NestedSearchPlanner
+from autonomy.search.plans import NESTED_LAWNMOWER, Observation
+from tests.conftest import ROOT
+
+TREES = ROOT / "trees"
+REGION = Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500)))
+
+
+def test_the_options_default_off_and_trees_switch_them_on():
+    m = load_mission()
+    assert not prepare(m).planner.params.depth_adaptive
+    for tree, key, value in (("nested_adaptive", "depth_adaptive", True), ("nested_closed", "closed_contours", True),
+                             ("nested_timeaware", "bin_half_life_s", 3600.0), ("nested_multi", "multi_source", True)):
+        run = prepare(m, tree_path=TREES / f"{tree}.xml")
+        assert getattr(run.planner.params, key) == value, tree
+        assert run.planner.strategy == "nested"
+
+
+def test_aged_maxima_lose_to_live_ones():
+    b = SurveyBins(150.0)
+    b.add_sample(*b.centre((0, 2, 2)), 50.0, t=0.0)       # strong, two hours old
+    b.add_sample(*b.centre((0, 8, 8)), 30.0, t=7200.0)    # weaker, live
+    assert b.local_maxima(0)[0] == (0, 2, 2)
+    assert b.local_maxima(0, now=7200.0, half_life_s=3600.0)[0] == (0, 8, 8)
+    st = b.get((0, 2, 2))
+    assert st.fresh_max(7200.0, 3600.0) == pytest.approx(12.5)
+    # an aged neighbour no longer blocks a live maximum
+    b.add_sample(*b.centre((0, 3, 2)), 40.0, t=7200.0)
+    assert (0, 3, 2) in b.local_maxima(0, now=7200.0, half_life_s=3600.0)
+
+
+def test_closed_contours_survey_unsampled_neighbours_before_refining():
+    p = SearchParams(plume_t=10, profile_bin=0.66, profile_min_depth=0.5, profile_max_depth=5.5, closed_contours=True)
+    pl = NestedSearchPlanner(p, (750, 300), REGION)
+    pl.survey_depth = 3.0
+    # a maximum on a survey edge: its west column of neighbours never sampled
+    for (i, j), v in {(5, 5): 40.0, (6, 5): 20.0, (5, 4): 10.0, (5, 6): 15.0, (6, 4): 5.0, (6, 6): 5.0}.items():
+        pl.bins.add_sample(*pl.bins.centre((0, i, j)), v)
+    assert pl._refine_next(0)
+    plan = pl.top
+    assert plan.kind == NESTED_LAWNMOWER and plan.closing and plan.level == 0
+    flown = {k for _, _, keys in plan.legs for k in keys}
+    assert flown == {(0, 4, 4), (0, 4, 5), (0, 4, 6)}
+    assert pl.decisions[-1].kind == "close_contour"
+    # the closing survey finds a stronger bin west: (5, 5) is no maximum once its contour is closed
+    for (i, j), v in {(4, 4): 12.0, (4, 5): 60.0, (4, 6): 14.0}.items():
+        pl.bins.add_sample(*pl.bins.centre((0, i, j)), v)
+    closing = pl.stack.pop()
+    closing.completed_rows = [keys for _, _, keys in closing.legs]
+    pl._on_complete(closing)
+    assert pl.false_maxima_avoided == 1 and (0, 5, 5) in pl.visited
+    assert any(d.kind == "not_a_maximum" for d in pl.decisions)
+    assert pl.top.maximum == (0, 4, 5)   # the stronger bin, whose own contour is next
+
+
+def test_paper_method_loses_a_tilted_plume_that_the_depth_adaptive_search_follows():
+    m = load_mission(TREES / "tilted_2019.toml")
+    fixed = run_mission(m)
+    adaptive = run_mission(m, tree_path=TREES / "nested_adaptive.xml")
+    assert not fixed["final_survey_contains_vent"]
+    assert adaptive["outcome"] == "localized" and adaptive["final_survey_contains_vent"]
+    assert adaptive["error_m"] <= 25.0
+    assert any(d["kind"] == "depth_changed" for d in adaptive["decisions"])
+    assert adaptive["survey_depth_m"] > fixed["survey_depth_m"] + 1.0  # the band deepens toward the source
+
+
+def test_multi_source_goes_on_after_the_first_localization():
+    blobs = [{"x": 820, "y": 930, "depth": 3.6, "peak": 95, "sigma_xy": 120, "sigma_z": 1.4},
+             {"x": 330, "y": 1130, "depth": 3.4, "peak": 85, "sigma_xy": 90, "sigma_z": 1.4}]
+    m = analytic_mission(blobs, safety={"timeout_s": 6 * 3600.0})
+    m.plume_section["sources"] = 2
+    s = run_mission(m, tree_path=TREES / "nested_multi.xml")
+    assert s["outcome"] == "localized"
+    assert len(s["sources"]) >= 2
+    assert s["sources_found_fraction"] == 1.0
+    kinds = [d["kind"] for d in s["decisions"]]
+    assert kinds.count("source_localized") >= 2
+    one = run_mission(m)
+    assert len(one["candidates"]) >= 1 and one["sources"] == []
