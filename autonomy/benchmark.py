@@ -105,7 +105,11 @@ def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
         peak = float(np.nanmax(field.sample(0.0, src[0], src[1], np.linspace(m.search.profile_min_depth,
                                                                             m.search.profile_max_depth, 21))))
         depth = m.true_source_3d()[2] if m.true_source_3d() else m.search.profile_max_depth / 2
-        field = FieldWithDecoys(field, [Blob(v.decoy[0], v.decoy[1], depth, v.decoy[2] * peak, 50.0, 1.5)])
+        # the patch tops out at its fraction of the source's peak, whatever plume lies under it,
+        # so a decoy is a weaker maximum, never a stronger one
+        under = float(np.nan_to_num(field.sample(0.0, v.decoy[0], v.decoy[1], depth)))
+        top = max(0.0, v.decoy[2] * peak - under)
+        field = FieldWithDecoys(field, [Blob(v.decoy[0], v.decoy[1], depth, top, 50.0, 1.5)])
     safety = m.safety
     if unlimited:
         safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0)
@@ -138,6 +142,8 @@ def fly_one(mission_path: str, strategy: str, tree: str, v: Variation, success_r
         "distance_m": s["distance_m"], "sim_time_s": s["sim_time_s"], "search_time_s": s["search_time_s"],
         "energy_wh": s["energy_used_wh"], "timed_out": s["outcome"] == "timeout", "ticks": s["ticks"],
         "wall_s": round(time.perf_counter() - t0, 3), "error": None,
+        "refined": s["refined"], "false_refined": s["false_refined"],
+        "false_maxima_avoided": s["false_maxima_avoided"], "sources_found": s["sources_found_fraction"],
     })
     return row
 
@@ -161,6 +167,9 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
             vals = [r.get(key) for r in ok]
             fig[f"median_{label}"] = _pct(vals, 50)
             fig[f"p90_{label}"] = _pct(vals, 90)
+        for key in ("false_refined", "sources_found"):
+            vals = [r.get(key) for r in ok if r.get(key) is not None]
+            fig[f"mean_{key}"] = round(float(np.mean(vals)), 3) if vals else None
         out[name] = fig
     ratios: dict = {}
     if "nested" in out:

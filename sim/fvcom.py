@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 import os
 import re
-from bisect import bisect_right
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from functools import lru_cache
@@ -76,6 +75,9 @@ class FvcomData:
     start: datetime | None = None
     model_source: tuple[float, float] | None = None
     attributes: dict = field(default_factory=dict)
+    #: depth-averaged current on elements (n_time, n_tri), m/s: ua/va, else the mean of u/v over layers
+    current_east: np.ndarray | None = None
+    current_north: np.ndarray | None = None
 
 
 def _inventory(ds) -> str:
@@ -233,8 +235,25 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     model_source = None
     if "nestsearch_source_x" in attrs and "nestsearch_source_y" in attrs:
         model_source = (float(attrs["nestsearch_source_x"]), float(attrs["nestsearch_source_y"]))
+    cur_e, cur_n = _depth_mean_current(ds, n_time, len(triangles))
     return FvcomData(path, variable, coordinates, node_model, triangles, sigma_down, h, zeta, values,
-                     np.asarray(record_s, dtype=float), start, model_source, attrs)
+                     np.asarray(record_s, dtype=float), start, model_source, attrs, cur_e, cur_n)
+
+
+def _depth_mean_current(ds, n_time: int, n_tri: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """ua/va (time, nele), else u/v (time, siglay, nele) averaged over layers; None when absent."""
+    v = ds.variables
+    for east, north in (("ua", "va"), ("u", "v")):
+        if east in v and north in v and v[east].dimensions[-1:] == ("nele",):
+            try:
+                e, n = _array(ds, east), _array(ds, north)
+            except Exception:  # an unreadable current is no reason to refuse the plume
+                return None, None
+            if e.ndim == 3:
+                e, n = np.nanmean(e, axis=1), np.nanmean(n, axis=1)
+            if e.shape == (n_time, n_tri):
+                return np.where(np.isfinite(e), e, 0.0), np.where(np.isfinite(n), n, 0.0)
+    return None, None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -312,13 +331,16 @@ def plume_bearing_layers(values: np.ndarray, keep: int, threshold: float) -> np.
 
     A layer bears plume when its maximum over time and nodes is at least ``threshold`` times the
     overall maximum; the part runs from the shallowest to the deepest such layer, widened by
-    neighbours when it has fewer than ``keep`` layers.
+    neighbours when it has fewer than ``keep`` layers. The evenly spaced picks are aligned on the
+    strongest layer (the one holding the maximum, ties broken by the larger mean; for a dye model
+    the source's core), so the plume's core is always one of them.
     """
     n_layer = values.shape[1]
     if keep > n_layer:
         raise ValueError(f"keep_layers = {keep} but the model has only {n_layer} layers")
     with np.errstate(all="ignore"):
         layer_max = np.nanmax(values, axis=(0, 2))
+        layer_mean = np.nanmean(values, axis=(0, 2))
     top = np.nanmax(layer_max)
     bearing = np.flatnonzero(layer_max >= threshold * top) if np.isfinite(top) else np.arange(n_layer)
     k0, k1 = (int(bearing[0]), int(bearing[-1])) if len(bearing) else (0, n_layer - 1)
@@ -327,7 +349,16 @@ def plume_bearing_layers(values: np.ndarray, keep: int, threshold: float) -> np.
             k0 -= 1
         if k1 - k0 + 1 < keep and k1 < n_layer - 1:
             k1 += 1
-    return np.unique(np.round(np.linspace(k0, k1, keep)).astype(int))
+    plain = np.round(np.linspace(k0, k1, keep)).astype(int)
+    if keep == 1 or not np.any(np.isfinite(layer_mean[k0:k1 + 1])):
+        return np.unique(plain)
+    part_max = np.where(np.isfinite(layer_max[k0:k1 + 1]), layer_max[k0:k1 + 1], -np.inf)
+    part_mean = np.where(np.isfinite(layer_mean[k0:k1 + 1]), layer_mean[k0:k1 + 1], -np.inf)
+    strongest = k0 + int(np.lexsort((part_mean, part_max))[-1])
+    stride = (k1 - k0) / (keep - 1)
+    first = strongest - stride * round((strongest - k0) / stride) if stride > 0 else strongest
+    picks = np.clip(np.round(first + stride * np.arange(keep)).astype(int), 0, n_layer - 1)
+    return picks if len(np.unique(picks)) == keep else np.unique(plain)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -403,6 +434,28 @@ class FvcomPlume:
         self._offset = placement.time_offset_s
         self.record_s = self._record_model - self._offset
         self.layer_depth_m = self._sigma * (self._h + self._zeta[0])[None, :]
+        self._cur = (None if data.current_east is None
+                     else (np.ascontiguousarray(data.current_east), np.ascontiguousarray(data.current_north)))
+
+    def current(self, t: float, x: float, y: float, z: float) -> tuple[float, float]:
+        """Depth-averaged water current (east, north) m/s at (t, x, y): the host element's, linear
+        in time; (0, 0) outside the mesh or when the file has no currents. Velocities are not
+        scaled with ``scale_xy`` (the paper scaled space, not time)."""
+        if self._cur is None:
+            return 0.0, 0.0
+        tri, _ = self._locator.locate_scalar(float(x), float(y))
+        if tri < 0:
+            return 0.0, 0.0
+        tm = self._model_time(float(t))
+        rec = self._record_list
+        if self._n_time > 1:
+            i = bisect_interval(rec, tm)
+            w = min(1.0, max(0.0, (tm - rec[i]) / (rec[i + 1] - rec[i])))
+            i1 = i + 1
+        else:
+            i, i1, w = 0, 0, 0.0
+        e, n = self._cur
+        return ((1 - w) * e.item(i, tri) + w * e.item(i1, tri), (1 - w) * n.item(i, tri) + w * n.item(i1, tri))
 
     # -- time ------------------------------------------------------------------------------
     def _model_time(self, t: float) -> float:

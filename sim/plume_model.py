@@ -9,15 +9,18 @@ The model (all in model coordinates, metres and seconds; documented in docs/plum
   ``pulse_time_s``): bursts of venting leave as detached patches. Its depth is offset by up to
   ~``rise_variation_m``: a bent-over plume rises less when the current at the vent is strong.
 * Puff centres are advected by a depth-uniform current: mean + tidal ellipse (M2 by default) +
-  meander, a divergence-free field of random travelling streamfunction modes (seeded). The
-  meander folds the streak; where the tide nearly cancels the mean, puffs pile up. Both make local
-  maxima away from the vent.
+  meander, a divergence-free field of random travelling streamfunction modes (seeded). On top,
+  a random flight: puffs released within the same 30 min (a parcel) share an eddy drift velocity,
+  an AR(1) process of rms ``eddy_m_s`` and time scale ``eddy_time_s`` that starts from rest at
+  release, so the young plume stays whole and older parcels wander apart as coherent patches. The meander folds the streak; where the tide nearly cancels the mean, puffs
+  pile up. All of this makes local maxima away from the vent.
 * Each puff is Gaussian: horizontal variance ``initial_radius_m**2 + 2 * diffusivity_m2_s * age``,
-  vertical standard deviation ``thickness_m / 4``. Puffs older than the spin-up are dropped, so the
-  field is statistically steady once ``spin_up_s`` has passed; records are written after it.
-* Concentration is normalised so that the primary source's core reaches 100 (its node and layer
-  are held at 100 as FVCOM holds a dye source at ``DYE_SOURCE_TERM``); the result is clipped to
-  [0, 100].
+  vertical standard deviation ``thickness_m / 4``. A puff fades out linearly over the last quarter
+  of the spin-up time and is then gone, so the field is statistically steady once ``spin_up_s``
+  has passed; records are written after it.
+* Concentration is normalised by the largest value at the primary source's node (any layer, any
+  record), and that node is held at 100 in the layers within ``thickness_m / 8`` of the layer
+  centre, as FVCOM holds a dye source at ``DYE_SOURCE_TERM``; the result is clipped to [0, 100].
 """
 
 from __future__ import annotations
@@ -37,9 +40,14 @@ from autonomy.errors import UserError
 from sim.mesh import graded_mesh
 
 #: bump when the generator's output changes for the same parameters (part of the cache key)
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "3"
 #: principal lunar semidiurnal period, s
 M2_PERIOD_S = 44714.16
+
+#: puffs released within this many seconds share one random-flight eddy drift (a parcel)
+PARCEL_S = 1800.0
+#: puffs fade out linearly over this last fraction of their life (the spin-up), so none vanishes at once
+FADE_FRACTION = 0.25
 
 Progress = Callable[[str], None]
 
@@ -98,6 +106,8 @@ class WorldParams:
     meander_wavelength_m: float = 5000.0
     meander_period_s: float = 8 * 3600.0
     meander_modes: int = 12
+    eddy_m_s: float = 0.0
+    eddy_time_s: float = 4 * 3600.0
     # [time]
     spin_up_s: float = 24 * 3600.0
     duration_s: float = 8 * 3600.0
@@ -126,14 +136,16 @@ WORLD_TABLES: dict[str | None, dict[str, str]] = {
                                    "initial_radius_m", "diffusivity_m2_s", "pulsing", "pulse_time_s")},
     "currents": {k: k for k in ("mean_m_s", "tidal_amplitude_m_s", "tidal_direction_deg", "tidal_minor_ratio",
                                 "tidal_period_s", "tidal_phase_deg", "tidal_elevation_m", "meander_m_s",
-                                "meander_wavelength_m", "meander_period_s", "meander_modes")},
+                                "meander_wavelength_m", "meander_period_s", "meander_modes", "eddy_m_s",
+                                "eddy_time_s")},
     "time": {k: k for k in ("spin_up_s", "duration_s", "output_interval_s", "release_interval_s")},
 }
 POSITIVE = {"width_m", "height_m", "depth_m", "layers", "near_m", "far_m", "rise_height_m", "thickness_m",
             "initial_radius_m", "tidal_period_s", "meander_wavelength_m", "meander_period_s", "spin_up_s",
-            "duration_s", "output_interval_s", "release_interval_s"}
+            "duration_s", "output_interval_s", "release_interval_s", "eddy_time_s"}
 NON_NEGATIVE = {"near_radius_m", "growth_m", "rise_variation_m", "diffusivity_m2_s", "pulsing", "pulse_time_s",
-                "tidal_amplitude_m_s", "tidal_minor_ratio", "tidal_elevation_m", "meander_m_s", "meander_modes"}
+                "tidal_amplitude_m_s", "tidal_minor_ratio", "tidal_elevation_m", "meander_m_s", "meander_modes",
+                "eddy_m_s"}
 
 
 @dataclass
@@ -356,6 +368,15 @@ def simulate(p: WorldParams, seed: int, progress: Progress | None = None) -> Wor
     offset = p.rise_variation_m * np.clip(0.7 * speed_anom + 0.7 * wobble, -2.5, 2.5)  # + = deeper
     depth_offset = np.repeat(offset, n_src)
 
+    # random flight: puffs released within the same PARCEL_S share an eddy drift velocity. A parcel
+    # leaves the vent with none (the young plume stays whole) and picks it up as an AR(1) process.
+    parcel = (release_step * dt // PARCEL_S).astype(np.int64)
+    n_parcel = int(parcel.max()) + 1
+    parcel_birth = np.searchsorted(parcel, np.arange(n_parcel))          # first puff of each parcel
+    birth_step = release_step[parcel_birth]
+    rho = math.exp(-dt / p.eddy_time_s)
+    kick = p.eddy_m_s * math.sqrt(1 - rho * rho)
+    drift = np.zeros((n_parcel, 2))
     positions = np.zeros((len(release_step), 2))
     snapshots: list[tuple[np.ndarray, np.ndarray]] = []
     out_set = {int(s): j for j, s in enumerate(out_steps)}
@@ -363,11 +384,9 @@ def simulate(p: WorldParams, seed: int, progress: Progress | None = None) -> Wor
         t = step * dt
         born = release_step == step
         positions[born] = src_xy[which[born]]
+        drift[birth_step == step] = 0.0
         if step in out_set:
-            age_steps = step - release_step
-            alive = (age_steps >= 0) & (age_steps <= max_age_steps) & (release_step < step)
-            alive |= born
-            idx = np.flatnonzero(alive)
+            idx = np.flatnonzero((release_step <= step) & (step - release_step <= max_age_steps))
             snapshots.append((idx, positions[idx].copy()))
         if step == n_steps:
             break
@@ -375,7 +394,8 @@ def simulate(p: WorldParams, seed: int, progress: Progress | None = None) -> Wor
         xy = positions[active]
         k1 = currents.velocity(xy, t)
         k2 = currents.velocity(xy + 0.5 * dt * k1, t + 0.5 * dt)
-        positions[active] = xy + dt * k2
+        positions[active] = xy + dt * (k2 + drift[parcel[active]])
+        drift = rho * drift + kick * rng.standard_normal(drift.shape)
         if step % max(1, n_steps // 10) == 0:
             say(f"advecting puffs: {100 * step // n_steps}%")
 
@@ -396,7 +416,8 @@ def simulate(p: WorldParams, seed: int, progress: Progress | None = None) -> Wor
         age = (out_steps[j] - release_step[idx]) * dt
         var = p.initial_radius_m**2 + 2.0 * p.diffusivity_m2_s * age
         d2 = ((nodes[:, None, 0] - xy[None, :, 0]) ** 2 + (nodes[:, None, 1] - xy[None, :, 1]) ** 2)
-        horiz = np.exp(-0.5 * d2 / var[None, :]) * (mass[idx] / (2 * math.pi * var))[None, :]
+        fade = np.clip((max_age_steps * dt - age) / (FADE_FRACTION * max_age_steps * dt), 0.0, 1.0)
+        horiz = np.exp(-0.5 * d2 / var[None, :]) * (fade * mass[idx] / (2 * math.pi * var))[None, :]
         onehot = np.zeros((len(idx), n_class))
         onehot[np.arange(len(idx)), cls[idx]] = 1.0
         per_class = horiz @ onehot                                      # (node, class)
@@ -406,11 +427,14 @@ def simulate(p: WorldParams, seed: int, progress: Progress | None = None) -> Wor
         raw[j] = np.einsum("nc,ckn->kn", per_class, vert)
         say(f"concentration: record {j + 1}/{len(time_s)}")
 
-    k_src = int(np.argmin(np.abs(-siglay * h[source_node] - layer_depth[source_node])))
-    ref = float(raw[:, k_src, source_node].max())
+    # the source: its node, in the layers within sigma_z / 2 of the layer centre, held at 100
+    offset_src = np.abs(-siglay * h[source_node] - layer_depth[source_node])
+    k_src = int(np.argmin(offset_src))
+    core = np.flatnonzero(offset_src <= max(0.5 * sigma_z, offset_src[k_src]))
+    ref = float(raw[:, :, source_node].max())
     dye = np.clip(100.0 * raw / ref, 0.0, 100.0)
     dye[dye < 1e-3] = 0.0
-    dye[:, k_src, source_node] = 100.0
+    dye[:, core, source_node] = 100.0
 
     centroid = nodes[tri].mean(axis=1)
     u = np.empty((len(time_s), len(tri)))

@@ -182,6 +182,9 @@ def _world_path_from(path: Path) -> Path:
     plume = doc.get("plume")
     if isinstance(plume, dict) and isinstance(plume.get("world"), str):
         return resolve_file(plume, "world", path.parent, f"{path}: [plume]")
+    if isinstance(plume, dict):
+        raise UserError(f"{path}: a mission whose [plume] kind = {plume.get('kind')!r} names no world; "
+                        "give a WORLD.toml, or a mission with [plume] kind = \"synthetic\", world = \"...\"")
     return path
 
 

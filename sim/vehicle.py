@@ -63,6 +63,7 @@ class SimVehicle:
         self.last_nav_jump_m = 0.0
         self.faults = faults or FaultSchedule([])
         self._last_report: VehicleState | None = None
+        self._water = current
 
     # -- VehicleInterface -------------------------------------------------------------------
     def command(self, course: DesiredCourse) -> None:
@@ -76,6 +77,11 @@ class SimVehicle:
         dt = period_s / n
         b, c = self.body, self._course
         current = self.current
+        water = getattr(self.plume, "current", None)
+        if water is not None:  # the plume world's own currents carry the vehicle too
+            ce, cn = water(self.time_s, b.x, b.y, b.depth)
+            current = (current[0] + ce, current[1] + cn)
+        self._water = current
         if self.faults:
             push = self.faults.extra_current(self.time_s)
             current = (current[0] + push[0], current[1] + push[1])
@@ -158,6 +164,6 @@ class SimVehicle:
             speed=b.speed, reading=self.read_sensor(),
             battery_wh=p.battery_capacity_wh - b.energy_used_wh, battery_capacity_wh=p.battery_capacity_wh,
             gps_fix=fix_age == 0.0, gps_fix_age_s=fix_age, state_age_s=0.0,
-            current_east=self.current[0], current_north=self.current[1],
+            current_east=self._water[0], current_north=self._water[1],
             true_x=b.x, true_y=b.y,
         )

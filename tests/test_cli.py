@@ -88,11 +88,11 @@ def test_the_line_of_a_bad_node_is_named(tmp_path, capsys):
 @pytest.mark.parametrize("old,new,expected", [
     ("spacing0 = 150.0", "spacing0 = -150.0", "[search] spacing0: must be a positive"),
     ("final_spacing = 25.0", "final_spacing = 150.0", "[search] final_spacing: must be smaller than spacing0"),
-    ("plume_t = 10.0", "plume_t = \"high\"", "[search] plume_t: expected a number"),
-    ("plume_t = 10.0", "plume_tt = 10.0", "[search] plume_tt: unknown key"),
+    ("plume_t = 5.0", "plume_t = \"high\"", "[search] plume_t: expected a number"),
+    ("plume_t = 5.0", "plume_tt = 5.0", "[search] plume_tt: unknown key"),
     ("start = [750, 320]", "start = [5000, 320]", "[mission] start: (5000.0, 320.0) lies outside"),
     ("gps_period_s = 600", "gps_period_s = 0", "[safety] gps_period_s: must be positive"),
-    ('kind = "analytic"', 'kind = "magic"', "[plume] kind: expected one of"),
+    ('kind = "synthetic"', 'kind = "magic"', "[plume] kind: expected one of"),
     ("min_sections = 2", "min_sections = 2.5", "[search] min_sections: expected a whole number"),
 ])
 def test_bad_mission_values_name_the_file_and_key(tmp_path, capsys, old, new, expected):

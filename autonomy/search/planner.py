@@ -343,9 +343,9 @@ class NestedSearchPlanner:
             xe = self.bins.corner(row[-1])[0] + s
             yc = self.bins.centre(row[0])[1]
             if self.region is not None:
-                while not self.region.contains(xw, yc) and xw < xe:
+                while not self._inside(xw, yc) and xw < xe:
                     xw += s / 4
-                while not self.region.contains(xe, yc) and xe > xw:
+                while not self._inside(xe, yc) and xe > xw:
                     xe -= s / 4
             if xe - xw > s / 4:
                 rows.append(((xw, yc), (xe, yc), row))
@@ -370,14 +370,18 @@ class NestedSearchPlanner:
             xw = self.bins.corner(keys[0])[0]
             xe = self.bins.corner(keys[-1])[0] + s
             if self.region is not None:  # keep the line ends inside the region
-                while not self.region.contains(xw, ys) and xw < xe:
+                while not self._inside(xw, ys) and xw < xe:
                     xw += s / 4
-                while not self.region.contains(xe, ys) and xe > xw:
+                while not self._inside(xe, ys) and xe > xw:
                     xe -= s / 4
             rows.append(((xw, ys), (xe, ys), keys))
         depth = self.survey_depth if self.survey_depth is not None else self.params.profile_min_depth
         here = self._last_xy()
         return NestedLawnmower(key, block, (x0, y0), 9 * s, rows, depth, self.params.speed, here)
+
+    def _inside(self, x: float, y: float, margin_m: float = 15.0) -> bool:
+        """Inside the region with room to turn (a line end this close to the edge overshoots it)."""
+        return self.region is None or (self.region.contains(x, y) and self.region.distance_inside(x, y) >= margin_m)
 
     def _last_xy(self) -> Point:
         return self._xy
@@ -435,12 +439,18 @@ class NestedSearchPlanner:
         return self._nested_for(key)
 
     # ------------------------------------------------------------------------------------
+    def _rank(self, key: BinKey) -> tuple:
+        """Order of final-survey bins, best first: by mean reading; when the survey undulated
+        through a depth band (depth-adaptive) by max, since a mean then mixes depths."""
+        st = self.bins.stats[key]
+        return (-(st.max if self.params.depth_adaptive else st.mean), key)
+
     def _best_in(self, plan: NestedLawnmower) -> dict | None:
         """The bin of a final survey with the highest mean reading."""
         keys = [k for k in plan.block if (st := self.bins.get(k)) is not None and st.count >= 2]
         if not keys:
             return None
-        k = min(keys, key=lambda k: (-self.bins.stats[k].mean, k))
+        k = min(keys, key=self._rank)
         x, y = self.bins.centre(k)
         st = self.bins.stats[k]
         return {"x": x, "y": y, "depth": self.survey_depth, "value": st.max, "mean": st.mean,
@@ -459,7 +469,7 @@ class NestedSearchPlanner:
             fp = self.final_plan
             pool = fp.block if isinstance(fp, NestedLawnmower) else [k for k in self.bins.stats if k[0] == 0]
             keys = [k for k in pool if (st := self.bins.get(k)) is not None and st.count >= 2]
-            keys.sort(key=lambda k: (-self.bins.stats[k].mean, k))
+            keys.sort(key=self._rank)
         else:
             keys = []
             levels = sorted({k[0] for k, st in self.bins.stats.items() if st.count}, reverse=True)

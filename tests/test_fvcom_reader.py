@@ -1,0 +1,367 @@
+"""The FVCOM reader: exact values at nodes/layers/records, interpolation, NaN where no data,
+time handling, lon/lat projection, the paper's transforms, and one clear error per bad input."""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta
+from pathlib import Path
+
+import netCDF4
+import numpy as np
+import pymap3d
+import pytest
+
+from autonomy.errors import UserError
+from sim.fvcom import Placement, open_fvcom_plume, read_fvcom
+
+ROOT = Path(__file__).resolve().parent.parent
+SFBOFS = ROOT.parent / "shared" / "data" / "fvcom" / "sfbofs_subset.nc"
+ORIGIN = (38.0, -122.0)
+START = datetime(2020, 1, 1, 6, 0, 0)
+STEP_S = 3600.0
+
+
+def raw_value(t: int, k: int, n: int) -> float:
+    """The tiny file's variable: distinct for every record, layer and node."""
+    return 100.0 * t + 10.0 * k + 0.37 * n
+
+
+def write_tiny(path: Path, *, coords: str = "xy", time_style: str = "itime", n_layer: int = 4,
+               values=None, drop: tuple[str, ...] = (), lon_360: bool = False) -> dict:
+    """A 4 x 4-node FVCOM file (100 m spacing, 18 triangles), 3 hourly records; returns its arrays."""
+    xs, ys = np.meshgrid(np.arange(4) * 100.0, np.arange(4) * 100.0)
+    x, y = xs.ravel(), ys.ravel()
+    tris = []
+    for j in range(3):
+        for i in range(3):
+            a = j * 4 + i
+            tris += [(a, a + 1, a + 5), (a, a + 5, a + 4)]
+    tris = np.array(tris)
+    n_node, n_time = len(x), 3
+    h = 10.0 + 0.5 * np.arange(n_node)
+    zeta = np.array([[0.2 * t + 0.01 * n for n in range(n_node)] for t in range(n_time)])
+    siglay = -(np.arange(n_layer) + 0.5) / n_layer
+    if values is None:
+        values = np.array([[[raw_value(t, k, n) for n in range(n_node)] for k in range(n_layer)]
+                           for t in range(n_time)])
+    lay = "siglay" if "siglay" not in drop else "k"       # a file without FVCOM's layer dimension
+    with netCDF4.Dataset(path, "w") as ds:
+        for name, size in (("node", n_node), ("nele", len(tris)), (lay, n_layer), ("siglev", n_layer + 1),
+                           ("three", 3), ("time", None), ("DateStrLen", 26)):
+            ds.createDimension(name, size)
+        if coords == "xy":
+            ds.createVariable("x", "f8", ("node",))[:] = x
+            ds.createVariable("y", "f8", ("node",))[:] = y
+            lat = lon = None
+        else:
+            lat, lon, _ = pymap3d.enu2geodetic(x, y, 0.0, ORIGIN[0], ORIGIN[1], 0.0)
+            ds.createVariable("lon", "f8", ("node",))[:] = lon % 360.0 if lon_360 else lon
+            ds.createVariable("lat", "f8", ("node",))[:] = lat
+        if "nv" not in drop:
+            ds.createVariable("nv", "i4", ("three", "nele"))[:] = tris.T + 1
+        ds.createVariable("siglay", "f4", (lay, "node"))[:] = np.repeat(siglay[:, None], n_node, 1)
+        ds.createVariable("h", "f8", ("node",))[:] = h
+        ds.createVariable("zeta", "f8", ("time", "node"))[:] = zeta
+        stamps = [START + timedelta(seconds=STEP_S * i) for i in range(n_time)]
+        mjd = np.array([(s - datetime(1858, 11, 17)).total_seconds() / 86400 for s in stamps])
+        if time_style == "itime":
+            ds.createVariable("Itime", "i4", ("time",))[:] = np.floor(mjd)
+            ds.createVariable("Itime2", "i4", ("time",))[:] = np.round((mjd % 1) * 86400000)
+        elif time_style == "times":
+            ds.createVariable("Times", "S1", ("time", "DateStrLen"))[:] = np.array(
+                [list(s.strftime("%Y-%m-%dT%H:%M:%S.%f")) for s in stamps], dtype="S1")
+        else:
+            v = ds.createVariable("time", "f8", ("time",))
+            v.units = "hours since 2020-01-01 00:00:00"
+            v[:] = np.array([(s - datetime(2020, 1, 1)).total_seconds() / 3600 for s in stamps])
+        dye = ds.createVariable("DYE", "f8", ("time", lay, "node"), fill_value=-999.0)
+        dye[:] = values
+        ds.createVariable("temp", "f4", ("time", lay, "node"))[:] = values * 0 + 12.0
+        ds.createVariable("u", "f4", ("time", lay, "nele"))[:] = 0.1
+    return {"x": x, "y": y, "tris": tris, "h": h, "zeta": zeta, "siglay": siglay, "values": values}
+
+
+def layer_depth(g: dict, t: int, k: int, n: int) -> float:
+    return float(-g["siglay"][k] * (g["h"][n] + g["zeta"][t, n]))
+
+
+def open_tiny(path: Path, **section) -> object:
+    return open_fvcom_plume({"kind": "fvcom", "file": path.name, "time_outside": "clamp", **section},
+                            path.parent, ORIGIN)
+
+
+@pytest.fixture
+def tiny(tmp_path: Path):
+    path = tmp_path / "tiny.nc"
+    return path, write_tiny(path)
+
+
+def test_values_at_nodes_layers_and_records_equal_the_raw_values(tiny):
+    path, g = tiny
+    plume = open_tiny(path)
+    for t in range(3):
+        for k in range(4):
+            for n in (0, 5, 10, 15):
+                z = layer_depth(g, t, k, n)
+                expected = g["values"][t, k, n]
+                assert plume.sample(t * STEP_S, g["x"][n], g["y"][n], z) == pytest.approx(expected, abs=1e-9)
+    # the vectorised path gives the same
+    t, k, n = np.meshgrid(np.arange(3), np.arange(4), np.arange(16), indexing="ij")
+    z = -g["siglay"][k] * (g["h"][n] + g["zeta"][t, n])
+    got = plume.sample(t * STEP_S, g["x"][n], g["y"][n], z)
+    np.testing.assert_allclose(got, g["values"][t, k, n], atol=1e-9)
+
+
+def test_centroid_is_the_mean_of_the_three_nodes(tiny):
+    path, g = tiny
+    plume = open_tiny(path, flatten_depth_m=8.0)   # uniform layers: the same depth at all three nodes
+    for tri in (0, 7, 17):
+        nodes = g["tris"][tri]
+        cx, cy = g["x"][nodes].mean(), g["y"][nodes].mean()
+        for k in range(4):
+            z = 8.0 * (k + 0.5) / 4
+            assert plume.sample(STEP_S, cx, cy, z) == pytest.approx(g["values"][1, k, nodes].mean(), abs=1e-9)
+    # unflattened, above every node's top layer centre: the top layer's nodal mean
+    raw = open_tiny(path)
+    nodes = g["tris"][4]
+    assert raw.sample(0.0, g["x"][nodes].mean(), g["y"][nodes].mean(), 0.2) == pytest.approx(
+        g["values"][0, 0, nodes].mean(), abs=1e-9)
+
+
+def test_linear_between_layers_and_between_records(tiny):
+    path, g = tiny
+    plume = open_tiny(path)
+    n, k = 6, 1
+    mid_depth = 0.5 * (layer_depth(g, 0, k, n) + layer_depth(g, 0, k + 1, n))
+    assert plume.sample(0.0, g["x"][n], g["y"][n], mid_depth) == pytest.approx(
+        0.5 * (g["values"][0, k, n] + g["values"][0, k + 1, n]), abs=1e-9)
+    # mid-time: the surface and the layers move with zeta; in sigma terms the value is the mean
+    zeta_mid = 0.5 * (g["zeta"][0, n] + g["zeta"][1, n])
+    z = -g["siglay"][k] * (g["h"][n] + zeta_mid)
+    got = float(plume.sample(0.5 * STEP_S, g["x"][n], g["y"][n], z))
+    assert got == pytest.approx(0.5 * (g["values"][0, k, n] + g["values"][1, k, n]), abs=1e-9)
+    quarter = float(plume.sample(0.25 * STEP_S, g["x"][n], g["y"][n], 0.01))
+    assert quarter == pytest.approx(0.75 * g["values"][0, 0, n] + 0.25 * g["values"][1, 0, n], abs=1e-9)
+
+
+def test_nan_outside_the_mesh_above_the_surface_and_below_the_bottom(tiny):
+    path, g = tiny
+    plume = open_tiny(path)
+    n = 5
+    bottom = g["h"][n] + g["zeta"][0, n]
+    assert np.isnan(plume.sample(0.0, -1.0, 50.0, 2.0))
+    assert np.isnan(plume.sample(0.0, 150.0, 301.0, 2.0))
+    assert np.isnan(plume.sample(0.0, g["x"][n], g["y"][n], -0.01))
+    assert np.isnan(plume.sample(0.0, g["x"][n], g["y"][n], bottom + 0.01))
+    assert np.isfinite(plume.sample(0.0, g["x"][n], g["y"][n], bottom - 0.01))
+    # between the deepest layer centre and the seabed: the deepest layer, not a guess beyond it
+    assert plume.sample(0.0, g["x"][n], g["y"][n], bottom - 0.01) == pytest.approx(g["values"][0, 3, n])
+    got = plume.sample(0.0, np.array([-1.0, 50.0, 50.0]), np.array([50.0, 50.0, 50.0]), np.array([2.0, 2.0, 99.0]))
+    assert np.isnan(got[0]) and np.isfinite(got[1]) and np.isnan(got[2])
+
+
+def test_scalar_and_vector_paths_agree_everywhere(tiny):
+    path, g = tiny
+    plume = open_tiny(path, time_outside="loop")
+    rng = np.random.default_rng(3)
+    t, x, y, z = (rng.uniform(-4000, 12000, 400), rng.uniform(-30, 330, 400), rng.uniform(-30, 330, 400),
+                  rng.uniform(-1, 20, 400))
+    vec = plume.sample(t, x, y, z)
+    one = np.array([float(plume.sample(*args)) for args in zip(t, x, y, z)])
+    np.testing.assert_allclose(vec, one, atol=1e-9, equal_nan=True)
+    assert np.isnan(vec).any() and np.isfinite(vec).any()
+
+
+def test_clamp_and_loop_outside_the_time_span(tiny):
+    path, g = tiny
+    n, z = 9, 0.01
+    clamp = open_tiny(path, time_outside="clamp")
+    loop = open_tiny(path, time_outside="loop")
+    first, last = g["values"][0, 0, n], g["values"][2, 0, n]
+    assert clamp.sample(-500.0, g["x"][n], g["y"][n], z) == pytest.approx(first)
+    assert clamp.sample(5 * STEP_S, g["x"][n], g["y"][n], z) == pytest.approx(last)
+    span = 2 * STEP_S
+    assert loop.sample(span + 0.5 * STEP_S, g["x"][n], g["y"][n], z) == pytest.approx(
+        0.5 * (g["values"][0, 0, n] + g["values"][1, 0, n]))
+    assert loop.sample(-0.5 * STEP_S, g["x"][n], g["y"][n], z) == pytest.approx(
+        0.5 * (g["values"][1, 0, n] + g["values"][2, 0, n]))
+    offset = open_tiny(path, time_offset_s=STEP_S)
+    assert offset.sample(0.0, g["x"][n], g["y"][n], z) == pytest.approx(g["values"][1, 0, n])
+
+
+@pytest.mark.parametrize("style", ["itime", "times", "time"])
+def test_record_times_from_each_time_variable(tmp_path, style):
+    path = tmp_path / f"{style}.nc"
+    write_tiny(path, time_style=style)
+    data = read_fvcom(path)
+    np.testing.assert_allclose(data.record_s, [0.0, STEP_S, 2 * STEP_S], atol=1e-3)
+    assert data.start == START
+
+
+@pytest.mark.parametrize("lon_360", [False, True])
+def test_lonlat_files_are_projected_to_the_mission_frame(tmp_path, lon_360):
+    path = tmp_path / "ll.nc"
+    g = write_tiny(path, coords="lonlat", lon_360=lon_360)
+    plume = open_tiny(path)
+    np.testing.assert_allclose(plume.node_xy[:, 0], g["x"], atol=1e-3)
+    np.testing.assert_allclose(plume.node_xy[:, 1], g["y"], atol=1e-3)
+    n = 10
+    assert plume.sample(0.0, g["x"][n], g["y"][n], layer_depth(g, 0, 2, n)) == pytest.approx(g["values"][0, 2, n], abs=1e-6)
+    assert plume.source_xy is None
+    # a mission origin 1 km west puts everything 1 km further east
+    lat, lon, _ = pymap3d.enu2geodetic(-1000.0, 0.0, 0.0, ORIGIN[0], ORIGIN[1], 0.0)
+    shifted = open_fvcom_plume({"file": path.name, "time_outside": "clamp"}, tmp_path, (float(lat), float(lon)))
+    np.testing.assert_allclose(shifted.node_xy[:, 0], g["x"] + 1000.0, atol=0.5)
+
+
+def test_scale_and_move_the_source(tiny):
+    path, g = tiny
+    plume = open_tiny(path, scale_xy=0.5, model_source=[100.0, 200.0], source_at=[1000.0, 2000.0])
+    assert plume.source_xy == (1000.0, 2000.0)
+    np.testing.assert_allclose(plume.node_xy[:, 0], 1000.0 + 0.5 * (g["x"] - 100.0))
+    np.testing.assert_allclose(plume.node_xy[:, 1], 2000.0 + 0.5 * (g["y"] - 200.0))
+    n = 9   # the model source node (100, 200)
+    assert g["x"][n] == 100.0 and g["y"][n] == 200.0
+    assert plume.sample(0.0, 1000.0, 2000.0, 0.01) == pytest.approx(g["values"][0, 0, n])
+    truth = open_tiny(path, source_xy=[5.0, 6.0])
+    assert truth.source_xy == (5.0, 6.0)
+
+
+def test_keep_plume_bearing_layers_and_flatten(tmp_path):
+    n_layer = 10
+    values = np.zeros((3, n_layer, 16))
+    for k in range(3, 9):                      # plume only in layers 3..8
+        values[:, k, :] = 1.0 + k + np.arange(16)[None, :] * 0.01
+    path = tmp_path / "layers.nc"
+    write_tiny(path, n_layer=n_layer, values=values)
+    plume = open_tiny(path, keep_layers=4, flatten_depth_m=6.0)
+    kept = [3, 5, 6, 8]                          # round(linspace(3, 8, 4))
+    np.testing.assert_allclose(plume.layer_depth_m[:, 0], 6.0 * (np.arange(4) + 0.5) / 4)
+    for i, k in enumerate(kept):
+        assert plume.sample(0.0, 0.0, 0.0, 6.0 * (i + 0.5) / 4) == pytest.approx(values[0, k, 0])
+    assert np.isnan(plume.sample(0.0, 0.0, 0.0, 6.01))    # the flattened model's bottom
+    with pytest.raises(UserError, match="keep_layers = 11"):
+        open_tiny(path, keep_layers=11)
+
+
+# -- bad input ------------------------------------------------------------------------------
+
+
+def test_missing_file_names_it(tmp_path):
+    with pytest.raises(UserError, match="nope.nc"):
+        open_fvcom_plume({"file": "nope.nc", "time_outside": "clamp"}, tmp_path, ORIGIN)
+
+
+def test_time_outside_must_be_chosen(tiny):
+    path, _ = tiny
+    with pytest.raises(UserError, match="time_outside"):
+        open_fvcom_plume({"file": path.name}, path.parent, ORIGIN)
+    with pytest.raises(UserError, match="time_outside = 'wrap'"):
+        open_tiny(path, time_outside="wrap")
+
+
+def test_unknown_key_is_named(tiny):
+    path, _ = tiny
+    with pytest.raises(UserError, match="scale_x\\b"):
+        open_tiny(path, scale_x=0.5)
+
+
+def test_missing_variable_lists_what_the_file_has(tiny):
+    path, _ = tiny
+    with pytest.raises(UserError) as err:
+        open_tiny(path, variable="salinity")
+    msg = str(err.value)
+    assert "salinity" in msg and "DYE" in msg and "temp" in msg and str(path) in msg
+    with pytest.raises(UserError, match="nele"):          # an element variable is not a node variable
+        open_tiny(path, variable="u")
+
+
+def test_not_fvcom_lists_what_the_file_has(tmp_path):
+    path = tmp_path / "other.nc"
+    with netCDF4.Dataset(path, "w") as ds:
+        ds.createDimension("lat", 3)
+        ds.createVariable("sst", "f4", ("lat",))[:] = 1.0
+    with pytest.raises(UserError) as err:
+        open_fvcom_plume({"file": path.name, "time_outside": "clamp"}, tmp_path, ORIGIN)
+    assert "not FVCOM" in str(err.value) and "sst" in str(err.value) and "lat(3)" in str(err.value)
+
+
+def test_missing_dimension(tmp_path):
+    path = tmp_path / "nosig.nc"
+    write_tiny(path, drop=("siglay",))
+    with pytest.raises(UserError, match="missing siglay"):
+        read_fvcom(path)
+
+
+def test_truncated_and_non_netcdf_files(tiny, tmp_path):
+    path, _ = tiny
+    cut = tmp_path / "cut.nc"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(UserError, match="cut.nc"):
+        read_fvcom(cut)
+    text = tmp_path / "notes.nc"
+    text.write_text("this is not netCDF\n")
+    with pytest.raises(UserError, match="not a readable netCDF"):
+        read_fvcom(text)
+
+
+def test_nan_filled_variable(tmp_path):
+    path = tmp_path / "nan.nc"
+    write_tiny(path, values=np.full((3, 4, 16), np.nan))
+    with pytest.raises(UserError, match="holds no data"):
+        read_fvcom(path)
+
+
+def test_partly_missing_data_is_nan_not_zero(tmp_path):
+    values = np.array([[[raw_value(t, k, n) for n in range(16)] for k in range(4)] for t in range(3)])
+    values[:, :, 5] = np.nan                     # a dry node
+    path = tmp_path / "dry.nc"
+    write_tiny(path, values=values)
+    plume = open_tiny(path)
+    assert np.isnan(plume.sample(0.0, 100.0, 100.0, 1.0))          # node 5 itself
+    assert np.isnan(plume.sample(0.0, 130.0, 110.0, 1.0))          # a triangle that uses it
+    assert np.isfinite(plume.sample(0.0, 250.0, 250.0, 1.0))
+
+
+# -- real FVCOM output ----------------------------------------------------------------------
+
+needs_sfbofs = pytest.mark.skipif(not SFBOFS.is_file(), reason=f"real FVCOM sample absent: {SFBOFS} "
+                                  "(shared/data/fvcom/sfbofs_subset.nc beside the project)")
+
+
+@pytest.fixture(scope="module")
+def sfbofs():
+    with netCDF4.Dataset(SFBOFS) as ds:
+        raw = {k: np.ma.filled(ds[k][:].astype(float), np.nan) for k in ("temp", "siglay", "h", "zeta", "nv")}
+    origin = (37.8539, -122.5248)
+    plume = open_fvcom_plume({"kind": "fvcom", "file": str(SFBOFS), "variable": "temp", "time_outside": "clamp"},
+                             ROOT / "trees", origin)
+    return plume, raw
+
+
+@needs_sfbofs
+def test_sfbofs_values_at_nodes_and_layers(sfbofs):
+    plume, raw = sfbofs
+    rng = np.random.default_rng(0)
+    nodes = rng.choice(len(raw["h"]), 25, replace=False)
+    for t in (0, 4, 9):
+        for k in (0, 7, 19):
+            z = -raw["siglay"][k, nodes] * (raw["h"][nodes] + raw["zeta"][t, nodes])
+            got = plume.sample(t * 3600.0, plume.node_xy[nodes, 0], plume.node_xy[nodes, 1], z)
+            np.testing.assert_allclose(got, raw["temp"][t, k, nodes], rtol=1e-6)
+
+
+@needs_sfbofs
+def test_sfbofs_centroid_mean_and_mid_time(sfbofs):
+    plume, raw = sfbofs
+    tris = raw["nv"].T.astype(int) - 1
+    for tri in (0, 100, 500, 902):
+        nodes = tris[tri]
+        cx, cy = plume.node_xy[nodes].mean(axis=0)
+        got = float(plume.sample(2 * 3600.0, cx, cy, 0.001))   # above every top-layer centre
+        assert got == pytest.approx(raw["temp"][2, 0, nodes].mean(), rel=1e-6)
+        a, b = raw["temp"][2, 0, nodes].mean(), raw["temp"][3, 0, nodes].mean()
+        mid = float(plume.sample(2.5 * 3600.0, cx, cy, 0.001))
+        assert min(a, b) - 1e-9 <= mid <= max(a, b) + 1e-9
+        assert mid == pytest.approx(0.5 * (a + b), rel=1e-6)
+    np.testing.assert_allclose(plume.record_s, np.arange(10) * 3600.0)
