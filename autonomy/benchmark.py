@@ -254,6 +254,10 @@ def format_table(result: dict) -> str:
                      f"{m(f['median_error_m'])} | {m(f['p90_error_m'])} | {km(f['median_distance_m'])} | "
                      f"{km(f['p90_distance_m'])} | {h(f['median_sim_time_s'])} | {h(f['p90_sim_time_s'])} | "
                      f"{m(f['median_energy_wh'])} | {f['timeouts']} | {f['crashed']} |")
+    multi = {n: f["mean_sources_found"] for n, f in result["strategies"].items() if f.get("mean_sources_found") is not None}
+    if multi:
+        lines.append("")
+        lines.append("mean fraction of the true sources found: " + ", ".join(f"{n} {v:.0%}" for n, v in multi.items()))
     if result["ratios"]:
         lines.append("")
         lines.append("ratios of medians: " + ", ".join(f"{k} = {v}" for k, v in result["ratios"].items()))

@@ -279,7 +279,8 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
     energy = None
     if st is not None and st.battery_wh == st.battery_wh:
         energy = round(st.battery_capacity_wh - st.battery_wh, 2)
-    search_time = next((d.t for d in planner.decisions if d.kind in ("localized", "exhausted")), None)
+    search_time = next((d.t for d in planner.decisions if d.kind in ("localized", "source_localized", "exhausted")),
+                       None)
     sim_time = st.time_s if st else 0.0
     truths = m.true_sources() if vent is not None else []
     radius = 2 * m.search.final_spacing

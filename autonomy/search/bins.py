@@ -149,12 +149,16 @@ class SurveyBins:
         return [nb for nb in self.neighbours(key) if self.get(nb) is None]
 
     def local_maxima(self, level: int, require_closed_contour: bool = False, now: float = 0.0,
-                     half_life_s: float = 0.0) -> list[BinKey]:
-        """Local maxima at ``level``, strongest first; ties by key for determinism."""
+                     half_life_s: float = 0.0, priority: str = "max") -> list[BinKey]:
+        """Local maxima at ``level``, strongest first (by their max, or with ``priority="mean"``
+        by their mean reading); ties by key for determinism."""
         found = [k for k, st in self.stats.items()
                  if k[0] == level and st.count and self.exists(k)
                  and self.is_local_maximum(k, require_closed_contour, now, half_life_s)]
-        found.sort(key=lambda k: (-self.stats[k].fresh_max(now, half_life_s), k))
+        if priority == "mean":
+            found.sort(key=lambda k: (-self.stats[k].mean, k))
+        else:
+            found.sort(key=lambda k: (-self.stats[k].fresh_max(now, half_life_s), k))
         return found
 
     def partition(self, key: BinKey) -> list[BinKey]:

@@ -40,6 +40,7 @@ class SearchParams:
     spiral_max_radius: float = 0.0  # 0: to the far corner of the region
     grid_origin: tuple[float, float] = (0.0, 0.0)
     maxima_check: str = "on_completion"
+    maxima_priority: str = "max"      # order of the maxima to refine: by their bin's "max" or "mean"
     require_closed_contour: bool = False
     bin_depth_tolerance: float = 0.0  # 0: the profile bin size
     survey_depth: float = -1.0  # >= 0 fixes the survey depth (the paper's runs after day 2)
@@ -66,6 +67,8 @@ class SearchParams:
         if not 0 <= self.profile_min_depth < self.profile_max_depth:
             raise ParamError("profile_max_depth", "profile depths need 0 <= profile_min_depth < profile_max_depth, "
                                                   f"got {self.profile_min_depth!r} and {self.profile_max_depth!r}")
+        if self.maxima_priority not in ("max", "mean"):
+            raise ParamError("maxima_priority", f"must be \"max\" or \"mean\", got {self.maxima_priority!r}")
         if self.maxima_check not in MAXIMA_CHECKS:
             raise ParamError("maxima_check", f"must be one of {', '.join(MAXIMA_CHECKS)}, got {self.maxima_check!r}")
         if self.bin_depth_tolerance < 0:

@@ -302,7 +302,8 @@ class NestedSearchPlanner:
         for lvl in range(level, -1, -1):
             if self.bins.spacing(lvl) <= p.final_spacing * (1 + 1e-9):
                 continue  # already at the final resolution
-            for key in self.bins.local_maxima(lvl, p.require_closed_contour, self._t, p.bin_half_life_s):
+            for key in self.bins.local_maxima(lvl, p.require_closed_contour, self._t, p.bin_half_life_s,
+                                              p.maxima_priority):
                 if key in self.visited:
                     continue
                 cx, cy = self.bins.centre(key)
