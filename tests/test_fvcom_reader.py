@@ -3,6 +3,7 @@ time handling, lon/lat projection, the paper's transforms, and one clear error p
 
 from __future__ import annotations
 
+import math
 from datetime import datetime, timedelta
 from pathlib import Path
 
@@ -365,3 +366,27 @@ def test_sfbofs_centroid_mean_and_mid_time(sfbofs):
         assert min(a, b) - 1e-9 <= mid <= max(a, b) + 1e-9
         assert mid == pytest.approx(0.5 * (a + b), rel=1e-6)
     np.testing.assert_allclose(plume.record_s, np.arange(10) * 3600.0)
+
+
+def test_the_fvcom_reader_carries_the_models_depth_mean_current():
+    """Currents from the file reach the vehicle (and the moth baseline): ua/va on elements."""
+    from autonomy.config import load_mission
+
+    m = load_mission(Path(__file__).resolve().parent.parent / "trees" / "chesapeake_2019.toml")
+    field = m.plume()
+    ce, cn = field.current(3600.0, 800.0, 700.0, 3.0)
+    assert 0.0 < math.hypot(ce, cn) < 1.0
+    assert field.current(3600.0, -5000.0, -5000.0, 3.0) == (0.0, 0.0)   # outside the mesh
+    later = field.current(3600.0 + 6 * 3600.0, 800.0, 700.0, 3.0)
+    assert later != (ce, cn)                                            # the tide turns
+
+
+def test_the_full_scale_axial_mission_is_sized_for_its_world():
+    from autonomy.config import load_mission
+
+    m = load_mission(Path(__file__).resolve().parent.parent / "trees" / "axial_full_scale.toml")
+    x, y, depth = m.true_source_3d()
+    assert (x, y) == (5000.0, 6000.0)
+    assert 1250.0 <= depth <= 1400.0                       # 100-250 m above a ~1,500 m seafloor
+    assert m.search.profile_min_depth <= depth <= m.search.profile_max_depth
+    assert m.region.contains(*m.start) and m.safety.timeout_s >= 24 * 3600
