@@ -37,6 +37,7 @@ from autonomy.geo import LocalFrame
 from autonomy.vehicles import nmea, units
 from autonomy.vehicles.base import DesiredCourse
 from sim.plume import PlumeField
+from sim.emulator import TimeWarpedEmulator
 from sim.vehicle import SimVehicle
 
 #: the emulator's clock starts at the paper's second deployment day, 2019-06-05 14:00 UTC
@@ -46,7 +47,6 @@ DEFAULT_START = (750.0, 300.0)
 OUT_BUFFER_LIMIT = 256 * 1024
 
 #: most simulated seconds the emulator catches up after its process was stalled
-MAX_CATCH_UP_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class FrontseatRules:
     max_speed_kn: float = 5.0
 
 
-class Iver2Frontseat:
+class Iver2Frontseat(TimeWarpedEmulator):
     """The emulator; ``start()`` runs it in a thread, ``stop()`` ends it.
 
     ``transport`` "tcp" listens on ``host:port`` (0 picks a free port; see ``port``);
@@ -174,37 +174,9 @@ class Iver2Frontseat:
         self._client = self._listener = None
         self._master_fd = self._slave_fd = None
 
-    def inject(self, data: bytes) -> None:
-        """Send raw bytes to the backseat (tests: garbage, mutated sentences)."""
-        with self._lock:
-            self._inject.append(bytes(data))
-
-    def __enter__(self) -> "Iver2Frontseat":
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
     # -- loop -----------------------------------------------------------------------------------
-    def _run(self) -> None:
-        wall0, sim0 = time.monotonic(), self.vehicle.time_s
-        while not self._stop.is_set():
-            now = time.monotonic()
-            due = sim0 + (now - wall0) * self.time_warp
-            lag = due - self.vehicle.time_s
-            if lag > MAX_CATCH_UP_S:
-                # the process was stalled (a busy machine): simulated time pauses with it, rather
-                # than jumping ahead past command timeouts the backseat had no chance to meet
-                wall0 += (lag - MAX_CATCH_UP_S) / self.time_warp
-                due = self.vehicle.time_s + MAX_CATCH_UP_S
-            while self.vehicle.time_s + self.step_s <= due + 1e-9:
-                self._step()
-            with self._lock:
-                pending, self._inject = self._inject, []
-            for data in pending:
-                self._queue(data, force=True)
-            wait = max(0.0, min(0.02, (self.vehicle.time_s + self.step_s - due) / self.time_warp))
-            self._io(wait)
+    def _deliver(self, data: bytes) -> None:
+        self._queue(data, force=True)
 
     def _io(self, wait: float) -> None:
         readers: list[int] = []

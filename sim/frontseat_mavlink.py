@@ -39,6 +39,7 @@ from autonomy.vehicles.mavlink import (MODE_ALT_HOLD, MODE_GUIDED, MODE_MANUAL, 
                                        quaternion_yaw)
 from sim.frontseat_iver2 import add_common_arguments, load_plume, run_until_interrupted
 from sim.plume import PlumeField
+from sim.emulator import TimeWarpedEmulator
 from sim.vehicle import SimVehicle
 
 ARDUSUB_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE",
@@ -49,7 +50,6 @@ SENSOR_BITS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_
                | mavlink2.MAV_SYS_STATUS_SENSOR_GPS | mavlink2.MAV_SYS_STATUS_SENSOR_BATTERY)
 
 #: most simulated seconds the emulator catches up after its process was stalled
-MAX_CATCH_UP_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ class _Sink:
         self.frames.append(bytes(data))
 
 
-class MavlinkSubEmulator:
+class MavlinkSubEmulator(TimeWarpedEmulator):
     """The emulator; ``start()`` runs it in a thread, ``stop()`` ends it.
 
     ``listen`` True binds ``host:port`` (0 picks one; see ``port``) and answers the last
@@ -165,42 +165,17 @@ class MavlinkSubEmulator:
             self._thread.join(timeout=5.0)
         self.sock.close()
 
-    def inject(self, data: bytes) -> None:
-        """Send raw bytes (one datagram) to the peer (tests: garbage)."""
-        with self._lock:
-            self._inject.append(bytes(data))
-
-    def __enter__(self) -> "MavlinkSubEmulator":
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
     # -- loop ----------------------------------------------------------------------------------------
-    def _run(self) -> None:
-        wall0, sim0 = time.monotonic(), self.vehicle.time_s
-        while not self._stop.is_set():
-            now = time.monotonic()
-            due = sim0 + (now - wall0) * self.time_warp
-            lag = due - self.vehicle.time_s
-            if lag > MAX_CATCH_UP_S:
-                # the process was stalled (a busy machine): simulated time pauses with it, rather
-                # than jumping ahead past command timeouts the backseat had no chance to meet
-                wall0 += (lag - MAX_CATCH_UP_S) / self.time_warp
-                due = self.vehicle.time_s + MAX_CATCH_UP_S
-            while self.vehicle.time_s + self.step_s <= due + 1e-9:
-                self._step()
-            with self._lock:
-                pending, self._inject = self._inject, []
-            for data in pending:
-                self._sendto(data)
-            wait = max(0.0, min(0.02, (self.vehicle.time_s + self.step_s - due) / self.time_warp))
-            try:
-                readable, _, _ = select.select([self.sock], [], [], wait)
-            except (OSError, ValueError):
-                return
-            if readable:
-                self._receive()
+    def _deliver(self, data: bytes) -> None:
+        self._sendto(data)
+
+    def _io(self, wait: float) -> None:
+        try:
+            readable, _, _ = select.select([self.sock], [], [], wait)
+        except (OSError, ValueError):
+            return
+        if readable:
+            self._receive()
 
     def _receive(self) -> None:
         for _ in range(64):

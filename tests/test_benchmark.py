@@ -42,10 +42,10 @@ def test_oracle_flies_straight_to_the_source_then_one_final_survey():
 def test_exhaustive_lawnmower_covers_the_region_at_final_spacing():
     region = Region(((0, 0), (300, 0), (300, 200), (0, 200)))
     lm = ExhaustiveLawnmower(region, 25.0, 3.0, 1.3, (150.0, 0.0), margin_m=10.0)
-    ys = sorted(a[1] for a, b in lm.legs)
+    ys = sorted(a[1] for a, b, _ in lm.legs)
     assert ys == pytest.approx([12.5 + 25 * k for k in range(8)])
-    assert all(min(a[0], b[0]) >= 10 - 1e-9 and max(a[0], b[0]) <= 290 + 1e-9 for a, b in lm.legs)
-    dirs = [b[0] - a[0] for a, b in lm.legs]
+    assert all(min(a[0], b[0]) >= 10 - 1e-9 and max(a[0], b[0]) <= 290 + 1e-9 for a, b, _ in lm.legs)
+    dirs = [b[0] - a[0] for a, b, _ in lm.legs]
     assert all(d1 * d2 < 0 for d1, d2 in zip(dirs, dirs[1:]))
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from autonomy.search.geometry import Point, Region, spiral_waypoints
-from autonomy.search.plans import Log, Observation, Plan, Target, along
+from autonomy.search.plans import LegSurvey, Log, Observation, Plan, Target
 
 LAWNMOWER = "lawnmower"
 TRANSIT = "transit"
@@ -45,18 +45,16 @@ class Transit(Plan):
         return [self.goal]
 
 
-class ExhaustiveLawnmower(Plan):
+class ExhaustiveLawnmower(LegSurvey):
     """East-west track lines ``spacing`` apart over the region's bounding box, clipped to it."""
 
     kind = LAWNMOWER
 
     def __init__(self, region: Region, spacing: float, depth: float, speed: float, start: Point,
                  margin_m: float = 10.0) -> None:
-        super().__init__(spacing, 0, depth, speed)
-        self.name = f"exhaustive lawnmower {spacing:g} m"
         xs = [v[0] for v in region.vertices]
         ys = [v[1] for v in region.vertices]
-        legs: list[tuple[Point, Point]] = []
+        rows: list[tuple[Point, Point, list]] = []
         y = min(ys) + spacing / 2
         while y < max(ys):
             # clip: walk in from each side until inside the region with the margin
@@ -66,54 +64,14 @@ class ExhaustiveLawnmower(Plan):
             while xe > xw and not (region.contains(xe, y) and region.distance_inside(xe, y) >= margin_m):
                 xe -= spacing / 4
             if xe - xw > spacing / 2:
-                legs.append(((xw, y), (xe, y)))
+                rows.append(((xw, y), (xe, y), []))
             y += spacing
-        if legs and abs(start[1] - legs[-1][0][1]) < abs(start[1] - legs[0][0][1]):
-            legs = legs[::-1]
-        west_first = bool(legs) and abs(start[0] - legs[0][0][0]) <= abs(start[0] - legs[0][1][0])
-        self.legs = []
-        for w, e in legs:
-            self.legs.append((w, e) if west_first else (e, w))
-            west_first = not west_first
-        self.leg = 0
-        self.on_line = False
+        super().__init__(spacing, 0, depth, speed, self.boustrophedon(rows, start))
+        self.name = f"exhaustive lawnmower {spacing:g} m"
         self.region = region
-        if not self.legs:
-            self.done = True
 
     def contains(self, x: float, y: float) -> bool:
         return self.region.contains(x, y)
-
-    def collecting(self) -> bool:
-        return True
-
-    def update(self, obs: Observation, log: Log) -> None:
-        if self.done:
-            return
-        a, b = self.legs[self.leg]
-        L = math.hypot(b[0] - a[0], b[1] - a[1])
-        u = ((b[0] - a[0]) / L, (b[1] - a[1]) / L)
-        p = (obs.x, obs.y)
-        if not self.on_line:
-            if math.hypot(p[0] - a[0], p[1] - a[1]) < max(5.0, self.spacing * 0.4) or \
-                    (along(p, a, u) >= 0 and abs(u[0] * (p[1] - a[1]) - u[1] * (p[0] - a[0])) < self.spacing * 0.5):
-                self.on_line = True
-            return
-        if along(p, a, u) >= L:
-            self.leg += 1
-            self.on_line = False
-            if self.leg >= len(self.legs):
-                self.done = True
-                log("survey_end", f"{self.name}: complete, {len(self.legs)} track lines flown", {})
-
-    def target(self) -> Target:
-        a, b = self.legs[min(self.leg, len(self.legs) - 1)]
-        if not self.on_line:
-            return Target(b=a, depth=self.depth, speed=self.speed, label=f"{self.name} to line {self.leg + 1}")
-        return Target(b=b, a=a, depth=self.depth, speed=self.speed, label=f"{self.name} line {self.leg + 1}")
-
-    def planned_path(self) -> list[Point]:
-        return [p for leg in self.legs for p in leg]
 
 
 class MothTracer(Plan):

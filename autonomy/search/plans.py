@@ -372,47 +372,36 @@ class DynamicLawnmower(Plan):
         return pts
 
 
-class NestedLawnmower(Plan):
-    """A lawnmower over the 9 x 9 block of bins one third the size around a local maximum.
+class LegSurvey(Plan):
+    """A survey flown as straight legs in order: reach each leg's start, fly it to its end.
 
-    One track line along the centre of each row of nested bins, west-east alternating, starting
-    from the block edge nearest the vehicle; rows (or row ends) whose bins were already surveyed
-    at this resolution, or that lie outside the region, are not flown (Fig. 5).
+    ``legs`` are (start, end, bin keys) — the keys are the bins the leg flies through, marked
+    surveyed when it is done. :meth:`boustrophedon` orders rows from the end nearest the vehicle,
+    alternating direction.
     """
 
-    kind = NESTED_LAWNMOWER
-
-    def __init__(self, maximum: BinKey, block: list[BinKey], block_sw: Point, block_side: float,
-                 rows: list[tuple[Point, Point, list[BinKey]]], depth: float, speed: float,
-                 start_from: Point, closing: bool = False, spacing: float | None = None) -> None:
-        spacing = spacing or block_side / 9
-        super().__init__(spacing, maximum[0] if closing else maximum[0] + 1, depth, speed)
-        self.maximum = maximum
-        self.block = block
-        self.block_sw = block_sw
-        self.block_side = block_side
-        #: a contour-closing survey flies a maximum's unsampled neighbours at their own level
-        self.closing = closing
-        self.leg_just_completed = False
-        self.name = (f"closing contour of bin {maximum}" if closing else f"nested {spacing:.1f} m at bin {maximum}")
-        # order rows from the end nearest the vehicle, alternate direction
-        if rows and abs(start_from[1] - rows[-1][0][1]) < abs(start_from[1] - rows[0][0][1]):
-            rows = rows[::-1]
-        self.legs: list[tuple[Point, Point, list[BinKey]]] = []
-        west_first = bool(rows) and abs(start_from[0] - rows[0][0][0]) <= abs(start_from[0] - rows[0][1][0])
-        for w, e, keys in rows:
-            self.legs.append((w, e, keys) if west_first else (e, w, keys))
-            west_first = not west_first
+    def __init__(self, spacing: float, level: int, depth: float, speed: float,
+                 legs: list[tuple[Point, Point, list[BinKey]]]) -> None:
+        super().__init__(spacing, level, depth, speed)
+        self.legs = legs
         self.leg = 0
         self.on_line = False  # False: going to the start of the leg's line
         self.completed_rows: list[list[BinKey]] = []
+        self.leg_just_completed = False
         if not self.legs:
             self.done = True
 
-    def contains(self, x: float, y: float) -> bool:
-        """Whether (x, y) lies inside the block this survey covers."""
-        x0, y0 = self.block_sw
-        return x0 <= x <= x0 + self.block_side and y0 <= y <= y0 + self.block_side
+    @staticmethod
+    def boustrophedon(rows: list[tuple[Point, Point, list[BinKey]]], start_from: Point) -> list[tuple[Point, Point, list[BinKey]]]:
+        """West-east rows as legs, from the row nearest ``start_from``, alternating direction."""
+        if rows and abs(start_from[1] - rows[-1][0][1]) < abs(start_from[1] - rows[0][0][1]):
+            rows = rows[::-1]
+        legs = []
+        west_first = bool(rows) and abs(start_from[0] - rows[0][0][0]) <= abs(start_from[0] - rows[0][1][0])
+        for w, e, keys in rows:
+            legs.append((w, e, keys) if west_first else (e, w, keys))
+            west_first = not west_first
+        return legs
 
     def collecting(self) -> bool:
         return True
@@ -446,7 +435,34 @@ class NestedLawnmower(Plan):
         return Target(b=b, a=a, depth=self.depth, speed=self.speed, label=f"{self.name} line {self.leg + 1}")
 
     def planned_path(self) -> list[Point]:
-        pts: list[Point] = []
-        for a, b, _ in self.legs:
-            pts += [a, b]
-        return pts
+        return [p for a, b, _ in self.legs for p in (a, b)]
+
+
+class NestedLawnmower(LegSurvey):
+    """A lawnmower over the 9 x 9 block of bins one third the size around a local maximum.
+
+    One track line along the centre of each row of nested bins, west-east alternating, starting
+    from the block edge nearest the vehicle; rows (or row ends) whose bins were already surveyed
+    at this resolution, or that lie outside the region, are not flown (Fig. 5).
+    """
+
+    kind = NESTED_LAWNMOWER
+
+    def __init__(self, maximum: BinKey, block: list[BinKey], block_sw: Point, block_side: float,
+                 rows: list[tuple[Point, Point, list[BinKey]]], depth: float, speed: float,
+                 start_from: Point, closing: bool = False, spacing: float | None = None) -> None:
+        spacing = spacing or block_side / 9
+        super().__init__(spacing, maximum[0] if closing else maximum[0] + 1, depth, speed,
+                         self.boustrophedon(rows, start_from))
+        self.maximum = maximum
+        self.block = block
+        self.block_sw = block_sw
+        self.block_side = block_side
+        #: a contour-closing survey flies a maximum's unsampled neighbours at their own level
+        self.closing = closing
+        self.name = (f"closing contour of bin {maximum}" if closing else f"nested {spacing:.1f} m at bin {maximum}")
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether (x, y) lies inside the block this survey covers."""
+        x0, y0 = self.block_sw
+        return x0 <= x <= x0 + self.block_side and y0 <= y <= y0 + self.block_side
