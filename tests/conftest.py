@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 from pathlib import Path
 
 import py_trees
@@ -31,3 +32,24 @@ def analytic_mission(blobs: list[dict], **changes):
     if safety:
         m = dataclasses.replace(m, safety=dataclasses.replace(m.safety, **safety))
     return m
+
+
+def tick_until(drv, predicate, max_ticks: int = 400, period: float = 1.0, course=None):
+    """Tick a vehicle link (re-sending ``course`` each tick) until ``predicate(state)``."""
+    state = None
+    for _ in range(max_ticks):
+        state = drv.wait_for_tick(period)
+        if predicate(state):
+            return state
+        if course is not None:
+            drv.command(course)
+    raise AssertionError(f"condition not met in {max_ticks} ticks; last state {state}")
+
+
+def wait_wall(predicate, timeout_s: float = 5.0) -> None:
+    """Wait (wall clock, bounded) until ``predicate()`` holds: tests of real-time links only."""
+    end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError("condition not met in time")
+        time.sleep(0.005)

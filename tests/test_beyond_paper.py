@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from conftest import analytic_mission
+from conftest import ROOT, analytic_mission
 
 from autonomy.config import load_mission
 from autonomy.mission import prepare, run_mission
@@ -12,7 +12,6 @@ from autonomy.search.geometry import Region
 from autonomy.search.params import SearchParams
 from autonomy.search.planner import NestedSearchPlanner
 from autonomy.search.plans import NESTED_LAWNMOWER, Observation
-from tests.conftest import ROOT
 
 TREES = ROOT / "trees"
 REGION = Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500)))

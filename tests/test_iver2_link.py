@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import tick_until, wait_wall
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -45,24 +46,6 @@ def link():
     drv.close()
     em.stop()
 
-
-def tick_until(drv: VehicleInterface, predicate, max_ticks: int = 400, period: float = 1.0, course=None):
-    """Tick (re-sending ``course`` each tick) until ``predicate(state)``; return that state."""
-    for _ in range(max_ticks):
-        state = drv.wait_for_tick(period)
-        if predicate(state):
-            return state
-        if course is not None:
-            drv.command(course)
-    raise AssertionError(f"condition not met in {max_ticks} ticks; last state {state}")
-
-
-def wait_wall(predicate, timeout_s: float = 5.0) -> None:
-    end = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > end:
-            raise AssertionError("condition not met in time")
-        time.sleep(0.005)
 
 
 # -- state, clock, commands ----------------------------------------------------------------------

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import tick_until, wait_wall
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -36,23 +37,6 @@ def emulator(warp: float = WARP, **kw) -> MavlinkSubEmulator:
     return MavlinkSubEmulator(SimVehicle(None, START, seed=4), frame=FRAME, time_warp=warp, plume=plume,
                               **kw).start()
 
-
-def tick_until(drv, predicate, max_ticks: int = 300, course=None):
-    for _ in range(max_ticks):
-        state = drv.wait_for_tick(1.0)
-        if predicate(state):
-            return state
-        if course is not None:
-            drv.command(course)
-    raise AssertionError(f"condition not met in {max_ticks} ticks; last state {state}")
-
-
-def wait_wall(predicate, timeout_s: float = 5.0) -> None:
-    end = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > end:
-            raise AssertionError("condition not met in time")
-        time.sleep(0.005)
 
 
 @pytest.fixture
