@@ -149,7 +149,7 @@ class MothTracer(Plan):
             recent = self.losses[-self.declare_after:]
             if len(recent) == self.declare_after and all(math.dist(p, recent[-1]) <= self.declare_radius_m for p in recent):
                 self._declare(log, "contact lost at the same place "
-                                   f"{self.declare_after} times")
+                                   f"{self.declare_after} times", recent)
                 return
             self.phase = "cast"
             self.cast_leg = 0
@@ -159,7 +159,8 @@ class MothTracer(Plan):
             if math.hypot(self.cast_goal[0] - obs.x, self.cast_goal[1] - obs.y) < 8.0:
                 self.cast_leg += 1
                 if self.cast_leg >= self.max_casts:
-                    self._declare(log, f"{self.max_casts} cast legs without contact")
+                    last = [(self.last_contact[1], self.last_contact[2])] if self.last_contact else []
+                    self._declare(log, f"{self.max_casts} cast legs without contact", last)
                     return
                 self._next_cast()
 
@@ -174,9 +175,10 @@ class MothTracer(Plan):
             gx, gy = self.region.nearest_inside(gx, gy, 10.0)
         self.cast_goal = (gx, gy)
 
-    def _declare(self, log: Log, why: str) -> None:
+    def _declare(self, log: Log, why: str, where: list[Point]) -> None:
+        """The source is the most up-current of ``where`` (the recent loss points)."""
         ux, uy = math.sin(self.upflow), math.cos(self.upflow)
-        pts = self.losses or ([(self.last_contact[1], self.last_contact[2])] if self.last_contact else [self._pos])
+        pts = where or [self._pos]
         self.declared = max(pts, key=lambda p: p[0] * ux + p[1] * uy)
         self.done = True
         log("moth_declare", f"moth: source declared at ({self.declared[0]:.0f}, {self.declared[1]:.0f}): {why}", {})
