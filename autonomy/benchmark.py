@@ -59,7 +59,11 @@ def strategy_tree(name: str) -> Path:
     return f
 
 
-def draw_variations(mission: Any, n: int, seed: int, decoy_fraction: float = 0.3) -> list[Variation]:
+DECOY_STRENGTH = (0.2, 0.5)  # a decoy's peak as a fraction of the source's: as strong as the world's own patches
+
+
+def draw_variations(mission: Any, n: int, seed: int, decoy_fraction: float = 0.3,
+                    decoy_strength: tuple[float, float] = DECOY_STRENGTH) -> list[Variation]:
     """``n`` variations of ``mission``, the same for the same seed."""
     src = mission.true_source()
     if src is None:
@@ -81,7 +85,7 @@ def draw_variations(mission: Any, n: int, seed: int, decoy_fraction: float = 0.3
         if rng.random() < decoy_fraction:
             ang = rng.uniform(0, 2 * math.pi)
             r = rng.uniform(200, 400)
-            decoy = (sx + r * math.cos(ang), sy + r * math.sin(ang), float(rng.uniform(0.4, 0.8)))
+            decoy = (sx + r * math.cos(ang), sy + r * math.sin(ang), float(rng.uniform(*decoy_strength)))
         out.append(Variation(i, int(rng.integers(2**31)), (float(dx), float(dy)),
                              (float(start[0]), float(start[1])), float(rng.uniform(0, 3 * 3600)), decoy))
     return out
@@ -266,7 +270,8 @@ def format_table(result: dict) -> str:
 
 def bench(mission_path: str | None, strategies: list[str], missions: int, seed: int, json_path: str | None,
           csv_path: str | None, plot_path: str | None, scheduler: str | None, workers: int | None,
-          success_radius_m: float | None = None, decoy_fraction: float = 0.3, quiet: bool = False) -> dict:
+          success_radius_m: float | None = None, decoy_fraction: float = 0.3, quiet: bool = False,
+          decoy_strength: tuple[float, float] = DECOY_STRENGTH) -> dict:
     """Run the benchmark and write what was asked for; returns the JSON-shaped result."""
     from autonomy.config import DEFAULT_MISSION, load_mission
 
@@ -281,7 +286,11 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
             raise UserError(f"{path}: folder does not exist")
     client = connect_scheduler(scheduler) if scheduler else None
     radius = success_radius_m or 2 * mission.search.final_spacing
-    variations = draw_variations(mission, missions, seed, decoy_fraction)
+    if not 0 <= decoy_fraction <= 1:
+        raise UserError(f"--decoys must be a fraction between 0 and 1, got {decoy_fraction}")
+    if not 0 <= decoy_strength[0] <= decoy_strength[1]:
+        raise UserError(f"--decoy-strength needs 0 <= LO <= HI, got {decoy_strength}")
+    variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength)
     jobs = [(mission_path, s, trees[s], v, radius) for s in strategies for v in variations]
     progress = Progress(len(jobs)) if not quiet else None
     on_row = progress.step if progress else (lambda row: None)
@@ -294,6 +303,7 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
     rows.sort(key=lambda r: (strategies.index(r["strategy"]), r["index"]))
     result = aggregate(rows, strategies)
     result.update({"mission": mission_path, "seed": seed, "missions_per_strategy": missions,
+                   "decoy_fraction": decoy_fraction, "decoy_strength": list(decoy_strength),
                    "success_radius_m": radius, "wall_time_s": round(wall, 1),
                    "missions_per_minute": round(len(rows) / wall * 60, 1), "missions": rows})
     if not quiet:

@@ -59,6 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--mission", "--world", dest="mission", metavar="FILE", help="mission .toml (default: the demo)")
     b.add_argument("--seed", type=int, default=1, help="one seed fixes every variation (default 1)")
     b.add_argument("--decoys", type=float, default=0.3, help="fraction of missions with a decoy patch (0.3)")
+    b.add_argument("--decoy-strength", default="0.2,0.5", metavar="LO,HI",
+                   help="a decoy's peak as a fraction of the source's, drawn in LO..HI (0.2,0.5)")
     b.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     b.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
     b.add_argument("--json", metavar="PATH")
@@ -145,8 +147,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         names = [s.strip() for s in args.strategies.split(",") if s.strip()]
         if not names:
             raise UserError("--strategies: name at least one strategy")
+        try:
+            lo, hi = (float(v) for v in args.decoy_strength.split(","))
+        except ValueError:
+            raise UserError(f"--decoy-strength: expected LO,HI like 0.2,0.5, got {args.decoy_strength!r}") from None
         bench(args.mission, names, args.missions, args.seed, args.json, args.csv, args.plot, args.scheduler,
-              args.workers, decoy_fraction=args.decoys)
+              args.workers, decoy_fraction=args.decoys, decoy_strength=(lo, hi))
         return 0
     return 0
 
