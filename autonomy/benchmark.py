@@ -108,7 +108,8 @@ def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
         src = field.source_xy
         peak = float(np.nanmax(field.sample(0.0, src[0], src[1], np.linspace(m.search.profile_min_depth,
                                                                             m.search.profile_max_depth, 21))))
-        depth = m.true_source_3d()[2] if m.true_source_3d() else m.search.profile_max_depth / 2
+        truth = m.true_source_3d()
+        depth = truth[2] if truth else m.search.profile_max_depth / 2
         # the patch tops out at its fraction of the source's peak, whatever plume lies under it,
         # so a decoy is a weaker maximum, never a stronger one
         under = float(np.nan_to_num(field.sample(0.0, v.decoy[0], v.decoy[1], depth)))

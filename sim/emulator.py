@@ -8,6 +8,7 @@ bytes queued by tests), and implement ``_step()`` (advance the simulation one st
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any
 
@@ -21,6 +22,21 @@ class TimeWarpedEmulator:
     vehicle: Any
     step_s: float
     time_warp: float
+    thread_name = "frontseat-emulator"
+    _thread: threading.Thread | None = None
+
+    def start(self) -> Any:
+        """Run the emulator in a daemon thread."""
+        self._thread = threading.Thread(target=self._run, name=self.thread_name, daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the thread, then close the link."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        self._close()
 
     def inject(self, data: bytes) -> None:
         """Send raw bytes to the backseat (tests: garbage, mutated sentences)."""
@@ -53,8 +69,7 @@ class TimeWarpedEmulator:
             self._io(max(0.0, min(0.02, (self.vehicle.time_s + self.step_s - due) / self.time_warp)))
 
     # to be provided by the emulator
-    def start(self) -> Any: raise NotImplementedError
-    def stop(self) -> None: raise NotImplementedError
+    def _close(self) -> None: raise NotImplementedError
     def _step(self) -> None: raise NotImplementedError
     def _deliver(self, data: bytes) -> None: raise NotImplementedError
     def _io(self, wait: float) -> None: raise NotImplementedError

@@ -151,17 +151,10 @@ class Iver2Frontseat(TimeWarpedEmulator):
         """Simulation time (s)."""
         return self.vehicle.time_s
 
-    def start(self) -> "Iver2Frontseat":
-        """Run the emulator in a daemon thread."""
-        self._thread = threading.Thread(target=self._run, name="iver2-frontseat", daemon=True)
-        self._thread.start()
-        return self
+    thread_name = "iver2-frontseat"
 
-    def stop(self) -> None:
-        """Stop the thread and close the listener / pty."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
+    def _close(self) -> None:
+        """Close the listener / pty."""
         for sock in (self._client, self._listener):
             if sock is not None:
                 sock.close()

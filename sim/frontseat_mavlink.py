@@ -152,17 +152,10 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         """ArduSub name of the current mode."""
         return ARDUSUB_MODES.get(self.mode, str(self.mode))
 
-    def start(self) -> "MavlinkSubEmulator":
-        """Run in a daemon thread."""
-        self._thread = threading.Thread(target=self._run, name="mavlink-sub", daemon=True)
-        self._thread.start()
-        return self
+    thread_name = "mavlink-sub"
 
-    def stop(self) -> None:
-        """Stop and close the socket."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
+    def _close(self) -> None:
+        """Close the socket."""
         self.sock.close()
 
     # -- loop ----------------------------------------------------------------------------------------

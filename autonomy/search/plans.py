@@ -291,7 +291,8 @@ class DynamicLawnmower(Plan):
         k = int(prog // self.spacing)
         boundary = prog >= self.line_limit
         while len(self.sections) <= min(k, int((self.line_limit - 1e-6) // self.spacing)):
-            if len(self.sections) > 0 and self._close_section(log):
+            if self.sections and line_should_end([s.mean for s in self.sections], self.plume_t,
+                                                 self.min_sections, self.sections_limit):
                 self._end_line(obs, prog, log, "sections")
                 return
             self.sections.append(Section())
@@ -309,11 +310,6 @@ class DynamicLawnmower(Plan):
     def _xte(self, p: Point) -> float:
         d = self._dir()
         return d[0] * (p[1] - self.origin[1]) - d[1] * (p[0] - self.origin[0])
-
-    def _close_section(self, log: Log) -> bool:
-        """A section just completed: apply the section rule; True when the line should end."""
-        means = [s.mean for s in self.sections]
-        return line_should_end(means, self.plume_t, self.min_sections, self.sections_limit)
 
     def _end_line(self, obs: Observation, prog: float, log: Log, why: str) -> None:
         means = [round(s.mean, 2) for s in self.sections if s.count]
