@@ -28,7 +28,8 @@ import numpy as np
 from autonomy.errors import UserError
 
 TREES = Path(__file__).resolve().parent.parent / "trees"
-#: strategies without the mission timeout and energy limit: their full cost is measured
+#: strategies flown without the mission timeout and energy limit: their full cost is measured
+#: (their trees carry the same safety subtree; the benchmark lifts the limits in their missions)
 UNLIMITED = {"lawnmower", "oracle"}
 
 
@@ -115,10 +116,11 @@ def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
         under = float(np.nan_to_num(field.sample(0.0, v.decoy[0], v.decoy[1], depth)))
         top = max(0.0, v.decoy[2] * peak - under)
         field = FieldWithDecoys(field, [Blob(v.decoy[0], v.decoy[1], depth, top, 50.0, 1.5)])
-    safety = m.safety
+    safety, sim = m.safety, m.sim
     if unlimited:
-        safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0)
-    return dataclasses.replace(m, seed=v.seed, start=v.start, vent_xy=None, _plume=field, safety=safety)
+        safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0, timeout_s=71 * 3600.0)
+        sim = dataclasses.replace(sim, iver2={**sim.iver2, "battery_capacity_wh": 1e9})
+    return dataclasses.replace(m, seed=v.seed, start=v.start, vent_xy=None, _plume=field, safety=safety, sim=sim)
 
 
 def fly_one(mission_path: str, strategy: str, tree: str, v: Variation, success_radius_m: float) -> dict:

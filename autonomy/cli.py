@@ -43,11 +43,16 @@ def _parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("tree", help="show or check behaviour trees")
     tsub = t.add_subparsers(dest="tree_command", required=True)
-    ts = tsub.add_parser("show", help="print a tree")
+    ts = tsub.add_parser("show", help="print a tree; with --at, its statuses and feedback at that time")
     ts.add_argument("tree", nargs="?", help="tree .xml (default: trees/nested_search.xml)")
+    ts.add_argument("--at", type=float, metavar="SECONDS",
+                    help="fly the mission in simulation to this mission time and show each node's status "
+                         "and feedback message then")
+    ts.add_argument("--mission", help="mission .toml for --at (default: trees/chesapeake_2019.toml)")
     tc = tsub.add_parser("check", help="check a tree and say what is wrong")
-    tc.add_argument("tree")
-    tsub.add_parser("nodes", help="list the nodes a tree may use, with their ports")
+    tc.add_argument("tree", help="tree .xml to check (and the files it includes)")
+    tn = tsub.add_parser("nodes", help="list the nodes a tree may use, with their ports")
+    tn.add_argument("--groot", metavar="FILE", help="write the node palette as a Groot2 <TreeNodesModel> to FILE")
 
     b = sub.add_parser("bench", help="Monte Carlo comparison of strategies; 'bench speed' for speed")
     b.add_argument("what", nargs="?", default="missions", choices=["missions", "speed", "recording"],
@@ -119,20 +124,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "run":
         return _run(args)
     if args.command == "tree":
-        from autonomy.config import DEFAULT_TREE
-        from autonomy.tree import check_tree, describe_nodes, show_tree
-
-        if args.tree_command == "show":
-            print(show_tree(args.tree or DEFAULT_TREE))
-        elif args.tree_command == "check":
-            check_tree(Path(args.tree))
-            from autonomy.tree import load_tree
-
-            load_tree(args.tree)
-            print(f"{args.tree}: ok")
-        else:
-            print(describe_nodes())
-        return 0
+        return _tree(args)
     if args.command == "bench":
         if args.what == "speed":
             from autonomy.bench import speed
@@ -228,6 +220,45 @@ def _run(args: argparse.Namespace) -> int:
     print(format_summary(summary, quiet=args.quiet))
     if rerun_recorder is not None:
         rerun_recorder.finish()  # --serve: keep the web viewer up until Ctrl-C
+    if (summary.get("abort_reason") or "").startswith("the tree failed"):
+        print(f"nestsearch: the mission ended because {summary['abort_reason']}", file=sys.stderr)
+        return 3
+    return 0
+
+
+def _tree(args: argparse.Namespace) -> int:
+    """``nestsearch tree show|check|nodes``."""
+    from autonomy.config import DEFAULT_TREE
+    from autonomy.tree import describe_nodes, groot_model, lint_tree, load_tree, render, show_tree
+
+    import xml.etree.ElementTree as ET
+
+    if args.tree_command == "show":
+        if args.at is None:
+            print(show_tree(args.tree or DEFAULT_TREE))
+            return 0
+        from autonomy.config import load_mission
+        from autonomy.mission import fly_until
+
+        run = fly_until(load_mission(args.mission), args.at, args.tree)
+        t = run.last_state.time_s if run.last_state else 0.0
+        print(f"{run.mission.name}, tree at t = {t:.0f} s:")
+        print(render(run.root, show_status=True, feedback=True))
+    elif args.tree_command == "check":
+        root = load_tree(args.tree)
+        library = "main_tree_to_execute" not in ET.parse(args.tree).getroot().attrib  # subtrees to include
+        for w in [] if library else lint_tree(root):
+            print(f"{args.tree}: warning: {w}", file=sys.stderr)
+        print(f"{args.tree}: ok")
+    elif args.groot:
+        path = Path(args.groot)
+        try:
+            path.write_text(groot_model(), encoding="utf-8")
+        except OSError as e:
+            raise UserError(f"{path}: cannot write the node palette: {e.strerror}") from None
+        print(f"{path}: {groot_model().count('<Action') + groot_model().count('<Condition')} nodes for Groot2")
+    else:
+        print(describe_nodes())
     return 0
 
 

@@ -2,7 +2,7 @@
 
     state = vehicle.wait_for_tick(tick_s)     # the simulator integrates; a link reads sentences
     blackboard["vehicle_state"] = state
-    root.tick_once()                          # guards first, then the nested search
+    root.tick_once()                          # guards first, then the search's steps
     vehicle.command(blackboard["course"])
     recorder.on_tick(...)                      # rerun / mission log, when asked for
 
@@ -12,7 +12,6 @@ tree's own tick time for the summary.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -24,8 +23,8 @@ import py_trees
 
 from autonomy.config import Mission
 from autonomy.safety import GpsSurfacing, MissionStatus, RegionMonitor
-from autonomy.search.planner import NestedSearchPlanner
-from autonomy.tree import load_tree
+from autonomy.search.state import SearchState
+from autonomy.tree import load_tree, short_name
 from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState
 
 S = py_trees.common.Status
@@ -83,17 +82,21 @@ def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
 
 @dataclass
 class MissionRun:
-    """Everything one flight holds: the mission, the tree, the planner, the status, counters."""
+    """Everything one flight holds: the mission, the tree, the search state, the status, counters."""
 
     mission: Mission
     vehicle: VehicleInterface
     root: py_trees.behaviour.Behaviour
-    planner: NestedSearchPlanner
+    search: SearchState
     status: MissionStatus
     blackboard: py_trees.blackboard.Client
     ticks: int = 0
     distance_m: float = 0.0
     last_state: VehicleState | None = None
+
+    @property
+    def planner(self) -> SearchState:  # TODO(merge): old name, until every reader says run.search
+        return self.search
 
 
 def new_status(mission: Mission) -> MissionStatus:
@@ -109,56 +112,70 @@ def new_status(mission: Mission) -> MissionStatus:
 
 def prepare(mission: Mission, vehicle: VehicleInterface | None = None,
             tree_path: str | Path | None = None) -> MissionRun:
-    """Build the tree, planner and vehicle for a mission (the simulator when ``vehicle`` is None)."""
+    """Build the tree, search state and vehicle for a mission (the simulator when ``vehicle`` is
+    None). In simulation the blackboard also holds ``{true_source}`` (x, y, depth), for trees that
+    are allowed to know it (the oracle baseline)."""
     py_trees.blackboard.Blackboard.clear()
     root = load_tree(tree_path or mission.tree)
     simulated = vehicle is None
     if vehicle is None:
         vehicle = make_sim_vehicle(mission, mission.plume())
-    planner = NestedSearchPlanner(mission.search, mission.start, mission.region)
-    if simulated:
-        planner.truth = mission.true_source_3d()
+    search = SearchState(mission.search, mission.start, mission.region)
     status = new_status(mission)
     bb = py_trees.blackboard.Client(name="MissionLoop")
-    for key in ("vehicle_state", "planner", "status", "course"):
+    for key in ("vehicle_state", "search", "status", "course", "true_source"):
         bb.register_key(key=f"/{key}", access=py_trees.common.Access.WRITE)
-    bb.set("/planner", planner)
+    bb.set("/search", search)
     bb.set("/status", status)
     bb.set("/course", DesiredCourse.stop())
-    choose_strategy(root, planner, tree_path or mission.tree)
-    return MissionRun(mission, vehicle, root, planner, status, bb)
+    if simulated and (truth := mission.true_source_3d()) is not None:
+        bb.set("/true_source", tuple(float(v) for v in truth))
+    return MissionRun(mission, vehicle, root, search, status, bb)
 
 
-def choose_strategy(root: py_trees.behaviour.Behaviour, planner: NestedSearchPlanner, tree_path: object) -> None:
-    """Set the planner up for the strategy the tree's ChooseStrategy node names (nested if none)."""
-    from autonomy.errors import UserError
-    from behaviours.search import ChooseStrategy
+def search_subtree(root: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviour | None:
+    """The smallest subtree holding every node that feeds observations to the search."""
+    feeders = [n for n in root.iterate() if getattr(n, "consumes_observations", False)]
+    if not feeders:
+        return None
+    paths = []
+    for n in feeders:
+        chain = []
+        node: py_trees.behaviour.Behaviour | None = n
+        while node is not None:
+            chain.append(node)
+            node = node.parent
+        paths.append(chain[::-1])
+    lca = paths[0][0]
+    for level in zip(*paths):
+        if all(x is level[0] for x in level):
+            lca = level[0]
+        else:
+            break
+    return lca
 
-    nodes = [n for n in root.iterate() if isinstance(n, ChooseStrategy)]
-    names = {n.get_input("strategy") for n in nodes}
-    if len(names) > 1:
-        raise UserError(f"{tree_path}: ChooseStrategy names several strategies: {sorted(names)}")
-    options: dict = {}
-    for n in nodes:
-        for key in ("depth_adaptive", "closed_contours", "multi_source"):
-            if n.get_input(key):
-                options[key] = True
-        if n.get_input("bin_half_life_s") > 0:
-            options["bin_half_life_s"] = float(n.get_input("bin_half_life_s"))
-    if options:
-        planner.params = dataclasses.replace(planner.params, **options)
-    if names:
-        try:
-            planner.use_strategy(names.pop(), planner.truth)
-        except ValueError as e:
-            raise UserError(f"{tree_path}: <ChooseStrategy>: {e}") from None
+
+def replay_search(run: MissionRun, observations: list[tuple[float, ...]]) -> None:
+    """Rebuild the search state by ticking the search subtree once per logged observation, in
+    order: the steps are deterministic, so the same bins, maxima and pending surveys come back."""
+    sub = search_subtree(run.root)
+    if sub is None:
+        return
+    bb = py_trees.blackboard.Client(name="Replay")
+    bb.register_key(key="/state", access=py_trees.common.Access.WRITE)
+    for o in observations:
+        ce, cn = (o[5], o[6]) if len(o) >= 7 else (math.nan, math.nan)
+        bb.set("/state", VehicleState(time_s=o[0], x=o[1], y=o[2], depth=o[3], reading=o[4],
+                                      current_east=ce, current_north=cn))
+        sub.tick_once()
+    sub.stop(py_trees.common.Status.INVALID)
 
 
 def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | None = None,
            tree_path: str | Path | None = None) -> MissionRun:
-    """A run continuing the mission in a mission log: the planner rebuilt by replaying every
-    logged observation (same bins, visited maxima, plan stack), the safety status restored, and
-    the simulated vehicle put back where the log left it."""
+    """A run continuing the mission in a mission log: the search state rebuilt by replaying every
+    logged observation through the tree's search, the safety status restored, and the simulated
+    vehicle put back where the log left it."""
     from autonomy.missionlog import read_log, restore_status
 
     logged = read_log(log_path)
@@ -167,7 +184,7 @@ def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | N
 
         raise UserError(f"{log_path}: that mission already ended ({logged.ended}); nothing to resume")
     run = prepare(mission, vehicle, tree_path)
-    run.planner.replay(logged.observations)
+    replay_search(run, logged.observations)
     restore_status(run, logged)
     last = logged.last_tick
     restore = getattr(run.vehicle, "restore", None)
@@ -179,6 +196,44 @@ def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | N
     run.status.note(last["t"], "resume", f"resumed from {log_path} after {logged.ticks} ticks, "
                     f"{len(logged.observations)} observations replayed")
     return run
+
+
+def failure_reason(root: py_trees.behaviour.Behaviour) -> str:
+    """Why the tree failed this tick: the failed leaves' names and feedback messages."""
+    why = [f"{short_name(n)}: {n.feedback_message}" if n.feedback_message else short_name(n)
+           for n in root.iterate() if not n.children and n.status == S.FAILURE]
+    return "the tree failed: no branch could run (" + "; ".join(why[-4:]) + ")" if why else \
+        "the tree failed: no branch could run"
+
+
+def tick(run: MissionRun, tick_s: float) -> tuple[VehicleState, float]:
+    """One tick: read the vehicle, tick the tree, send the course. Returns the state read and
+    the tree's own tick time (s, measured, never used for a decision)."""
+    state = run.vehicle.wait_for_tick(tick_s)
+    prev = run.last_state
+    if prev is not None:
+        run.distance_m += math.hypot(state.x - prev.x, state.y - prev.y)
+    run.last_state = state
+    run.blackboard.set("/vehicle_state", state)
+    t0 = time.perf_counter()
+    run.root.tick_once()
+    tree_s = time.perf_counter() - t0
+    run.ticks += 1
+    run.vehicle.command(run.blackboard.get("/course"))
+    return state, tree_s
+
+
+def fly_until(mission: Mission, at_s: float, tree_path: str | Path | None = None) -> MissionRun:
+    """Fly a mission in simulation until its clock reaches ``at_s`` (or it ends); the run, with
+    the tree's statuses and feedback messages as they were then (``nestsearch tree show --at``)."""
+    run = prepare(mission, None, tree_path)
+    try:
+        while True:
+            state, _ = tick(run, mission.tick_s)
+            if state.time_s >= at_s or run.root.status != S.RUNNING:
+                return run
+    finally:
+        run.vehicle.close()
 
 
 def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
@@ -195,29 +250,17 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     tick_times: list[float] = []
     start_ticks = run.ticks
     aborted_why = None
-    bb = run.blackboard
     root = run.root
-    prev = run.last_state
     try:
         while True:
-            state = run.vehicle.wait_for_tick(tick_s)
-            if prev is not None:
-                run.distance_m += math.hypot(state.x - prev.x, state.y - prev.y)
-            prev = state
-            run.last_state = state
-            bb.set("/vehicle_state", state)
-            t0 = time.perf_counter()
-            root.tick_once()
-            tick_times.append(time.perf_counter() - t0)
-            run.ticks += 1
-            course = bb.get("/course")
-            run.vehicle.command(course)
+            state, tree_s = tick(run, tick_s)
+            tick_times.append(tree_s)
             if recorder is not None:
-                recorder.on_tick(run, state, course)
+                recorder.on_tick(run, state, run.blackboard.get("/course"))
             if root.status == S.SUCCESS:
                 break
             if root.status == S.FAILURE:
-                aborted_why = "the tree failed: no branch could run"
+                aborted_why = failure_reason(root)
                 break
             if state.time_s >= hard_stop or run.ticks - start_ticks >= max_ticks:
                 aborted_why = f"hard stop at {state.time_s:.0f} s (max_mission_s)"
@@ -234,17 +277,15 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
 
 def default_hard_stop(root: py_trees.behaviour.Behaviour, mission: Mission) -> float:
     """The loop's last-resort stop (s): an hour past the timeout when the tree has a timeout
-    guard; three days for trees that fly without one (the exhaustive-lawnmower baseline)."""
-    from behaviours.safety import MissionTimedOut
-
-    if any(isinstance(n, MissionTimedOut) for n in root.iterate()):
+    guard; three days for trees that fly without one."""
+    if any(type(n).__name__ == "MissionTimedOut" for n in root.iterate()):
         return mission.safety.timeout_s + 3600.0
     return 72 * 3600.0
 
 
 def outcome_of(run: MissionRun, aborted: bool) -> str:
     """localized | timeout | exhausted | aborted."""
-    if run.planner.outcome == "localized" or run.planner.sources:
+    if run.search.localized:
         return "localized"
     if aborted:
         return "aborted"
@@ -252,24 +293,24 @@ def outcome_of(run: MissionRun, aborted: bool) -> str:
         return "timeout"
     if run.status.returning == "battery":
         return "aborted"
-    if run.planner.outcome == "exhausted":
+    if run.search.exhausted:
         return "exhausted"
     return "aborted"
 
 
 def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_why: str | None) -> dict:
     """The mission summary (JSON-ready); keys documented in docs/summary.md."""
-    m, planner = run.mission, run.planner
+    m, search = run.mission, run.search
     vent = m.true_source() if m.sensor == "model" or m.vent_xy else None
     cands = []
-    for c in planner.candidates(5):
+    for c in search.candidates(5):
         lat, lon = m.frame.to_geodetic(c["x"], c["y"])
         cands.append({"x": round(c["x"], 2), "y": round(c["y"], 2), "lat": round(float(lat), 7),
                       "lon": round(float(lon), 7), "depth": None if c["depth"] is None else round(c["depth"], 2),
                       "value": round(c["value"], 3), "spacing": round(c["spacing"], 2)})
     contains = None
     if vent is not None:
-        fp = planner.final_plan
+        fp = search.final_plan
         contains = bool(fp is not None and fp.contains(*vent))
     error = None
     if vent is not None and cands:
@@ -279,24 +320,24 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
     energy = None
     if st is not None and st.battery_wh == st.battery_wh:
         energy = round(st.battery_capacity_wh - st.battery_wh, 2)
-    search_time = next((d.t for d in planner.decisions if d.kind in ("localized", "source_localized", "exhausted")),
+    search_time = next((d.t for d in search.decisions if d.kind in ("localized", "source_localized", "exhausted")),
                        None)
     sim_time = st.time_s if st else 0.0
     truths = m.true_sources() if vent is not None else []
     radius = 2 * m.search.final_spacing
     sources = []
-    for c in planner.sources:
+    for c in search.sources:
         lat, lon = m.frame.to_geodetic(c["x"], c["y"])
         sources.append({"x": round(c["x"], 2), "y": round(c["y"], 2), "lat": round(float(lat), 7),
                         "lon": round(float(lon), 7), "value": round(c["value"], 3)})
     found = None
-    if truths and planner.params.multi_source:
+    if truths:
         found = sum(any(math.hypot(s["x"] - tx, s["y"] - ty) <= radius for s in sources) for tx, ty in truths) / len(truths)
     false_refined = None
     if truths:
         false_refined = 0
-        for r in planner.refined:
-            half = 1.5 * planner.bins.spacing(r["key"][0])
+        for r in search.refined:
+            half = 1.5 * search.bins.spacing(r["key"][0])
             if not any(abs(tx - r["x"]) <= half and abs(ty - r["y"]) <= half for tx, ty in truths):
                 false_refined += 1
     return {
@@ -317,16 +358,16 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "surfacings": run.status.gps.surfacings,
         "energy_used_wh": energy,
         "events": [e.as_dict() for e in run.status.events],
-        "decisions": [{"t": round(d.t, 1), "kind": d.kind, "text": d.text} for d in planner.decisions],
-        "survey_depth_m": planner.survey_depth,
-        "samples_binned": planner.samples_binned,
+        "decisions": [{"t": round(d.t, 1), "kind": d.kind, "text": d.text} for d in search.decisions],
+        "survey_depth_m": search.survey_depth,
+        "samples_binned": search.samples_binned,
         "sensor_nan": run.status.sensor_nan,
         "abort_reason": aborted_why,
         "sources": sources,
         "true_sources": [{"x": round(x, 2), "y": round(y, 2)} for x, y in truths],
         "sources_found_fraction": found,
-        "refined": len(planner.refined),
+        "refined": len(search.refined),
         "false_refined": false_refined,
-        "false_maxima_avoided": planner.false_maxima_avoided,
+        "false_maxima_avoided": search.false_maxima_avoided,
         "seed": m.seed,
     }

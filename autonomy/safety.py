@@ -45,21 +45,25 @@ class GpsSurfacing:
         self.surfacings = 0
         self.failed = 0
 
-    def due(self, state: VehicleState, events: list[SafetyEvent]) -> bool:
-        """True while a surfacing is needed or under way."""
+    def observe(self, state: VehicleState) -> None:
+        """Take this tick's state: a fix restarts the period."""
         if state.gps_fix:
             self.last_fix_s = state.time_s
+
+    def is_due(self, state: VehicleState) -> bool:
+        """True while a surfacing is needed or under way (reads only)."""
+        return self.active or state.time_s - self.last_fix_s >= self.period_s
+
+    def start(self, state: VehicleState, events: list[SafetyEvent]) -> None:
+        """Begin a surfacing (once per period)."""
         if self.active:
-            return True
-        if state.time_s - self.last_fix_s >= self.period_s:
-            self.active = True
-            self.started_s = state.time_s
-            self.at_surface_since = None
-            self.surfacings += 1
-            events.append(SafetyEvent(state.time_s, "gps_surfacing",
-                                      f"surfacing for GPS: {state.time_s - self.last_fix_s:.0f} s since last fix"))
-            return True
-        return False
+            return
+        self.active = True
+        self.started_s = state.time_s
+        self.at_surface_since = None
+        self.surfacings += 1
+        events.append(SafetyEvent(state.time_s, "gps_surfacing",
+                                  f"surfacing for GPS: {state.time_s - self.last_fix_s:.0f} s since last fix"))
 
     def progress(self, state: VehicleState, events: list[SafetyEvent]) -> str:
         """Advance an active surfacing: "ascending", "waiting", "fixed" or "gave_up"."""
@@ -102,7 +106,8 @@ class RegionMonitor:
         self.violations = 0
 
     def outside(self, state: VehicleState, events: list[SafetyEvent]) -> bool:
-        """True while the vehicle must go back inside the region."""
+        """Update the trigger timers with this tick's state; True while the vehicle must go back
+        inside the region (also kept in :attr:`reentering`)."""
         if self.region is None:
             return False
         inside = self.region.contains(state.x, state.y)
@@ -173,7 +178,21 @@ class MissionStatus:
     sensor_nan: int = 0
     sensor_ok: int = 0
     link_faults: int = 0
-    link_lost: bool = False
+    last_reading_s: float | None = None  # vehicle time of the last valid plume reading
+
+    def observe(self, state: VehicleState) -> None:
+        """Data ingestion, once per tick before any guard: the monitors that keep time."""
+        self.gps.observe(state)
+        self.region.outside(state, self.events)
+        if state.reading == state.reading:
+            self.sensor_ok += 1
+            self.last_reading_s = state.time_s
+        else:
+            self.sensor_nan += 1
+
+    def sensor_silent_s(self, state: VehicleState) -> float:
+        """Seconds since the plume sensor last gave a valid reading (since the start if never)."""
+        return state.time_s - (self.last_reading_s if self.last_reading_s is not None else 0.0)
 
     def note(self, t: float, kind: str, detail: str) -> None:
         self.events.append(SafetyEvent(t, kind, detail))
@@ -186,4 +205,11 @@ class MissionStatus:
         return state.battery_wh - self.reserve_wh <= need * 1.1
 
     def link_stale(self, state: VehicleState) -> bool:
+        """True when the vehicle state is older than the link's stale limit."""
         return state.state_age_s > self.link_stale_s
+
+    def start_return(self, state: VehicleState, reason: str, detail: str) -> None:
+        """Latch why the vehicle is heading home (the first reason wins) and note it."""
+        if self.returning is None:
+            self.returning = reason
+            self.note(state.time_s, reason if reason != "battery" else "battery_reserve", detail)

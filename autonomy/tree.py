@@ -22,7 +22,11 @@ from autonomy.errors import UserError
 
 COMPOSITES = {"Sequence": {"name", "memory"}, "Selector": {"name", "memory"},
               "Fallback": {"name", "memory"}, "Parallel": {"name", "policy", "synchronise"}}
-STRUCTURE = {"root", "BehaviorTree", "SubTree", "TreeNodesModel", "Include", "Import"}
+STRUCTURE = {"root", "BehaviorTree", "SubTree", "TreeNodesModel", "include"}
+
+#: BehaviorTree.CPP's name for "SUCCESS becomes RUNNING, FAILURE passes": py_trees' SuccessIsRunning
+btxml.DECORATOR_NODES.setdefault("keeprunninguntilfailure", py_trees.decorators.SuccessIsRunning)
+btxml.PARENT_NODES_TAGS.add("keeprunninguntilfailure")
 
 
 def _element_lines(text: str) -> list[int]:
@@ -36,11 +40,13 @@ def _element_lines(text: str) -> list[int]:
 
 def decorator_tags() -> dict[str, type]:
     """py_trees decorators usable as XML tags (the parser matches them case-insensitively)."""
-    return {cls.__name__: cls for cls in btxml.DECORATOR_NODES.values()}
+    tags: dict[str, type] = {cls.__name__: cls for cls in btxml.DECORATOR_NODES.values()}
+    tags["KeepRunningUntilFailure"] = py_trees.decorators.SuccessIsRunning
+    return tags
 
 
-def check_tree(path: Path) -> ET.Element:
-    """Parse and check a tree file; return its root element. Raises UserError."""
+def _read_xml(path: Path) -> tuple[ET.Element, list[int]]:
+    """Parse one tree file: its root element and the line of every element. Raises UserError."""
     if not path.exists():
         raise UserError(f"{path}: tree file not found")
     try:
@@ -54,12 +60,65 @@ def check_tree(path: Path) -> ET.Element:
         raise UserError(f"{path}: not well-formed XML: {e}") from None
     if root.tag != "root":
         raise UserError(f"{path}:1: the top element must be <root BTCPP_format=\"4\">, got <{root.tag}>")
+    return root, lines
+
+
+def resolve_includes(path: Path, seen: tuple[Path, ...] = ()) -> tuple[ET.Element, dict[str, Path]]:
+    """The tree file with every ``<include path="..."/>`` (BT.CPP v4, relative to the including
+    file) replaced by the included file's BehaviorTrees; also which file defines each tree ID."""
+    root, lines = _read_xml(path)
+    where = {bt.attrib.get("ID", ""): path for bt in root.findall("BehaviorTree")}
+    for elem, line in zip(list(root.iter()), lines):
+        if elem.tag in ("Include", "Import"):
+            raise UserError(f"{path}:{line}: <{elem.tag}>: write BehaviorTree.CPP's <include path=\"...\"/>")
+    for inc in root.findall("include"):
+        rel = inc.attrib.get("path")
+        if not rel:
+            raise UserError(f"{path}: <include> needs a path=\"...\" attribute")
+        target = (path.parent / rel).resolve()
+        if target in seen or target == path.resolve():
+            raise UserError(f"{path}: <include path=\"{rel}\"> includes itself (a cycle)")
+        if not target.exists():
+            raise UserError(f"{path}: <include path=\"{rel}\">: no such file {target}")
+        sub, sub_where = resolve_includes(target, (*seen, path.resolve()))
+        for bt in sub.findall("BehaviorTree"):
+            bt_id = bt.attrib.get("ID", "")
+            if bt_id in where:
+                raise UserError(f"{path}: <include path=\"{rel}\"> defines BehaviorTree {bt_id!r} again "
+                                f"(already in {where[bt_id]})")
+            where[bt_id] = sub_where.get(bt_id, target)
+            root.append(bt)
+        root.remove(inc)
+    return root, where
+
+
+def check_tree(path: Path) -> ET.Element:
+    """Parse and check a tree file and the files it includes; return its root element with the
+    includes resolved. Raises UserError naming the file, line and node."""
+    _check_file(path)
+    root, where = resolve_includes(path)
+    for other in sorted(set(where.values()) - {path}):
+        _check_file(other, set(where))
+    ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
+    for bt in root.findall("BehaviorTree"):
+        if len(bt) == 0:
+            raise UserError(f"{where.get(bt.attrib.get('ID', ''), path)}: <BehaviorTree ID=\"{bt.attrib.get('ID')}\"> "
+                            "is empty: it needs one child node")
+    own = [bt.attrib.get("ID") for bt in ET.parse(path).getroot().findall("BehaviorTree")]
+    main = root.attrib.get("main_tree_to_execute") or (own[0] if len(own) == 1 else None)
+    if main not in ids:
+        raise UserError(f"{path}: main_tree_to_execute={main!r} names no <BehaviorTree>; trees here: {ids}")
+    root.attrib["main_tree_to_execute"] = str(main)
+    return root
+
+
+def _check_file(path: Path, known_ids: set[str] | None = None) -> None:
+    """Check every element of one tree file (its nodes, attributes and ports)."""
+    root, lines = _read_xml(path)
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
     if not ids:
         raise UserError(f"{path}: no <BehaviorTree ID=\"...\"> in the file")
-    main = root.attrib.get("main_tree_to_execute") or (ids[0] if len(ids) == 1 else None)
-    if main not in ids:
-        raise UserError(f"{path}: main_tree_to_execute={main!r} names no <BehaviorTree>; trees here: {ids}")
+    all_ids = set(ids) | (known_ids or set()) | set(resolve_includes(path)[1])
     decorators = decorator_tags()
     known = sorted(set(behaviours.NODES) | set(COMPOSITES) | set(decorators))
     for elem, line in zip(root.iter(), lines):
@@ -69,8 +128,9 @@ def check_tree(path: Path) -> ET.Element:
             where += f" name=\"{elem.attrib['name']}\""
         where += ">"
         if tag in STRUCTURE:
-            if tag == "SubTree" and elem.attrib.get("ID") not in ids:
-                raise UserError(f"{where}: SubTree ID {elem.attrib.get('ID')!r} names no <BehaviorTree>; trees: {ids}")
+            if tag == "SubTree" and elem.attrib.get("ID") not in all_ids:
+                raise UserError(f"{where}: SubTree ID {elem.attrib.get('ID')!r} names no <BehaviorTree>; "
+                                f"trees: {sorted(i for i in all_ids if i)}")
             continue
         if tag in COMPOSITES:
             _check_attrs(where, elem, COMPOSITES[tag])
@@ -84,6 +144,10 @@ def check_tree(path: Path) -> ET.Element:
                 raise UserError(f"{where}: a decorator takes exactly one child, found {len(elem)}")
             continue
         cls = behaviours.NODES.get(tag)
+        if cls is None and tag == "ChooseStrategy":
+            raise UserError(f"{where}: ChooseStrategy is gone: a strategy is now a tree of its own (trees/nested_closed.xml, "
+                            "nested_adaptive.xml, nested_timeaware.xml, nested_multi.xml, lawnmower.xml, oracle.xml, "
+                            "moth.xml); see docs/editing-trees.md")
         if cls is None:
             raise UserError(f"{where}: unknown node; known nodes: {', '.join(known)}")
         if len(elem):
@@ -109,7 +173,6 @@ def check_tree(path: Path) -> ET.Element:
                 ok = False
             if not ok or not _simple(info.data_type):
                 raise UserError(f"{where}: port {name}={value!r} is not a {_type_name(info.data_type)}")
-    return root
 
 
 def _simple(t: object) -> bool:
@@ -127,21 +190,60 @@ def _check_attrs(where: str, elem: ET.Element, allowed: set[str]) -> None:
 
 
 def load_tree(path: str | Path) -> py_trees.behaviour.Behaviour:
-    """Check and build the tree in ``path`` (its main BehaviorTree). Raises UserError."""
+    """Check and build the tree in ``path`` (its main BehaviorTree, includes resolved). Raises UserError."""
     path = Path(path)
-    check_tree(path)
+    root = check_tree(path)
     try:
-        return btxml.parse_behaviour_tree_xml(str(path), node_registry=dict(behaviours.NODES))
+        index = btxml.build_bt_index(root)
+        main = index[root.attrib["main_tree_to_execute"]]
+        table = btxml.build_subtree_remapping(main, index, {}, "/", btxml.NOOP_LOGGER)
+        tree = btxml.build_tree_from_xml(main, remapping_table=table, node_registry=dict(behaviours.NODES),
+                                         bt_index=index, logger=btxml.NOOP_LOGGER, subtree_namespace="/",
+                                         parent_names_str="")
     except Exception as e:  # the parser's own complaints, after our checks: still the user's file
         raise UserError(f"{path}: the tree could not be built: {e}") from None
+    names = [n.name for n in tree.iterate()]
+    if len(names) != len(set(names)):
+        dup = next(n for n in names if names.count(n) > 1)
+        raise UserError(f"{path}: two nodes would share the name {short_name_of(dup)!r}: give their parents "
+                        "distinct name=\"...\" attributes")
+    return tree
+
+
+def short_name_of(name: str) -> str:
+    """A parser node name without its parent prefix and uuid suffix."""
+    return _UUID.sub("", name.rsplit(".", 1)[-1])
+
+
+def lint_tree(root: py_trees.behaviour.Behaviour) -> list[str]:
+    """Warnings, where the tree's shape tells, that its search can never reach an outcome."""
+    kinds = {type(n).__name__ for n in root.iterate()}
+    warnings = []
+    localizers = {"FlyNestedLawnmower", "FlyExhaustiveLawnmower", "FlyFinalSurvey"}
+    if not kinds & localizers:
+        warnings.append(f"no step can localize a source (none of {', '.join(sorted(localizers))}): "
+                        "the search can only end in a timeout or exhausted")
+    if "FlySpiralWithProfiles" in kinds and "FlyNextDynamicLawnmower" not in kinds:
+        warnings.append("FlySpiralWithProfiles queues the four dynamic lawnmowers on a detection, but no "
+                        "FlyNextDynamicLawnmower flies them: no survey completes, so no maximum is ever found")
+    if "FlyNextDynamicLawnmower" in kinds and "FlySpiralWithProfiles" not in kinds:
+        warnings.append("FlyNextDynamicLawnmower flies the quadrants a detection queues, but no FlySpiralWithProfiles "
+                        "detects the plume: no quadrant is ever queued")
+    pickers = {k for k in kinds if k.startswith("Pick") and k.endswith("Maximum")}
+    if "FlyNestedLawnmower" in kinds and not pickers:
+        warnings.append("FlyNestedLawnmower has no Pick...Maximum step to choose its {maximum}")
+    if not kinds & {"SearchFinished", "Localized", "SearchExhausted"} or "ReturnToRecovery" not in kinds:
+        warnings.append("no branch ends the mission when the search is finished (SearchFinished then "
+                        "ReturnToRecovery): the mission runs until its timeout or hard stop")
+    return warnings
 
 
 def describe_nodes() -> str:
-    """Every node a tree may use, with its ports and docstring (for ``nestsearch tree nodes``)."""
+    """Every node a tree may use, with its ports and description (for ``nestsearch tree nodes``)."""
     out = []
     for tag, cls in sorted(behaviours.NODES.items()):
-        doc = inspect.getdoc(cls) or ""
-        out.append(f"{tag}: {doc.splitlines()[0] if doc else ''}")
+        doc = (inspect.getdoc(cls) or "").split("\n\n")[0].replace("\n", " ")
+        out.append(f"{tag}: {doc}")
         for kind, ports in (("in", cls.INPUT_PORTS), ("out", cls.OUTPUT_PORTS)):
             for name, info in ports.items():
                 dflt = f" = {info.default_value!r}" if info.has_default else ""
@@ -154,11 +256,12 @@ _UUID = re.compile(r"_[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{1
 
 def short_name(node: py_trees.behaviour.Behaviour) -> str:
     """A node's own name, without the parser's parent prefix and uuid suffix."""
-    return _UUID.sub("", node.name.rsplit(".", 1)[-1])
+    return short_name_of(node.name)
 
 
-def render(root: py_trees.behaviour.Behaviour, show_status: bool = False) -> str:
-    """The tree as indented text: composites with their kind and memory, leaves by name."""
+def render(root: py_trees.behaviour.Behaviour, show_status: bool = False, feedback: bool = False) -> str:
+    """The tree as indented text: composites with their kind and memory, leaves by name; with
+    ``show_status`` each node's last status, with ``feedback`` its feedback message."""
     marks = {py_trees.common.Status.SUCCESS: "✓", py_trees.common.Status.FAILURE: "✗",
              py_trees.common.Status.RUNNING: "*", py_trees.common.Status.INVALID: "-"}
     lines: list[str] = []
@@ -172,12 +275,32 @@ def render(root: py_trees.behaviour.Behaviour, show_status: bool = False) -> str
         elif label != kind:
             label += f"  ({kind})"
         status = f" {marks[n.status]}" if show_status else ""
-        lines.append("    " * depth + label + status)
+        said = f"  -- {n.feedback_message}" if feedback and n.feedback_message and n.status != py_trees.common.Status.INVALID else ""
+        lines.append("    " * depth + label + status + said)
         for c in n.children:
             walk(c, depth + 1)
 
     walk(root, 0)
     return "\n".join(lines)
+
+
+def groot_model() -> str:
+    """Every node as a Groot2 ``<TreeNodesModel>`` (conditions, actions, their typed ports)."""
+    root = ET.Element("root", BTCPP_format="4")
+    model = ET.SubElement(root, "TreeNodesModel")
+    for tag, cls in sorted(behaviours.NODES.items()):
+        elem = ET.SubElement(model, getattr(cls, "NODE_KIND", "Action"), ID=tag)
+        for direction, ports in (("input_port", cls.INPUT_PORTS), ("output_port", cls.OUTPUT_PORTS)):
+            for name, info in ports.items():
+                attrs = {"name": name, "type": _type_name(info.data_type)}
+                if info.has_default:
+                    attrs["default"] = str(info.default_value)
+                port = ET.SubElement(elem, direction, attrs)
+                port.text = info.description
+        doc = (inspect.getdoc(cls) or "").split("\n\n")[0].replace("\n", " ")
+        ET.SubElement(elem, "MetadataFields").append(ET.Element("Metadata", description=doc))
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
 
 
 def show_tree(path: str | Path) -> str:

@@ -1,8 +1,10 @@
 """Safety guards: conditions that preempt the search, and the actions that answer them.
 
-Every decision is made in :mod:`autonomy.safety`; these nodes only wire it to the blackboard.
-Guards are checked every tick (selectors without memory), so a guard that stops holding hands
-control straight back to the search, which resumes where it stopped.
+Conditions only read (the vehicle state and the safety status, whose monitors ``UpdateState``
+advances once per tick); actions write: they latch why the vehicle is going home, note events,
+and steer. Every decision is made in :mod:`autonomy.safety`. Guards are checked every tick
+(selectors without memory), so a guard that stops holding hands control straight back to the
+search, which resumes where it stopped; an action's ``terminate`` notes that it let go.
 """
 
 from __future__ import annotations
@@ -18,76 +20,159 @@ STATUS = port(MissionStatus, "shared safety status")
 COURSE = {"course": port(DesiredCourse, "desired heading, depth, speed")}
 
 
-@node
-class LinkLost(Node):
-    """SUCCESS when the vehicle state is older than the link's stale limit (link fault)."""
+class Guard(Node):
+    """A safety condition: SUCCESS while it holds; says why in ``feedback_message``."""
+
+    NODE_KIND = "Condition"
 
     INPUT_PORTS = {"state": STATE, "status": STATUS}
-    OUTPUT_PORTS = {}
+    OUTPUT_PORTS: dict = {}
+
+    def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
+        raise NotImplementedError
 
     def update(self) -> S:
-        state: VehicleState = self.read("state")
-        status: MissionStatus = self.read("status")
-        stale = status.link_stale(state)
-        if stale and not status.link_lost:
-            status.link_faults += 1
-            status.note(state.time_s, "link_lost", f"vehicle state {state.state_age_s:.1f} s old "
-                        f"> {status.link_stale_s:g} s: holding at the surface")
-        elif not stale and status.link_lost:
-            status.note(state.time_s, "link_restored", "vehicle state fresh again; resuming")
-        status.link_lost = stale
-        return S.SUCCESS if stale else S.FAILURE
+        holds, why = self.check(self.read("state"), self.read("status"))
+        self.feedback_message = why
+        return S.SUCCESS if holds else S.FAILURE
 
 
 @node
-class MissionTimedOut(Node):
+class LinkLost(Guard):
+    """SUCCESS while the vehicle state is older than the link's stale limit (link fault)."""
+
+    def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
+        age = f"vehicle state {state.state_age_s:.1f} s old"
+        if status.link_stale(state):
+            return True, f"{age} > {status.link_stale_s:g} s"
+        return False, f"{age} <= {status.link_stale_s:g} s"
+
+
+@node
+class MissionTimedOut(Guard):
     """SUCCESS once the mission clock passes the timeout (then stays so)."""
 
-    INPUT_PORTS = {"state": STATE, "status": STATUS}
-    OUTPUT_PORTS = {}
-
-    def update(self) -> S:
-        state: VehicleState = self.read("state")
-        status: MissionStatus = self.read("status")
-        if status.returning == "timeout":
-            return S.SUCCESS
-        if state.time_s >= status.timeout_s and status.returning is None:
-            status.returning = "timeout"
-            status.note(state.time_s, "timeout", f"mission timeout {status.timeout_s:.0f} s reached: returning to recovery")
-            return S.SUCCESS
-        return S.FAILURE
+    def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
+        if state.time_s >= status.timeout_s:
+            return True, f"mission time {state.time_s:.0f} s >= timeout {status.timeout_s:.0f} s"
+        return False, f"{status.timeout_s - state.time_s:.0f} s to the timeout"
 
 
 @node
-class BatteryBelowReserve(Node):
-    """SUCCESS once the energy left, less the reserve, would no longer get the vehicle home."""
+class BatteryBelowReserve(Guard):
+    """SUCCESS once the energy left, less the reserve, would no longer get the vehicle home
+    (then stays so: the return it starts is not undone by a better estimate)."""
 
-    INPUT_PORTS = {"state": STATE, "status": STATUS}
-    OUTPUT_PORTS = {}
-
-    def update(self) -> S:
-        state: VehicleState = self.read("state")
-        status: MissionStatus = self.read("status")
+    def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
         if status.returning == "battery":
-            return S.SUCCESS
-        if status.returning is None and status.battery_low(state):
-            status.returning = "battery"
-            status.note(state.time_s, "battery_reserve", f"{state.battery_wh:.0f} Wh left is near what the way home "
-                        f"needs plus the {status.reserve_wh:g} Wh reserve: returning to recovery")
-            return S.SUCCESS
-        return S.FAILURE
+            return True, "returning on the battery reserve"
+        if status.battery_low(state):
+            return True, (f"{state.battery_wh:.0f} Wh left is near what the way home needs plus the "
+                          f"{status.reserve_wh:g} Wh reserve")
+        left = "unknown" if state.battery_wh != state.battery_wh else f"{state.battery_wh:.0f} Wh"
+        return False, f"battery {left}, reserve {status.reserve_wh:g} Wh"
 
 
 @node
-class OutsideRegion(Node):
-    """SUCCESS while the vehicle is outside the operating region (after the exit trigger time)."""
+class OutsideRegion(Guard):
+    """SUCCESS while the vehicle must go back inside the operating region (after the exit
+    trigger time, until it has been inside for the entry trigger time)."""
 
-    INPUT_PORTS = {"state": STATE, "status": STATUS}
-    OUTPUT_PORTS = {}
+    def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
+        if status.region.reentering:
+            return True, f"outside the operating region at ({state.x:.0f}, {state.y:.0f})"
+        return False, "inside the operating region"
+
+
+@node
+class DepthEnvelopeViolated(Guard):
+    """SUCCESS while the depth or altitude limit is broken."""
+
+    def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
+        why = status.region.depth_violation(state)
+        return (True, why) if why else (False, f"depth {state.depth:.1f} m within the envelope")
+
+
+@node
+class GpsFixDue(Guard):
+    """SUCCESS while a periodic GPS surfacing is due or under way."""
+
+    def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
+        since = state.time_s - status.gps.last_fix_s
+        if status.gps.is_due(state):
+            return True, f"GPS fix due: {since:.0f} s since last (period {status.gps.period_s:.0f} s)"
+        return False, f"next GPS fix in {status.gps.period_s - since:.0f} s"
+
+
+@node
+class SensorSilent(Guard):
+    """SUCCESS while the plume sensor has given no valid reading for ``for_s`` seconds."""
+
+    INPUT_PORTS = {**Guard.INPUT_PORTS, "for_s": port(float, "how long without a reading, s", 120.0)}
+
+    def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
+        silent = status.sensor_silent_s(state)
+        if silent >= self.read("for_s"):
+            return True, f"no plume reading for {silent:.0f} s (limit {self.read('for_s'):g} s)"
+        return False, f"last plume reading {silent:.0f} s ago"
+
+
+# -- actions ------------------------------------------------------------------------------
+@node
+class ReturnToRecovery(Node):
+    """Transit at ``depth`` m to the recovery point; SUCCESS within ``arrive_m`` of it, surfaced.
+    ``reason`` (battery, timeout; empty for a completed search) is latched as why it went home."""
+
+    INPUT_PORTS = {"state": STATE, "status": STATUS,
+                   "reason": port(str, "why the vehicle goes home: battery, timeout, or empty", ""),
+                   "depth": port(float, "transit depth, m (0 = surface)", 0.0),
+                   "arrive_m": port(float, "arrival radius, m", 25.0)}
+    OUTPUT_PORTS = COURSE
+    DETAIL = {"battery": "energy near the way home plus the reserve: returning to recovery",
+              "timeout": "mission timeout reached: returning to recovery"}
 
     def update(self) -> S:
+        state: VehicleState = self.read("state")
         status: MissionStatus = self.read("status")
-        return S.SUCCESS if status.region.outside(self.read("state"), status.events) else S.FAILURE
+        reason = self.read("reason")
+        if reason:
+            status.start_return(state, reason, self.DETAIL.get(reason, f"{reason}: returning to recovery"))
+        rx, ry = status.recovery
+        d = math.hypot(rx - state.x, ry - state.y)
+        if d <= self.read("arrive_m"):
+            self.steer(DesiredCourse.stop())
+            self.feedback_message = f"at the recovery point, surfacing ({state.depth:.1f} m)"
+            return S.SUCCESS if state.depth < 1.0 else S.RUNNING
+        heading = math.atan2(rx - state.x, ry - state.y) % (2 * math.pi)
+        self.steer(DesiredCourse(heading, self.read("depth"), status.return_speed))
+        self.feedback_message = f"returning{' (' + reason + ')' if reason else ''}: {d:.0f} m to the recovery point"
+        return S.RUNNING
+
+
+@node
+class SurfaceAndHold(Node):
+    """All-stop at the surface while the guard above holds (a lost link): notes ``link_lost``
+    when the hold starts and ``link_restored`` when the guard lets go."""
+
+    INPUT_PORTS = {"state": STATE, "status": STATUS}
+    OUTPUT_PORTS = COURSE
+
+    def initialise(self) -> None:
+        state: VehicleState = self.read("state")
+        status: MissionStatus = self.read("status")
+        status.link_faults += 1
+        status.note(state.time_s, "link_lost", f"vehicle state {state.state_age_s:.1f} s old > "
+                    f"{status.link_stale_s:g} s: holding at the surface")
+
+    def update(self) -> S:
+        self.steer(DesiredCourse.stop())
+        self.feedback_message = "holding at the surface"
+        return S.RUNNING
+
+    def terminate(self, new_status: S) -> None:
+        if new_status == S.INVALID and self.status == S.RUNNING:  # the guard let go
+            state: VehicleState = self.read("state")
+            self.read("status").note(state.time_s, "link_restored", "vehicle state fresh again; resuming")
 
 
 @node
@@ -103,56 +188,35 @@ class ReenterRegion(Node):
         tx, ty = status.region.reentry_point(state)
         self.steer(DesiredCourse(math.atan2(tx - state.x, ty - state.y) % (2 * math.pi),
                                  state.depth, status.return_speed))
+        self.feedback_message = f"going back inside toward ({tx:.0f}, {ty:.0f})"
         return S.RUNNING
-
-
-@node
-class DepthEnvelopeViolated(Node):
-    """SUCCESS while the depth or altitude limit is broken."""
-
-    INPUT_PORTS = {"state": STATE, "status": STATUS}
-    OUTPUT_PORTS = {}
-
-    def update(self) -> S:
-        state: VehicleState = self.read("state")
-        status: MissionStatus = self.read("status")
-        why = status.region.depth_violation(state)
-        if why:
-            if not status.events or status.events[-1].kind != "depth_envelope":
-                status.note(state.time_s, "depth_envelope", why + ": rising")
-            return S.SUCCESS
-        return S.FAILURE
 
 
 @node
 class RiseToSafeDepth(Node):
-    """Climb: hold heading, command a depth ``rise_m`` shallower than now."""
+    """Climb: hold heading, command a depth ``rise_m`` shallower than now; notes the event."""
 
-    INPUT_PORTS = {"state": STATE, "rise_m": port(float, "how far to rise, m", 2.0)}
+    INPUT_PORTS = {"state": STATE, "status": STATUS, "rise_m": port(float, "how far to rise, m", 2.0)}
     OUTPUT_PORTS = COURSE
+
+    def initialise(self) -> None:
+        state: VehicleState = self.read("state")
+        status: MissionStatus = self.read("status")
+        why = status.region.depth_violation(state) or "depth envelope"
+        status.note(state.time_s, "depth_envelope", why + ": rising")
 
     def update(self) -> S:
         state: VehicleState = self.read("state")
-        self.steer(DesiredCourse(state.heading, max(0.0, state.depth - self.read("rise_m")), 0.8))
+        target = max(0.0, state.depth - self.read("rise_m"))
+        self.steer(DesiredCourse(state.heading, target, 0.8))
+        self.feedback_message = f"rising from {state.depth:.1f} m toward {target:.1f} m"
         return S.RUNNING
 
 
 @node
-class GpsFixDue(Node):
-    """SUCCESS while a periodic GPS surfacing is due or under way."""
-
-    INPUT_PORTS = {"state": STATE, "status": STATUS}
-    OUTPUT_PORTS = {}
-
-    def update(self) -> S:
-        status: MissionStatus = self.read("status")
-        return S.SUCCESS if status.gps.due(self.read("state"), status.events) else S.FAILURE
-
-
-@node
 class SurfaceForFix(Node):
-    """Ascend and wait at the surface for a fix (bounded). Always RUNNING: once the fix is in,
-    :class:`GpsFixDue` stops holding and the interrupted survey resumes on the next tick."""
+    """Start a GPS surfacing, ascend and wait at the surface for a fix (bounded). RUNNING: once
+    the fix is in (or the wait gives up), GpsFixDue stops holding and the survey resumes."""
 
     INPUT_PORTS = {"state": STATE, "status": STATUS,
                    "speed": port(float, "speed while ascending and at the surface, m/s", 0.6)}
@@ -161,7 +225,9 @@ class SurfaceForFix(Node):
     def update(self) -> S:
         state: VehicleState = self.read("state")
         status: MissionStatus = self.read("status")
+        status.gps.start(state, status.events)
         phase = status.gps.progress(state, status.events)
         speed = self.read("speed") if phase == "ascending" else 0.0
         self.steer(DesiredCourse(state.heading, 0.0, speed))
+        self.feedback_message = f"GPS surfacing: {phase}"
         return S.RUNNING

@@ -1,4 +1,4 @@
-"""Data ingestion, first in every tick: the vehicle's state onto the blackboard, sensor health."""
+"""Data ingestion, first in every tick: the vehicle's state onto the blackboard, the monitors."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ from behaviours.base import Node, S, node, port
 
 @node
 class UpdateState(Node):
-    """Publish the latest vehicle state; count sensor dropouts (NaN is missing, never zero)."""
+    """Publish the latest vehicle state and advance the safety monitors that keep time (GPS fix
+    age, region trigger timers, sensor dropouts: NaN is missing, never zero)."""
 
     INPUT_PORTS = {"vehicle_state": port(VehicleState, "state the mission loop read from the vehicle"),
                    "status": port(MissionStatus, "shared safety status")}
@@ -18,9 +19,7 @@ class UpdateState(Node):
     def update(self) -> S:
         state: VehicleState = self.read("vehicle_state")
         status: MissionStatus = self.read("status")
-        if state.reading == state.reading:
-            status.sensor_ok += 1
-        else:
-            status.sensor_nan += 1
+        status.observe(state)
         self._set_output("state", state)
+        self.feedback_message = f"t {state.time_s:.0f} s at ({state.x:.0f}, {state.y:.0f}), {state.depth:.1f} m"
         return S.SUCCESS

@@ -1,4 +1,4 @@
-"""Options beyond the paper (issue 7): each off by default, each switched on by its tree."""
+"""Beyond the paper: each option is a tree, the paper's with nodes added or replaced."""
 
 import math
 
@@ -6,25 +6,39 @@ import pytest
 from conftest import ROOT, analytic_mission
 
 from autonomy.config import load_mission
-from autonomy.mission import prepare, run_mission
+from autonomy.mission import run_mission
 from autonomy.search.bins import SurveyBins
 from autonomy.search.geometry import Region
 from autonomy.search.params import SearchParams
-from autonomy.search.planner import NestedSearchPlanner
+from autonomy.search import steps
 from autonomy.search.plans import NESTED_LAWNMOWER, Observation
+from autonomy.search.state import SearchState
 
 TREES = ROOT / "trees"
 REGION = Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500)))
 
 
-def test_the_options_default_off_and_trees_switch_them_on():
-    m = load_mission()
-    assert not prepare(m).planner.params.depth_adaptive
-    for tree, key, value in (("nested_adaptive", "depth_adaptive", True), ("nested_closed", "closed_contours", True),
-                             ("nested_timeaware", "bin_half_life_s", 3600.0), ("nested_multi", "multi_source", True)):
-        run = prepare(m, tree_path=TREES / f"{tree}.xml")
-        assert getattr(run.planner.params, key) == value, tree
-        assert run.planner.strategy == "nested"
+def test_each_variant_is_the_paper_tree_with_nodes_added_or_replaced():
+    from autonomy.tree import load_tree
+
+    def kinds(tree):
+        return [type(n).__name__ for n in load_tree(TREES / tree).iterate()]
+
+    paper = kinds("nested_search.xml")
+    for tree, added, removed in (("nested_closed.xml", {"CloseContour"}, set()),
+                                 ("nested_adaptive.xml", {"FollowPlumeDepth"}, set()),
+                                 ("nested_timeaware.xml", {"PickRecentLocalMaximum"}, {"PickLocalMaximum"}),
+                                 ("nested_multi.xml", {"PickUnexplainedMaximum", "SearchExhausted"},
+                                  {"PickLocalMaximum", "Localized", "SearchFinished"})):
+        variant = kinds(tree)
+        assert set(variant) - set(paper) == added, tree
+        assert set(paper) - set(variant) == removed, tree
+    assert not {"CloseContour", "FollowPlumeDepth"} & set(paper)
+
+
+def test_strategy_switches_are_not_mission_keys():
+    for key in ("closed_contours", "depth_adaptive", "multi_source", "bin_half_life_s"):
+        assert key not in SearchParams.keys()
 
 
 def test_aged_maxima_lose_to_live_ones():
@@ -41,27 +55,31 @@ def test_aged_maxima_lose_to_live_ones():
 
 
 def test_closed_contours_survey_unsampled_neighbours_before_refining():
-    p = SearchParams(plume_t=10, profile_bin=0.66, profile_min_depth=0.5, profile_max_depth=5.5, closed_contours=True)
-    pl = NestedSearchPlanner(p, (750, 300), REGION)
-    pl.survey_depth = 3.0
+    p = SearchParams(plume_t=10, profile_bin=0.66, profile_min_depth=0.5, profile_max_depth=5.5)
+    s = SearchState(p, (750, 300), REGION)
+    s.survey_depth = 3.0
     # a maximum on a survey edge: its west column of neighbours never sampled
     for (i, j), v in {(5, 5): 40.0, (6, 5): 20.0, (5, 4): 10.0, (5, 6): 15.0, (6, 4): 5.0, (6, 6): 5.0}.items():
-        pl.bins.add_sample(*pl.bins.centre((0, i, j)), v)
-    assert pl._refine_next(0)
-    plan = pl.top
+        s.bins.add_sample(*s.bins.centre((0, i, j)), v)
+    s.check_level = 0
+    obs = Observation(10.0, 750.0, 450.0, 3.0, math.nan)
+    assert steps.pick_local_maximum(s).status == steps.SUCCESS and s.selected == (0, 5, 5)
+    assert steps.close_contour(s, obs, (0, 5, 5)).status == steps.RUNNING
+    plan = s.nested
     assert plan.kind == NESTED_LAWNMOWER and plan.closing and plan.level == 0
     flown = {k for _, _, keys in plan.legs for k in keys}
     assert flown == {(0, 4, 4), (0, 4, 5), (0, 4, 6)}
-    assert pl.decisions[-1].kind == "close_contour"
+    assert s.decisions[-1].kind == "close_contour"
     # the closing survey finds a stronger bin west: (5, 5) is no maximum once its contour is closed
     for (i, j), v in {(4, 4): 12.0, (4, 5): 60.0, (4, 6): 14.0}.items():
-        pl.bins.add_sample(*pl.bins.centre((0, i, j)), v)
-    closing = pl.stack.pop()
-    closing.completed_rows = [keys for _, _, keys in closing.legs]
-    pl._on_complete(closing)
-    assert pl.false_maxima_avoided == 1 and (0, 5, 5) in pl.visited
-    assert any(d.kind == "not_a_maximum" for d in pl.decisions)
-    assert pl.top.maximum == (0, 4, 5)   # the stronger bin, whose own contour is next
+        s.bins.add_sample(*s.bins.centre((0, i, j)), v)
+    plan.done = True
+    plan.completed_rows = [keys for _, _, keys in plan.legs]
+    assert steps.close_contour(s, obs, (0, 5, 5)).status == steps.RUNNING
+    assert s.false_maxima_avoided == 1 and (0, 5, 5) in s.visited and s.selected is None
+    assert any(d.kind == "not_a_maximum" for d in s.decisions)
+    assert steps.pick_local_maximum(s).status == steps.SUCCESS
+    assert s.selected == (0, 4, 5)   # the stronger bin, whose own contour is next
 
 
 def test_paper_method_loses_a_tilted_plume_that_the_depth_adaptive_search_follows():
@@ -85,6 +103,6 @@ def test_multi_source_goes_on_after_the_first_localization():
     assert len(s["sources"]) >= 2
     assert s["sources_found_fraction"] == 1.0
     kinds = [d["kind"] for d in s["decisions"]]
-    assert kinds.count("source_localized") >= 2
+    assert kinds.count("localized") == 1 and kinds.count("source_localized") >= 1  # the first, then more
     one = run_mission(m)
-    assert len(one["candidates"]) >= 1 and one["sources"] == []
+    assert len(one["candidates"]) >= 1 and len(one["sources"]) == 1  # the paper's tree stops at the first

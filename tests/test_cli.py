@@ -28,7 +28,7 @@ def test_tree_show_prints_the_tree(capsys):
 
 def test_tree_nodes_lists_ports(capsys):
     rc, out, _ = run_cli(capsys, "tree", "nodes")
-    assert rc == 0 and "FlyDynamicLawnmowers" in out and "in  planner: NestedSearchPlanner" in out
+    assert rc == 0 and "FlyNextDynamicLawnmower" in out and "in  search: SearchState" in out
 
 
 def test_run_writes_the_summary(tmp_path, capsys):

@@ -7,7 +7,7 @@ import pytest
 from autonomy.search.bins import SurveyBins
 from autonomy.search.geometry import Region
 from autonomy.search.params import SearchParams
-from autonomy.search.planner import NestedSearchPlanner
+from autonomy.search.state import SearchState
 from autonomy.search.plans import DynamicLawnmower, Observation, line_should_end
 
 
@@ -108,15 +108,15 @@ def test_the_four_quadrants_point_along_and_across_as_in_the_paper(along, across
     assert dl.origin == pytest.approx((shift[0] * 75.0, shift[1] * 75.0), abs=1e-9)
 
 
-def nested_planner():
+def search_state():
     p = SearchParams(plume_t=10, profile_bin=0.66, profile_min_depth=0.5, profile_max_depth=5.5)
-    return NestedSearchPlanner(p, (750.0, 300.0), Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500))))
+    return SearchState(p, (750.0, 300.0), Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500))))
 
 
 def test_nested_lawnmower_flies_one_line_per_row_of_nested_bins_at_one_third_spacing():
-    pl = nested_planner()
-    pl.survey_depth = 3.0
-    plan = pl._nested_for((0, 4, 7))
+    s = search_state()
+    s.survey_depth = 3.0
+    plan = s.nested_survey((0, 4, 7))
     assert plan.spacing == pytest.approx(50.0)
     assert len(plan.legs) == 9
     ys = sorted(a[1] for a, b, _ in plan.legs)
@@ -131,22 +131,22 @@ def test_nested_lawnmower_flies_one_line_per_row_of_nested_bins_at_one_third_spa
 
 
 def test_bins_already_surveyed_at_that_resolution_are_not_flown_again():
-    pl = nested_planner()
-    pl.survey_depth = 3.0
-    first = pl._nested_for((0, 4, 7))
+    s = search_state()
+    s.survey_depth = 3.0
+    first = s.nested_survey((0, 4, 7))
     for _, _, keys in first.legs:
-        pl.bins.mark_surveyed(keys)
+        s.bins.mark_surveyed(keys)
     # the neighbouring maximum's block overlaps two thirds of the first one
-    second = pl._nested_for((0, 5, 7))
+    second = s.nested_survey((0, 5, 7))
     flown = {k for _, _, keys in second.legs for k in keys}
-    assert flown and not flown & pl.bins.surveyed
+    assert flown and not flown & s.bins.surveyed
     assert all(abs(a[0] - b[0]) == pytest.approx(150.0) for a, b, _ in second.legs)
 
 
 def test_nested_rows_are_clipped_to_the_region():
-    pl = nested_planner()
-    pl.survey_depth = 3.0
-    plan = pl._nested_for((0, 0, 4))  # on the west edge: a third of the block is outside
+    s = search_state()
+    s.survey_depth = 3.0
+    plan = s.nested_survey((0, 0, 4))  # on the west edge: a third of the block is outside
     for a, b, keys in plan.legs:
         assert min(a[0], b[0]) >= 0.0
         assert len(keys) == 6

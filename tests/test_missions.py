@@ -39,7 +39,8 @@ def test_a_decoy_refined_first_then_the_search_moves_on_to_the_source():
     assert len(refines) >= 2
     first = refines[0]["text"]
     # the first refined bin (level 0, 150 m) holds the decoy, not the source
-    i, j = (int(v) for v in first.split("bin (")[1].split(")")[0].split(", "))
+    level, i, j = (int(v) for v in first.split("bin ")[1].split(" ")[0].split("/"))
+    assert level == 0
     assert (i, j) == (700 // 150, 800 // 150)
     assert (i, j) != (860 // 150, 1010 // 150)
     assert s["outcome"] == "localized" and s["final_survey_contains_vent"] is True

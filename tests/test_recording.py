@@ -135,7 +135,7 @@ def test_tree_nodes_and_statuses(flight):
     assert len(r.values[("/tree/graph", "GraphNodes:colors")]) == r.rows["/tree/graph"]
     branches = {v[0] for v in r.values[("/tree/active_branch", "StateChange:state")]}
     assert any("SurfaceForFix" in b for b in branches), branches
-    assert any("FlyDynamicLawnmowers" in b for b in branches)
+    assert any("FlyNextDynamicLawnmower" in b for b in branches)
     assert any("FlyNestedLawnmower" in b for b in branches)
     assert any("FlySpiralWithProfiles" in b for b in branches)
 

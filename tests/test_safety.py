@@ -27,29 +27,38 @@ def with_faults(*faults):
     return dataclasses.replace(m, faults=list(faults))
 
 
+def due(g: GpsSurfacing, st: VehicleState, ev: list[SafetyEvent]) -> bool:
+    """What one tick does: UpdateState observes, GpsFixDue reads, SurfaceForFix starts."""
+    g.observe(st)
+    if g.is_due(st):
+        g.start(st, ev)
+        return True
+    return False
+
+
 def test_gps_surfacing_is_due_every_period_and_ends_with_a_fix():
     g = GpsSurfacing(600.0, 120.0)
     ev: list[SafetyEvent] = []
     st = VehicleState(time_s=599.0, x=0, y=0, depth=3.0)
-    assert not g.due(st, ev)
+    assert not due(g, st, ev)
     st.time_s = 600.0
-    assert g.due(st, ev) and ev[-1].kind == "gps_surfacing"
+    assert due(g, st, ev) and ev[-1].kind == "gps_surfacing"
     assert g.progress(st, ev) == "ascending"
     st.depth, st.time_s = 0.2, 640.0
     assert g.progress(st, ev) == "waiting"
     st.gps_fix, st.time_s = True, 655.0
     assert g.progress(st, ev) == "fixed" and not g.active
     st.gps_fix, st.depth, st.time_s = False, 3.0, 1200.0
-    assert not g.due(st, ev)  # the period counts from the fix, not from the last surfacing
+    assert not due(g, st, ev)  # the period counts from the fix, not from the last surfacing
     st.time_s = 1255.0
-    assert g.due(st, ev)
+    assert due(g, st, ev)
 
 
 def test_gps_denied_gives_up_after_the_maximum_time_at_the_surface():
     g = GpsSurfacing(600.0, 120.0)
     ev: list[SafetyEvent] = []
     st = VehicleState(time_s=600.0, x=0, y=0, depth=0.1)
-    g.due(st, ev)
+    due(g, st, ev)
     g.progress(st, ev)
     st.time_s = 719.0
     assert g.progress(st, ev) == "waiting"

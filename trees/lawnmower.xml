@@ -1,39 +1,24 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  Baseline: an exhaustive boustrophedon over the whole region at final_spacing, the candidate
-  being its strongest bin. No timeout or battery guard: the benchmark measures its full cost.
-  Blackboard keys as in nested_search.xml. See docs/benchmark.md.
+  Baseline: an exhaustive boustrophedon over the whole region at final_spacing, the candidate being
+  its strongest bin. `nestsearch bench` lifts the mission timeout and energy limit for it, to
+  measure its full cost. See docs/benchmark.md.
+  Blackboard keys and the safety subtree as in nested_search.xml.
 -->
 <root BTCPP_format="4" main_tree_to_execute="ExhaustiveLawnmower">
+  <include path="safety.xml"/>
   <BehaviorTree ID="ExhaustiveLawnmower">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <ChooseStrategy planner="{planner}" strategy="lawnmower"/>
       <Selector name="SafetyThenSearch" memory="false">
-        <Sequence name="LinkLoss" memory="false">
-          <LinkLost state="{state}" status="{status}"/>
-          <SurfaceAndHold state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="DepthEnvelope" memory="false">
-          <DepthEnvelopeViolated state="{state}" status="{status}"/>
-          <RiseToSafeDepth state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="StayInRegion" memory="false">
-          <OutsideRegion state="{state}" status="{status}"/>
-          <ReenterRegion state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="GpsFix" memory="false">
-          <GpsFixDue state="{state}" status="{status}"/>
-          <SurfaceForFix state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
+        <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
-          <SearchFinished planner="{planner}"/>
+          <SearchFinished search="{search}"/>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
-        <Selector name="Search" memory="false">
-          <FlyNestedLawnmower state="{state}" planner="{planner}" course="{course}"/>
-          <FlyExhaustiveLawnmower state="{state}" planner="{planner}" course="{course}"/>
-        </Selector>
+        <KeepRunningUntilFailure name="UntilSurveyed">
+          <FlyExhaustiveLawnmower search="{search}" state="{state}" course="{course}"/>
+        </KeepRunningUntilFailure>
       </Selector>
     </Sequence>
   </BehaviorTree>

@@ -1,61 +1,37 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  Beyond the paper: closed contours. A bin is refined only once its 8 neighbours are sampled;
-  unsampled neighbours are surveyed first.
-
-  Otherwise the paper's autonomous nested search under safety guards, as a BehaviorTree.CPP v4 tree
-  (Groot2 opens it). Edit freely: see docs/editing-trees.md.
-
-  Blackboard keys the mission loop provides each tick:
-    {vehicle_state}  VehicleState read from the vehicle (simulator, Iver2 link or MAVLink)
-    {planner}        the nested-search planner (Algorithm 1; its parameters come from the
-                     mission file's [search] table)
-    {status}         the safety status: GPS period, region, timeout, recovery point, battery reserve
-  and it sends {course} (DesiredCourse) to the vehicle after the tick.
-
-  Guards are Sequences without memory inside a Selector without memory: each is re-checked every
-  tick, top first, and a guard that holds preempts everything below it. The search resumes where
-  it stopped when the guard lets go.
+  Beyond the paper: closed contours. The paper's search (nested_search.xml) with one added step,
+  CloseContour: before a local maximum is refined, its neighbours that hold no sample (the open side
+  of its contour, often beyond a survey's edge) are surveyed at its own resolution; a bin that is no
+  longer a maximum once its contour is closed is not refined. See docs/beyond-the-paper.md.
+  Blackboard keys and the safety subtree as in nested_search.xml.
 -->
-<root BTCPP_format="4" main_tree_to_execute="nested_closed">
-  <BehaviorTree ID="nested_closed">
+<root BTCPP_format="4" main_tree_to_execute="NestedSearchClosedContours">
+  <include path="safety.xml"/>
+  <BehaviorTree ID="NestedSearchClosedContours">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <ChooseStrategy planner="{planner}" strategy="nested" closed_contours="true"/>
       <Selector name="SafetyThenSearch" memory="false">
-        <Sequence name="LinkLoss" memory="false">
-          <LinkLost state="{state}" status="{status}"/>
-          <SurfaceAndHold state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="DepthEnvelope" memory="false">
-          <DepthEnvelopeViolated state="{state}" status="{status}"/>
-          <RiseToSafeDepth state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="BatteryReserve" memory="false">
-          <BatteryBelowReserve state="{state}" status="{status}"/>
-          <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="StayInRegion" memory="false">
-          <OutsideRegion state="{state}" status="{status}"/>
-          <ReenterRegion state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="Timeout" memory="false">
-          <MissionTimedOut state="{state}" status="{status}"/>
-          <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="GpsFix" memory="false">
-          <GpsFixDue state="{state}" status="{status}"/>
-          <SurfaceForFix state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
+        <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
-          <SearchFinished planner="{planner}"/>
+          <SearchFinished search="{search}"/>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
-        <Selector name="NestedSearch" memory="false">
-          <FlyNestedLawnmower state="{state}" planner="{planner}" course="{course}"/>
-          <FlyDynamicLawnmowers state="{state}" planner="{planner}" course="{course}"/>
-          <FlySpiralWithProfiles state="{state}" planner="{planner}" course="{course}"/>
-        </Selector>
+        <KeepRunningUntilFailure name="UntilLocalized">
+          <Fallback name="NestedSearch" memory="false">
+            <Localized search="{search}"/>
+            <Sequence name="RefineMaximum" memory="false">
+              <PickLocalMaximum search="{search}" maximum="{maximum}"/>
+              <CloseContour search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
+              <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
+            </Sequence>
+            <Sequence name="SurveyQuadrants" memory="false">
+              <PlumeDetected search="{search}"/>
+              <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
+            </Sequence>
+            <FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>
+          </Fallback>
+        </KeepRunningUntilFailure>
       </Selector>
     </Sequence>
   </BehaviorTree>

@@ -1,61 +1,36 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  Beyond the paper: more than one source. After a localization the search goes on to the next
-  unexplained maximum until time or energy runs out, and reports every source.
-
-  Otherwise the paper's autonomous nested search under safety guards, as a BehaviorTree.CPP v4 tree
-  (Groot2 opens it). Edit freely: see docs/editing-trees.md.
-
-  Blackboard keys the mission loop provides each tick:
-    {vehicle_state}  VehicleState read from the vehicle (simulator, Iver2 link or MAVLink)
-    {planner}        the nested-search planner (Algorithm 1; its parameters come from the
-                     mission file's [search] table)
-    {status}         the safety status: GPS period, region, timeout, recovery point, battery reserve
-  and it sends {course} (DesiredCourse) to the vehicle after the tick.
-
-  Guards are Sequences without memory inside a Selector without memory: each is re-checked every
-  tick, top first, and a guard that holds preempts everything below it. The search resumes where
-  it stopped when the guard lets go.
+  Beyond the paper: several sources. The paper's search without its goal check (Localized), so it
+  goes on after a localization, and with PickLocalMaximum replaced by PickUnexplainedMaximum, which
+  skips maxima near a source already localized; the mission completes when the search is exhausted
+  (SearchExhausted), or at the timeout. Every final survey records a source. See
+  docs/beyond-the-paper.md.
+  Blackboard keys and the safety subtree as in nested_search.xml.
 -->
-<root BTCPP_format="4" main_tree_to_execute="nested_multi">
-  <BehaviorTree ID="nested_multi">
+<root BTCPP_format="4" main_tree_to_execute="NestedSearchSeveralSources">
+  <include path="safety.xml"/>
+  <BehaviorTree ID="NestedSearchSeveralSources">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <ChooseStrategy planner="{planner}" strategy="nested" multi_source="true"/>
       <Selector name="SafetyThenSearch" memory="false">
-        <Sequence name="LinkLoss" memory="false">
-          <LinkLost state="{state}" status="{status}"/>
-          <SurfaceAndHold state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="DepthEnvelope" memory="false">
-          <DepthEnvelopeViolated state="{state}" status="{status}"/>
-          <RiseToSafeDepth state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="BatteryReserve" memory="false">
-          <BatteryBelowReserve state="{state}" status="{status}"/>
-          <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="StayInRegion" memory="false">
-          <OutsideRegion state="{state}" status="{status}"/>
-          <ReenterRegion state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="Timeout" memory="false">
-          <MissionTimedOut state="{state}" status="{status}"/>
-          <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="GpsFix" memory="false">
-          <GpsFixDue state="{state}" status="{status}"/>
-          <SurfaceForFix state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
+        <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
-          <SearchFinished planner="{planner}"/>
+          <SearchExhausted search="{search}"/>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
-        <Selector name="NestedSearch" memory="false">
-          <FlyNestedLawnmower state="{state}" planner="{planner}" course="{course}"/>
-          <FlyDynamicLawnmowers state="{state}" planner="{planner}" course="{course}"/>
-          <FlySpiralWithProfiles state="{state}" planner="{planner}" course="{course}"/>
-        </Selector>
+        <KeepRunningUntilFailure name="UntilExhausted">
+          <Fallback name="SearchForSources" memory="false">
+            <Sequence name="RefineMaximum" memory="false">
+              <PickUnexplainedMaximum search="{search}" separation_m="0" maximum="{maximum}"/>
+              <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
+            </Sequence>
+            <Sequence name="SurveyQuadrants" memory="false">
+              <PlumeDetected search="{search}"/>
+              <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
+            </Sequence>
+            <FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>
+          </Fallback>
+        </KeepRunningUntilFailure>
       </Selector>
     </Sequence>
   </BehaviorTree>

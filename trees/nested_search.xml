@@ -1,58 +1,48 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  The paper's autonomous nested search under safety guards, as a BehaviorTree.CPP v4 tree
-  (Groot2 opens it). Edit freely: see docs/editing-trees.md.
+  The paper's autonomous nested search (Branch et al., Algorithm 1) under the safety guards, as a
+  BehaviorTree.CPP v4 tree (Groot2 opens it). Edit freely: see docs/editing-trees.md.
 
-  Blackboard keys the mission loop provides each tick:
-    {vehicle_state}  VehicleState read from the vehicle (simulator, Iver2 link or MAVLink)
-    {planner}        the nested-search planner (Algorithm 1; its parameters come from the
-                     mission file's [search] table)
-    {status}         the safety status: GPS period, region, timeout, recovery point, battery reserve
-  and it sends {course} (DesiredCourse) to the vehicle after the tick.
+  Read the search from the bottom up, as the paper tells it: spiral with profiles until a profile
+  detects the plume; then fly the four dynamic lawnmowers around the detection; whenever a survey
+  completes, refine its strongest unvisited local maximum with a nested lawnmower, recursively,
+  until a survey at final_spacing completes. Top down it is a Fallback toward one goal
+  (postcondition first): already localized? else refine a maximum if one is pending, else fly the
+  next quadrant if a plume was detected, else spiral. A guard that preempts the search and lets go
+  gets the same answers from the search state, so the right step resumes.
 
-  Guards are Sequences without memory inside a Selector without memory: each is re-checked every
-  tick, top first, and a guard that holds preempts everything below it. The search resumes where
-  it stopped when the guard lets go.
+  Blackboard keys the mission loop provides: {vehicle_state} read from the vehicle, {search} the
+  search state (parameters from the mission's [search] table), {status} the safety status. The
+  tree writes {course}, which the loop sends to the vehicle.
+
+  This tree is the paper's method as the paper wrote it; its known flaws (fixed quadrant order,
+  survey-edge maxima, a fixed survey depth) are discussed in docs/beyond-the-paper.md.
 -->
 <root BTCPP_format="4" main_tree_to_execute="NestedSearchMission">
+  <include path="safety.xml"/>
   <BehaviorTree ID="NestedSearchMission">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <ChooseStrategy planner="{planner}" strategy="nested"/>
       <Selector name="SafetyThenSearch" memory="false">
-        <Sequence name="LinkLoss" memory="false">
-          <LinkLost state="{state}" status="{status}"/>
-          <SurfaceAndHold state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="DepthEnvelope" memory="false">
-          <DepthEnvelopeViolated state="{state}" status="{status}"/>
-          <RiseToSafeDepth state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="BatteryReserve" memory="false">
-          <BatteryBelowReserve state="{state}" status="{status}"/>
-          <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="StayInRegion" memory="false">
-          <OutsideRegion state="{state}" status="{status}"/>
-          <ReenterRegion state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="Timeout" memory="false">
-          <MissionTimedOut state="{state}" status="{status}"/>
-          <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="GpsFix" memory="false">
-          <GpsFixDue state="{state}" status="{status}"/>
-          <SurfaceForFix state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
+        <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
-          <SearchFinished planner="{planner}"/>
+          <SearchFinished search="{search}"/>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
-        <Selector name="NestedSearch" memory="false">
-          <FlyNestedLawnmower state="{state}" planner="{planner}" course="{course}"/>
-          <FlyDynamicLawnmowers state="{state}" planner="{planner}" course="{course}"/>
-          <FlySpiralWithProfiles state="{state}" planner="{planner}" course="{course}"/>
-        </Selector>
+        <KeepRunningUntilFailure name="UntilLocalized">
+          <Fallback name="NestedSearch" memory="false">
+            <Localized search="{search}"/>
+            <Sequence name="RefineMaximum" memory="false">
+              <PickLocalMaximum search="{search}" maximum="{maximum}"/>
+              <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
+            </Sequence>
+            <Sequence name="SurveyQuadrants" memory="false">
+              <PlumeDetected search="{search}"/>
+              <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
+            </Sequence>
+            <FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>
+          </Fallback>
+        </KeepRunningUntilFailure>
       </Selector>
     </Sequence>
   </BehaviorTree>

@@ -1,39 +1,27 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  Baseline: straight to the true source (known only in simulation), then one survey at the
-  final spacing around it: the lower bound on distance. No timeout or battery guard.
-  Blackboard keys as in nested_search.xml. See docs/benchmark.md.
+  Baseline: straight to the true source, {true_source}, which only the simulator provides, then one
+  survey at the final spacing around it: the lower bound on distance. `nestsearch bench` lifts the
+  mission timeout and energy limit for it. See docs/benchmark.md.
+  Blackboard keys and the safety subtree as in nested_search.xml.
 -->
 <root BTCPP_format="4" main_tree_to_execute="Oracle">
+  <include path="safety.xml"/>
   <BehaviorTree ID="Oracle">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <ChooseStrategy planner="{planner}" strategy="oracle"/>
       <Selector name="SafetyThenSearch" memory="false">
-        <Sequence name="LinkLoss" memory="false">
-          <LinkLost state="{state}" status="{status}"/>
-          <SurfaceAndHold state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="DepthEnvelope" memory="false">
-          <DepthEnvelopeViolated state="{state}" status="{status}"/>
-          <RiseToSafeDepth state="{state}" course="{course}"/>
-        </Sequence>
-        <Sequence name="StayInRegion" memory="false">
-          <OutsideRegion state="{state}" status="{status}"/>
-          <ReenterRegion state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
-        <Sequence name="GpsFix" memory="false">
-          <GpsFixDue state="{state}" status="{status}"/>
-          <SurfaceForFix state="{state}" status="{status}" course="{course}"/>
-        </Sequence>
+        <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
-          <SearchFinished planner="{planner}"/>
+          <SearchFinished search="{search}"/>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
-        <Selector name="Search" memory="false">
-          <FlyNestedLawnmower state="{state}" planner="{planner}" course="{course}"/>
-          <FlyToPoint state="{state}" planner="{planner}" course="{course}"/>
-        </Selector>
+        <KeepRunningUntilFailure name="UntilSurveyed">
+          <Sequence name="GoToTheSource" memory="false">
+            <FlyToPoint search="{search}" state="{state}" point="{true_source}" course="{course}"/>
+            <FlyFinalSurvey search="{search}" state="{state}" around="{true_source}" course="{course}"/>
+          </Sequence>
+        </KeepRunningUntilFailure>
       </Selector>
     </Sequence>
   </BehaviorTree>

@@ -21,6 +21,12 @@ BinKey = tuple[int, int, int]  # (level, i, j)
 NEIGHBOUR_OFFSETS = tuple((di, dj) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (di, dj) != (0, 0))
 
 
+def bin_label(key: BinKey | tuple | list, spacing: float) -> str:
+    """One notation for a bin everywhere: ``bin L/i/j (S m)`` -- level, column, row and size."""
+    level, i, j = (int(v) for v in key)
+    return f"bin {level}/{i}/{j} ({spacing:.1f} m)"
+
+
 @dataclass(slots=True)
 class BinStats:
     """Running statistics of the samples in one bin (values in field units)."""

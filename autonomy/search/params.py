@@ -44,13 +44,8 @@ class SearchParams:
     require_closed_contour: bool = False
     bin_depth_tolerance: float = 0.0  # 0: the profile bin size
     survey_depth: float = -1.0  # >= 0 fixes the survey depth (the paper's runs after day 2)
-    # beyond the paper (issue 7): each off by default, so the paper's method is unchanged
-    depth_adaptive: bool = False      # re-profile at every track-line end and follow the plume's depth
-    reprofile_range: float = 0.0      # m either side of the survey depth a re-profile spans (0: 3 bins)
-    closed_contours: bool = False     # survey a maximum's unsampled neighbours before refining it
-    bin_half_life_s: float = 0.0      # > 0: a bin's max counts half for every half-life of age
-    multi_source: bool = False        # after a localization go on to the next unexplained maximum
-    source_separation_m: float = 0.0  # maxima nearer an explained source are skipped (0: 1.5 spacing0)
+    # the search's variants (closed contours, depth-adaptive, time-aware, several sources) are
+    # trees, not keys: see trees/nested_*.xml
 
     def __post_init__(self) -> None:
         for name in ("spiral_spacing", "spacing0", "final_spacing", "profile_bin", "speed"):
@@ -73,9 +68,6 @@ class SearchParams:
             raise ParamError("maxima_check", f"must be one of {', '.join(MAXIMA_CHECKS)}, got {self.maxima_check!r}")
         if self.bin_depth_tolerance < 0:
             raise ParamError("bin_depth_tolerance", "must be >= 0")
-        for name in ("reprofile_range", "bin_half_life_s", "source_separation_m"):
-            if getattr(self, name) < 0:
-                raise ParamError(name, f"must be >= 0, got {getattr(self, name)!r}")
 
     @property
     def depth_tolerance(self) -> float:

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable
 
-from autonomy.search.bins import BinKey
+from autonomy.search.bins import BinKey, bin_label
 from autonomy.search.geometry import Point, Region, unit
 from autonomy.search.profile import Profile
 
@@ -456,7 +456,8 @@ class NestedLawnmower(LegSurvey):
         self.block_side = block_side
         #: a contour-closing survey flies a maximum's unsampled neighbours at their own level
         self.closing = closing
-        self.name = (f"closing contour of bin {maximum}" if closing else f"nested {spacing:.1f} m at bin {maximum}")
+        label = bin_label(maximum, block_side / 3)
+        self.name = f"closing the contour of {label}" if closing else f"nested {spacing:.1f} m over {label}"
 
     def contains(self, x: float, y: float) -> bool:
         """Whether (x, y) lies inside the block this survey covers."""

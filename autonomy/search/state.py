@@ -1,0 +1,359 @@
+"""The search state: one object that every step of the nested search reads and writes.
+
+It holds what the search has learned and what it has started -- the nested bins, the detections,
+the quadrants still to fly, the maximum chosen and the survey over it, the maxima refined, the
+localized sources -- and nothing about *order*: which step runs next is the behaviour tree's
+decision (``trees/*.xml``), each step asking this state whether it is already done. Because all
+progress lives here, a safety guard that preempts the search loses nothing: the next tick the
+tree asks the same questions and resumes the same step.
+
+Free of py_trees, so every rule can be tested on its own (see :mod:`autonomy.search.steps`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from autonomy.search.bins import BinKey, SurveyBins
+from autonomy.search.geometry import Point, Region, spiral_waypoints
+from autonomy.search.params import SearchParams
+from autonomy.search.plans import (
+    DYNAMIC_LAWNMOWER,
+    SPIRAL,
+    Decision,
+    DynamicLawnmower,
+    LegSurvey,
+    NestedLawnmower,
+    Observation,
+    Plan,
+    SpiralWithProfiles,
+    Target,
+)
+from autonomy.search.profile import Profile
+
+#: the paper's four quadrants as (along-track, across-track) pattern angles, in push order: the
+#: last is flown first (Algorithm 1 pushes them on a stack)
+QUADRANTS: tuple[tuple[float, float], ...] = ((90.0, 0.0), (-90.0, 0.0), (-90.0, 180.0), (90.0, 180.0))
+
+#: relative tolerance when comparing spacings (150 / 9 is not exactly representable)
+_EPS = 1e-9
+
+
+@dataclass
+class Undulation:
+    """Progress of a depth-adaptive survey's undulation: the half-cycle being flown (a profile),
+    the previous one, the depth it is heading for (m) and the depth last logged (m)."""
+
+    profile: Profile | None = None
+    last_half: Profile | None = None
+    target: float = 0.0
+    logged: float = 0.0
+
+
+@dataclass
+class ProfileInProgress:
+    """A standalone vertical profile under way: its readings and whether it is still descending."""
+
+    profile: Profile = field(default_factory=Profile)
+    descending: bool = True
+    arrived: bool = False  # at the point the profile is for
+
+
+@dataclass
+class SearchState:
+    """Everything the nested search knows, on the blackboard as ``{search}``.
+
+    ``params`` are the mission's ``[search]`` table; ``start`` and ``region`` (x/y m, local frame)
+    the launch point and the operating region.
+    """
+
+    params: SearchParams
+    start: Point
+    region: Region | None = None
+    bins: SurveyBins = field(init=False)
+    spiral: SpiralWithProfiles = field(init=False)
+    #: dynamic lawnmowers still to fly; the last one is flown next (it may be under way)
+    quadrants: list[DynamicLawnmower] = field(default_factory=list)
+    #: the local maximum chosen for refinement (or contour closing), until its survey completes
+    selected: BinKey | None = None
+    #: the survey over ``selected`` under way (a nested lawnmower, or a contour-closing one)
+    nested: NestedLawnmower | None = None
+    #: a baseline's own plan under way (exhaustive lawnmower, transit, moth tracer)
+    baseline: Plan | None = None
+    #: set when a survey completes: local maxima are looked for at this level and coarser
+    check_level: int | None = None
+    visited: set[BinKey] = field(default_factory=set)
+    explored: set[tuple[int, int]] = field(default_factory=set)  # level-0 bins a dynamic lawnmower flew
+    closing_tried: set[BinKey] = field(default_factory=set)
+    detections: list[dict] = field(default_factory=list)
+    refined: list[dict] = field(default_factory=list)  # every maximum refined: key, centre, value, time
+    final_plans: list[Plan] = field(default_factory=list)  # every completed survey at the final spacing
+    completed: list[Plan] = field(default_factory=list)
+    finished_points: list[Point] = field(default_factory=list)  # transits completed (the oracle)
+    profiled: set[str] = field(default_factory=set)  # tags of the standalone profiles flown
+    decisions: list[Decision] = field(default_factory=list)
+    #: every observation fed to the search, in order: replaying them through the same tree rebuilds
+    #: this state exactly -- how ``--resume`` restores a mission
+    observations: list[tuple[float, ...]] = field(default_factory=list)
+    survey_depth: float | None = None
+    exhausted: bool = False
+    #: half the depth band (m) the lawnmowers undulate through (depth-adaptive trees; 0: fixed depth)
+    depth_band_half: float = 0.0
+    false_maxima_avoided: int = 0
+    samples_binned: int = 0
+    undulation: Undulation = field(default_factory=Undulation)
+    profiles_in_progress: dict[str, ProfileInProgress] = field(default_factory=dict)
+    last_flown: Plan | None = None
+    spiral_flown: bool = False
+    t: float = 0.0
+    xy: Point = (0.0, 0.0)
+    _ignored_logged: set[tuple[int, int]] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        p = self.params
+        self.bins = SurveyBins(p.spacing0, p.grid_origin)
+        self.xy = self.start
+        radius = p.spiral_max_radius or self.far_radius()
+        self.spiral = SpiralWithProfiles(spiral_waypoints(self.start, p.spiral_spacing, radius, region=self.region),
+                                         p.spiral_spacing, p.profile_min_depth, p.profile_max_depth, p.speed)
+
+    def far_radius(self) -> float:
+        """Distance (m) from the start to the region's farthest vertex (1.5 km without a region)."""
+        if self.region is None:
+            return 1500.0
+        return max(math.hypot(v[0] - self.start[0], v[1] - self.start[1]) for v in self.region.vertices)
+
+    # -- what the tree asks ----------------------------------------------------------------
+    @property
+    def localized(self) -> bool:
+        """A survey at or below ``final_spacing`` (or a baseline's final survey) has completed."""
+        return bool(self.final_plans)
+
+    @property
+    def final_plan(self) -> Plan | None:
+        """The first final survey completed: where the source was localized."""
+        return self.final_plans[0] if self.final_plans else None
+
+    @property
+    def outcome(self) -> str | None:
+        """``localized``, ``exhausted`` (nothing left to search, nothing localized) or None."""
+        if self.localized:
+            return "localized"
+        return "exhausted" if self.exhausted else None
+
+    def plume_detected(self) -> bool:
+        """A detection's follow-up is pending: a quadrant, a maximum chosen, or one to choose."""
+        return bool(self.quadrants) or self.selected is not None or self.next_maximum() is not None
+
+    def next_maximum(self, half_life_s: float = 0.0, separation_m: float | None = None) -> BinKey | None:
+        """The strongest unvisited local maximum to refine, or None.
+
+        Looked for only after a survey completed (``check_level``): at that survey's level first,
+        then coarser levels, strongest first; bins already at the final spacing are not refined
+        further. ``half_life_s`` > 0 ages bins (a max counts half per half-life since seen);
+        ``separation_m`` skips maxima that near an already localized source (multi-source).
+        """
+        if self.check_level is None:
+            return None
+        p = self.params
+        for lvl in range(self.check_level, -1, -1):
+            if self.bins.spacing(lvl) <= p.final_spacing * (1 + _EPS):
+                continue
+            for key in self.bins.local_maxima(lvl, p.require_closed_contour, self.t, half_life_s, p.maxima_priority):
+                if key in self.visited:
+                    continue
+                if separation_m is not None and self.explained(*self.bins.centre(key), separation_m):
+                    continue
+                return key
+        return None
+
+    def explained(self, x: float, y: float, separation_m: float) -> bool:
+        """Whether (x, y) lies within ``separation_m`` of a source already localized."""
+        return any(math.hypot(x - s["x"], y - s["y"]) < separation_m for s in self.sources)
+
+    # -- bookkeeping the steps share -------------------------------------------------------
+    def log(self, kind: str, text: str, data: dict | None = None) -> None:
+        """Record a decision with its reason at the current time."""
+        self.decisions.append(Decision(self.t, kind, text, data or {}))
+
+    def observe(self, obs: Observation) -> None:
+        """Take this tick's observation (once per tick, however many steps read it)."""
+        row = (obs.t, obs.x, obs.y, obs.depth, obs.value, *obs.current)
+        if self.observations and self.observations[-1][:4] == row[:4]:
+            return
+        self.observations.append(row)
+        self.t = obs.t
+        self.xy = (obs.x, obs.y)
+
+    def depth_tolerance(self) -> float:
+        """Metres either side of the survey depth within which a reading is survey data."""
+        return self.params.depth_tolerance + self.depth_band_half
+
+    def fly(self, plan: Plan, obs: Observation, depth: float | None = None) -> Target:
+        """Advance ``plan`` by this tick's observation, bin what it collects, return its target.
+
+        A plan taken up again after another one flew is told so (it rejoins its line). A reading
+        taken off the survey depth (diving back after a GPS fix, a depth excursion) still moves
+        the survey along but is not survey data. ``depth`` (m) overrides the target's depth (an
+        undulating, depth-adaptive survey).
+        """
+        self.observe(obs)
+        if plan is not self.last_flown:
+            if self.last_flown is not None:  # taken up again (or first flown) after another plan
+                plan.resume(obs)
+            self.last_flown = plan
+            self.spiral_flown = self.spiral_flown or plan is self.spiral
+        if plan.kind != SPIRAL and plan.kind != "transit" and abs(obs.depth - plan.depth) > self.depth_tolerance():
+            obs = Observation(obs.t, obs.x, obs.y, obs.depth, math.nan, obs.current)
+        plan.update(obs, self.log)
+        if plan.collecting() and obs.value == obs.value:
+            self.bins.add_sample(obs.x, obs.y, obs.value, obs.t)
+            self.samples_binned += 1
+            if plan.kind == DYNAMIC_LAWNMOWER:
+                self.explored.add(self.bins.index(0, obs.x, obs.y))
+        target = plan.target()
+        if depth is not None and not math.isnan(depth):
+            target = dataclasses.replace(target, depth=depth)
+        return target
+
+    def finish(self, plan: Plan) -> None:
+        """A plan completed: keep it, and mark the rows a leg survey flew as surveyed."""
+        self.completed.append(plan)
+        if isinstance(plan, LegSurvey):
+            for keys in plan.completed_rows:
+                self.bins.mark_surveyed(keys)
+
+    def default_depth(self) -> float:
+        """Survey depth for plans that do not measure it: the mission's fixed ``survey_depth``,
+        else the middle of the profile range."""
+        p = self.params
+        return p.survey_depth if p.survey_depth >= 0 else (p.profile_min_depth + p.profile_max_depth) / 2
+
+    def current_depth(self) -> float:
+        """The survey depth measured so far, else :meth:`default_depth`."""
+        return self.survey_depth if self.survey_depth is not None else self.default_depth()
+
+    # -- plans built from the bins ----------------------------------------------------------
+    def inside(self, x: float, y: float, margin_m: float = 15.0) -> bool:
+        """Inside the region with room to turn (a line end this close to the edge overshoots it)."""
+        return self.region is None or (self.region.contains(x, y) and self.region.distance_inside(x, y) >= margin_m)
+
+    def _clip(self, xw: float, xe: float, y: float, step: float) -> tuple[float, float]:
+        """Walk a west-east line's ends in until both are inside the region with room to turn."""
+        if self.region is not None:
+            while not self.inside(xw, y) and xw < xe:
+                xw += step
+            while not self.inside(xe, y) and xe > xw:
+                xe -= step
+        return xw, xe
+
+    def nested_survey(self, key: BinKey) -> NestedLawnmower:
+        """The nested lawnmower over ``key`` and its 8 neighbours split into bins a third the size:
+        one line per row of nested bins not yet surveyed at that resolution, inside the region."""
+        block = self.bins.partition(key)
+        s = self.bins.spacing(block[0][0])
+        rows = []
+        for r in range(9):
+            keys = [k for k in block[r * 9:(r + 1) * 9]
+                    if k not in self.bins.surveyed
+                    and (self.region is None or self.region.contains(*self.bins.centre(k)))]
+            if not keys:
+                continue
+            ys = self.bins.centre(keys[0])[1]
+            xw, xe = self._clip(self.bins.corner(keys[0])[0], self.bins.corner(keys[-1])[0] + s, ys, s / 4)
+            rows.append(((xw, ys), (xe, ys), keys))
+        return NestedLawnmower(key, block, self.bins.corner(block[0]), 9 * s, rows, self.current_depth(),
+                               self.params.speed, self.xy)
+
+    def closing_survey(self, key: BinKey, keys: list[BinKey]) -> NestedLawnmower:
+        """A survey of ``keys`` (unsampled neighbours of ``key``, same level): one line per row."""
+        level = key[0]
+        s = self.bins.spacing(level)
+        rows = []
+        for j in sorted({k[2] for k in keys}):
+            row = sorted(k for k in keys if k[2] == j)
+            yc = self.bins.centre(row[0])[1]
+            xw, xe = self._clip(self.bins.corner(row[0])[0], self.bins.corner(row[-1])[0] + s, yc, s / 4)
+            if xe - xw > s / 4:
+                rows.append(((xw, yc), (xe, yc), row))
+        x0, y0 = self.bins.corner((level, key[1] - 1, key[2] - 1))
+        return NestedLawnmower(key, list(keys), (x0, y0), 3 * s, rows, self.current_depth(), self.params.speed,
+                               self.xy, closing=True, spacing=s)
+
+    def final_survey_key(self, x: float, y: float) -> BinKey:
+        """The bin one level above the final spacing that holds (x, y): its nested survey is final."""
+        parent_level = len(self.params.levels()) - 2
+        return (parent_level, *self.bins.index(parent_level, x, y))
+
+    def quadrant_lawnmowers(self, corner: Point, depth: float) -> list[DynamicLawnmower]:
+        """The four dynamic lawnmowers around ``corner``, in Algorithm 1's push order."""
+        p = self.params
+        return [DynamicLawnmower(corner, depth, along_deg, across_deg, p.spacing0, p.plume_t, p.min_sections,
+                                 p.sections_limit, p.speed, self.region) for along_deg, across_deg in QUADRANTS]
+
+    # -- what the search concluded ----------------------------------------------------------
+    def _rank(self, key: BinKey) -> tuple:
+        """Order of final-survey bins, best first: by mean reading; when the survey undulated
+        through a depth band (depth-adaptive) by max, since a mean then mixes depths."""
+        st = self.bins.stats[key]
+        return (-(st.max if self.depth_band_half > 0 else st.mean), key)
+
+    def _candidate(self, key: BinKey) -> dict:
+        x, y = self.bins.centre(key)
+        st = self.bins.stats[key]
+        return {"x": x, "y": y, "depth": self.survey_depth, "value": st.max, "mean": st.mean,
+                "spacing": self.bins.spacing(key[0]), "level": key[0], "key": list(key)}
+
+    def _pool(self, plan: Plan) -> list[BinKey]:
+        """The bins a final survey covers (every level-0 bin for an exhaustive lawnmower)."""
+        pool = plan.block if isinstance(plan, NestedLawnmower) else [k for k in self.bins.stats if k[0] == 0]
+        keys = [k for k in pool if (st := self.bins.get(k)) is not None and st.count >= 2]
+        keys.sort(key=self._rank)
+        return keys
+
+    def best_in(self, plan: Plan) -> dict | None:
+        """The bin of a final survey with the highest mean reading, as a candidate."""
+        keys = self._pool(plan)
+        return self._candidate(keys[0]) if keys else None
+
+    @property
+    def sources(self) -> list[dict]:
+        """Every localized source: the best bin of each final survey, in the order found."""
+        return [b for p in self.final_plans if (b := self.best_in(p)) is not None]
+
+    def candidates(self, n: int = 5) -> list[dict]:
+        """The best source candidates, best first: {x, y, depth, value, mean, spacing, level, key}.
+
+        With several sources localized, those; with one, the bins of its final survey ranked by
+        mean reading (the max of a single bin is one noisy sample; the mean of a bin flown
+        through is steadier); before any, the local maxima of the finest level that holds
+        samples, strongest first.
+        """
+        if len(self.final_plans) > 1:
+            return self.sources[:n]
+        if self.final_plan is not None:
+            keys = self._pool(self.final_plan)
+        else:
+            keys = []
+            levels = sorted({k[0] for k, st in self.bins.stats.items() if st.count}, reverse=True)
+            for lvl in levels:
+                keys = self.bins.local_maxima(lvl)
+                if keys:
+                    break
+        return [self._candidate(k) for k in keys[:n]]
+
+    # -- for viewers -----------------------------------------------------------------------
+    @property
+    def stack(self) -> list[Plan]:
+        """The plans started and not finished, oldest first (the last is flown now or next)."""
+        plans: list[Plan] = ([self.spiral] if self.spiral_flown else []) + list(self.quadrants)
+        plans += [p for p in (self.nested, self.baseline) if p is not None]
+        return [p for p in plans if not p.done]
+
+    @property
+    def top(self) -> Plan | None:
+        """The plan flown now (or next)."""
+        stack = self.stack
+        return stack[-1] if stack else None
