@@ -1,0 +1,128 @@
+"""The trees users edit: one safety subtree for all, variants as trees, loud failures, Groot."""
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, analytic_mission
+
+from autonomy.cli import main
+from autonomy.errors import UserError
+from autonomy.mission import run_mission
+from autonomy.tree import lint_tree, load_tree
+
+TREES = ROOT / "trees"
+GUARDS = {"LinkLost", "DepthEnvelopeViolated", "BatteryBelowReserve", "OutsideRegion", "MissionTimedOut", "GpsFixDue"}
+ALL = sorted(TREES.glob("*.xml")) + sorted((TREES / "examples").glob("*.xml"))
+
+
+@pytest.mark.parametrize("path", ALL, ids=lambda p: p.name)
+def test_every_shipped_tree_loads(path):
+    load_tree(path)
+
+
+def test_the_safety_guards_are_defined_in_exactly_one_file_and_every_mission_tree_has_them():
+    defining = [p for p in ALL if GUARDS & {e.tag for e in ET.parse(p).getroot().iter()}]
+    assert defining == [TREES / "safety.xml"]
+    for p in sorted(TREES.glob("*.xml")):
+        if p.name == "safety.xml":
+            continue
+        kinds = {type(n).__name__ for n in load_tree(p).iterate()}
+        assert GUARDS <= kinds, p.name
+
+
+def test_an_include_that_is_missing_or_circular_is_named(tmp_path):
+    a = tmp_path / "a.xml"
+    a.write_text('<root BTCPP_format="4" main_tree_to_execute="A"><include path="b.xml"/>'
+                 '<BehaviorTree ID="A"><SubTree ID="B"/></BehaviorTree></root>')
+    with pytest.raises(UserError, match="b.xml"):
+        load_tree(a)
+    (tmp_path / "b.xml").write_text('<root BTCPP_format="4"><include path="a.xml"/><BehaviorTree ID="B">'
+                                    '<Sequence><Localized search="{search}"/></Sequence></BehaviorTree></root>')
+    with pytest.raises(UserError, match="cycle"):
+        load_tree(a)
+
+
+def _without(tmp_path, name, *nodes):
+    text = (TREES / "nested_search.xml").read_text().replace('<include path="safety.xml"/>',
+                                                             f'<include path="{TREES / "safety.xml"}"/>')
+    for n in nodes:
+        start = text.index(f"<{n} ")
+        text = text[:start] + text[text.index("/>", start) + 2:]
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_tree_check_warns_when_a_step_the_search_needs_is_missing(tmp_path, capsys):
+    no_dl = _without(tmp_path, "no_dl.xml", "FlyNextDynamicLawnmower")
+    assert any("no FlyNextDynamicLawnmower flies them" in w for w in lint_tree(load_tree(no_dl)))
+    assert main(["tree", "check", str(no_dl)]) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "FlyNextDynamicLawnmower" in err
+    no_spiral = _without(tmp_path, "no_spiral.xml", "FlySpiralWithProfiles")
+    assert any("detects the plume" in w for w in lint_tree(load_tree(no_spiral)))
+
+
+def test_a_mission_whose_tree_fails_ends_at_once_with_the_reason_and_exit_status_3(tmp_path, capsys):
+    no_spiral = _without(tmp_path, "no_spiral.xml", "FlySpiralWithProfiles")
+    out = tmp_path / "s.json"
+    assert main(["run", "--tree", str(no_spiral), "--summary", str(out)]) == 3
+    import json
+
+    s = json.loads(out.read_text())
+    assert s["outcome"] == "aborted" and s["ticks"] == 1
+    assert s["abort_reason"].startswith("the tree failed") and "PlumeDetected: no plume detected yet" in s["abort_reason"]
+    assert "the tree failed" in capsys.readouterr().err
+
+
+def test_lint_finds_no_fault_in_the_shipped_mission_trees():
+    for p in sorted(TREES.glob("*.xml")):
+        if p.name != "safety.xml":
+            assert lint_tree(load_tree(p)) == [], p.name
+
+
+def test_groot_palette_lists_every_node_with_typed_ports(tmp_path, capsys):
+    out = tmp_path / "nodes.xml"
+    assert main(["tree", "nodes", "--groot", str(out)]) == 0
+    model = ET.parse(out).getroot().find("TreeNodesModel")
+    ids = {e.get("ID"): e for e in model}
+    assert model.find("Condition[@ID='GpsFixDue']") is not None
+    assert model.find("Action[@ID='FlyNestedLawnmower']") is not None
+    ports = {p.get("name"): p.get("type") for p in ids["FlyNestedLawnmower"]
+             if p.tag in ("input_port", "output_port")}
+    assert ports["maximum"] == "tuple" and ports["course"] == "DesiredCourse"
+
+
+def test_tree_show_at_a_time_says_why_each_node_holds(capsys):
+    assert main(["tree", "show", "--at", "620"]) == 0
+    out = capsys.readouterr().out
+    assert "tree at t = 620 s" in out
+    line = next(ln for ln in out.splitlines() if "GpsFixDue" in ln)
+    assert "GPS fix due" in line and "since last" in line
+    assert any("FlyNextDynamicLawnmower" in ln and "DL(" in ln for ln in out.splitlines()) or \
+        any("SurfaceForFix" in ln and "GPS surfacing" in ln for ln in out.splitlines())
+
+
+def test_old_trees_with_choose_strategy_get_a_pointer_to_the_variant_trees(tmp_path):
+    old = tmp_path / "old.xml"
+    old.write_text('<root BTCPP_format="4"><BehaviorTree ID="Old"><Sequence>'
+                   '<ChooseStrategy planner="{planner}" strategy="lawnmower"/></Sequence></BehaviorTree></root>')
+    with pytest.raises(UserError, match="a strategy is now a tree"):
+        load_tree(old)
+
+
+def test_the_profile_edit_profiles_at_each_maximum_before_refining_it():
+    m = analytic_mission([{"x": 800, "y": 900, "depth": 3.3, "peak": 90, "sigma_xy": 150, "sigma_z": 1.5}])
+    s = run_mission(m, tree_path=TREES / "examples" / "profile_before_nested.xml")
+    kinds = [d["kind"] for d in s["decisions"]]
+    assert s["outcome"] == "localized" and s["final_survey_contains_vent"]
+    profiles = [i for i, d in enumerate(s["decisions"]) if d["text"].startswith("profile for bin")]
+    refines = [i for i, k in enumerate(kinds) if k == "refine"]
+    assert len(profiles) == len(refines) >= 2
+    assert all(p < r for p, r in zip(profiles, refines))
+
+
+def test_example_paths_resolve_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    load_tree(Path(TREES / "examples" / "sensor_watch.xml"))
