@@ -17,12 +17,13 @@ import numpy as np
 
 from autonomy.config import load_mission
 from autonomy.mission import run_mission
+from sim.worlds import attach_world
 
 
 def speed(mission_path: str | None, repeat: int = 3, json_path: str | None = None) -> int:
     """Fly the mission ``repeat`` times; print and optionally write the figures."""
     mission = load_mission(mission_path)
-    mission.plume()  # build or load the plume once, outside the timing
+    attach_world(mission)  # build or load the plume once, outside the timing
     runs = []
     for k in range(max(1, repeat)):
         print(f"[{k + 1}/{repeat}] flying {mission.name} ...", file=sys.stderr, flush=True)

@@ -22,9 +22,10 @@ def _fly(mission_path: str | None, rrd: Path | None) -> tuple[float, float, int]
     """(sim time s, wall s, ticks) of one flight, recording to ``rrd`` when given."""
     from autonomy.config import load_mission
     from autonomy.mission import run_mission
+    from sim.worlds import attach_world
 
     mission = load_mission(mission_path)
-    mission.plume()  # load the field outside the timed flight, as `nestsearch run` does
+    attach_world(mission)  # load the field outside the timed flight, as `nestsearch run` does
     recorder = None
     if rrd is not None:
         from autonomy.recording import RerunRecorder

@@ -98,11 +98,12 @@ def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
     """The base mission with one variation applied (the base plume is loaded once per process)."""
     from autonomy.config import load_mission
     from sim.plume import Blob, FieldWithDecoys, ShiftedField
+    from sim.worlds import attach_world
 
     m = load_mission(mission_path)
     base = _PLUME_CACHE.get(mission_path)
     if base is None:
-        base = _PLUME_CACHE[mission_path] = m.plume()
+        base = _PLUME_CACHE[mission_path] = attach_world(m)
     field: Any = ShiftedField(base, v.shift[0], v.shift[1], v.time_offset_s)
     if v.decoy is not None:
         src = field.source_xy
@@ -280,7 +281,9 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
         raise UserError(f"--missions must be at least 1, got {missions}")
     mission_path = str(mission_path or DEFAULT_MISSION)
     mission = load_mission(mission_path)   # a world that fails to load fails here, before any mission
-    mission.plume()
+    from sim.worlds import attach_world
+
+    attach_world(mission)
     trees = {s: str(strategy_tree(s)) for s in strategies}
     for path in (json_path, csv_path, plot_path):
         if path and not Path(path).resolve().parent.exists():

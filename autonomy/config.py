@@ -81,13 +81,24 @@ class Mission:
         return self.path.parent
 
     def plume(self) -> Any:
-        """The mission's plume field (loaded once, on first use)."""
-        if self._plume is None:
-            from sim.worlds import load_plume
+        """The mission's plume field, once the shell has attached it (``sim.worlds.attach_world``).
 
-            self._plume = load_plume(self.plume_section, self.base_dir, (self.frame.lat0, self.frame.lon0),
-                                     self.seed, where=f"{self.path}: [plume]")
-        return self._plume
+        The mission loader only checks the ``[plume]`` table's shape; building the simulator's
+        world (reading FVCOM files, generating a synthetic one) is the simulation side's job.
+        """
+        if self._plume is None:
+            raise RuntimeError(f"{self.path}: the plume world is not built yet; "
+                               "call sim.worlds.attach_world(mission) first")
+        return None if self._plume is NO_PLUME else self._plume
+
+    @property
+    def plume_attached(self) -> bool:
+        """True once the plume world is built (``sim.worlds.attach_world``)."""
+        return self._plume is not None
+
+    def attach_plume(self, plume: Any) -> None:
+        """Attach the built plume world (None: a mission with ``[plume] kind = "none"``)."""
+        self._plume = NO_PLUME if plume is None else plume
 
     def true_source_3d(self) -> tuple[float, float, float] | None:
         """(x, y, depth) of the true source: depth where the plume is strongest above it at t=0."""
@@ -117,6 +128,20 @@ class Mission:
         src = getattr(self.plume(), "source_xy", None)
         return None if src is None else (float(src[0]), float(src[1]))
 
+
+#: marks "built, and there is no plume" (``[plume] kind = "none"``), unlike None: not built yet
+NO_PLUME: Any = type("NoPlume", (), {"__repr__": lambda self: "NO_PLUME"})()
+
+# What a mission may ask for. Beyond these the simulator would run for hours or exhaust memory,
+# so the loader refuses, naming the limit.
+MAX_TICKS = 2_000_000          # ticks in one mission (hard stop / tick_s): about 10 min of wall time
+MAX_TICK_S = 10.0              # s: longer ticks skip whole manoeuvres (a 1.3 m/s vehicle moves 13 m)
+MAX_BINS_PER_LEVEL = 100_000   # bins of the first survey level over the region's bounding box
+MAX_LEVELS = 8                 # nested levels from spacing0 down to final_spacing (3^7 = 2187x finer)
+MAX_REGION_VERTICES = 1000
+MAX_DRIFT_FRACTION = 0.5       # dead-reckoning drift: half the distance travelled is already absurd
+MAX_RANDOM_WALK = 10.0         # m/sqrt(s)
+MAX_CURRENT = 5.0              # m/s: well beyond any tidal current an Iver2 could fly in
 
 SECTIONS = {"mission", "search", "safety", "vehicle", "plume", "faults"}
 MISSION_KEYS = {"name", "origin", "start", "recovery", "region", "region_latlon", "tick_s", "seed",
@@ -215,8 +240,10 @@ def load_mission(path: str | Path | None = None) -> Mission:
     if (not isinstance(origin, dict) or set(origin) != {"lat", "lon"}
             or not all(isinstance(origin[k], (int, float)) and not isinstance(origin[k], bool) for k in ("lat", "lon"))):
         m.fail("origin", f"expected {{ lat = <deg>, lon = <deg> }}, got {origin!r}")
-    if not -90 <= origin["lat"] <= 90:
+    if not -90 <= origin["lat"] <= 90:  # also refuses nan
         m.fail("origin", f"lat must be within -90..90 degrees, got {origin['lat']!r}")
+    if not -180 <= origin["lon"] <= 360:
+        m.fail("origin", f"lon must be within -180..360 degrees, got {origin['lon']!r}")
     frame = LocalFrame(float(origin["lat"]), float(origin["lon"]))
     region = None
     if "region" in m.table and "region_latlon" in m.table:
@@ -227,13 +254,21 @@ def load_mission(path: str | Path | None = None) -> Mission:
         ll = m.polygon("region_latlon")
         xs, ys = frame.to_local([p[0] for p in ll], [p[1] for p in ll])
         region = Region(tuple((float(x), float(y)) for x, y in zip(xs, ys)))
+    if region is not None:
+        _check_region(m, "region" if "region" in m.table else "region_latlon", region)
     start = m.point("start")
     recovery = m.point("recovery", start)
     if region is not None and not region.contains(*start):
         # the paper's vehicle transited to the region; we start inside it for simplicity
         m.fail("start", f"{start} lies outside the operating region")
+    if region is not None and not region.contains(*recovery):
+        # the return home would press against the region's edge until the hard stop
+        m.fail("recovery", f"{recovery} lies outside the operating region; the vehicle must be able to reach it")
     tree = m.string("tree", "")
     tree_path = (path.parent / tree) if tree else DEFAULT_TREE
+    if not tree_path.is_file():
+        m.fail("tree", f"{tree!r}: no such tree file {tree_path}"
+               + (" (a folder)" if tree_path.is_dir() else ""))
     sensor = m.string("sensor", "model")
     if sensor not in ("model", "vehicle"):
         m.fail("sensor", f"expected \"model\" or \"vehicle\", got {sensor!r}")
@@ -242,7 +277,7 @@ def load_mission(path: str | Path | None = None) -> Mission:
     try:
         from datetime import datetime
 
-        datetime.fromisoformat(start_time.replace("Z", "+00:00"))
+        datetime.fromisoformat(start_time)
     except ValueError:
         m.fail("start_time", f"expected an ISO 8601 time like 2019-06-07T13:00:00Z, got {start_time!r}")
 
@@ -288,17 +323,128 @@ def load_mission(path: str | Path | None = None) -> Mission:
         start_heading_deg=ve.number("start_heading_deg", 0.0),
         iver2=ve.table.get("iver2", {}),
     )
-    if not isinstance(sim.iver2, dict):
-        ve.fail("iver2", "expected a table of Iver2 parameters")
+    _check_vehicle(ve, sim)
 
     plume = data.get("plume", {"kind": "analytic"})
     if not isinstance(plume, dict):
         raise UserError(f"{path}: [plume]: must be a table")
-    faults = data.get("faults", {}).get("events", []) if isinstance(data.get("faults", {}), dict) else None
+    fa = data.get("faults", {})
+    if not isinstance(fa, dict) or set(fa) - {"events"}:
+        raise UserError(f"{path}: [faults]: expected only events = [ {{ kind = ..., t = ... }}, ... ]")
+    faults = fa.get("events", [])
     if not isinstance(faults, list):
         raise UserError(f"{path}: [faults] events: expected a list of tables")
 
-    return Mission(path=path, name=m.string("name", path.stem), frame=frame, start=start, recovery=recovery,
-                   region=region, tick_s=m.number("tick_s", 1.0, positive=True), seed=m.integer("seed", 0),
-                   search=search, safety=safety, sim=sim, plume_section=plume, tree=tree_path, sensor=sensor,
-                   faults=faults, vent_xy=vent, start_time=start_time)
+    tick_s = m.number("tick_s", 1.0, positive=True)
+    seed = m.integer("seed", 0)
+    if seed < 0:
+        m.fail("seed", f"must be a whole number >= 0, got {seed}")
+    mission = Mission(path=path, name=m.string("name", path.stem), frame=frame, start=start, recovery=recovery,
+                      region=region, tick_s=tick_s, seed=seed, search=search, safety=safety, sim=sim,
+                      plume_section=plume, tree=tree_path, sensor=sensor, faults=faults, vent_xy=vent,
+                      start_time=start_time)
+    _check_bounds(m, sr, mission)
+    return mission
+
+
+def _check_region(m: _Reader, key: str, region: Region) -> None:
+    """A simple polygon of positive area, with a bounded number of vertices."""
+    v = region.vertices
+    if len(v) > MAX_REGION_VERTICES:
+        m.fail(key, f"{len(v)} vertices; at most {MAX_REGION_VERTICES} (limit MAX_REGION_VERTICES)")
+    area = 0.5 * sum(v[k][0] * v[(k + 1) % len(v)][1] - v[(k + 1) % len(v)][0] * v[k][1] for k in range(len(v)))
+    if not abs(area) > 1.0:
+        m.fail(key, f"the polygon encloses no area ({abs(area):.3g} m^2); list its vertices in order around it")
+    crossing = first_self_intersection(v)
+    if crossing is not None:
+        a, b = crossing
+        m.fail(key, f"the polygon crosses itself: edge {a} ({v[a]} -> {v[(a + 1) % len(v)]}) crosses edge {b} "
+               f"({v[b]} -> {v[(b + 1) % len(v)]}); list the vertices in order around the region")
+
+
+def first_self_intersection(v: tuple[Point, ...] | list[Point]) -> tuple[int, int] | None:
+    """The first pair of non-adjacent edges (by index) of polygon ``v`` that touch or cross."""
+    n = len(v)
+
+    def orient(p: Point, q: Point, r: Point) -> float:
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    def on_segment(p: Point, q: Point, r: Point) -> bool:
+        return min(p[0], r[0]) <= q[0] <= max(p[0], r[0]) and min(p[1], r[1]) <= q[1] <= max(p[1], r[1])
+
+    def touch(p1: Point, p2: Point, q1: Point, q2: Point) -> bool:
+        d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
+        d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
+        if ((d1 > 0) != (d2 > 0) and d1 != 0 and d2 != 0) and ((d3 > 0) != (d4 > 0) and d3 != 0 and d4 != 0):
+            return True
+        return ((d1 == 0 and on_segment(q1, p1, q2)) or (d2 == 0 and on_segment(q1, p2, q2))
+                or (d3 == 0 and on_segment(p1, q1, p2)) or (d4 == 0 and on_segment(p1, q2, p2)))
+
+    for a in range(n):
+        for b in range(a + 1, n):
+            if b == a + 1 or (a == 0 and b == n - 1):
+                continue  # neighbours share a vertex
+            if touch(v[a], v[(a + 1) % n], v[b], v[(b + 1) % n]):
+                return a, b
+    return None
+
+
+def _check_vehicle(ve: _Reader, sim: SimConfig) -> None:
+    """[vehicle]: GPS fix delays in order, drift and current within what a vehicle can meet."""
+    lo, hi = sim.fix_delay_s
+    if not 0 <= lo <= hi:
+        ve.fail("fix_delay_s", f"expected [min, max] seconds with 0 <= min <= max, got {[lo, hi]}")
+    if sim.drift_fraction > MAX_DRIFT_FRACTION:
+        ve.fail("drift_fraction", f"{sim.drift_fraction:g} of the distance travelled; at most {MAX_DRIFT_FRACTION} "
+                "(typical dead reckoning: 0.001-0.02)")
+    if sim.random_walk_m_per_sqrt_s > MAX_RANDOM_WALK:
+        ve.fail("random_walk_m_per_sqrt_s", f"{sim.random_walk_m_per_sqrt_s:g} m/sqrt(s); at most {MAX_RANDOM_WALK}")
+    if math.hypot(*sim.current) > MAX_CURRENT:
+        ve.fail("current", f"{math.hypot(*sim.current):g} m/s; at most {MAX_CURRENT} m/s")
+    if not isinstance(sim.iver2, dict):
+        ve.fail("iver2", "expected a table of Iver2 parameters, e.g. { cruise_speed = 1.3 }")
+    for k, v in sim.iver2.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            ve.fail(f"iver2.{k}", f"expected a number, got {v!r}")
+
+
+def _check_bounds(m: _Reader, sr: _Reader, mission: Mission) -> None:
+    """Refuse what the simulator could not fly in bounded time and memory, naming the limit."""
+    tick_s, safety, search = mission.tick_s, mission.safety, mission.search
+    if tick_s > MAX_TICK_S:
+        m.fail("tick_s", f"{tick_s:g} s; at most {MAX_TICK_S:g} s (limit MAX_TICK_S: longer ticks skip whole "
+               "manoeuvres and drain the battery between two looks)")
+    hard_stop = safety.max_mission_s or safety.timeout_s + 3600.0
+    ticks = hard_stop / tick_s
+    if ticks > MAX_TICKS:
+        m.fail("tick_s", f"{tick_s:g} s over a {hard_stop:g} s mission is {ticks:.3g} ticks; at most {MAX_TICKS:,} "
+               "(limit MAX_TICKS): use a longer tick_s or a shorter timeout_s / max_mission_s")
+    levels = 1
+    s = search.spacing0
+    while s > search.final_spacing * (1 + 1e-9) and levels <= MAX_LEVELS:
+        s /= 3
+        levels += 1
+    if levels > MAX_LEVELS:
+        sr.fail("spacing0", f"{search.spacing0:g} m down to final_spacing {search.final_spacing:g} m takes more than "
+                f"{MAX_LEVELS} nested levels (limit MAX_LEVELS; each level is 3x finer)")
+    reach_s = safety.timeout_s * search.speed / 2  # out to the far corner and back within the timeout
+    if mission.region is not None:
+        xs = [p[0] for p in mission.region.vertices]
+        ys = [p[1] for p in mission.region.vertices]
+        bins = math.ceil((max(xs) - min(xs)) / search.spacing0) * math.ceil((max(ys) - min(ys)) / search.spacing0)
+        if bins > MAX_BINS_PER_LEVEL:
+            sr.fail("spacing0", f"{search.spacing0:g} m bins over the region's {max(xs) - min(xs):.0f} x "
+                    f"{max(ys) - min(ys):.0f} m make {bins:.3g} bins; at most {MAX_BINS_PER_LEVEL:,} per level "
+                    "(limit MAX_BINS_PER_LEVEL)")
+        far = max(math.hypot(x - mission.start[0], y - mission.start[1]) for x, y in mission.region.vertices)
+        if far > reach_s:
+            m.fail("region", f"its far corner is {far / 1000:.3g} km from the start, but in timeout_s = "
+                   f"{safety.timeout_s:g} s at {search.speed:g} m/s the vehicle can go {reach_s / 1000:.3g} km out "
+                   "and back; shrink the region or raise the timeout")
+    if search.spiral_max_radius > reach_s:
+        sr.fail("spiral_max_radius", f"{search.spiral_max_radius:g} m; the vehicle can go {reach_s:.0f} m out and "
+                f"back in timeout_s = {safety.timeout_s:g} s at {search.speed:g} m/s")
+    for key in ("spiral_spacing", "spacing0"):
+        v = getattr(search, key)
+        if mission.region is not None and v > 2 * max(max(xs) - min(xs), max(ys) - min(ys)):
+            sr.fail(key, f"{v:g} m is more than twice the region's size; one line would cover it all")

@@ -34,11 +34,11 @@ S = py_trees.common.Status
 class Recorder(Protocol):
     """Receives every tick (rerun logging, mission log). All methods are optional to act on."""
 
-    def on_start(self, run: "MissionRun") -> None: ...
+    def on_start(self, run: MissionRun) -> None: ...
 
-    def on_tick(self, run: "MissionRun", state: VehicleState, course: DesiredCourse) -> None: ...
+    def on_tick(self, run: MissionRun, state: VehicleState, course: DesiredCourse) -> None: ...
 
-    def on_end(self, run: "MissionRun", summary: dict) -> None: ...
+    def on_end(self, run: MissionRun, summary: dict) -> None: ...
 
 
 class Recorders:
@@ -47,15 +47,15 @@ class Recorders:
     def __init__(self, recorders: list) -> None:
         self.recorders = [r for r in recorders if r is not None]
 
-    def on_start(self, run: "MissionRun") -> None:
+    def on_start(self, run: MissionRun) -> None:
         for r in self.recorders:
             r.on_start(run)
 
-    def on_tick(self, run: "MissionRun", state: VehicleState, course: DesiredCourse) -> None:
+    def on_tick(self, run: MissionRun, state: VehicleState, course: DesiredCourse) -> None:
         for r in self.recorders:
             r.on_tick(run, state, course)
 
-    def on_end(self, run: "MissionRun", summary: dict) -> None:
+    def on_end(self, run: MissionRun, summary: dict) -> None:
         for r in self.recorders:
             r.on_end(run, summary)
 
@@ -63,15 +63,11 @@ class Recorders:
 def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
     """The in-process simulated Iver2 for a mission (its [vehicle] table)."""
     from sim.faults import FaultSchedule, parse_fault_table
-    from sim.iver2 import Iver2Params
+    from sim.iver2 import params_from_table
     from sim.vehicle import NavErrorParams, SensorParams, SimVehicle
 
-    try:
-        params = Iver2Params(**mission.sim.iver2)
-    except TypeError as e:
-        from autonomy.errors import UserError
-
-        raise UserError(f"{mission.path}: [vehicle] iver2: {e}; known: {', '.join(Iver2Params.__dataclass_fields__)}") from None
+    params = params_from_table(mission.sim.iver2, f"{mission.path}: [vehicle] iver2")
+    check_range(mission, params.endurance_m(), params.battery_capacity_wh)
     sim = mission.sim
     faults = FaultSchedule([f if not isinstance(f, dict) else parse_fault_table(f, f"{mission.path}: [faults] events[{k}]")
                             for k, f in enumerate(mission.faults)])
@@ -79,6 +75,22 @@ def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
                       nav=NavErrorParams(sim.drift_fraction, sim.random_walk_m_per_sqrt_s, fix_delay_s=sim.fix_delay_s),
                       sensor=SensorParams(sim.sensor_noise), current=sim.current,
                       start_heading=math.radians(sim.start_heading_deg), seed=mission.seed)
+
+
+def check_range(mission: Mission, endurance_m: float, capacity_wh: float) -> None:
+    """Refuse a region whose far corner is beyond half the vehicle's range on a full battery
+    (out to it and back to recovery); UserError naming the mission, the key and the limit."""
+    if mission.region is None:
+        return
+    from autonomy.errors import UserError
+
+    far = max(math.hypot(x - mission.start[0], y - mission.start[1]) + math.hypot(x - mission.recovery[0],
+                                                                                  y - mission.recovery[1])
+              for x, y in mission.region.vertices)
+    if far > endurance_m:
+        raise UserError(f"{mission.path}: [mission] region: out to its far corner and back to recovery is "
+                        f"{far / 1000:.3g} km, beyond the vehicle's range of {endurance_m / 1000:.3g} km on a full "
+                        f"battery ({capacity_wh:g} Wh at cruise speed); shrink the region or see [vehicle] iver2")
 
 
 @dataclass
@@ -114,7 +126,9 @@ def prepare(mission: Mission, vehicle: VehicleInterface | None = None,
     root = load_tree(tree_path or mission.tree)
     simulated = vehicle is None
     if vehicle is None:
-        vehicle = make_sim_vehicle(mission, mission.plume())
+        from sim.worlds import attach_world
+
+        vehicle = make_sim_vehicle(mission, attach_world(mission))
     planner = NestedSearchPlanner(mission.search, mission.start, mission.region)
     if simulated:
         planner.truth = mission.true_source_3d()
@@ -194,6 +208,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     max_ticks = int(hard_stop / tick_s * 2) + 10
     tick_times: list[float] = []
     start_ticks = run.ticks
+    start_time_s = run.last_state.time_s if run.last_state is not None else 0.0
     aborted_why = None
     bb = run.blackboard
     root = run.root
@@ -227,6 +242,10 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     if aborted_why:
         run.status.note(run.last_state.time_s if run.last_state else 0.0, "abort", aborted_why)
     summary = summarize(run, tick_times, time.perf_counter() - wall0, aborted_why)
+    # a resumed run: speed from the ticks flown in this process only
+    flown_s = summary["sim_time_s"] - start_time_s
+    summary["ticks_this_run"] = run.ticks - start_ticks
+    summary["speedup"] = round(flown_s / summary["wall_time_s"], 1) if summary["wall_time_s"] > 0 else None
     if recorder is not None:
         recorder.on_end(run, summary)
     return summary
@@ -321,7 +340,9 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "survey_depth_m": planner.survey_depth,
         "samples_binned": planner.samples_binned,
         "sensor_nan": run.status.sensor_nan,
-        "abort_reason": aborted_why,
+        "abort_reason": aborted_why or ("the battery reserve was reached: returned to recovery"
+                                        if outcome_of(run, False) == "aborted" and run.status.returning == "battery"
+                                        else None),
         "sources": sources,
         "true_sources": [{"x": round(x, 2), "y": round(y, 2)} for x, y in truths],
         "sources_found_fraction": found,

@@ -20,6 +20,9 @@ from dataclasses import dataclass
 from autonomy.errors import UserError
 
 KINDS = ("battery_drop", "gps_denied", "current_push", "sensor_dropout", "state_silence")
+#: values after the colon each kind takes on the command line
+VALUES = {"battery_drop": 1, "current_push": 2, "gps_denied": 0, "sensor_dropout": 0, "state_silence": 0}
+MAX_CURRENT = 5.0  # m/s, as for [vehicle] current
 
 
 @dataclass(frozen=True)
@@ -55,8 +58,11 @@ def parse_fault_table(entry: object, where: str) -> Fault:
         return float(v)
 
     cur = entry.get("current", [0.0, 0.0])
-    if not (isinstance(cur, list) and len(cur) == 2 and all(isinstance(c, (int, float)) for c in cur)):
-        raise UserError(f"{where}.current: expected [east, north] in m/s, got {cur!r}")
+    if not (isinstance(cur, (list, tuple)) and len(cur) == 2
+            and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in cur)):
+        raise UserError(f"{where}.current: expected [east, north] in m/s (two numbers), got {cur!r}")
+    if math.hypot(float(cur[0]), float(cur[1])) > MAX_CURRENT:
+        raise UserError(f"{where}.current: {math.hypot(float(cur[0]), float(cur[1])):g} m/s; at most {MAX_CURRENT} m/s")
     if "t" not in entry:
         raise UserError(f"{where}.t: required (when the fault starts, s)")
     f = Fault(kind, num("t", 0.0), num("duration_s", 0.0), num("wh", 0.0), (float(cur[0]), float(cur[1])))
@@ -68,22 +74,31 @@ def parse_fault_table(entry: object, where: str) -> Fault:
 def parse_fault_arg(text: str) -> Fault:
     """``KIND@T[+DURATION][:VALUE[,VALUE]]`` from the command line."""
     where = f"--fault {text}"
+    usage = "expected KIND@T[+DURATION][:VALUE[,VALUE]], e.g. battery_drop@3600:300 or gps_denied@1200+900"
+    if "@" not in text:
+        raise UserError(f"{where}: {usage}")
+    kind, rest = text.split("@", 1)
+    if kind not in KINDS:
+        raise UserError(f"{where}: unknown fault {kind!r}; one of {', '.join(KINDS)}")
+    value = None
+    if ":" in rest:
+        rest, value = rest.split(":", 1)
+    t, dur = (rest.split("+", 1) + ["0"])[:2]
     try:
-        kind, rest = text.split("@", 1)
-        value = None
-        if ":" in rest:
-            rest, value = rest.split(":", 1)
-        t, dur = (rest.split("+", 1) + ["0"])[:2]
         table: dict = {"kind": kind, "t": float(t), "duration_s": float(dur)}
-        if value is not None:
-            parts = [float(v) for v in value.split(",")]
-            if kind == "battery_drop":
-                table["wh"] = parts[0]
-            elif kind == "current_push":
-                table["current"] = parts if len(parts) == 2 else [parts[0], 0.0]
+        parts = [float(v) for v in value.split(",")] if value is not None else []
     except ValueError:
-        raise UserError(f"{where}: expected KIND@T[+DURATION][:VALUE[,VALUE]], "
-                        f"e.g. battery_drop@3600:300 or gps_denied@1200+900") from None
+        raise UserError(f"{where}: {usage}") from None
+    want = VALUES[kind]
+    if value is not None and len(parts) != want and not (kind == "current_push" and len(parts) == 1):
+        takes = {0: "takes no value", 1: "takes one value (Wh lost)", 2: "takes EAST[,NORTH] in m/s"}[want]
+        raise UserError(f"{where}: a {kind} {takes}, got {len(parts)} value(s) {value!r}")
+    if kind == "battery_drop":
+        if not parts:
+            raise UserError(f"{where}: a battery_drop needs the Wh lost, e.g. battery_drop@3600:300")
+        table["wh"] = parts[0]
+    elif kind == "current_push" and parts:
+        table["current"] = parts if len(parts) == 2 else [parts[0], 0.0]
     return parse_fault_table(table, where)
 
 

@@ -371,11 +371,33 @@ def _pair(text: str) -> tuple[float, float]:
     return a, b
 
 
+def _port(text: str) -> int:
+    """A TCP/UDP port number, 0 (any free port) to 65535."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number 0..65535, got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number 0..65535, got {v}")
+    return v
+
+
+def _warp(text: str) -> float:
+    """A time warp: a positive, finite factor."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return v
+
+
 def add_common_arguments(parser: argparse.ArgumentParser, default_port: int) -> None:
     """Arguments both frontseat emulators take."""
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default loopback)")
-    parser.add_argument("--port", type=int, default=default_port, help=f"port (default {default_port})")
-    parser.add_argument("--time-warp", type=float, default=1.0, metavar="K",
+    parser.add_argument("--port", type=_port, default=default_port, help=f"port (default {default_port})")
+    parser.add_argument("--time-warp", type=_warp, default=1.0, metavar="K",
                         help="run simulated time K times faster than wall time")
     parser.add_argument("--start", type=_pair, default=DEFAULT_START, metavar="X,Y",
                         help="launch point in the local frame, m (default 750,300)")
@@ -399,9 +421,9 @@ def load_plume(mission_path: str | None) -> PlumeField | None:
         from autonomy.config import load_mission  # the lead's mission loader
     except ImportError:
         raise UserError(f"{mission_path}: this build cannot load mission files yet") from None
-    mission = load_mission(mission_path)
-    plume = mission.plume
-    return plume() if callable(plume) else plume
+    from sim.worlds import attach_world
+
+    return attach_world(load_mission(mission_path))
 
 
 def run_until_interrupted(emulator: Iver2Frontseat | object, duration: float | None) -> None:
@@ -438,6 +460,9 @@ def cli_main(argv: list[str]) -> int:
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_status
+    except OSError as exc:  # the port is taken, the address is not this machine's
+        print(f"error: cannot serve on {args.host}:{args.port}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     print(f"iver2 frontseat emulator: connect with --vehicle {emulator.url} "
           f"(time warp {args.time_warp:g}x, {'plume on board' if plume else 'no plume'})", flush=True)
     run_until_interrupted(emulator, args.duration)

@@ -399,6 +399,9 @@ def cli_main(argv: list[str]) -> int:
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_status
+    except OSError as exc:  # the port is taken, the address is not this machine's
+        print(f"error: cannot serve on {args.host}:{args.port}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     print(f"mavlink submarine emulator: connect with --vehicle {emulator.url} "
           f"(time warp {args.time_warp:g}x, {'plume on board' if plume else 'no plume'})", flush=True)
     run_until_interrupted(emulator, args.duration)

@@ -583,6 +583,8 @@ def resolve_file(section: dict, key: str, base_dir: Path, where: str) -> Path:
         raise UserError(f"{where}: {key}: expected a file path (relative to {base_dir})")
     path = Path(os.path.expanduser(value))
     path = path if path.is_absolute() else Path(base_dir) / path
+    if path.is_dir():
+        raise UserError(f"{where}: {key} = {value!r}: {path} is a folder; expected a file")
     if not path.is_file():
         raise UserError(f"{where}: {key} = {value!r}: no such file {path}")
     return path

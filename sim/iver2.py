@@ -39,6 +39,30 @@ class Iver2Params:
         return self.battery_capacity_wh * 3600.0 / power * self.cruise_speed
 
 
+#: parameters that may be 0 (no noise, no hotel load); every other one must be positive
+_MAY_BE_ZERO = {"depth_noise_std", "hotel_w", "propulsion_w_per_m3s3"}
+
+
+def params_from_table(table: dict, where: str) -> Iver2Params:
+    """Iver2Params from a mission's ``[vehicle] iver2`` table; UserError naming ``where`` and the key."""
+    from autonomy.errors import UserError
+
+    known = Iver2Params.__dataclass_fields__
+    for k, v in table.items():
+        if k not in known:
+            raise UserError(f"{where}.{k}: unknown Iver2 parameter; known: {', '.join(known)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise UserError(f"{where}.{k}: expected a number, got {v!r}")
+        if v < 0 or (v == 0 and k not in _MAY_BE_ZERO):
+            raise UserError(f"{where}.{k}: must be {'>= 0' if k in _MAY_BE_ZERO else 'positive'}, got {v!r}")
+    p = Iver2Params(**{k: float(v) for k, v in table.items()})
+    if p.cruise_speed > p.max_speed:
+        raise UserError(f"{where}.cruise_speed: {p.cruise_speed:g} m/s exceeds max_speed {p.max_speed:g} m/s")
+    if p.integration_dt > 5.0:
+        raise UserError(f"{where}.integration_dt: at most 5 s, got {p.integration_dt:g}")
+    return p
+
+
 def wrap_angle(a: float) -> float:
     """Wrap an angle (rad) to (-pi, pi]."""
     a = math.fmod(a + math.pi, TWO_PI)

@@ -15,6 +15,31 @@ ANALYTIC_KEYS = {"kind", "blobs", "max_depth", "drift", "tide_amplitude_m", "tid
                  "sources"}
 
 
+def attach_world(mission: Any) -> PlumeField | None:
+    """Build the simulator's plume world for a loaded mission (its ``[plume]`` table, folder,
+    origin and seed) and attach it, unless already attached; returns it. Errors name the
+    mission file and the key."""
+    if not mission.plume_attached:
+        mission.attach_plume(build_world(mission.plume_section, mission.base_dir,
+                                         (mission.frame.lat0, mission.frame.lon0), mission.seed, mission.path))
+    return mission.plume()
+
+
+def build_world(section: dict, base_dir: Path, origin_latlon: tuple[float, float], seed: int,
+                mission_path: Path | str) -> PlumeField | None:
+    """The field of a mission's ``[plume]`` table; every error starts with the mission file."""
+    where = f"{mission_path}: [plume]"
+    try:
+        return load_plume(section, base_dir, origin_latlon, seed, where=where)
+    except UserError as e:
+        msg = str(e)
+        if msg.startswith(str(mission_path)):
+            raise
+        if msg.startswith("[plume]"):
+            raise UserError(f"{mission_path}: {msg}") from None
+        raise UserError(f"{where}: {msg}") from None
+
+
 def load_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float], seed: int,
                where: str = "[plume]") -> PlumeField | None:
     """The field for ``section`` (``kind`` picks the source); errors name ``where`` and the key."""
@@ -79,3 +104,35 @@ def analytic_plume(section: dict, where: str = "[plume]") -> AnalyticPlume:
         tide_amplitude_m=_num(section.get("tide_amplitude_m", 0.0), where, "tide_amplitude_m"),
         tide_period_s=_num(section.get("tide_period_s", 44714.0), where, "tide_period_s"),
         variable=str(section.get("variable", "DYE")))
+
+
+def coverage_warning(mission: Any, plume: PlumeField | None, n: int = 25) -> str | None:
+    """A warning when ``plume`` has no data anywhere over the mission's region (or, without a
+    region, within 1 km of the start) at the survey depths at t = 0; it says where the data lies.
+    None when some of the area has data."""
+    if plume is None:
+        return None
+    import numpy as np
+
+    if mission.region is not None:
+        xs = [p[0] for p in mission.region.vertices]
+        ys = [p[1] for p in mission.region.vertices]
+        x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    else:
+        (sx, sy), r = mission.start, 1000.0
+        x0, x1, y0, y1 = sx - r, sx + r, sy - r, sy + r
+    gx, gy, gz = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n),
+                             np.linspace(mission.search.profile_min_depth, mission.search.profile_max_depth, 5))
+    vals = np.asarray(plume.sample(np.zeros(gx.size), gx.ravel(), gy.ravel(), gz.ravel()), dtype=float)
+    if np.isfinite(vals).any():
+        return None
+    where = "nowhere near it"
+    nodes = getattr(plume, "node_xy", None)
+    if nodes is not None and len(nodes):
+        nx, ny = np.asarray(nodes)[:, 0], np.asarray(nodes)[:, 1]
+        lat, lon = mission.frame.to_geodetic([nx.min(), nx.max()], [ny.min(), ny.max()])
+        where = (f"in x {nx.min():.0f}..{nx.max():.0f} m, y {ny.min():.0f}..{ny.max():.0f} m of the mission frame "
+                 f"(lat {lat[0]:.4f}..{lat[1]:.4f}, lon {lon[0]:.4f}..{lon[1]:.4f})")
+    return (f"{mission.path}: [plume]: the plume has no data over the operating region (x {x0:.0f}..{x1:.0f} m, "
+            f"y {y0:.0f}..{y1:.0f} m) at the survey depths; its data lies {where}. "
+            "Check [mission] origin and the [plume] placement (source_at, scale_xy)")

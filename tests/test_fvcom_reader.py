@@ -372,8 +372,10 @@ def test_the_fvcom_reader_carries_the_models_depth_mean_current():
     """Currents from the file reach the vehicle (and the moth baseline): ua/va on elements."""
     from autonomy.config import load_mission
 
+    from sim.worlds import attach_world
+
     m = load_mission(Path(__file__).resolve().parent.parent / "trees" / "chesapeake_2019.toml")
-    field = m.plume()
+    field = attach_world(m)
     ce, cn = field.current(3600.0, 800.0, 700.0, 3.0)
     assert 0.0 < math.hypot(ce, cn) < 1.0
     assert field.current(3600.0, -5000.0, -5000.0, 3.0) == (0.0, 0.0)   # outside the mesh
@@ -384,7 +386,10 @@ def test_the_fvcom_reader_carries_the_models_depth_mean_current():
 def test_the_full_scale_axial_mission_is_sized_for_its_world():
     from autonomy.config import load_mission
 
+    from sim.worlds import attach_world
+
     m = load_mission(Path(__file__).resolve().parent.parent / "trees" / "axial_full_scale.toml")
+    attach_world(m)
     x, y, depth = m.true_source_3d()
     assert (x, y) == (5000.0, 6000.0)
     assert 1250.0 <= depth <= 1400.0                       # 100-250 m above a ~1,500 m seafloor

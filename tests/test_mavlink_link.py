@@ -349,7 +349,11 @@ def compact_mission(tmp_path_factory):
 
     path = tmp_path_factory.mktemp("missions") / "compact.toml"
     path.write_text(COMPACT_MISSION)
-    return load_mission(path)
+    from sim.worlds import attach_world
+
+    mission = load_mission(path)
+    attach_world(mission)
+    return mission
 
 
 def fly(mission, warp: float, via_mavproxy: Path | None = None) -> tuple[dict, MavlinkSubEmulator]:
