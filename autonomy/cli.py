@@ -15,14 +15,64 @@ from pathlib import Path
 from autonomy.errors import UserError
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("nestsearch")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
+def _seed(text: str) -> int:
+    """A seed: a whole number >= 0 (numpy's generators take no negative seeds)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {v}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {v}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a fraction in 0..1, got {text!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a fraction in 0..1, got {text}")
+    return v
+
+
+FRONTSEAT_HELP = """usage: nestsearch frontseat {iver2,mavlink} [options]
+
+Start a vehicle emulator to rehearse against (Ctrl-C stops it):
+  iver2     an Iver2 frontseat speaking Remote Helm (TCP or a pseudo-terminal); default port 10030
+  mavlink   an ArduSub-like MAVLink vehicle over UDP; default port 14550
+
+'nestsearch frontseat iver2 --help' and 'nestsearch frontseat mavlink --help' list each one's options."""
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="nestsearch", description="Autonomous nested search for plume sources.")
+    p.add_argument("--version", action="version", version=f"nestsearch {_version()}")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="fly a mission (default: the Chesapeake 2019 demo on the simulator)")
     r.add_argument("mission", nargs="?", help="mission .toml (default: trees/chesapeake_2019.toml)")
     r.add_argument("--tree", help="behaviour tree .xml (default: the mission's, else trees/nested_search.xml)")
-    r.add_argument("--seed", type=int, help="override the mission's seed")
+    r.add_argument("--seed", type=_seed, help="override the mission's seed (a whole number >= 0)")
     r.add_argument("--summary", metavar="PATH.json", help="write the summary JSON here")
     r.add_argument("--vehicle", default="sim", help="sim (default), iver2+tcp://HOST:PORT, "
                    "iver2+serial:///dev/ttyUSB0?baud=19200, mavlink+udpin://127.0.0.1:14550")
@@ -46,27 +96,27 @@ def _parser() -> argparse.ArgumentParser:
     ts = tsub.add_parser("show", help="print a tree")
     ts.add_argument("tree", nargs="?", help="tree .xml (default: trees/nested_search.xml)")
     tc = tsub.add_parser("check", help="check a tree and say what is wrong")
-    tc.add_argument("tree")
+    tc.add_argument("tree", help="the tree .xml file to check")
     tsub.add_parser("nodes", help="list the nodes a tree may use, with their ports")
 
     b = sub.add_parser("bench", help="Monte Carlo comparison of strategies; 'bench speed' for speed")
     b.add_argument("what", nargs="?", default="missions", choices=["missions", "speed", "recording"],
                    help="missions (default): fly N missions per strategy; speed: simulation speed and tick "
                         "time; recording: the cost of a rerun recording")
-    b.add_argument("--missions", type=int, default=20, help="missions per strategy (default 20)")
+    b.add_argument("--missions", type=_positive_int, default=20, help="missions per strategy (default 20)")
     b.add_argument("--strategies", default="nested,lawnmower,moth,oracle",
                    help="comma-separated: nested, lawnmower, moth, oracle, or paths to tree .xml files")
     b.add_argument("--mission", "--world", dest="mission", metavar="FILE", help="mission .toml (default: the demo)")
-    b.add_argument("--seed", type=int, default=1, help="one seed fixes every variation (default 1)")
-    b.add_argument("--decoys", type=float, default=0.3, help="fraction of missions with a decoy patch (0.3)")
+    b.add_argument("--seed", type=_seed, default=1, help="one seed fixes every variation (default 1)")
+    b.add_argument("--decoys", type=_fraction, default=0.3, help="fraction of missions with a decoy patch (0.3)")
     b.add_argument("--decoy-strength", default="0.2,0.5", metavar="LO,HI",
                    help="a decoy's peak as a fraction of the source's, drawn in LO..HI (0.2,0.5)")
-    b.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    b.add_argument("--workers", type=_positive_int, help="local worker processes (default: one per core)")
     b.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
-    b.add_argument("--json", metavar="PATH")
-    b.add_argument("--csv", metavar="PATH")
-    b.add_argument("--plot", metavar="PATH.png")
-    b.add_argument("--repeat", type=int, default=3, help="bench speed: repeats")
+    b.add_argument("--json", metavar="PATH.json", help="write the results (or bench speed's figures) as JSON")
+    b.add_argument("--csv", metavar="PATH.csv", help="write one row per mission flown as CSV")
+    b.add_argument("--plot", metavar="PATH.png", help="draw the comparison (png, pdf, svg, ...)")
+    b.add_argument("--repeat", type=_positive_int, default=3, help="bench speed: repeats (default 3)")
 
     sy = sub.add_parser("synth", help="generate a synthetic FVCOM-format plume", add_help=False)
     sy.add_argument("rest", nargs=argparse.REMAINDER)
@@ -80,6 +130,13 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["synth"]:
         return _guard(lambda: _synth(argv[1:]))
     if argv[:1] == ["frontseat"]:
+        if argv[1:2] in (["-h"], ["--help"]):
+            print(FRONTSEAT_HELP)
+            return 0
+        if not argv[1:]:
+            print(FRONTSEAT_HELP, file=sys.stderr)
+            print("nestsearch: error: frontseat: say which emulator (iver2 or mavlink)", file=sys.stderr)
+            return 2
         return _guard(lambda: _frontseat(argv[1:]))
     args = _parser().parse_args(argv)
     return _guard(lambda: _dispatch(args))
@@ -107,7 +164,8 @@ def _synth(rest: list[str]) -> int:
 
 def _frontseat(rest: list[str]) -> int:
     if not rest or rest[0] not in ("iver2", "mavlink"):
-        raise UserError("frontseat: say which emulator: nestsearch frontseat iver2|mavlink [options]")
+        raise UserError(f"frontseat: unknown emulator {rest[0]!r}; say which: nestsearch frontseat iver2|mavlink "
+                        "[options] (nestsearch frontseat --help)")
     if rest[0] == "iver2":
         from sim.frontseat_iver2 import cli_main
     else:
@@ -128,12 +186,22 @@ def _dispatch(args: argparse.Namespace) -> int:
             check_tree(Path(args.tree))
             from autonomy.tree import load_tree
 
-            load_tree(args.tree)
+            root = load_tree(args.tree)
+            _check_strategy(root, args.tree)
             print(f"{args.tree}: ok")
         else:
             print(describe_nodes())
         return 0
     if args.command == "bench":
+        from autonomy.outputs import PLOT_FORMATS, check_output
+
+        for option, path, what, formats in (("--json", args.json, "the results", None),
+                                            ("--csv", args.csv, "the results", None),
+                                            ("--plot", args.plot, "the picture", PLOT_FORMATS)):
+            if path:
+                if args.what != "missions" and option != "--json":
+                    raise UserError(f"{option}: bench {args.what} writes only --json")
+                check_output(path, what, option, formats)
         if args.what == "speed":
             from autonomy.bench import speed
 
@@ -157,50 +225,111 @@ def _dispatch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_strategy(root, tree_path: object) -> None:
+    """What ``run`` would refuse about the tree's ChooseStrategy, said by ``tree check`` too."""
+    from autonomy.mission import choose_strategy
+    from autonomy.search.params import SearchParams
+    from autonomy.search.planner import NestedSearchPlanner
+
+    planner = NestedSearchPlanner(SearchParams(), (0.0, 0.0), None)
+    try:
+        choose_strategy(root, planner, tree_path)
+    except UserError as e:
+        if "needs" not in str(e):  # needing a region or the simulation's truth is a mission's matter
+            raise
+
+
+def _check_run_outputs(args: argparse.Namespace) -> None:
+    """Every output of ``run`` checked before anything is loaded or flown."""
+    from autonomy.outputs import PLOT_FORMATS, check_output
+
+    for option, path, what, formats in (("--summary", args.summary, "the summary", None),
+                                        ("--plot", args.plot, "the picture", PLOT_FORMATS),
+                                        ("--log", args.log, "the mission log", None),
+                                        ("--samples", args.samples, "the samples file", None),
+                                        ("--rrd", args.rrd, "the recording", None)):
+        if path:
+            check_output(path, what, option, formats)
+
+
+def _resume_inputs(args: argparse.Namespace):
+    """The mission, tree and seed a resumed run flies: the log's, refusing different ones."""
+    from autonomy.missionlog import logged_path, read_log
+
+    logged = read_log(args.resume)
+    header = logged.header
+    mission_path = logged_path(header.get("mission"), args.resume, "mission")
+    if args.mission is not None:
+        given = Path(args.mission)
+        if mission_path is None or given.resolve() != mission_path.resolve():
+            raise UserError(f"--resume {args.resume}: that log flew mission {header.get('mission')}, not "
+                            f"{args.mission}; resume without naming a mission, or start a new log")
+    tree_path = logged_path(header.get("tree"), args.resume, "tree")
+    if args.tree is not None and (tree_path is None or Path(args.tree).resolve() != tree_path.resolve()):
+        raise UserError(f"--resume {args.resume}: that log flew tree {header.get('tree')}, not {args.tree}; "
+                        "resume without --tree, or start a new log")
+    seed = header.get("seed")
+    if args.seed is not None and seed is not None and args.seed != seed:
+        raise UserError(f"--resume {args.resume}: that log flew seed {seed}, not --seed {args.seed}")
+    return logged, mission_path, tree_path, seed
+
+
 def _run(args: argparse.Namespace) -> int:
     from autonomy.config import load_mission
     from autonomy.mission import run_mission
 
-    mission_path = args.mission
-    if args.resume and mission_path is None:
-        from autonomy.missionlog import read_log
-
-        mission_path = read_log(args.resume).header.get("mission")
-    mission = load_mission(mission_path)
-    if args.seed is not None:
-        mission = dataclasses.replace(mission, seed=args.seed, _plume=None)
+    _check_run_outputs(args)
+    faults = []
     if args.fault:
         from sim.faults import parse_fault_arg
 
-        mission = dataclasses.replace(mission, faults=list(mission.faults) + [parse_fault_arg(f) for f in args.fault])
-    if args.tree:
+        faults = [parse_fault_arg(f) for f in args.fault]
+    mission_path, tree_arg, logged = args.mission, args.tree, None
+    seed = args.seed
+    if args.resume:
+        logged, mission_path, tree_path, logged_seed = _resume_inputs(args)
+        tree_arg = str(tree_path) if tree_path is not None else args.tree
+        seed = logged_seed if isinstance(logged_seed, int) and not isinstance(logged_seed, bool) else seed
+    mission = load_mission(mission_path)
+    if seed is not None and seed != mission.seed:
+        mission = dataclasses.replace(mission, seed=seed, _plume=None)
+    if faults:
+        mission = dataclasses.replace(mission, faults=list(mission.faults) + faults)
+    if tree_arg:
         from autonomy.tree import check_tree
 
-        check_tree(Path(args.tree))
+        check_tree(Path(tree_arg))
+    from sim.worlds import attach_world, coverage_warning
+
     vehicle = None
     if args.vehicle != "sim":
         from autonomy.vehicles.links import open_vehicle
 
         vehicle = open_vehicle(args.vehicle, frame=mission.frame,
-                               plume=mission.plume() if mission.sensor == "model" else None,
+                               plume=attach_world(mission) if mission.sensor == "model" else None,
                                sensor=mission.sensor, stale_after_s=mission.safety.link_stale_s,
                                signing_key=Path(args.signing_key) if args.signing_key else None,
                                system_id=args.system_id, component_id=args.component_id)
     else:
-        mission.plume()  # a bad plume file is the user's mistake: say so before flying
+        attach_world(mission)  # a bad plume file is the user's mistake: say so before flying
+    if mission.sensor == "model":
+        warning = coverage_warning(mission, mission.plume())
+        if warning:
+            print(f"nestsearch: warning: {warning}", file=sys.stderr)
     from autonomy.mission import Recorders, prepare, resume
 
-    run = resume(mission, args.resume, vehicle, args.tree) if args.resume else prepare(mission, vehicle, args.tree)
+    run = resume(mission, args.resume, vehicle, tree_arg) if args.resume else prepare(mission, vehicle, tree_arg)
     recorders: list = []
     log_path = args.log or args.resume
     if log_path:
         from autonomy.missionlog import MissionLog
 
-        recorders.append(MissionLog(log_path, append=bool(args.resume) and log_path == args.resume))
+        recorders.append(MissionLog(log_path, append=bool(args.resume) and log_path == args.resume,
+                                    tree=tree_arg or mission.tree))
     if args.samples:
         from autonomy.samples_nc import SamplesWriter
 
-        recorders.append(SamplesWriter(args.samples))
+        recorders.append(SamplesWriter(args.samples, rows=logged.samples if logged is not None else None))
     rerun_recorder = None
     if args.rrd or args.spawn or args.connect or args.serve:
         from autonomy.recording import RerunRecorder
@@ -218,7 +347,7 @@ def _run(args: argparse.Namespace) -> int:
         path = Path(args.summary)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(summary, indent=2))
+            path.write_text(json.dumps(summary, indent=2) + "\n")
         except OSError as e:
             raise UserError(f"{path}: cannot write the summary: {e.strerror}") from None
     if args.plot:
@@ -233,18 +362,29 @@ def _run(args: argparse.Namespace) -> int:
 
 def format_summary(s: dict, quiet: bool = False) -> str:
     """A readable account of a mission summary."""
-    head = (f"{s['mission']}: {s['outcome']}"
-            + (f", error {s['error_m']:.1f} m" if s.get("error_m") is not None else "")
-            + (f", final survey {'contains' if s['final_survey_contains_vent'] else 'misses'} the source"
-               if s.get("final_survey_contains_vent") is not None else ""))
+    localized = s["outcome"] == "localized"
+    if localized:
+        head = (f"{s['mission']}: localized"
+                + (f", error {s['error_m']:.1f} m" if s.get("error_m") is not None else "")
+                + (f", final survey {'contains' if s['final_survey_contains_vent'] else 'misses'} the source"
+                   if s.get("final_survey_contains_vent") is not None else ""))
+    else:
+        why = {"timeout": "the mission timeout sent it home", "exhausted": "every survey ended without a source",
+               "aborted": s.get("abort_reason") or "aborted"}.get(s["outcome"], s["outcome"])
+        head = (f"{s['mission']}: {s['outcome']}, no source localized ({why})"
+                + (f"; best candidate {s['error_m']:.1f} m from the source" if s.get("error_m") is not None else ""))
     if quiet:
         return head
+    search = s.get("search_time_s")
+    search_text = f"search {search / 3600:.2f} h" if search is not None else "search unfinished"
+    ticks_here = s.get("ticks_this_run", s["ticks"])
+    resumed = f" (resumed: {ticks_here} flown here)" if ticks_here != s["ticks"] else ""
     lines = [head,
-             f"  sim time {s['sim_time_s'] / 3600:.2f} h (search {((s.get('search_time_s') or 0) / 3600):.2f} h), "
-             f"distance {s['distance_m'] / 1000:.2f} km, {s['ticks']} ticks in {s['wall_time_s']:.2f} s wall "
-             f"({s.get('speedup') or 0:.0f}x real time)",
-             f"  tree tick median {s['tick_ms']['median']:.3f} ms, p99 {s['tick_ms']['p99']:.3f} ms; "
-             f"surfacings {s['surfacings']}; energy {s.get('energy_used_wh')} Wh"]
+             (f"  sim time {s['sim_time_s'] / 3600:.2f} h ({search_text}), "
+             f"distance {s['distance_m'] / 1000:.2f} km, {s['ticks']} ticks{resumed} in {s['wall_time_s']:.2f} s wall "
+             f"({s.get('speedup') or 0:.0f}x real time)"),
+             (f"  tree tick median {s['tick_ms']['median']:.3f} ms, p99 {s['tick_ms']['p99']:.3f} ms; "
+             f"surfacings {s['surfacings']}; energy {s.get('energy_used_wh')} Wh")]
     if s.get("vent"):
         lines.append(f"  true source ({s['vent']['x']:.0f}, {s['vent']['y']:.0f})")
     for i, c in enumerate(s["candidates"][:3]):

@@ -2,8 +2,8 @@
 
 One JSON object per line, flushed every tick, so a crash loses at most the tick being written:
 
-    {"type": "start", "mission": PATH, "tree": PATH, "seed": N, "t": T}
-    {"type": "tick", "t": T, "s": {vehicle state}, "o": [t, x, y, depth, value] | null, "dist": M}
+    {"type": "start", "mission": PATH, "tree": PATH, "seed": N, "t": T}   (paths absolute)
+    {"type": "tick", "t": T, "s": {vehicle state}, "o": [t, x, y, depth, value, ce, cn] | null, "dist": M}
     {"type": "decision", "t": T, "kind": K, "text": ...}      (the planner's, as they happen)
     {"type": "event", "t": T, "kind": K, "detail": ...}       (the safety actions)
     {"type": "resume", "t": T}                                 (a later run continued from here)
@@ -11,7 +11,8 @@ One JSON object per line, flushed every tick, so a crash loses at most the tick 
 
 ``o`` is the observation the tick fed to the planner (null when a safety branch held the tick).
 Replaying the observations through a new planner rebuilds its bins, visited maxima and plan
-stack exactly, which is how ``nestsearch run --resume LOG`` continues a mission.
+stack exactly, which is how ``nestsearch run --resume LOG`` continues a mission. Before a resume
+appends, a torn last line (the crash) is cut off, so the log survives any number of crashes.
 """
 
 from __future__ import annotations
@@ -33,10 +34,13 @@ STATE_FIELDS = ("time_s", "x", "y", "depth", "heading", "speed", "reading", "bat
 class MissionLog:
     """A :class:`~autonomy.mission.Recorder` that appends the mission to a JSON-lines file."""
 
-    def __init__(self, path: str | Path, append: bool = False) -> None:
+    def __init__(self, path: str | Path, append: bool = False, tree: str | Path | None = None) -> None:
         self.path = Path(path)
+        self.tree = tree
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            if append:
+                cut_torn_tail(self.path)
             self._f: IO[str] = self.path.open("a" if append else "w", encoding="utf-8")
         except OSError as e:
             raise UserError(f"{self.path}: cannot write the mission log: {e.strerror}") from None
@@ -56,8 +60,9 @@ class MissionLog:
         if self.append:
             self._write({"type": "resume", "t": t})
         else:
-            self._write({"type": "start", "mission": str(run.mission.path), "tree": str(run.mission.tree),
-                         "seed": run.mission.seed, "t": t})
+            tree = Path(self.tree if self.tree is not None else run.mission.tree)
+            self._write({"type": "start", "mission": str(Path(run.mission.path).resolve()),
+                         "tree": str(tree.resolve()), "seed": run.mission.seed, "t": t})
         self._f.flush()
 
     def on_tick(self, run: Any, state: VehicleState, course: DesiredCourse) -> None:
@@ -85,54 +90,133 @@ class MissionLog:
             self._f.close()
 
 
+def cut_torn_tail(path: Path) -> int:
+    """Make ``path`` end on a whole line before appending: a last line without its newline is
+    cut off when it is not a whole JSON record (the line a crash tore), else completed with a
+    newline. Returns the bytes cut."""
+    if not path.is_file():
+        return 0
+    with path.open("rb+") as f:
+        data = f.read()
+        if not data or data.endswith(b"\n"):
+            return 0
+        start = data.rfind(b"\n") + 1
+        try:
+            json.loads(data[start:].decode("utf-8"))
+        except (ValueError, UnicodeDecodeError):
+            f.truncate(start)
+            return len(data) - start
+        f.write(b"\n")
+        return 0
+
+
+def logged_path(value: object, log_path: str | Path, what: str) -> Path | None:
+    """A path stored in a log's start line: absolute as written, or (older logs) relative to the
+    current folder, else to the log's folder."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value:
+        raise UserError(f"{log_path}:1: start line: {what} must be a path, got {value!r}")
+    p = Path(value)
+    if p.is_absolute() or p.exists():
+        return p
+    return Path(log_path).parent / p
+
+
 @dataclass
 class LoggedMission:
-    """What a mission log holds, read back."""
+    """What a mission log holds, read back: ``samples`` are every tick's (time s, x, y, depth,
+    reading, true x, true y), the rows of the samples file."""
 
     header: dict
     last_tick: dict | None
-    observations: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+    observations: list[tuple[float, ...]] = field(default_factory=list)
     events: list[SafetyEvent] = field(default_factory=list)
     ticks: int = 0
     ended: str | None = None
+    samples: list[tuple[float, ...]] = field(default_factory=list)
+
+
+_SAMPLE_FIELDS = ("time_s", "x", "y", "depth", "reading", "true_x", "true_y")
+
+
+def _number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_tick(rec: dict) -> str | None:
+    """What is wrong with a tick record, or None."""
+    if not _number(rec.get("t")):
+        return "a tick needs a time t (s)"
+    s = rec.get("s")
+    if not isinstance(s, dict):
+        return "a tick needs the vehicle state s = {...}"
+    missing = [k for k in ("time_s", "x", "y", "depth") if not _number(s.get(k))]
+    if missing:
+        return f"the tick's state lacks {', '.join(missing)}"
+    bad = [k for k, v in s.items() if v is not None and not _number(v)]
+    if bad:
+        return f"the tick's state has non-numbers in {', '.join(bad)}"
+    o = rec.get("o")
+    if o is not None and not (isinstance(o, list) and len(o) in (5, 7) and all(_number(v) for v in o)):
+        return "a tick's observation o must be null or [t, x, y, depth, value(, current east, north)]"
+    if "dist" in rec and not _number(rec["dist"]):
+        return "a tick's dist must be a number (m)"
+    return None
 
 
 def read_log(path: str | Path) -> LoggedMission:
-    """Parse a mission log; a torn last line (the crash) is ignored, anything else bad is an error."""
+    """Parse a mission log; a torn last line (the crash) is ignored, anything else bad is an error
+    naming the line."""
     path = Path(path)
     if not path.exists():
         raise UserError(f"{path}: mission log not found")
+    if path.is_dir():
+        raise UserError(f"{path}: is a folder; expected a mission log (.jsonl) file")
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except UnicodeDecodeError:
         raise UserError(f"{path}: not a mission log (not UTF-8 text)") from None
+    except OSError as e:
+        raise UserError(f"{path}: cannot read the mission log: {e.strerror}") from None
     out: LoggedMission | None = None
     for n, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
             rec = json.loads(line)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             if n == len(lines):
                 break  # the line being written when the mission stopped
             raise UserError(f"{path}:{n}: not a mission-log line (JSON expected)") from None
-        kind = rec.get("type") if isinstance(rec, dict) else None
+        if not isinstance(rec, dict):
+            raise UserError(f"{path}:{n}: not a mission-log line (a JSON object expected)")
+        kind = rec.get("type")
         if out is None:
             if kind != "start":
                 raise UserError(f"{path}:{n}: a mission log starts with a \"start\" line")
             out = LoggedMission(header=rec, last_tick=None)
             continue
         if kind == "tick":
+            problem = _check_tick(rec)
+            if problem:
+                raise UserError(f"{path}:{n}: {problem}")
             out.last_tick = rec
             out.ticks += 1
+            s = rec["s"]
+            out.samples.append(tuple(float(s[k]) if s.get(k) is not None else math.nan for k in _SAMPLE_FIELDS))
             if rec.get("o") is not None:
                 out.observations.append(tuple(float(v) for v in rec["o"]))  # type: ignore[arg-type]
         elif kind == "event":
-            out.events.append(SafetyEvent(rec["t"], rec["kind"], rec["detail"]))
+            if not (_number(rec.get("t")) and isinstance(rec.get("kind"), str) and isinstance(rec.get("detail"), str)):
+                raise UserError(f"{path}:{n}: an event needs t (s), kind and detail")
+            out.events.append(SafetyEvent(float(rec["t"]), rec["kind"], rec["detail"]))
         elif kind == "end":
-            out.ended = rec.get("outcome")
+            out.ended = str(rec.get("outcome"))
         elif kind == "resume":
             out.ended = None
+        elif kind not in ("decision", "start"):
+            raise UserError(f"{path}:{n}: unknown mission-log line type {kind!r}")
     if out is None:
         raise UserError(f"{path}: empty mission log")
     if out.last_tick is None:

@@ -5,6 +5,8 @@ One trajectory, one observation per tick: time, lat, lon, depth (positive down),
 and in simulation the true lat/lon/x/y. xarray (``xr.open_dataset``), Panoply and the CF checker
 read it as it is. The file is rewritten atomically (a temporary file renamed over it) every
 ``every_s`` seconds of mission time and at the end, so a crash leaves the last complete copy.
+A resumed mission starts from the samples its log holds (every tick before the crash), so the
+file it writes has them all.
 """
 
 from __future__ import annotations
@@ -23,12 +25,16 @@ from autonomy.vehicles.base import DesiredCourse, VehicleState
 class SamplesWriter:
     """A :class:`~autonomy.mission.Recorder` keeping every tick's sample for the netCDF file."""
 
-    def __init__(self, path: str | Path, every_s: float = 600.0) -> None:
+    def __init__(self, path: str | Path, every_s: float = 600.0, rows: list[tuple[float, ...]] | None = None) -> None:
+        """``rows``: samples already recorded (a resumed mission's, from its log):
+        (time s, x, y, depth, reading, true x, true y)."""
         self.path = Path(path)
-        if not self.path.parent.exists():
-            raise UserError(f"{self.path}: folder {self.path.parent} does not exist")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise UserError(f"{self.path}: cannot create the folder for the samples file: {e.strerror}") from None
         self.every_s = every_s
-        self.rows: list[tuple[float, ...]] = []
+        self.rows: list[tuple[float, ...]] = list(rows or [])
         self._last_write = None
         self._run: Any = None
 
@@ -54,12 +60,25 @@ class SamplesWriter:
         a = np.array(self.rows, dtype=float)
         lat, lon = m.frame.to_geodetic(a[:, 1], a[:, 2])
         tmp = self.path.with_name(self.path.name + ".tmp")
-        variable = getattr(m.plume() if m._plume is not None else None, "variable", "plume") or "plume"
+        variable = getattr(m.plume() if m.plume_attached else None, "variable", "plume") or "plume"
+        try:
+            self._write_file(tmp, a, lat, lon, variable)
+        except OSError as e:
+            raise UserError(f"{self.path}: cannot write the samples file: {e.strerror or e}") from None
+        os.replace(tmp, self.path)
+
+    def _write_file(self, tmp: Path, a: np.ndarray, lat: np.ndarray, lon: np.ndarray, variable: str) -> None:
+        m = self._run.mission
         with netCDF4.Dataset(tmp, "w", format="NETCDF4") as d:
             d.Conventions = "CF-1.8"
             d.featureType = "trajectory"
             d.title = f"nestsearch samples: {m.name}"
-            d.source = "nestsearch"
+            d.institution = "nestsearch"
+            d.source = "nestsearch mission samples (simulated or real vehicle)"
+            # the mission's own time, never the wall clock: the file depends only on the flight
+            d.history = f"written by nestsearch from mission {m.path.name}, seed {m.seed}, start {m.start_time}"
+            d.references = "Branch et al., Demonstration of Autonomous Nested Search for Local Maxima"
+            d.comment = "one observation per tick of the mission loop"
             d.mission_file = str(m.path)
             d.createDimension("obs", len(a))
             d.createDimension("name_strlen", 32)
@@ -96,7 +115,6 @@ class SamplesWriter:
                 for name, vals, std, units in (("lat_true", tlat, "latitude", "degrees_north"),
                                                ("lon_true", tlon, "longitude", "degrees_east")):
                     v = d.createVariable(name, "f8", ("obs",))
-                    v.units = units
+                    v.standard_name, v.units = std, units
                     v.long_name = f"true {std} (simulation)"
                     v[:] = vals
-        os.replace(tmp, self.path)

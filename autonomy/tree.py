@@ -57,9 +57,19 @@ def check_tree(path: Path) -> ET.Element:
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
     if not ids:
         raise UserError(f"{path}: no <BehaviorTree ID=\"...\"> in the file")
-    main = root.attrib.get("main_tree_to_execute") or (ids[0] if len(ids) == 1 else None)
+    main = main_tree_id(root)
     if main not in ids:
+        if main is None:
+            raise UserError(f"{path}: {len(ids)} <BehaviorTree> elements and no main_tree_to_execute; "
+                            f"say which to run, e.g. <root BTCPP_format=\"4\" main_tree_to_execute=\"{ids[0]}\">")
         raise UserError(f"{path}: main_tree_to_execute={main!r} names no <BehaviorTree>; trees here: {ids}")
+    for bt in root.findall("BehaviorTree"):
+        if len(bt) == 0:
+            raise UserError(f"{path}: <BehaviorTree ID=\"{bt.attrib.get('ID')}\"> is empty; it needs one node "
+                            "(e.g. a <Sequence>) at its top")
+        if len(bt) > 1:
+            raise UserError(f"{path}: <BehaviorTree ID=\"{bt.attrib.get('ID')}\"> has {len(bt)} top nodes; "
+                            "it takes one (wrap them in a <Sequence> or <Fallback>)")
     decorators = decorator_tags()
     known = sorted(set(behaviours.NODES) | set(COMPOSITES) | set(decorators))
     for elem, line in zip(root.iter(), lines):
@@ -112,6 +122,12 @@ def check_tree(path: Path) -> ET.Element:
     return root
 
 
+def main_tree_id(root: ET.Element) -> str | None:
+    """The BehaviorTree to run: ``main_tree_to_execute``, else the only one in the file."""
+    ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
+    return root.attrib.get("main_tree_to_execute") or (ids[0] if len(ids) == 1 else None)
+
+
 def _simple(t: object) -> bool:
     return t in (int, float, str, bool)
 
@@ -129,10 +145,11 @@ def _check_attrs(where: str, elem: ET.Element, allowed: set[str]) -> None:
 def load_tree(path: str | Path) -> py_trees.behaviour.Behaviour:
     """Check and build the tree in ``path`` (its main BehaviorTree). Raises UserError."""
     path = Path(path)
-    check_tree(path)
+    root = check_tree(path)
     try:
-        return btxml.parse_behaviour_tree_xml(str(path), node_registry=dict(behaviours.NODES))
-    except Exception as e:  # the parser's own complaints, after our checks: still the user's file
+        return btxml.parse_behaviour_tree_xml(str(path), main_tree_id=main_tree_id(root),
+                                              node_registry=dict(behaviours.NODES))
+    except Exception as e:  # noqa: BLE001 -- the parser's own complaints, after our checks: still the user's file
         raise UserError(f"{path}: the tree could not be built: {e}") from None
 
 
@@ -141,7 +158,8 @@ def describe_nodes() -> str:
     out = []
     for tag, cls in sorted(behaviours.NODES.items()):
         doc = inspect.getdoc(cls) or ""
-        out.append(f"{tag}: {doc.splitlines()[0] if doc else ''}")
+        first = " ".join(doc.split("\n\n")[0].split())  # the whole first paragraph, on one line
+        out.append(f"{tag}: {first}")
         for kind, ports in (("in", cls.INPUT_PORTS), ("out", cls.OUTPUT_PORTS)):
             for name, info in ports.items():
                 dflt = f" = {info.default_value!r}" if info.has_default else ""

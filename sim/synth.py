@@ -133,11 +133,19 @@ def ensure_world_file(world: World, seed: int, cache_dir: Path, force: bool = Fa
     os.close(fd)
     try:
         write_fvcom(Path(tmp), fields, world, seed, key)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a cache is as readable as any file made here
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path, False
+
+
+def _umask() -> int:
+    """The process's umask (read by setting it and putting it back)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _slug(name: str) -> str:
@@ -177,6 +185,10 @@ def _world_path_from(path: Path) -> Path:
         doc = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise UserError(f"{path}: world file does not exist") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a folder; expected a WORLD.toml or mission file") from None
+    except OSError as err:
+        raise UserError(f"{path}: cannot read it: {err.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise UserError(f"{path}: not valid TOML ({err})") from None
     plume = doc.get("plume")
@@ -200,6 +212,14 @@ def cli_main(argv: list[str]) -> int:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
+    if args.output is not None:  # before the world is generated: a bad -o must not waste the work
+        from autonomy.outputs import check_output
+
+        try:
+            check_output(args.output, "the plume file", "-o")
+        except UserError as err:
+            print(f"nestsearch synth: error: {err}", file=sys.stderr)
+            return 2
 
     def progress(msg: str) -> None:
         if not args.quiet:
@@ -211,9 +231,11 @@ def cli_main(argv: list[str]) -> int:
         progress(f"world {world.params.name!r} from {world.path}, seed {seed}")
         path, cached = ensure_world_file(world, seed, args.cache_dir or default_cache_dir(), args.force, progress)
         if args.output is not None:
-            if args.output.parent and not args.output.parent.exists():
-                raise UserError(f"-o {args.output}: folder {args.output.parent} does not exist")
-            shutil.copyfile(path, args.output)
+            try:
+                args.output.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(path, args.output)
+            except OSError as err:
+                raise UserError(f"-o {args.output}: cannot write the plume file: {err.strerror or err}") from None
     except UserError as err:
         print(f"nestsearch synth: error: {err}", file=sys.stderr)
         return 2
