@@ -352,14 +352,14 @@ def _check_region(m: _Reader, key: str, region: Region) -> None:
     v = region.vertices
     if len(v) > MAX_REGION_VERTICES:
         m.fail(key, f"{len(v)} vertices; at most {MAX_REGION_VERTICES} (limit MAX_REGION_VERTICES)")
-    area = 0.5 * sum(v[k][0] * v[(k + 1) % len(v)][1] - v[(k + 1) % len(v)][0] * v[k][1] for k in range(len(v)))
-    if not abs(area) > 1.0:
-        m.fail(key, f"the polygon encloses no area ({abs(area):.3g} m^2); list its vertices in order around it")
     crossing = first_self_intersection(v)
     if crossing is not None:
         a, b = crossing
         m.fail(key, f"the polygon crosses itself: edge {a} ({v[a]} -> {v[(a + 1) % len(v)]}) crosses edge {b} "
                f"({v[b]} -> {v[(b + 1) % len(v)]}); list the vertices in order around the region")
+    area = 0.5 * sum(v[k][0] * v[(k + 1) % len(v)][1] - v[(k + 1) % len(v)][0] * v[k][1] for k in range(len(v)))
+    if not abs(area) > 1.0:
+        m.fail(key, f"the polygon encloses no area ({abs(area):.3g} m^2); list its vertices in order around it")
 
 
 def first_self_intersection(v: tuple[Point, ...] | list[Point]) -> tuple[int, int] | None:

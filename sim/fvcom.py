@@ -416,6 +416,13 @@ class FvcomPlume:
             self.source_xy = None
 
         self.node_xy = node_local
+        # where the data lies on the globe, when the placement leaves it where the file has it
+        # (a far-away mesh is not round-tripped through the mission's tangent plane)
+        self.data_lonlat_extent: tuple[float, float, float, float] | None = None
+        if data.coordinates == "lonlat" and placement.source_at is None and placement.scale_xy == 1.0:
+            lon, lat = data.node_model[:, 0], data.node_model[:, 1]
+            self.data_lonlat_extent = (float(np.nanmin(lon)), float(np.nanmax(lon)),
+                                       float(np.nanmin(lat)), float(np.nanmax(lat)))
         self.triangles = data.triangles
         self._locator = TriangleLocator(node_local, data.triangles)
         self._tri_list = data.triangles.tolist()

@@ -130,9 +130,12 @@ def coverage_warning(mission: Any, plume: PlumeField | None, n: int = 25) -> str
     nodes = getattr(plume, "node_xy", None)
     if nodes is not None and len(nodes):
         nx, ny = np.asarray(nodes)[:, 0], np.asarray(nodes)[:, 1]
-        lat, lon = mission.frame.to_geodetic([nx.min(), nx.max()], [ny.min(), ny.max()])
-        where = (f"in x {nx.min():.0f}..{nx.max():.0f} m, y {ny.min():.0f}..{ny.max():.0f} m of the mission frame "
-                 f"(lat {lat[0]:.4f}..{lat[1]:.4f}, lon {lon[0]:.4f}..{lon[1]:.4f})")
+        extent = getattr(plume, "data_lonlat_extent", None)
+        if extent is None:
+            lat, lon = mission.frame.to_geodetic([nx.min(), nx.max()], [ny.min(), ny.max()])
+            extent = (float(lon[0]), float(lon[1]), float(lat[0]), float(lat[1]))
+        where = (f"in x {nx.min() / 1000:.1f}..{nx.max() / 1000:.1f} km, y {ny.min() / 1000:.1f}..{ny.max() / 1000:.1f} km "
+                 f"of the mission frame (lat {extent[2]:.4f}..{extent[3]:.4f}, lon {extent[0]:.4f}..{extent[1]:.4f})")
     return (f"{mission.path}: [plume]: the plume has no data over the operating region (x {x0:.0f}..{x1:.0f} m, "
             f"y {y0:.0f}..{y1:.0f} m) at the survey depths; its data lies {where}. "
             "Check [mission] origin and the [plume] placement (source_at, scale_xy)")

@@ -122,6 +122,7 @@ def test_battery_drop_sends_the_vehicle_home():
     kinds = [e["kind"] for e in s["events"]]
     assert "battery_reserve" in kinds
     assert s["outcome"] == "aborted"
+    assert "battery reserve" in s["abort_reason"]
     t_low = next(e["t"] for e in s["events"] if e["kind"] == "battery_reserve")
     assert t_low <= 3002
     assert s["energy_used_wh"] < 580  # home before the battery ran out

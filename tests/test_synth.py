@@ -239,3 +239,17 @@ def test_chesapeake_is_detectable_from_the_start_and_changes_hour_to_hour(chesap
     # quasi-steady: the dye in the region stays within +-30% over the records
     totals = [np.nansum(chesapeake.sample(t, *grid, 3.0)) for t in chesapeake.record_s]
     assert max(totals) < 1.3 * np.mean(totals) and min(totals) > 0.7 * np.mean(totals)
+
+
+def test_the_cache_file_is_readable_like_any_file_made_here(tiny_world, tmp_path):
+    """mkstemp makes 0600; the cache file gets the mode the umask gives a new file (0644 usually)."""
+    import os
+
+    path, _ = ensure_world_file(load_world(tiny_world), 3, tmp_path / "cache")
+    mask = os.umask(0o022)
+    try:
+        path2, _ = ensure_world_file(load_world(tiny_world), 4, tmp_path / "cache")
+    finally:
+        os.umask(mask)
+    assert path2.stat().st_mode & 0o777 == 0o644
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask

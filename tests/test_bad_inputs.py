@@ -1,0 +1,271 @@
+"""Every bad input of issue 14 answered with one message and exit 2, before any work starts."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from autonomy.cli import format_summary, main
+
+ROOT = Path(__file__).resolve().parent.parent
+MISSION = ROOT / "trees" / "chesapeake_2019.toml"
+README = ROOT / "README.md"  # a file, so README.md/x is a path no one can write
+ANALYTIC = '[plume]\nkind = "analytic"\nmax_depth = 6.0\nblobs = [{ x = 800, y = 900, depth = 3, peak = 80, ' \
+           'sigma_xy = 150, sigma_z = 2 }]\n'
+
+
+def mission_text(*changes: tuple[str, str], plume: str = ANALYTIC) -> str:
+    """The default mission with ``(old, new)`` replacements and its [plume] table replaced."""
+    text = MISSION.read_text()
+    text = text[:text.index("[plume]")] + plume
+    for old, new in changes:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    return text
+
+
+def run_cli(capsys, *argv):
+    rc = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def one_message(err: str) -> str:
+    assert "Traceback" not in err
+    lines = [line for line in err.strip().splitlines() if line]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+REGION = "region = [[0, 0], [1500, 0], [1500, 1500], [0, 1500]]"
+BAD_MISSIONS = {
+    "seed": (("seed = 2019", "seed = -1"), "[mission] seed: must be a whole number >= 0"),
+    "fix_delay": (("[vehicle]", "[vehicle]\nfix_delay_s = [20, -5]"), "[vehicle] fix_delay_s: expected [min, max]"),
+    "cruise": (("[vehicle]", '[vehicle]\niver2 = { cruise_speed = "fast" }'), "[vehicle] iver2.cruise_speed: expected a number"),
+    "battery": (("[vehicle]", "[vehicle]\niver2 = { battery_capacity_wh = -5 }"),
+                "[vehicle] iver2.battery_capacity_wh: must be positive"),
+    "recovery": (("recovery = [750, 20]", "recovery = [750, -2000]"), "[mission] recovery: (750.0, -2000.0) lies outside"),
+    "bowtie": ((REGION, "region = [[0, 0], [1500, 0], [0, 1500], [1500, 1600]]"), "[mission] region: the polygon crosses itself"),
+    "lon_nan": (("lon = -76.5270", "lon = nan"), "[mission] origin: lon must be within -180..360 degrees, got nan"),
+    "lon_1000": (("lon = -76.5270", "lon = 1000"), "[mission] origin: lon must be within -180..360 degrees, got 1000"),
+    "tick_huge": (("tick_s = 1.0", "tick_s = 1e6"), "[mission] tick_s: 1e+06 s; at most 10 s (limit MAX_TICK_S"),
+    "tick_tiny": (("tick_s = 1.0", "tick_s = 1e-6"), "ticks; at most 2,000,000 (limit MAX_TICKS)"),
+    "spacing_tiny": (("final_spacing = 25.0", "final_spacing = 0.0005\nspiral_max_radius = 10.0"),
+                     "[search] spacing0: 150 m down to final_spacing 0.0005 m takes more than 8 nested levels"),
+    "spacing_huge": (("spacing0 = 150.0", "spacing0 = 1e300"), "takes more than 8 nested levels (limit MAX_LEVELS"),
+    "drift": (("drift_fraction = 0.01", "drift_fraction = 1e12"), "[vehicle] drift_fraction: 1e+12 of the distance"),
+    "tree": (("tick_s = 1.0", 'tick_s = 1.0\ntree = "nope.xml"'), "[mission] tree: 'nope.xml': no such tree file"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_MISSIONS))
+def test_bad_missions_are_refused_naming_file_and_key(tmp_path, capsys, name):
+    change, expected = BAD_MISSIONS[name]
+    p = tmp_path / f"{name}.toml"
+    p.write_text(mission_text(change))
+    log = tmp_path / "log.jsonl"
+    rc, _, err = run_cli(capsys, "run", p, "--log", log, "--quiet")
+    line = one_message(err)
+    assert rc == 2 and str(p) in line and expected in line, line
+    assert not log.exists()  # refused before the log was opened
+
+
+def test_bins_per_level_and_region_reach_are_bounded(tmp_path, capsys):
+    p = tmp_path / "bins.toml"
+    p.write_text(mission_text(("spacing0 = 150.0", "spacing0 = 1.0"), ("final_spacing = 25.0", "final_spacing = 0.5")))
+    rc, _, err = run_cli(capsys, "run", p)
+    assert rc == 2 and "make 2.25e+06 bins; at most 100,000 per level (limit MAX_BINS_PER_LEVEL)" in one_message(err)
+    p.write_text(mission_text((REGION, "region = [[-5e4, -5e4], [5e4, -5e4], [5e4, 5e4], [-5e4, 5e4]]"),
+                              ("spacing0 = 150.0", "spacing0 = 1500.0"), ("spiral_spacing = 200.0", "spiral_spacing = 2000.0")))
+    rc, _, err = run_cli(capsys, "run", p)
+    line = one_message(err)
+    assert rc == 2 and "[mission] region: its far corner is 71.5 km from the start" in line
+    assert "can go 8.19 km out and back" in line  # 12600 s x 1.3 m/s / 2
+
+
+def test_a_region_beyond_the_battery_range_is_refused(tmp_path, capsys):
+    p = tmp_path / "range.toml"
+    p.write_text(mission_text(("[vehicle]", "[vehicle]\niver2 = { battery_capacity_wh = 40 }")))
+    log = tmp_path / "l.jsonl"
+    rc, _, err = run_cli(capsys, "run", p, "--log", log)
+    line = one_message(err)
+    assert rc == 2 and "[mission] region: out to its far corner and back to recovery" in line and "40 Wh" in line
+    assert not log.exists()
+
+
+def test_plume_errors_name_the_mission_file_and_key(tmp_path, capsys):
+    p = tmp_path / "folder.toml"
+    p.write_text(mission_text(plume='[plume]\nkind = "fvcom"\nfile = "."\ntime_outside = "clamp"\n'))
+    rc, _, err = run_cli(capsys, "run", p)
+    assert rc == 2 and one_message(err).startswith(f"nestsearch: error: {p}: [plume]: file = '.': ") and "is a folder" in err
+    p.write_text(mission_text(plume=ANALYTIC + "colour = 1\n"))
+    rc, _, err = run_cli(capsys, "run", p)
+    assert rc == 2 and f"{p}: [plume] colour: unknown key" in one_message(err)
+    not_nc = tmp_path / "x.nc"
+    not_nc.write_text("not netcdf")
+    p.write_text(mission_text(plume=f'[plume]\nkind = "fvcom"\nfile = "{not_nc}"\ntime_outside = "clamp"\n'))
+    rc, _, err = run_cli(capsys, "run", p)
+    assert rc == 2 and one_message(err).startswith(f"nestsearch: error: {p}: [plume]: {not_nc}")
+
+
+@pytest.mark.parametrize("fault, expected", [
+    ("current_push@100+10:nan,0", "expected [east, north] in m/s"),
+    ("current_push@100+10:1,2,3", "a current_push takes EAST[,NORTH] in m/s, got 3 value(s)"),
+    ("battery_drop@100:1,2", "a battery_drop takes one value (Wh lost), got 2"),
+    ("battery_drop@100", "a battery_drop needs the Wh lost"),
+    ("gps_denied@100+60:5", "a gps_denied takes no value"),
+    ("warp_drive@100", "unknown fault 'warp_drive'"),
+    ("gps_denied@soon+60", "expected KIND@T[+DURATION]"),
+    ("gps_denied@nan+60", "gps_denied@nan+60.t: expected a number >= 0"),
+])
+def test_bad_faults_are_refused(capsys, fault, expected):
+    rc, _, err = run_cli(capsys, "run", "--fault", fault, "--quiet")
+    assert rc == 2 and expected in one_message(err) and f"--fault {fault}" in err
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["run", "--samples", README / "s.nc"], "--samples"),
+    (["run", "--summary", README / "s.json"], "--summary"),
+    (["run", "--log", README / "l.jsonl"], "--log"),
+    (["run", "--rrd", README / "r.rrd"], "--rrd"),
+    (["run", "--plot", "out.xyz"], "--plot out.xyz: unknown format '.xyz'"),
+    (["run", "--plot", ROOT], "is a folder"),
+    (["bench", "--missions", "1", "--json", README / "b.json"], "--json"),
+    (["bench", "--missions", "1", "--csv", README / "b.csv"], "--csv"),
+    (["bench", "--missions", "1", "--plot", "b.bmpx"], "unknown format '.bmpx'"),
+    (["bench", "speed", "--json", README / "b.json"], "--json"),
+    (["bench", "speed", "--csv", "b.csv"], "bench speed writes only --json"),
+])
+def test_outputs_are_checked_before_any_work(capsys, argv, expected):
+    import time
+
+    t0 = time.perf_counter()
+    rc, _, err = run_cli(capsys, *argv)
+    assert rc == 2 and expected in one_message(err)
+    assert time.perf_counter() - t0 < 5  # no mission was flown
+
+
+def test_synth_checks_its_output_before_generating(tmp_path, capsys):
+    cache = tmp_path / "cache"
+    rc, _, err = run_cli(capsys, "synth", ROOT / "trees" / "chesapeake_world.toml", "-o", README / "x.nc",
+                         "--cache-dir", cache)
+    assert rc == 2 and "-o" in one_message(err) and "is a file, not a folder" in err
+    assert not cache.exists()
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["bench", "speed", "--repeat", "0"], "--repeat: expected a whole number >= 1, got 0"),
+    (["bench", "--missions", "0"], "--missions: expected a whole number >= 1"),
+    (["bench", "--decoys", "2"], "--decoys: expected a fraction in 0..1"),
+    (["run", "--seed", "-1"], "--seed: expected a whole number >= 0, got -1"),
+    (["frontseat", "iver2", "--port", "99999"], "--port: expected a port number 0..65535, got 99999"),
+    (["frontseat", "mavlink", "--port", "-1"], "--port: expected a port number 0..65535, got -1"),
+    (["frontseat", "iver2", "--time-warp", "0"], "--time-warp: expected a positive number"),
+])
+def test_bad_numbers_on_the_command_line(capsys, argv, expected):
+    with pytest.raises(SystemExit) as e:  # argparse's own message, then exit 2
+        main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert expected in err and "Traceback" not in err
+
+
+def test_version_and_frontseat_help():
+    version = subprocess.run([sys.executable, "-m", "autonomy.cli", "--version"], capture_output=True, text=True)
+    assert version.returncode == 0 and version.stdout.startswith("nestsearch ")
+    from importlib.metadata import version as installed
+
+    assert installed("nestsearch") in version.stdout
+    help_ = subprocess.run([sys.executable, "-m", "autonomy.cli", "frontseat", "--help"], capture_output=True, text=True)
+    assert help_.returncode == 0 and "iver2" in help_.stdout and "mavlink" in help_.stdout and not help_.stderr
+    none = subprocess.run([sys.executable, "-m", "autonomy.cli", "frontseat"], capture_output=True, text=True)
+    assert none.returncode == 2 and "say which emulator" in none.stderr
+
+
+def test_bench_and_tree_check_options_have_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["bench", "--help"])
+    out = capsys.readouterr().out
+    for option in ("--json PATH.json", "--csv PATH.csv", "--plot PATH.png"):
+        line = next(line for line in out.splitlines() if line.strip().startswith(option))
+        assert len(line.strip()) > len(option) + 5, line  # a help text follows the option
+    with pytest.raises(SystemExit):
+        main(["tree", "check", "--help"])
+    assert "the tree .xml file to check" in capsys.readouterr().out
+
+
+def test_tree_nodes_gives_the_whole_first_paragraph(capsys):
+    rc, out, _ = run_cli(capsys, "tree", "nodes")
+    line = next(line for line in out.splitlines() if line.startswith("ChooseStrategy:"))
+    assert line.rstrip().endswith(".") and "mission file's [search] table" in line
+
+
+ONE_TREE = ('<root BTCPP_format="4"><BehaviorTree ID="only"><Sequence memory="false">'
+            '<GpsFixDue state="{state}" status="{status}"/></Sequence></BehaviorTree></root>')
+
+
+def test_a_single_tree_needs_no_main_tree_to_execute(tmp_path, capsys):
+    p = tmp_path / "one.xml"
+    p.write_text(ONE_TREE)
+    rc, out, err = run_cli(capsys, "tree", "check", p)
+    assert rc == 0 and f"{p}: ok" in out, err
+    p.write_text(ONE_TREE.replace('<BehaviorTree ID="only">', '<BehaviorTree ID="only"></BehaviorTree>'
+                                  '<BehaviorTree ID="two">'))
+    rc, _, err = run_cli(capsys, "tree", "check", p)
+    assert rc == 2 and "2 <BehaviorTree> elements and no main_tree_to_execute" in one_message(err)
+
+
+def test_an_empty_behavior_tree_says_so(tmp_path, capsys):
+    p = tmp_path / "empty.xml"
+    p.write_text('<root BTCPP_format="4" main_tree_to_execute="e"><BehaviorTree ID="e"></BehaviorTree></root>')
+    rc, _, err = run_cli(capsys, "tree", "check", p)
+    assert rc == 2 and '<BehaviorTree ID="e"> is empty' in one_message(err)
+
+
+def test_tree_check_refuses_the_strategy_run_refuses(tmp_path, capsys):
+    text = (ROOT / "trees" / "nested_search.xml").read_text()
+    assert "<ChooseStrategy" in text
+    p = tmp_path / "warp.xml"
+    import re
+
+    p.write_text(re.sub(r'(<ChooseStrategy[^>]*?strategy=)"[^"]*"', r'\1"warp"', text, count=1))
+    rc, _, err = run_cli(capsys, "tree", "check", p)
+    assert rc == 2 and "unknown strategy 'warp'" in one_message(err)
+    rc, _, err = run_cli(capsys, "run", "--tree", p)
+    assert rc == 2 and "unknown strategy 'warp'" in one_message(err)
+
+
+def test_a_plume_with_no_data_over_the_region_warns_and_says_where_it_lies(tmp_path):
+    from autonomy.config import load_mission
+    from sim.worlds import attach_world, coverage_warning
+
+    sfbofs = ROOT / "trees" / "sfbofs_temperature.toml"
+    text = sfbofs.read_text().replace("origin = { lat = 37.8539, lon = -122.5248 }",
+                                      "origin = { lat = 38.6950, lon = -76.5270 }")
+    shared = (ROOT.parent / "shared" / "data" / "fvcom" / "sfbofs_subset.nc")
+    if not shared.exists():
+        pytest.skip("the SFBOFS subset is not in ../shared")
+    text = text.replace('file = "../../shared/data/fvcom/sfbofs_subset.nc"', f'file = "{shared}"')
+    p = tmp_path / "moved.toml"
+    p.write_text(text)
+    m = load_mission(p)
+    warning = coverage_warning(m, attach_world(m))
+    assert warning is not None and str(p) in warning and "no data over the operating region" in warning
+    assert "lat 37." in warning and "lon -122." in warning  # where the data is: San Francisco Bay
+    home = load_mission(sfbofs)
+    assert coverage_warning(home, attach_world(home)) is None
+
+
+def test_a_timeout_does_not_read_like_a_success():
+    s = {"mission": "m", "outcome": "timeout", "error_m": 35.4, "final_survey_contains_vent": False,
+         "sim_time_s": 16000.0, "search_time_s": None, "distance_m": 20000.0, "ticks": 16000, "wall_time_s": 4.0,
+         "speedup": 4000.0, "tick_ms": {"median": 0.1, "p99": 0.2}, "surfacings": 20, "energy_used_wh": 300.0,
+         "candidates": [], "decisions": [], "events": []}
+    text = format_summary(s)
+    head = text.splitlines()[0]
+    assert head.startswith("m: timeout, no source localized") and "best candidate 35.4 m from the source" in head
+    assert "search unfinished" in text and "search 0.00 h" not in text
+    s.update(outcome="localized", search_time_s=3600.0, error_m=5.0, final_survey_contains_vent=True)
+    assert format_summary(s).splitlines()[0] == "m: localized, error 5.0 m, final survey contains the source"
