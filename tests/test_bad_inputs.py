@@ -1,6 +1,5 @@
 """Every bad input of issue 14 answered with one message and exit 2, before any work starts."""
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -173,14 +172,14 @@ def test_bad_numbers_on_the_command_line(capsys, argv, expected):
 
 
 def test_version_and_frontseat_help():
-    version = subprocess.run([sys.executable, "-m", "autonomy.cli", "--version"], capture_output=True, text=True)
+    version = subprocess.run([sys.executable, "-m", "autonomy.cli", "--version"], capture_output=True, text=True, check=False)
     assert version.returncode == 0 and version.stdout.startswith("nestsearch ")
     from importlib.metadata import version as installed
 
     assert installed("nestsearch") in version.stdout
-    help_ = subprocess.run([sys.executable, "-m", "autonomy.cli", "frontseat", "--help"], capture_output=True, text=True)
+    help_ = subprocess.run([sys.executable, "-m", "autonomy.cli", "frontseat", "--help"], capture_output=True, text=True, check=False)
     assert help_.returncode == 0 and "iver2" in help_.stdout and "mavlink" in help_.stdout and not help_.stderr
-    none = subprocess.run([sys.executable, "-m", "autonomy.cli", "frontseat"], capture_output=True, text=True)
+    none = subprocess.run([sys.executable, "-m", "autonomy.cli", "frontseat"], capture_output=True, text=True, check=False)
     assert none.returncode == 2 and "say which emulator" in none.stderr
 
 
@@ -197,7 +196,7 @@ def test_bench_and_tree_check_options_have_help(capsys):
 
 
 def test_tree_nodes_gives_the_whole_first_paragraph(capsys):
-    rc, out, _ = run_cli(capsys, "tree", "nodes")
+    _, out, _ = run_cli(capsys, "tree", "nodes")
     line = next(line for line in out.splitlines() if line.startswith("ChooseStrategy:"))
     assert line.rstrip().endswith(".") and "mission file's [search] table" in line
 
