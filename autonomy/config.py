@@ -138,7 +138,7 @@ MAX_TICKS = 2_000_000          # ticks in one mission (hard stop / tick_s): abou
 MAX_TICK_S = 10.0              # s: longer ticks skip whole manoeuvres (a 1.3 m/s vehicle moves 13 m)
 MAX_BINS_PER_LEVEL = 100_000   # bins of the first survey level over the region's bounding box
 MAX_LEVELS = 8                 # nested levels from spacing0 down to final_spacing (3^7 = 2187x finer)
-MAX_REGION_VERTICES = 1000
+MAX_REGION_VERTICES = 256         # the self-intersection check is quadratic in it
 MAX_DRIFT_FRACTION = 0.5       # dead-reckoning drift: half the distance travelled is already absurd
 MAX_RANDOM_WALK = 10.0         # m/sqrt(s)
 MAX_CURRENT = 5.0              # m/s: well beyond any tidal current an Iver2 could fly in

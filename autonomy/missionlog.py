@@ -151,9 +151,10 @@ def _check_tick(rec: dict) -> str | None:
     s = rec.get("s")
     if not isinstance(s, dict):
         return "a tick needs the vehicle state s = {...}"
-    missing = [k for k in ("time_s", "x", "y", "depth") if not _number(s.get(k))]
+    missing = [k for k in ("time_s", "x", "y", "depth", "heading", "speed")
+               if not (_number(s.get(k)) and math.isfinite(s[k]))]
     if missing:
-        return f"the tick's state lacks {', '.join(missing)}"
+        return f"the tick's state lacks finite numbers for {', '.join(missing)}"
     bad = [k for k, v in s.items() if v is not None and not _number(v)]
     if bad:
         return f"the tick's state has non-numbers in {', '.join(bad)}"

@@ -87,8 +87,9 @@ def test_cut_torn_tail_keeps_a_whole_last_record(tmp_path):
 
 @pytest.mark.parametrize("line, message", [
     ('{"type":"tick"}', "a tick needs a time t"),
-    ('{"type":"tick","t":1,"s":{"x":1}}', "lacks time_s"),
-    ('{"type":"tick","t":1,"s":{"time_s":1,"x":1,"y":2,"depth":0},"o":[1,2]}', "observation o"),
+    ('{"type":"tick","t":1,"s":{"x":1}}', "lacks finite numbers for time_s"),
+    ('{"type":"tick","t":1,"s":{"time_s":1,"x":NaN,"y":2,"depth":0,"heading":0,"speed":0}}', "for x"),
+    ('{"type":"tick","t":1,"s":{"time_s":1,"x":1,"y":2,"depth":0,"heading":0,"speed":0},"o":[1,2]}', "observation o"),
     ('{"type":"event","t":1}', "an event needs"),
     ('{"type":"warp"}', "unknown mission-log line type"),
     ('[1, 2]', "a JSON object expected"),
