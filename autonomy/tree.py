@@ -95,19 +95,18 @@ def resolve_includes(path: Path, seen: tuple[Path, ...] = ()) -> tuple[ET.Elemen
 def check_tree(path: Path) -> ET.Element:
     """Parse and check a tree file and the files it includes; return its root element with the
     includes resolved. Raises UserError naming the file, line and node."""
-    _check_file(path)
     root, where = resolve_includes(path)
-    for other in sorted(set(where.values()) - {path}):
-        _check_file(other, set(where))
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
-    for bt in root.findall("BehaviorTree"):
-        if len(bt) == 0:
-            raise UserError(f"{where.get(bt.attrib.get('ID', ''), path)}: <BehaviorTree ID=\"{bt.attrib.get('ID')}\"> "
-                            "is empty: it needs one child node")
     own = [bt.attrib.get("ID") for bt in ET.parse(path).getroot().findall("BehaviorTree")]
     main = root.attrib.get("main_tree_to_execute") or (own[0] if len(own) == 1 else None)
     if main not in ids:
+        if main is None:
+            raise UserError(f"{path}: {len(own)} <BehaviorTree> elements and no main_tree_to_execute; "
+                            f"say which to run, e.g. <root BTCPP_format=\"4\" main_tree_to_execute=\"{own[0]}\">")
         raise UserError(f"{path}: main_tree_to_execute={main!r} names no <BehaviorTree>; trees here: {ids}")
+    _check_file(path, set(where))
+    for other in sorted(set(where.values()) - {path}):
+        _check_file(other, set(where))
     root.attrib["main_tree_to_execute"] = str(main)
     return root
 
@@ -119,6 +118,13 @@ def _check_file(path: Path, known_ids: set[str] | None = None) -> None:
     if not ids:
         raise UserError(f"{path}: no <BehaviorTree ID=\"...\"> in the file")
     all_ids = set(ids) | (known_ids or set()) | set(resolve_includes(path)[1])
+    for bt in root.findall("BehaviorTree"):
+        if len(bt) == 0:
+            raise UserError(f"{path}: <BehaviorTree ID=\"{bt.attrib.get('ID')}\"> is empty; it needs one node "
+                            "(e.g. a <Sequence>) at its top")
+        if len(bt) > 1:
+            raise UserError(f"{path}: <BehaviorTree ID=\"{bt.attrib.get('ID')}\"> has {len(bt)} top nodes; "
+                            "it takes one (wrap them in a <Sequence> or <Fallback>)")
     decorators = decorator_tags()
     known = sorted(set(behaviours.NODES) | set(COMPOSITES) | set(decorators))
     for elem, line in zip(root.iter(), lines):
@@ -200,7 +206,7 @@ def load_tree(path: str | Path) -> py_trees.behaviour.Behaviour:
         tree = btxml.build_tree_from_xml(main, remapping_table=table, node_registry=dict(behaviours.NODES),
                                          bt_index=index, logger=btxml.NOOP_LOGGER, subtree_namespace="/",
                                          parent_names_str="")
-    except Exception as e:  # the parser's own complaints, after our checks: still the user's file
+    except Exception as e:  # noqa: BLE001 -- the parser's own complaints, after our checks: still the user's file
         raise UserError(f"{path}: the tree could not be built: {e}") from None
     names = [n.name for n in tree.iterate()]
     if len(names) != len(set(names)):
@@ -242,8 +248,9 @@ def describe_nodes() -> str:
     """Every node a tree may use, with its ports and description (for ``nestsearch tree nodes``)."""
     out = []
     for tag, cls in sorted(behaviours.NODES.items()):
-        doc = (inspect.getdoc(cls) or "").split("\n\n")[0].replace("\n", " ")
-        out.append(f"{tag}: {doc}")
+        doc = inspect.getdoc(cls) or ""
+        first = " ".join(doc.split("\n\n")[0].split())  # the whole first paragraph, on one line
+        out.append(f"{tag}: {first}")
         for kind, ports in (("in", cls.INPUT_PORTS), ("out", cls.OUTPUT_PORTS)):
             for name, info in ports.items():
                 dflt = f" = {info.default_value!r}" if info.has_default else ""
