@@ -4,14 +4,14 @@ One JSON object per line, flushed every tick, so a crash loses at most the tick 
 
     {"type": "start", "mission": PATH, "tree": PATH, "seed": N, "t": T}   (paths absolute)
     {"type": "tick", "t": T, "s": {vehicle state}, "o": [t, x, y, depth, value, ce, cn] | null, "dist": M}
-    {"type": "decision", "t": T, "kind": K, "text": ...}      (the planner's, as they happen)
+    {"type": "decision", "t": T, "kind": K, "text": ...}      (the search's, as they happen)
     {"type": "event", "t": T, "kind": K, "detail": ...}       (the safety actions)
     {"type": "resume", "t": T}                                 (a later run continued from here)
     {"type": "end", "outcome": ..., "t": T}
 
-``o`` is the observation the tick fed to the planner (null when a safety branch held the tick).
-Replaying the observations through a new planner rebuilds its bins, visited maxima and plan
-stack exactly, which is how ``nestsearch run --resume LOG`` continues a mission. Before a resume
+``o`` is the observation the tick fed to the search (null when a safety branch held the tick).
+Replaying the observations through the same tree rebuilds the search state (bins, visited maxima,
+pending surveys) exactly, which is how ``nestsearch run --resume LOG`` continues a mission. Before a resume
 appends, a torn last line (the crash) is cut off, so the log survives any number of crashes.
 """
 
@@ -53,8 +53,8 @@ class MissionLog:
         self._f.write(json.dumps(obj, separators=(",", ":")) + "\n")
 
     def on_start(self, run: Any) -> None:
-        self._n_obs = len(run.planner.observations)
-        self._n_decisions = len(run.planner.decisions)
+        self._n_obs = len(run.search.observations)
+        self._n_decisions = len(run.search.decisions)
         self._n_events = len(run.status.events)
         t = run.last_state.time_s if run.last_state else 0.0
         if self.append:
@@ -66,12 +66,12 @@ class MissionLog:
         self._f.flush()
 
     def on_tick(self, run: Any, state: VehicleState, course: DesiredCourse) -> None:
-        obs = run.planner.observations
+        obs = run.search.observations
         o = list(obs[-1]) if len(obs) > self._n_obs else None
         self._n_obs = len(obs)
         self._write({"type": "tick", "t": state.time_s, "s": {k: getattr(state, k) for k in STATE_FIELDS},
                      "o": o, "dist": run.distance_m})
-        decisions = run.planner.decisions
+        decisions = run.search.decisions
         for d in decisions[self._n_decisions:]:
             self._write({"type": "decision", "t": d.t, "kind": d.kind, "text": d.text})
         self._n_decisions = len(decisions)

@@ -79,7 +79,7 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
                              label="operating region"))
     # bins, coarse to fine, coloured by mean
     if run is not None:
-        bins = run.planner.bins
+        bins = run.search.bins
         by_level: dict[int, list] = {}
         for key, st in bins.stats.items():
             if st.count and bins.exists(key):
@@ -91,7 +91,7 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
                                  ec="0.5", lw=0.3, zorder=1 + level)
             pc.set_array(np.array([st.mean for _, st in by_level[level]]))
             ax.add_collection(pc)
-        for plan in run.planner.completed + run.planner.stack:
+        for plan in run.search.completed + run.search.stack:
             if plan.kind == "nested_lawnmower":
                 x0, y0 = plan.block_sw
                 ax.add_patch(Rectangle((x0, y0), plan.block_side, plan.block_side, fill=False, ec="darkred",
@@ -103,7 +103,7 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
                 sm = bins.spacing(plan.maximum[0])
                 ax.add_patch(Rectangle((mx - sm / 2, my - sm / 2), sm, sm, fill=False, ec="limegreen", lw=1.6,
                                        zorder=7))
-        for d in run.planner.detections:
+        for d in run.search.detections:
             ax.plot(d["x"], d["y"], marker="^", ms=10, mfc="yellow", mec="k", zorder=9, ls="none",
                     label="plume detected")
     # path coloured by plume strength

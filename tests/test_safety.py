@@ -102,7 +102,7 @@ def test_a_surfacing_mid_track_resumes_the_same_track_line():
         def on_start(self, run): pass
 
         def on_tick(self, run, state, course):
-            top = run.planner.top
+            top = run.search.top
             seen.append((state.time_s, run.status.gps.active, getattr(top, "name", None),
                          getattr(top, "line", None), state.depth))
 
@@ -119,10 +119,10 @@ def test_a_surfacing_mid_track_resumes_the_same_track_line():
             checked += 1
     assert checked >= 1
     tol = m.search.depth_tolerance
-    depth = run.planner.survey_depth
-    binned = sum(st.count for k, st in run.planner.bins.stats.items() if k[0] == 0)
-    at_depth = sum(1 for t, x, y, d, v, *_ in run.planner.observations if v == v and abs(d - depth) <= tol
-                   and t >= run.planner.detections[0]["t"])
+    depth = run.search.survey_depth
+    binned = sum(st.count for k, st in run.search.bins.stats.items() if k[0] == 0)
+    at_depth = sum(1 for t, x, y, d, v, *_ in run.search.observations if v == v and abs(d - depth) <= tol
+                   and t >= run.search.detections[0]["t"])
     assert binned <= at_depth
 
 
@@ -158,9 +158,9 @@ def test_sensor_dropout_is_counted_and_never_read_as_zero():
     s = run_mission(m, run=run)
     assert s["sensor_nan"] >= 399
     assert s["outcome"] == "localized"
-    during = [o for o in run.planner.observations if 3201 <= o[0] < 3600]
+    during = [o for o in run.search.observations if 3201 <= o[0] < 3600]
     assert during and all(math.isnan(o[4]) for o in during)
-    assert all(st.count > 0 and math.isfinite(st.mean) for st in run.planner.bins.stats.values() if st.count)
+    assert all(st.count > 0 and math.isfinite(st.mean) for st in run.search.bins.stats.values() if st.count)
 
 
 def test_state_silence_takes_the_link_fault_branch_then_resumes():
@@ -210,7 +210,7 @@ def test_a_crashed_mission_resumes_with_the_same_bins_visited_maxima_and_plan_st
     logged = read_log(log)
     assert logged.ticks == crashed.ticks and logged.ended is None
     back = resume(m, log)
-    a, b = crashed.planner, back.planner
+    a, b = crashed.search, back.search
     assert {k: (s.count, s.max) for k, s in a.bins.stats.items()} == {k: (s.count, s.max) for k, s in b.bins.stats.items()}
     assert a.visited == b.visited and a.visited
     assert [p.name for p in a.stack] == [p.name for p in b.stack]
