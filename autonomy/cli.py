@@ -334,6 +334,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.rrd or args.spawn or args.connect or args.serve:
         from autonomy.recording import RerunRecorder
 
+        if args.serve:
+            import signal
+
+            # SIGTERM as an exit, so the served viewer's server is stopped too (atexit), not orphaned
+            signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
         rerun_recorder = RerunRecorder(rrd=args.rrd, spawn=args.spawn, connect=args.connect, serve=args.serve)
         recorders.append(rerun_recorder)
     track = None

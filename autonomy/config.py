@@ -427,7 +427,7 @@ def _check_bounds(m: _Reader, sr: _Reader, mission: Mission) -> None:
     if levels > MAX_LEVELS:
         sr.fail("spacing0", f"{search.spacing0:g} m down to final_spacing {search.final_spacing:g} m takes more than "
                 f"{MAX_LEVELS} nested levels (limit MAX_LEVELS; each level is 3x finer)")
-    reach_s = safety.timeout_s * search.speed / 2  # out to the far corner and back within the timeout
+    reach_s = hard_stop * search.speed / 2  # out to the far corner and back before the hard stop
     if mission.region is not None:
         xs = [p[0] for p in mission.region.vertices]
         ys = [p[1] for p in mission.region.vertices]
@@ -438,12 +438,12 @@ def _check_bounds(m: _Reader, sr: _Reader, mission: Mission) -> None:
                     "(limit MAX_BINS_PER_LEVEL)")
         far = max(math.hypot(x - mission.start[0], y - mission.start[1]) for x, y in mission.region.vertices)
         if far > reach_s:
-            m.fail("region", f"its far corner is {far / 1000:.3g} km from the start, but in timeout_s = "
-                   f"{safety.timeout_s:g} s at {search.speed:g} m/s the vehicle can go {reach_s / 1000:.3g} km out "
-                   "and back; shrink the region or raise the timeout")
+            m.fail("region", f"its far corner is {far / 1000:.3g} km from the start, but before the hard stop at "
+                   f"{hard_stop:g} s (timeout_s + 1 h, or max_mission_s) the vehicle at {search.speed:g} m/s can go "
+                   f"{reach_s / 1000:.3g} km out and back; shrink the region or raise the timeout")
     if search.spiral_max_radius > reach_s:
-        sr.fail("spiral_max_radius", f"{search.spiral_max_radius:g} m; the vehicle can go {reach_s:.0f} m out and "
-                f"back in timeout_s = {safety.timeout_s:g} s at {search.speed:g} m/s")
+        sr.fail("spiral_max_radius", f"{search.spiral_max_radius:g} m; before the hard stop at {hard_stop:g} s the "
+                f"vehicle at {search.speed:g} m/s can go {reach_s:.0f} m out and back")
     for key in ("spiral_spacing", "spacing0"):
         v = getattr(search, key)
         if mission.region is not None and v > 2 * max(max(xs) - min(xs), max(ys) - min(ys)):

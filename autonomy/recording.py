@@ -268,8 +268,8 @@ class RerunRecorder:
         """After the mission: keep a served web viewer up until Ctrl-C (no-op otherwise)."""
         if self._server is None:
             return
-        print(f"nestsearch: serving the recording at {self.viewer_url} -- press Ctrl-C to stop", file=sys.stderr)
         try:
+            print(f"nestsearch: serving the recording at {self.viewer_url} -- press Ctrl-C to stop", file=sys.stderr)
             while self._server.poll() is None:
                 time.sleep(0.5)
         except KeyboardInterrupt:
@@ -278,7 +278,11 @@ class RerunRecorder:
             self.close_server()
 
     def close_server(self) -> None:
+        """Stop the web viewer's server (also at exit, after an interrupted flight)."""
         if self._server is not None and self._server.poll() is None:
+            # let go of the server before stopping it: a stream still connected to a stopped
+            # server logs two gRPC ERROR lines at exit
+            self.rec.disconnect()
             try:
                 os.killpg(self._server.pid, signal.SIGTERM)
                 self._server.wait(timeout=10)

@@ -81,7 +81,7 @@ def test_bins_per_level_and_region_reach_are_bounded(tmp_path, capsys):
     rc, _, err = run_cli(capsys, "run", p)
     line = one_message(err)
     assert rc == 2 and "[mission] region: its far corner is 71.5 km from the start" in line
-    assert "can go 8.19 km out and back" in line  # 12600 s x 1.3 m/s / 2
+    assert "can go 10.5 km out and back" in line  # (12600 s + 1 h) x 1.3 m/s / 2
 
 
 def test_a_region_beyond_the_battery_range_is_refused(tmp_path, capsys):

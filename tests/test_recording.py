@@ -202,3 +202,35 @@ def test_without_flags_nothing_is_recorded(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "RERUN False" in p.stdout
     assert not list(tmp_path.rglob("*.rrd"))
+
+
+def test_serve_stops_quietly_on_ctrl_c(tmp_path):
+    """--serve keeps the web viewer up after the flight; Ctrl-C stops it without gRPC ERROR lines."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_bad_inputs import mission_text
+
+    m = tmp_path / "short.toml"
+    m.write_text(mission_text(("timeout_s = 12600", "timeout_s = 300")))
+    p = subprocess.Popen([sys.executable, "-m", "autonomy.cli", "run", str(m), "--serve", "--quiet"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                         env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    err = []
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        line = p.stderr.readline()
+        if not line:
+            break
+        err.append(line)
+        if "press Ctrl-C to stop" in line:
+            break
+    assert any("press Ctrl-C" in line for line in err), "".join(err)
+    p.send_signal(signal.SIGINT)
+    out, rest = p.communicate(timeout=30)
+    text = "".join(err) + rest
+    assert p.returncode == 0, text
+    assert "ERROR" not in text and "Traceback" not in text, text
