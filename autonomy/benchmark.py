@@ -104,6 +104,8 @@ def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
     base = _PLUME_CACHE.get(mission_path)
     if base is None:
         base = _PLUME_CACHE[mission_path] = attach_world(m)
+    else:
+        m.attach_plume(base)
     field: Any = ShiftedField(base, v.shift[0], v.shift[1], v.time_offset_s)
     if v.decoy is not None:
         src = field.source_xy

@@ -193,7 +193,7 @@ def _dispatch(args: argparse.Namespace) -> int:
             print(describe_nodes())
         return 0
     if args.command == "bench":
-        from autonomy.outputs import PLOT_FORMATS, check_output
+        from autonomy.outputs import PLOT_FORMATS, check_output, make_parent
 
         for option, path, what, formats in (("--json", args.json, "the results", None),
                                             ("--csv", args.csv, "the results", None),
@@ -202,6 +202,7 @@ def _dispatch(args: argparse.Namespace) -> int:
                 if args.what != "missions" and option != "--json":
                     raise UserError(f"{option}: bench {args.what} writes only --json")
                 check_output(path, what, option, formats)
+                make_parent(path, what)  # as run's outputs do
         if args.what == "speed":
             from autonomy.bench import speed
 

@@ -115,8 +115,10 @@ class Mission:
 
     def true_sources(self) -> list[Point]:
         """Every true source when the world has several (two-source worlds); else the one."""
+        if self.vent_xy is not None:  # known without the plume (a real vehicle's mission)
+            return [self.vent_xy]
         many = getattr(self.plume(), "sources_xy", None)
-        if many and self.vent_xy is None:
+        if many:
             return [(float(x), float(y)) for x, y in many]
         one = self.true_source()
         return [] if one is None else [one]

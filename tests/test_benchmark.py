@@ -14,10 +14,12 @@ from autonomy.mission import run_mission
 from autonomy.search.baselines import ExhaustiveLawnmower, MothTracer
 from autonomy.search.geometry import Region
 from autonomy.search.plans import Observation
+from sim.worlds import attach_world
 
 
 def test_variations_are_fixed_by_the_seed_and_stay_inside_the_region():
     m = load_mission()
+    attach_world(m)
     a = draw_variations(m, 12, seed=5)
     b = draw_variations(m, 12, seed=5)
     c = draw_variations(m, 12, seed=6)
@@ -75,6 +77,7 @@ def test_a_crashing_mission_is_a_failed_row_and_the_rest_completes(monkeypatch):
 
     monkeypatch.setattr(benchmark, "varied_mission", sometimes)
     m = load_mission()
+    attach_world(m)
     vs = draw_variations(m, 3, seed=2)
     rows = [fly_one(str(m.path), "oracle", str(strategy_tree("oracle")), v, 50.0) for v in vs]
     assert [r["outcome"] == "crashed" for r in rows] == [False, True, False]

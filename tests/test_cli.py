@@ -40,6 +40,9 @@ def test_run_writes_the_summary(tmp_path, capsys):
                 "distance_m", "ticks", "wall_time_s"):
         assert key in s
     assert s["outcome"] in out
+    documented = (ROOT / "docs" / "summary.md").read_text()
+    missing = [k for k in s if f"`{k}`" not in documented]
+    assert not missing, f"docs/summary.md lacks {missing}"
 
 
 def mission_with(tmp_path, old, new):
