@@ -260,13 +260,18 @@ def _resume_inputs(args: argparse.Namespace):
     logged = read_log(args.resume)
     header = logged.header
     mission_path = logged_path(header.get("mission"), args.resume, "mission")
-    if args.mission is not None:
+    if mission_path is None and args.mission is None:
+        raise UserError(f"--resume {args.resume}: the log's start line names no mission file; name it: "
+                        f"nestsearch run MISSION.toml --resume {args.resume}")
+    if mission_path is None:
+        mission_path = Path(args.mission)
+    elif args.mission is not None:
         given = Path(args.mission)
-        if mission_path is None or given.resolve() != mission_path.resolve():
+        if given.resolve() != mission_path.resolve():
             raise UserError(f"--resume {args.resume}: that log flew mission {header.get('mission')}, not "
                             f"{args.mission}; resume without naming a mission, or start a new log")
     tree_path = logged_path(header.get("tree"), args.resume, "tree")
-    if args.tree is not None and (tree_path is None or Path(args.tree).resolve() != tree_path.resolve()):
+    if args.tree is not None and tree_path is not None and Path(args.tree).resolve() != tree_path.resolve():
         raise UserError(f"--resume {args.resume}: that log flew tree {header.get('tree')}, not {args.tree}; "
                         "resume without --tree, or start a new log")
     seed = header.get("seed")
@@ -280,7 +285,7 @@ def _run(args: argparse.Namespace) -> int:
     from autonomy.mission import run_mission
 
     _check_run_outputs(args)
-    faults = []
+    faults: list = []  # Fault objects, next to the mission file's fault tables
     if args.fault:
         from sim.faults import parse_fault_arg
 
