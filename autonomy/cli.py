@@ -184,7 +184,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "tree":
         return _tree(args)
     if args.command == "bench":
-        from autonomy.outputs import PLOT_FORMATS, check_output
+        from autonomy.outputs import PLOT_FORMATS, check_output, make_parent
 
         for option, path, what, formats in (("--json", args.json, "the results", None),
                                             ("--csv", args.csv, "the results", None),
@@ -193,6 +193,7 @@ def _dispatch(args: argparse.Namespace) -> int:
                 if args.what != "missions" and option != "--json":
                     raise UserError(f"{option}: bench {args.what} writes only --json")
                 check_output(path, what, option, formats)
+                make_parent(path, what)  # as run's outputs do
         if args.what == "speed":
             from autonomy.bench import speed
 
@@ -236,13 +237,18 @@ def _resume_inputs(args: argparse.Namespace):
     logged = read_log(args.resume)
     header = logged.header
     mission_path = logged_path(header.get("mission"), args.resume, "mission")
-    if args.mission is not None:
+    if mission_path is None and args.mission is None:
+        raise UserError(f"--resume {args.resume}: the log's start line names no mission file; name it: "
+                        f"nestsearch run MISSION.toml --resume {args.resume}")
+    if mission_path is None:
+        mission_path = Path(args.mission)
+    elif args.mission is not None:
         given = Path(args.mission)
-        if mission_path is None or given.resolve() != mission_path.resolve():
+        if given.resolve() != mission_path.resolve():
             raise UserError(f"--resume {args.resume}: that log flew mission {header.get('mission')}, not "
                             f"{args.mission}; resume without naming a mission, or start a new log")
     tree_path = logged_path(header.get("tree"), args.resume, "tree")
-    if args.tree is not None and (tree_path is None or Path(args.tree).resolve() != tree_path.resolve()):
+    if args.tree is not None and tree_path is not None and Path(args.tree).resolve() != tree_path.resolve():
         raise UserError(f"--resume {args.resume}: that log flew tree {header.get('tree')}, not {args.tree}; "
                         "resume without --tree, or start a new log")
     seed = header.get("seed")
@@ -256,7 +262,7 @@ def _run(args: argparse.Namespace) -> int:
     from autonomy.mission import run_mission
 
     _check_run_outputs(args)
-    faults = []
+    faults: list = []  # Fault objects, next to the mission file's fault tables
     if args.fault:
         from sim.faults import parse_fault_arg
 
@@ -311,6 +317,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.rrd or args.spawn or args.connect or args.serve:
         from autonomy.recording import RerunRecorder
 
+        if args.serve:
+            import signal
+
+            # SIGTERM as an exit, so the served viewer's server is stopped too (atexit), not orphaned
+            signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
         rerun_recorder = RerunRecorder(rrd=args.rrd, spawn=args.spawn, connect=args.connect, serve=args.serve)
         recorders.append(rerun_recorder)
     track = None
