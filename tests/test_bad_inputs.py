@@ -192,13 +192,13 @@ def test_bench_and_tree_check_options_have_help(capsys):
         assert len(line.strip()) > len(option) + 5, line  # a help text follows the option
     with pytest.raises(SystemExit):
         main(["tree", "check", "--help"])
-    assert "the tree .xml file to check" in capsys.readouterr().out
+    assert "tree .xml to check" in capsys.readouterr().out
 
 
 def test_tree_nodes_gives_the_whole_first_paragraph(capsys):
     _, out, _ = run_cli(capsys, "tree", "nodes")
-    line = next(line for line in out.splitlines() if line.startswith("ChooseStrategy:"))
-    assert line.rstrip().endswith(".") and "mission file's [search] table" in line
+    line = next(line for line in out.splitlines() if line.startswith("FlyExhaustiveLawnmower:"))
+    assert line.rstrip().endswith("(SUCCESS when complete).") and "its strongest bin is the candidate" in line
 
 
 ONE_TREE = ('<root BTCPP_format="4"><BehaviorTree ID="only"><Sequence memory="false">'
@@ -210,8 +210,8 @@ def test_a_single_tree_needs_no_main_tree_to_execute(tmp_path, capsys):
     p.write_text(ONE_TREE)
     rc, out, err = run_cli(capsys, "tree", "check", p)
     assert rc == 0 and f"{p}: ok" in out, err
-    p.write_text(ONE_TREE.replace('<BehaviorTree ID="only">', '<BehaviorTree ID="only"></BehaviorTree>'
-                                  '<BehaviorTree ID="two">'))
+    body = ONE_TREE[ONE_TREE.index("<BehaviorTree"):ONE_TREE.index("</root>")]
+    p.write_text(ONE_TREE.replace("</root>", body.replace('ID="only"', 'ID="two"') + "</root>"))
     rc, _, err = run_cli(capsys, "tree", "check", p)
     assert rc == 2 and "2 <BehaviorTree> elements and no main_tree_to_execute" in one_message(err)
 
@@ -221,19 +221,6 @@ def test_an_empty_behavior_tree_says_so(tmp_path, capsys):
     p.write_text('<root BTCPP_format="4" main_tree_to_execute="e"><BehaviorTree ID="e"></BehaviorTree></root>')
     rc, _, err = run_cli(capsys, "tree", "check", p)
     assert rc == 2 and '<BehaviorTree ID="e"> is empty' in one_message(err)
-
-
-def test_tree_check_refuses_the_strategy_run_refuses(tmp_path, capsys):
-    text = (ROOT / "trees" / "nested_search.xml").read_text()
-    assert "<ChooseStrategy" in text
-    p = tmp_path / "warp.xml"
-    import re
-
-    p.write_text(re.sub(r'(<ChooseStrategy[^>]*?strategy=)"[^"]*"', r'\1"warp"', text, count=1))
-    rc, _, err = run_cli(capsys, "tree", "check", p)
-    assert rc == 2 and "unknown strategy 'warp'" in one_message(err)
-    rc, _, err = run_cli(capsys, "run", "--tree", p)
-    assert rc == 2 and "unknown strategy 'warp'" in one_message(err)
 
 
 def test_a_plume_with_no_data_over_the_region_warns_and_says_where_it_lies(tmp_path):
