@@ -99,7 +99,11 @@ def parse_fault_arg(text: str) -> Fault:
         table["wh"] = parts[0]
     elif kind == "current_push" and parts:
         table["current"] = parts if len(parts) == 2 else [parts[0], 0.0]
-    return parse_fault_table(table, where)
+    try:
+        return parse_fault_table(table, where)
+    except UserError as e:  # "--fault X.current: ..." reads better as "--fault X: current: ..."
+        msg = str(e)
+        raise UserError(f"{where}: {msg[len(where) + 1:]}" if msg.startswith(where + ".") else msg) from None
 
 
 class FaultSchedule:

@@ -117,7 +117,8 @@ def test_plume_errors_name_the_mission_file_and_key(tmp_path, capsys):
     ("gps_denied@100+60:5", "a gps_denied takes no value"),
     ("warp_drive@100", "unknown fault 'warp_drive'"),
     ("gps_denied@soon+60", "expected KIND@T[+DURATION]"),
-    ("gps_denied@nan+60", "gps_denied@nan+60.t: expected a number >= 0"),
+    ("gps_denied@nan+60", "gps_denied@nan+60: t: expected a number >= 0"),
+    ("gps_denied@-5+60", "gps_denied@-5+60: t: expected a number >= 0, got -5.0"),
 ])
 def test_bad_faults_are_refused(capsys, fault, expected):
     rc, _, err = run_cli(capsys, "run", "--fault", fault, "--quiet")
