@@ -230,6 +230,21 @@ def _check_run_outputs(args: argparse.Namespace) -> None:
             check_output(path, what, option, formats)
 
 
+def _check_hard_stop(mission, tree_arg: str | None) -> None:
+    """A tree without a timeout guard flies to a 72 h hard stop: bound its ticks as the loader
+    bounds a mission's (MAX_TICKS), before a vehicle is opened."""
+    from autonomy.config import MAX_TICKS
+    from autonomy.mission import default_hard_stop
+    from autonomy.tree import load_tree
+
+    tree = tree_arg or mission.tree
+    hard = mission.safety.max_mission_s or default_hard_stop(load_tree(tree), mission)
+    if hard / mission.tick_s > MAX_TICKS:
+        raise UserError(f"{mission.path}: [mission] tick_s: {mission.tick_s:g} s up to the hard stop at {hard:g} s "
+                        f"(tree {tree} has no timeout guard) is {hard / mission.tick_s:.3g} ticks; at most "
+                        f"{MAX_TICKS:,} (limit MAX_TICKS): set [safety] max_mission_s or a longer tick_s")
+
+
 def _resume_inputs(args: argparse.Namespace):
     """The mission, tree and seed a resumed run flies: the log's, refusing different ones."""
     from autonomy.missionlog import logged_path, read_log
@@ -282,6 +297,7 @@ def _run(args: argparse.Namespace) -> int:
         from autonomy.tree import check_tree
 
         check_tree(Path(tree_arg))
+    _check_hard_stop(mission, tree_arg)
     from sim.worlds import attach_world, coverage_warning
 
     vehicle = None

@@ -256,3 +256,16 @@ def test_a_timeout_does_not_read_like_a_success():
     assert "search unfinished" in text and "search 0.00 h" not in text
     s.update(outcome="localized", search_time_s=3600.0, error_m=5.0, final_survey_contains_vent=True)
     assert format_summary(s).splitlines()[0] == "m: localized, error 5.0 m, final survey contains the source"
+
+
+def test_a_tree_without_a_timeout_guard_is_bounded_too(tmp_path, capsys):
+    """A tree with no MissionTimedOut flies to a 72 h hard stop: at 0.1 s ticks, 2.6 M ticks."""
+    p = tmp_path / "fine.toml"
+    p.write_text(mission_text(("tick_s = 1.0", "tick_s = 0.1")))
+    tree = tmp_path / "no_timeout.xml"
+    tree.write_text(ONE_TREE)
+    log = tmp_path / "l.jsonl"
+    rc, _, err = run_cli(capsys, "run", p, "--tree", tree, "--log", log)
+    line = one_message(err)
+    assert rc == 2 and "[mission] tick_s: 0.1 s up to the hard stop at 259200 s" in line and "2.59e+06 ticks" in line
+    assert not log.exists()
