@@ -249,6 +249,9 @@ def _resume_inputs(args: argparse.Namespace):
     """The mission, tree and seed a resumed run flies: the log's, refusing different ones."""
     from autonomy.missionlog import logged_path, read_log
 
+    if args.log and Path(args.log).resolve() != Path(args.resume).resolve():
+        # a second log would start with the resumed tick and could never be resumed itself
+        raise UserError(f"--log {args.log}: --resume {args.resume} appends to its own log; leave out --log")
     logged = read_log(args.resume)
     header = logged.header
     mission_path = logged_path(header.get("mission"), args.resume, "mission")

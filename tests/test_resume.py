@@ -74,6 +74,8 @@ def test_resume_refuses_another_mission_naming_both(full_log, tmp_path, capsys):
     assert "lawnmower.xml" in capsys.readouterr().err
     assert main(["run", "--resume", str(log), "--seed", "7"]) == 2
     assert "seed 2019" in capsys.readouterr().err
+    assert main(["run", "--resume", str(log), "--log", str(tmp_path / "other.jsonl")]) == 2
+    assert "appends to its own log" in capsys.readouterr().err and not (tmp_path / "other.jsonl").exists()
     assert log.read_bytes() == before  # refusals leave the log alone, torn tail and all
 
 
