@@ -126,16 +126,19 @@ def test_any_analytic_plume_table_builds_or_is_refused(section):
 
 
 # -- the tree loader ---------------------------------------------------------------------------
-TAGS = sorted(set(behaviours.NODES) | set(COMPOSITES) | {"Inverter", "root", "BehaviorTree", "SubTree", "Bogus"})
+TAGS = sorted(set(behaviours.NODES) | set(COMPOSITES)
+              | {"Inverter", "KeepRunningUntilFailure", "root", "BehaviorTree", "SubTree", "include", "Bogus"})
 
 
 @st.composite
 def elements(draw, depth: int = 0) -> str:
     tag = draw(st.sampled_from(TAGS))
     cls = behaviours.NODES.get(tag)
-    names = sorted({*getattr(cls, "INPUT_PORTS", {}), *getattr(cls, "OUTPUT_PORTS", {}), "name", "memory", "ID"})
+    names = sorted({*getattr(cls, "INPUT_PORTS", {}), *getattr(cls, "OUTPUT_PORTS", {}), "name", "memory", "ID",
+                    "path"})
     attrs = draw(st.dictionaries(st.sampled_from(names) | st.from_regex(r"[a-z_]{1,6}", fullmatch=True),
-                                 st.sampled_from(["{x}", "true", "1", "-5", "nan", "nested", "warp", ""]) | text,
+                                 st.sampled_from(["{x}", "true", "1", "-5", "nan", "nested", "warp", "", "t.xml",
+                                                  "safety.xml", "../trees/safety.xml", "main"]) | text,
                                  max_size=4))
     children = draw(st.lists(elements(depth + 1), max_size=3)) if depth < 3 else []
     body = " ".join(f"{k}={quoteattr(v)}" for k, v in attrs.items())
