@@ -77,8 +77,9 @@ def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
 
 
 def check_range(mission: Mission, endurance_m: float, capacity_wh: float) -> None:
-    """Refuse a region whose far corner is beyond half the vehicle's range on a full battery
-    (out to it and back to recovery); UserError naming the mission, the key and the limit."""
+    """Refuse a region whose far corner the vehicle cannot reach from the start and come back
+    from to recovery on a full battery (``endurance_m`` at cruise speed); UserError naming the
+    mission, the key and the limit."""
     if mission.region is None:
         return
     from autonomy.errors import UserError

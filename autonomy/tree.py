@@ -99,10 +99,10 @@ def check_tree(path: Path) -> ET.Element:
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
     own = [bt.attrib.get("ID") for bt in ET.parse(path).getroot().findall("BehaviorTree")]
     main = root.attrib.get("main_tree_to_execute") or (own[0] if len(own) == 1 else None)
+    if main is None:
+        raise UserError(f"{path}: {len(own)} <BehaviorTree> elements and no main_tree_to_execute; say which to "
+                        f"run, e.g. <root BTCPP_format=\"4\" main_tree_to_execute=\"{own[0]}\">")
     if main not in ids:
-        if main is None:
-            raise UserError(f"{path}: {len(own)} <BehaviorTree> elements and no main_tree_to_execute; "
-                            f"say which to run, e.g. <root BTCPP_format=\"4\" main_tree_to_execute=\"{own[0]}\">")
         raise UserError(f"{path}: main_tree_to_execute={main!r} names no <BehaviorTree>; trees here: {ids}")
     _check_file(path, set(where))
     for other in sorted(set(where.values()) - {path}):

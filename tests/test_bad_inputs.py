@@ -117,7 +117,8 @@ def test_plume_errors_name_the_mission_file_and_key(tmp_path, capsys):
     ("gps_denied@100+60:5", "a gps_denied takes no value"),
     ("warp_drive@100", "unknown fault 'warp_drive'"),
     ("gps_denied@soon+60", "expected KIND@T[+DURATION]"),
-    ("gps_denied@nan+60", "gps_denied@nan+60.t: expected a number >= 0"),
+    ("gps_denied@nan+60", "gps_denied@nan+60: t: expected a number >= 0"),
+    ("gps_denied@-5+60", "gps_denied@-5+60: t: expected a number >= 0, got -5.0"),
 ])
 def test_bad_faults_are_refused(capsys, fault, expected):
     rc, _, err = run_cli(capsys, "run", "--fault", fault, "--quiet")
@@ -210,8 +211,8 @@ def test_a_single_tree_needs_no_main_tree_to_execute(tmp_path, capsys):
     p.write_text(ONE_TREE)
     rc, out, err = run_cli(capsys, "tree", "check", p)
     assert rc == 0 and f"{p}: ok" in out, err
-    p.write_text(ONE_TREE.replace('<BehaviorTree ID="only">', '<BehaviorTree ID="only"></BehaviorTree>'
-                                  '<BehaviorTree ID="two">'))
+    body = ONE_TREE[ONE_TREE.index("<BehaviorTree"):ONE_TREE.index("</root>")]
+    p.write_text(ONE_TREE.replace("</root>", body.replace('ID="only"', 'ID="two"') + "</root>"))
     rc, _, err = run_cli(capsys, "tree", "check", p)
     assert rc == 2 and "2 <BehaviorTree> elements and no main_tree_to_execute" in one_message(err)
 
@@ -266,3 +267,16 @@ def test_a_timeout_does_not_read_like_a_success():
     assert "search unfinished" in text and "search 0.00 h" not in text
     s.update(outcome="localized", search_time_s=3600.0, error_m=5.0, final_survey_contains_vent=True)
     assert format_summary(s).splitlines()[0] == "m: localized, error 5.0 m, final survey contains the source"
+
+
+def test_a_tree_without_a_timeout_guard_is_bounded_too(tmp_path, capsys):
+    """A tree with no MissionTimedOut flies to a 72 h hard stop: at 0.1 s ticks, 2.6 M ticks."""
+    p = tmp_path / "fine.toml"
+    p.write_text(mission_text(("tick_s = 1.0", "tick_s = 0.1")))
+    tree = tmp_path / "no_timeout.xml"
+    tree.write_text(ONE_TREE)
+    log = tmp_path / "l.jsonl"
+    rc, _, err = run_cli(capsys, "run", p, "--tree", tree, "--log", log)
+    line = one_message(err)
+    assert rc == 2 and "[mission] tick_s: 0.1 s up to the hard stop at 259200 s" in line and "2.59e+06 ticks" in line
+    assert not log.exists()
