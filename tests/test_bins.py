@@ -2,7 +2,7 @@
 
 import math
 
-from autonomy.search.bins import SurveyBins
+from autonomy.search.bins import SurveyBins, bin_label, bin_slug
 
 
 def test_samples_add_to_their_bin_with_mean_and_max():
@@ -93,3 +93,11 @@ def test_samples_reach_finer_bins_only_where_partitioned():
     # a finer bin outside any partitioned block stays empty
     b.add_sample(10.0, 10.0, 4.0)
     assert b.get((1, 0, 0)) is None
+
+
+def test_one_notation_for_a_bin_names_level_index_and_side():
+    bins = SurveyBins(spacing0=150.0)
+    assert bin_label((1, 16, 16), bins.spacing(1)) == "bin L1 (16, 16), 50 m"
+    assert bin_label((2, 50, 49), bins.spacing(2)) == "bin L2 (50, 49), 16.7 m"
+    assert bin_label((0, -3, 4), 1500.0) == "bin L0 (-3, 4), 1500 m"
+    assert bin_slug((1, -2, 16)) == "L1_m2_16"

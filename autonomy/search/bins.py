@@ -21,6 +21,24 @@ BinKey = tuple[int, int, int]  # (level, i, j)
 NEIGHBOUR_OFFSETS = tuple((di, dj) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (di, dj) != (0, 0))
 
 
+
+def bin_label(key: BinKey, spacing: float) -> str:
+    """The one way a bin is named to a person: ``bin L1 (16, 16), 50 m``.
+
+    ``key`` is (level, i, j); ``spacing`` the bin's side (m), with three significant digits
+    (150, 50, 16.7, 5.56) and whole metres from 100 m up. Planner texts, the recording and the
+    picture all use this form, so one bin reads the same everywhere.
+    """
+    level, i, j = key
+    side = f"{spacing:.0f}" if spacing >= 100 else f"{spacing:.3g}"
+    return f"bin L{level} ({i}, {j}), {side} m"
+
+
+def bin_slug(key: BinKey) -> str:
+    """An entity-path/file-safe form of :func:`bin_label`'s key: ``L1_16_16`` (``m`` for minus)."""
+    level, i, j = key
+    return f"L{level}_{i}_{j}".replace("-", "m")
+
 @dataclass(slots=True)
 class BinStats:
     """Running statistics of the samples in one bin (values in field units)."""
