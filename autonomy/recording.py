@@ -8,29 +8,39 @@ clock) and ``tick`` (a sequence: the mission loop's tick count).
 What is where (entity paths; docs/recording.md explains how to read them)::
 
     world/...          3D, metres, x east, y north, z up = -depth x exaggeration (see the view title)
-      region, start, recovery, source (sim truth), legend
+      region, start, recovery, source (sim truth), legend, labels (placed so they do not overlap)
       vehicle (+ /heading)       navigated pose each tick
       trail, samples             path flown; every valid reading coloured by plume strength
       true_trail                 where the vehicle really was (simulation only)
       gps/fixes, gps/jumps       GPS fixes and the navigation correction each one caused
-      plume_slice                the plume field at survey depth when it was fixed (simulation only)
-      bins/level0..N, bins/surveyed, bins/maxima, bins/chosen
-      plans/<NN_name>/path       planned path of each survey (spiral, dynamic and nested lawnmowers)
-      plans/<NN_name>/sections   Fig. 4: each dynamic-lawnmower section with its average vs plume_t
-      plans/<NN_name>/boundary   Fig. 4: the quadrant's shared edges;  plans/<NN>/block: Fig. 5 block
-      detections, candidates
+      plume_truth                the true plume field near survey depth, every 10 min (simulation only;
+                                 hidden by default)
+      bins/level0..N, bins/surveyed, bins/maxima, bins/chosen, candidates
+                                 the search state, all on one "map plane" below the deepest profile
+      plans/<kind>_<name>/path   each survey's path: active (bright), pending (faint), flown (muted,
+                                 as flown); never-flown plans are cleared when the search ends
+      plans/<DL>/sections        Fig. 4: each dynamic-lawnmower section with its average vs plume_t
+      plans/<DL>/boundary        Fig. 4: the quadrant's shared edges;  plans/<nested>/block: Fig. 5 block
+      detections
     map/...            the same on a lat/lon map (vehicle, trail, region, source, GPS fixes, plan)
-    timeseries/...     depth (actual, desired), plume (reading, plume_t, section means), battery,
-                       distance (to source, sim), nav (error, GPS jumps)
-    tree/graph         the behaviour tree, nodes coloured by status, re-logged when a status changes
-    tree/status/...    one StateChange lane per tree node (RUNNING / SUCCESS / FAILURE / idle)
+    timeseries/...     depth (measured, desired; drawn negative: the surface at the top), plume (reading, plume_t, every
+                       section mean), battery (with the reserve), distance to source (sim), nav (error,
+                       GPS jumps)
+    tree/graph         the behaviour tree: nodes coloured by status, each with its feedback message
+    tree/status/NN_... one StateChange lane per tree node, NN in tree order
     tree/active_branch the branch of the tree that ran (StateChange);  search/active_plan likewise
-    decisions/search   every planner decision with its reason (TextLog)
-    decisions/safety   every safety event (TextLog)
+    decisions/search   every planner decision with its reason (TextLog, INFO; WARN when nothing found)
+    decisions/safety   every guard event (WARN; ERROR for an abort)
+    decisions/link     link lost / restored (ERROR / INFO);  decisions/gps: GPS surfacings (DEBUG)
+    decisions/mission  the outcome
+    story              the decisions so far as wrapped markdown (TextDocument)
     guide              a short markdown "how to read this"
 
 Per-tick cost is kept low: tick data go to Python lists and leave in columns (``send_columns``)
 every ``flush_every`` ticks; everything else is logged only when it changes.
+
+The planner is read through :meth:`RerunRecorder._search` and a few plan attributes (listed in
+docs/recording.md), so a different planner needs changes in one place.
 """
 
 from __future__ import annotations
@@ -46,6 +56,7 @@ import subprocess
 import sys
 import time
 import urllib.parse
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +66,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from autonomy.errors import UserError
+from autonomy.search.bins import bin_label, bin_slug
 from autonomy.tree import short_name
 
 S = py_trees.common.Status
@@ -66,10 +78,23 @@ TICK = "tick"
 STATUS_COLOURS = {S.RUNNING: (255, 170, 0, 255), S.SUCCESS: (60, 200, 90, 255),
                   S.FAILURE: (220, 60, 60, 255), S.INVALID: (120, 120, 120, 255)}
 STATUS_TEXT = {S.RUNNING: "RUNNING", S.SUCCESS: "SUCCESS", S.FAILURE: "FAILURE", S.INVALID: "idle"}
-PLAN_COLOURS = {"spiral": (80, 120, 190, 255), "dynamic_lawnmower": (255, 150, 50, 255),
-                "nested_lawnmower": (200, 30, 30, 255)}
-SAFETY_LEVELS = {"gps_surfacing": "INFO", "gps_fix": "INFO", "region_entry": "INFO",
-                 "abort": "ERROR", "link_lost": "ERROR"}
+PLAN_COLOURS = {"spiral": (80, 150, 230, 255), "dynamic_lawnmower": (255, 150, 50, 255),
+                "nested_lawnmower": (230, 50, 50, 255)}
+#: safety events: (entity under decisions/, level)
+#: (search decisions are INFO; anything else a guard did is WARN)
+EVENT_ROUTE = {"gps_surfacing": ("gps", "DEBUG"), "gps_fix": ("gps", "DEBUG"), "gps_denied": ("gps", "WARN"),
+               "link_lost": ("link", "ERROR"), "link_restored": ("link", "WARN"), "abort": ("safety", "ERROR")}
+#: fixed lane colours for "what ran when", by a word in the lane's value (first match wins)
+LANE_COLOURS = (("finished", (60, 200, 90)), ("Spiral", (80, 150, 230)), ("spiral", (80, 150, 230)),
+                ("Dynamic", (255, 150, 50)), ("DL(", (255, 150, 50)), ("Nested", (230, 50, 50)),
+                ("nested", (230, 50, 50)), ("Gps", (200, 80, 220)), ("Surface", (200, 80, 220)),
+                ("Link", (120, 120, 255)), ("Depth", (0, 190, 190)), ("Battery", (240, 220, 60)),
+                ("Region", (170, 120, 60)), ("Timeout", (150, 150, 150)), ("Complete", (60, 200, 90)),
+                ("Return", (150, 150, 150)), ("none", (90, 90, 90)))
+NESTED_SHADES = ((230, 50, 50), (175, 40, 130), (120, 50, 190), (80, 60, 150))
+MAP_COLOURS = {"trail": (20, 70, 200, 255), "vehicle": (255, 110, 0, 255), "candidates": (0, 150, 60, 255),
+               "region": (40, 40, 40, 255), "planned": (200, 0, 0, 255), "start": (0, 0, 0, 255),
+               "recovery": (90, 90, 200, 255), "source": (255, 0, 200, 255), "gps": (170, 0, 170, 255)}
 
 # plume-strength colour scale: value / vmax -> RGB (blue, cyan, green, yellow, red)
 _CMAP_X = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
@@ -91,9 +116,45 @@ def plume_colours(values: Any, vmax: float, alpha: int = 255, fade: bool = False
     return out
 
 
+def nice_ceiling(v: float) -> float:
+    """The next round number at or above ``v`` (1, 2, 2.5, 5 x 10^k): a colour scale's top."""
+    if not v > 0 or not math.isfinite(v):
+        return 1.0
+    k = 10.0 ** math.floor(math.log10(v))
+    for m in (1.0, 2.0, 2.5, 5.0, 10.0):
+        if m * k >= v * (1 - 1e-9):
+            return m * k
+    return 10.0 * k
+
+
+def lane_colour(value: str) -> tuple[int, int, int]:
+    """A fixed colour for a "what ran when" lane value: by kind (nested surveys shaded by the
+    level they refine), else from a stable hash."""
+    level = re.search(r"nested .* over bin L(\d+)", value)
+    if level:
+        return NESTED_SHADES[min(int(level.group(1)), len(NESTED_SHADES) - 1)]
+    for word, col in LANE_COLOURS:
+        if word in value:
+            return col
+    h = zlib.crc32(value.encode())
+    return (80 + h % 150, 80 + (h >> 8) % 150, 80 + (h >> 16) % 150)
+
+
 def slug(text: str) -> str:
     """An entity-path-safe part: DL(-90,180) -> DL_-90_180."""
     return re.sub(r"[^A-Za-z0-9_\-]+", "_", text).strip("_") or "x"
+
+
+def spread_labels(points: list[tuple[float, float]], min_gap: float) -> list[tuple[float, float]]:
+    """Label anchors near ``points`` (m) that keep ``min_gap`` (m) apart: each label that would sit
+    too close to one placed before it moves north in steps of ``min_gap`` (first come, first placed)."""
+    placed: list[tuple[float, float]] = []
+    for x, y in points:
+        ly = y
+        while any(abs(x - px) < 4 * min_gap and abs(ly - py) < min_gap for px, py in placed):
+            ly += min_gap
+        placed.append((x, ly))
+    return placed
 
 
 def _free_port() -> int:
@@ -114,71 +175,100 @@ def _port_free(port: int) -> bool:
 # ----------------------------------------------------------------------------------------------
 Eye = tuple[tuple[float, float, float], tuple[float, float, float]]
 
+#: what the 3D views hide by default (the truth is in the time series and at the source's mark)
+HIDDEN_BY_DEFAULT = ("world/plume_truth",)
+
 
 def blueprint(vex: float = 1.0, eye: Eye | None = None, top: Eye | None = None,
-              map_zoom: float | None = 14.5) -> rrb.Blueprint:
-    """The viewer layout for a first-time user.
+              map_zoom: float | None = 14.5, *, depth_range: tuple[float, float] | None = None,
+              lanes: list[str] | None = None, lanes_hidden: int = 0,
+              playback_speed: float | None = None,
+              battery_range: tuple[float, float] | None = None) -> rrb.Blueprint:
+    """The viewer layout for a first-time user (fits 1280 x 800: short tab names).
 
-    Left: the search area in 3D (tab: the lat/lon map) over four time series (depth, plume,
-    battery, distance to source). Right: the behaviour tree coloured by status (tabs: one lane
-    per node; the guide), a "what ran when" timeline of the active branch and plan, and the
-    decision log. ``vex`` is the depth exaggeration named in the 3D view's title; ``eye`` and
-    ``top`` optional (position, look_target) cameras for the 3D view and the plan view.
+    Left: the plan view (tabs: 3D, Map) over the time series (depth, plume, and in tabs the
+    navigation error, the distance to the source and the battery). Right: the behaviour tree with each node's feedback (tabs: node
+    lanes; the guide), "what ran when" (tree branch and search plan) and the decisions (tabs:
+    the wrapped story; the log of search, guard and link events; everything including GPS).
+    ``vex`` is the depth exaggeration named in the 3D title; ``eye``/``top`` optional (position,
+    look_target) cameras; ``depth_range``, ``battery_range`` fix those axes (chart units: depth
+    is drawn negative); ``lanes`` limits
+    the node-lane tab to those entities (``lanes_hidden`` counts the constant ones left out);
+    ``playback_speed`` opens the time panel at that speed (x real time); ``battery_range`` (Wh)
+    fixes the battery axis.
     """
     history = rrb.VisibleTimeRanges([rrb.VisibleTimeRange(
         TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative())])
     accumulate = ["world/trail", "world/true_trail", "world/samples", "world/gps/fixes", "world/gps/jumps",
                   "world/detections"]
+    overrides: dict[str, Any] = {p: history for p in accumulate}
+    overrides.update({p: rrb.EntityBehavior(visible=False) for p in HIDDEN_BY_DEFAULT})
+
     def camera(e: Eye | None, up: tuple[float, float, float]) -> rrb.EyeControls3D | None:
         return None if e is None else rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=e[0],
                                                         look_target=e[1], eye_up=up)
 
     def spatial(name: str, e: Eye | None, up: tuple[float, float, float]) -> rrb.Spatial3DView:
-        return rrb.Spatial3DView(origin="world", name=name, overrides={p: history for p in accumulate},
+        return rrb.Spatial3DView(origin="world", name=name, overrides=overrides,
                                  background=rrb.Background(color=(18, 28, 48)), eye_controls=camera(e, up),
                                  line_grid=rrb.LineGrid3D(visible=False))
 
-    view3d = spatial(f"Search area 3D (depth x{vex:g}; colour = plume strength)", eye, (0.0, 0.0, 1.0))
-    plan_view = spatial("Plan view (from above, north up)", top, (0.0, 1.0, 0.0))
-    map_view = rrb.MapView(origin="map", name="Map (lat/lon)", zoom=map_zoom)
+    plan_view = spatial("Plan view (north up)", top, (0.0, 1.0, 0.0))
+    view3d = spatial(f"3D (depth x{vex:g})", eye, (0.0, 0.0, 1.0))
+    map_view = rrb.MapView(origin="map", name="Map", zoom=map_zoom)
     whole = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(),
                                                    end=rrb.TimeRangeBoundary.infinite()))
-    series = rrb.Grid(
-        rrb.TimeSeriesView(origin="timeseries/depth", name="Depth (m): actual vs desired", axis_x=whole),
-        rrb.TimeSeriesView(origin="timeseries/plume", name="Plume reading, plume_t, section averages", axis_x=whole),
-        rrb.TimeSeriesView(origin="timeseries/battery", name="Battery (Wh)", axis_x=whole),
-        rrb.TimeSeriesView(origin="timeseries/distance", name="Distance to source (m, sim) / nav error",
-                           axis_x=whole),
-        grid_columns=2)
-    tree_graph = rrb.GraphView(origin="tree/graph", name="Behaviour tree: orange running, green success, "
-                               "red failure, grey idle")
-    lanes = rrb.StateTimelineView(origin="tree/status", name="Tree nodes: status over time", time_view=whole)
-    guide = rrb.TextDocumentView(origin="guide", name="How to read this")
+    no_legend = rrb.PlotLegend(visible=False)
+
+    def chart(origin: str, name: str, y_range: tuple[float, float] | None = None) -> rrb.TimeSeriesView:
+        axis = rrb.ScalarAxis(range=y_range) if y_range is not None else None
+        return rrb.TimeSeriesView(origin=origin, name=name, axis_x=whole, axis_y=axis, plot_legend=no_legend)
+
+    # one row, tall enough for the axes to keep their tick labels (about 200 px of plot)
+    series = rrb.Horizontal(
+        chart("timeseries/depth", "Depth m", depth_range),
+        chart("timeseries/plume", "Plume"),
+        rrb.Tabs(chart("timeseries/nav", "Nav error"), chart("timeseries/distance", "To source"),
+                 chart("timeseries/battery", "Battery", battery_range), active_tab=0),
+        column_shares=[1, 1, 1])
+    tree_graph = rrb.GraphView(origin="tree/graph", name="Tree")
+    lane_name = "Node lanes" + (f" ({lanes_hidden} constant hidden)" if lanes_hidden else "")
+    lanes_view = rrb.StateTimelineView(origin="tree/status", contents=lanes if lanes else "$origin/**",
+                                       name=lane_name, time_view=whole)
+    guide = rrb.TextDocumentView(origin="guide", name="Guide")
     ran = rrb.StateTimelineView(origin="/", contents=["tree/active_branch", "search/active_plan"],
-                                name="What ran when: tree branch and search plan", time_view=whole)
+                                name="What ran when (branch, plan)", time_view=whole)
     enc = rrb.encodings
-    log = rrb.TextLogView(origin="decisions", name="Decision log (click a row to jump there)",
-                          columns=rrb.TextLogColumns(
-                              timeline_columns=[enc.TimelineColumn(TIMELINE), enc.TimelineColumn(TICK, visible=False)],
-                              text_log_columns=[enc.TextLogColumn(enc.TextLogColumnKind.LogLevel),
-                                                enc.TextLogColumn(enc.TextLogColumnKind.Body),
-                                                enc.TextLogColumn(enc.TextLogColumnKind.EntityPath, visible=False)]))
+
+    def log_view(name: str, contents: list[str]) -> rrb.TextLogView:
+        return rrb.TextLogView(origin="decisions", contents=contents, name=name, columns=rrb.TextLogColumns(
+            timeline_columns=[enc.TimelineColumn(TIMELINE), enc.TimelineColumn(TICK, visible=False)],
+            text_log_columns=[enc.TextLogColumn(enc.TextLogColumnKind.LogLevel),
+                              enc.TextLogColumn(enc.TextLogColumnKind.Body),
+                              enc.TextLogColumn(enc.TextLogColumnKind.EntityPath, visible=False)]))
+
+    story = rrb.TextDocumentView(origin="story", name="Story")
+    decisions = log_view("Decisions", ["$origin/**", "- $origin/gps"])
+    everything = log_view("All + GPS", ["$origin/**"])
     layout = rrb.Horizontal(
-        rrb.Vertical(rrb.Tabs(view3d, plan_view, map_view, active_tab=0), series, row_shares=[3, 2]),
-        rrb.Vertical(rrb.Tabs(tree_graph, lanes, guide, active_tab=0), ran, log, row_shares=[5, 2, 4]),
+        rrb.Vertical(rrb.Tabs(plan_view, view3d, map_view, active_tab=0), series, row_shares=[4, 3]),
+        rrb.Vertical(rrb.Tabs(tree_graph, lanes_view, guide, active_tab=0), ran,
+                     rrb.Tabs(story, decisions, everything, active_tab=0), row_shares=[5, 2, 4]),
         column_shares=[11, 9])
     return rrb.Blueprint(layout, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-                         rrb.TimePanel(state="collapsed", timeline=TIMELINE))
+                         rrb.TimePanel(state="collapsed", timeline=TIMELINE, playback_speed=playback_speed))
 
 
 # ----------------------------------------------------------------------------------------------
 class _Node:
-    __slots__ = ("node", "path", "entity", "depth", "parent", "label")
+    __slots__ = ("depth", "entity", "label", "node", "parent", "path")
 
-    def __init__(self, node: py_trees.behaviour.Behaviour, path: str, depth: int, parent: str | None) -> None:
+    def __init__(self, node: py_trees.behaviour.Behaviour, index: int, path: str, depth: int,
+                 parent: str | None) -> None:
         self.node = node
         self.path = path
-        self.entity = "tree/status/" + path
+        # flat and numbered in tree order, so the lanes sort parents before children, top to bottom
+        self.entity = f"tree/status/{index:02d}_{slug(short_name(node))}"
         self.depth = depth
         self.parent = parent
         kind = ("-> " if isinstance(node, py_trees.composites.Sequence) else
@@ -198,6 +288,7 @@ class RerunRecorder:
     def __init__(self, rrd: str | None = None, spawn: bool = False, connect: str | None = None,
                  serve: bool = False, app_id: str = "nestsearch", *, flush_every: int = 600,
                  bins_every_s: float = 30.0, map_trail_every_s: float = 60.0,
+                 truth_every_s: float = 600.0, feedback_every_s: float = 5.0,
                  web_port: int | None = None, grpc_port: int | None = None) -> None:
         if not (rrd or spawn or connect or serve):
             raise ValueError("RerunRecorder needs a sink: rrd, spawn, connect or serve")
@@ -216,6 +307,8 @@ class RerunRecorder:
         self.flush_every = flush_every
         self.bins_every_s = bins_every_s
         self.map_trail_every_s = map_trail_every_s
+        self.truth_every_s = truth_every_s
+        self.feedback_every_s = feedback_every_s
         self.web_port, self.grpc_port = web_port, grpc_port
         self.rec = rr.RecordingStream(app_id)
         self.rec.set_log_time_enabled(False)
@@ -235,7 +328,7 @@ class RerunRecorder:
             port = 9876 if _port_free(9876) else _free_port()
             try:
                 self.rec.spawn(port=port, connect=False, default_blueprint=bp)
-            except Exception as e:  # no viewer binary / display: say so, keep flying
+            except Exception as e:  # noqa: BLE001  (no viewer binary or display: say so, keep flying)
                 print(f"nestsearch: cannot spawn the rerun viewer: {e}", file=sys.stderr)
             sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy"))
         if self.connect:
@@ -304,6 +397,13 @@ class RerunRecorder:
         lat, lon = self.frame.to_geodetic(xy[:, 0], xy[:, 1])
         return np.column_stack([np.asarray(lat, float), np.asarray(lon, float)])
 
+    @staticmethod
+    def _search(run: Any) -> Any:
+        """The search state the recorder reads (today the planner). Everything it reads of it:
+        ``decisions``, ``stack``, ``completed``, ``outcome``, ``bins``, ``samples_binned``,
+        ``detections`` and ``candidates(n)``; see docs/recording.md for the plan attributes."""
+        return run.planner
+
     # -- Recorder protocol ----------------------------------------------------------------------
     def on_start(self, run: Any) -> None:
         m = run.mission
@@ -316,21 +416,36 @@ class RerunRecorder:
                           (m.start[0] + 750, m.start[1] + 750), (m.start[0] - 750, m.start[1] + 750)], float)
         self.bbox = (verts[:, 0].min(), verts[:, 1].min(), verts[:, 0].max(), verts[:, 1].max())
         extent = max(self.bbox[2] - self.bbox[0], self.bbox[3] - self.bbox[1], 1.0)
+        self.extent = extent
         max_depth = max(self.params.profile_max_depth, m.safety.max_depth or 0.0, 1.0)
+        self.max_depth = max_depth
         self.vex = float(max(1, round(0.1 * extent / max_depth)))
+        # one plane below everything flown carries the search state (bins, maxima, candidates,
+        # source mark), so things at one place sit at one height whatever the survey depth
+        self.z_map = self.z(max_depth) - 0.5 * self.vex
         self.sim = m.sensor == "model" or m.vent_xy is not None
         self.source = m.true_source() if self.sim else None
         self.plume = None
         if m.sensor == "model":
             try:
                 self.plume = m.plume()
-            except Exception:
+            except Exception:  # noqa: BLE001  (a recording never stops a flight: no field, no truth drawn)
                 self.plume = None
+        self.horizon_s = float(m.safety.timeout_s or 3 * 3600.0)
         self.vmax = self._plume_vmax()
         cx, cy = (self.bbox[0] + self.bbox[2]) / 2, (self.bbox[1] + self.bbox[3]) / 2
-        eye = ((cx, self.bbox[1] - 0.12 * extent, 0.8 * extent), (cx, cy + 0.08 * extent, -3.0 * self.vex))
-        top = ((cx, cy, 1.9 * extent), (cx, cy, -3.0 * self.vex))
-        self._open_sinks(blueprint(self.vex, eye, top))
+        # 3D: from the south, high enough to see the whole region, the legend and the callouts
+        eye = ((cx + 0.08 * extent, self.bbox[1] - 0.45 * extent, 0.6 * extent), (cx + 0.08 * extent, cy, self.z_map))
+        # plan view: straight down, at the height that frames the region (and the callout column)
+        top = ((cx + 0.06 * extent, cy, self.z_map + 1.25 * extent), (cx + 0.06 * extent, cy, self.z_map))
+        # playback: the whole mission (expected duration: the timeout) in about a minute
+        self.playback_speed = float(max(1.0, round(self.horizon_s / 60.0 / 10.0) * 10.0))
+        self._eyes = (eye, top)
+        self.depth_range: tuple[float, float] | None = None
+        cap = getattr(getattr(run.vehicle, "params", None), "battery_capacity_wh", None)
+        self.battery_range: tuple[float, float] | None = None  # fixed ranges drew fewer ticks
+        self.capacity_wh = float(cap) if isinstance(cap, (int, float)) and cap > 0 else None
+        self._open_sinks(self._blueprint())
 
         # state
         self._cols: dict[str, list] = {k: [] for k in (
@@ -342,10 +457,14 @@ class RerunRecorder:
         self._n_decisions = 0
         self._n_events = 0
         self._tree_sig: tuple | None = None
+        self._tree_logged_t = -math.inf
         self._branch: str | None = None
         self._plan_name: str | None = None
         self._plans: dict[int, tuple[str, Any]] = {}
         self._plan_sig: dict[int, tuple] = {}
+        self._plan_flown: dict[int, list[tuple[float, float]]] = {}
+        self._was_top: set[int] = set()
+        self._sec_logged: dict[int, tuple[int, int]] = {}
         self._completed = 0
         self._bins_t = -math.inf
         self._bins_n = -1
@@ -354,30 +473,50 @@ class RerunRecorder:
         self._map_pt_t = 0.0
         self._map_trail: list[tuple[float, float]] = [tuple(m.start)]
         self._gps_fixes: list[tuple[float, float]] = []
-        self._slice_logged = False
-        self._detections_logged = 0
+        self._truth_t = -math.inf
+        self._truth_depth: float | None = None
+        self._lane_values: dict[str, list[str]] = {"tree/active_branch": [], "search/active_plan": []}
+        self._node_states: list[set[str]] = []
+        self._callouts: dict[str, tuple[tuple[float, float], str, tuple[int, int, int, int]]] = {}
+        self._story: list[str] = []
+        self._max_reading = -math.inf
+        self._callouts_live = False
+        self._abandoned = False
+        self._top_id: int | None = None
         self.counts = {}
 
         self._time(0.0, 0)
         self._log_static(run, verts)
+        self._log_callouts()
         self._log_tree_structure(run.root)
+        self._tree(run, 0.0, 0)  # the labelled tree from t = 0, before any status changes
         self._log_plans(run, 0.0, 0)
+        self._story_log(0.0, 0)
+
+    def _blueprint(self, lanes: list[str] | None = None, hidden: int = 0) -> rrb.Blueprint:
+        return blueprint(self.vex, self._eyes[0], self._eyes[1], depth_range=self.depth_range,
+                         lanes=lanes, lanes_hidden=hidden, playback_speed=self.playback_speed,
+                         battery_range=self.battery_range)
 
     def _plume_vmax(self) -> float:
-        fallback = 10.0 * self.params.plume_t if self.params.plume_t > 0 else 1.0
+        """Top of the colour scale: the field's maximum over the region, the profile depths and the
+        mission's time span, rounded up; 10 x plume_t without a model."""
+        fallback = nice_ceiling(10.0 * self.params.plume_t if self.params.plume_t > 0 else 1.0)
         if self.plume is None:
             return fallback
         try:
             xs = np.linspace(self.bbox[0], self.bbox[2], 41)
             ys = np.linspace(self.bbox[1], self.bbox[3], 41)
             X, Y = np.meshgrid(xs, ys)
+            px, py = X.ravel(), Y.ravel()
             best = 0.0
-            for d in np.linspace(self.params.profile_min_depth, self.params.profile_max_depth, 8):
-                v = np.asarray(self.plume.sample(0.0, X.ravel(), Y.ravel(), np.full(X.size, d)), float)
-                if np.isfinite(v).any():
-                    best = max(best, float(np.nanmax(v)))
-            return best if best > 0 else fallback
-        except Exception:
+            for t in np.linspace(0.0, self.horizon_s, 7):
+                for d in np.linspace(self.params.profile_min_depth, self.params.profile_max_depth, 8):
+                    v = np.asarray(self.plume.sample(float(t), px, py, np.full(px.size, d)), float)
+                    if np.isfinite(v).any():
+                        best = max(best, float(np.nanmax(v)))
+            return nice_ceiling(best) if best > 0 else fallback
+        except Exception:  # noqa: BLE001  (a field that cannot be sampled: the fallback scale)
             return fallback
 
     def _log_static(self, run: Any, verts: np.ndarray) -> None:
@@ -385,33 +524,32 @@ class RerunRecorder:
         self._log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         ring = np.vstack([verts, verts[:1]])
         self._log("world/region", rr.LineStrips3D([np.column_stack([ring, np.zeros(len(ring))])],
-                                                  colors=[(200, 200, 200, 255)], radii=[rr.Radius.ui_points(1.0)],
-                                                  labels=["operating region"]), static=True)
-        self._log("map/region", rr.GeoLineStrings(lat_lon=[self._geo(ring)], colors=[(200, 200, 200, 255)],
+                                                  colors=[(200, 200, 200, 255)], radii=[rr.Radius.ui_points(1.0)]),
+                  static=True)
+        self._log("map/region", rr.GeoLineStrings(lat_lon=[self._geo(ring)], colors=[MAP_COLOURS["region"]],
                                                   radii=[rr.Radius.ui_points(2.0)]), static=True)
-        pts = [(m.start, "start", (255, 255, 255, 255)), (m.recovery, "recovery", (180, 180, 255, 255))]
+        same = math.hypot(m.start[0] - m.recovery[0], m.start[1] - m.recovery[1]) < 0.04 * self.extent
+        pts = [(m.start, "start/recovery" if same else "start", (255, 255, 255, 255))]
+        if not same:
+            pts.append((m.recovery, "recovery", (180, 180, 255, 255)))
         for xy, name, col in pts:
-            self._log(f"world/{name}", rr.Points3D([[xy[0], xy[1], 0.0]], colors=[col], radii=[rr.Radius.ui_points(5.0)],
-                                                 labels=[name]), static=True)
-            self._log(f"map/{name}", rr.GeoPoints(lat_lon=self._geo([xy]), colors=[col],
-                                                 radii=[rr.Radius.ui_points(6.0)]), static=True)
+            ent = name.split("/")[0]
+            self._log(f"world/{ent}", rr.Points3D([[xy[0], xy[1], 0.0]], colors=[col], radii=[rr.Radius.ui_points(5.0)]),
+                      static=True)
+            self._callout(ent, xy, name, col)
+            self._log(f"map/{ent}", rr.GeoPoints(lat_lon=self._geo([xy]), colors=[MAP_COLOURS[ent]],
+                                                radii=[rr.Radius.ui_points(6.0)]), static=True)
         if self.source is not None:
             sx, sy = self.source
-            depth = self._source_depth()
-            self._log("world/source", rr.Points3D([[sx, sy, self.z(depth)]], colors=[(255, 0, 200, 255)],
-                                                  radii=[rr.Radius.ui_points(7.0)], labels=["true source (simulation)"]), static=True)
-            self._log("world/source/column", rr.LineStrips3D([[[sx, sy, 0.0], [sx, sy, self.z(depth)]]],
-                                                             colors=[(255, 0, 200, 255)], radii=[rr.Radius.ui_points(1.0)]), static=True)
-            self._log("map/source", rr.GeoPoints(lat_lon=self._geo([self.source]), colors=[(255, 0, 200, 255)],
+            self._log("world/source", rr.Points3D([[sx, sy, self.z_map + 0.3 * self.vex]], colors=[(255, 0, 200, 255)],
+                                                  radii=[rr.Radius.ui_points(7.0)]), static=True)
+            self._log("world/source/column", rr.LineStrips3D([[[sx, sy, 0.0], [sx, sy, self.z_map]]],
+                                                             colors=[(255, 0, 200, 255)], radii=[rr.Radius.ui_points(1.0)]),
+                      static=True)
+            self._callout("source", (sx, sy), "true source (sim)", (255, 0, 200, 255))
+            self._log("map/source", rr.GeoPoints(lat_lon=self._geo([self.source]), colors=[MAP_COLOURS["source"]],
                                                  radii=[rr.Radius.ui_points(8.0)]), static=True)
-        # the colour scale, drawn beside the region's south-west corner
-        x0, y0 = self.bbox[0] - 120.0, self.bbox[1]
-        vals = np.linspace(0, self.vmax, 6)
-        ys = y0 + np.linspace(0, 0.5 * (self.bbox[3] - self.bbox[1]), 6)
-        self._log("world/legend", rr.Points3D(np.column_stack([np.full(6, x0), ys, np.zeros(6)]),
-                                              colors=plume_colours(vals, self.vmax), radii=[rr.Radius.ui_points(7.0)],
-                                              labels=[f"{v:.0f}" for v in vals[:-1]] + [f"{vals[-1]:.0f} plume strength"]),
-                  static=True)
+        self._log_legend()
         # vehicle styling (positions arrive in columns)
         self._log("world/vehicle", rr.Points3D.from_fields(radii=[rr.Radius.ui_points(7.0)], colors=[(255, 255, 255, 255)],
                                                            labels=["AUV"]), static=True)
@@ -421,61 +559,101 @@ class RerunRecorder:
         self._log("world/true_trail", rr.LineStrips3D.from_fields(colors=[(120, 120, 120, 160)], radii=[rr.Radius.ui_points(0.8)]),
                   static=True)
         self._log("world/samples", rr.Points3D.from_fields(radii=[rr.Radius.ui_points(2.5)]), static=True)
-        self._log("map/vehicle", rr.GeoPoints.from_fields(colors=[(255, 255, 255, 255)],
+        self._log("map/vehicle", rr.GeoPoints.from_fields(colors=[MAP_COLOURS["vehicle"]],
                                                           radii=[rr.Radius.ui_points(7.0)]), static=True)
+        minmax = rr.components.AggregationPolicy.MinMax
         styles = {
-            "timeseries/depth/actual": ("depth (m)", (80, 170, 255)),
-            "timeseries/depth/desired": ("desired depth (m)", (130, 130, 130)),
-            "timeseries/plume/reading": ("plume reading", (250, 205, 40)),
-            "timeseries/plume/plume_t": (f"plume_t = {self.params.plume_t:g}", (230, 40, 30)),
-            "timeseries/battery/remaining_wh": ("battery left (Wh)", (90, 200, 90)),
-            "timeseries/distance/to_source_m": ("true distance to source (m)", (255, 0, 200)),
-            "timeseries/distance/nav_error_m": ("navigation error (m)", (160, 160, 160)),
+            "timeseries/depth/measured": ("depth (m, negative down)", (80, 170, 255), minmax),
+            "timeseries/depth/desired": ("desired depth (m, negative down)", (120, 120, 120), minmax),
+            "timeseries/plume/reading": ("plume reading", (250, 205, 40), minmax),
+            "timeseries/plume/plume_t": (f"plume_t = {self.params.plume_t:g}", (230, 40, 30), None),
+            "timeseries/battery/remaining_wh": ("battery left (Wh)", (90, 200, 90), None),
+            "timeseries/battery/reserve_wh": ("battery reserve (Wh)", (230, 40, 30), None),
+            "timeseries/distance/to_source_m": ("true distance to source (m)", (255, 0, 200), minmax),
+            "timeseries/nav/error_m": ("navigation error (m)", (170, 170, 170), minmax),
         }
-        for path, (name, col) in styles.items():
-            self._log(path, rr.SeriesLines(names=[name], colors=[col], widths=[1.5]), static=True)
+        for path, (name, col, agg) in styles.items():
+            self._log(path, rr.SeriesLines(names=[name], colors=[col], widths=[1.5], aggregation_policy=agg),
+                      static=True)
         self._log("timeseries/plume/section_mean", rr.SeriesPoints(names=["section average (dynamic lawnmower)"],
-                                                                   colors=[(255, 150, 50)], marker_sizes=[4.0]),
+                                                                   colors=[(255, 150, 50)], marker_sizes=[3.0]),
                   static=True)
-        self._log("timeseries/distance/gps_jump_m", rr.SeriesPoints(names=["GPS fix: nav jump (m)"],
-                                                                    colors=[(255, 80, 255)], marker_sizes=[4.0]),
+        self._log("timeseries/nav/gps_jump_m", rr.SeriesPoints(names=["GPS fix: nav jump (m)"],
+                                                               colors=[(255, 80, 255)], marker_sizes=[4.0]),
                   static=True)
         self._log("guide", rr.TextDocument(self._guide(run), media_type=rr.MediaType.MARKDOWN), static=True)
 
-    def _source_depth(self) -> float:
-        blobs = getattr(self.plume, "blobs", None)
-        if blobs:
-            try:
-                return float(max(blobs, key=lambda b: b.peak).depth)
-            except Exception:
-                pass
-        return 0.0
+    def _log_legend(self, seen: float | None = None) -> None:
+        """The colour scale, a column of labelled dots west of the region (from the field's range;
+        at the end also the highest reading)."""
+        x0, y0 = self.bbox[0] - 0.05 * self.extent, self.bbox[1]
+        vals = np.linspace(0, self.vmax, 6)
+        ys = y0 + np.linspace(0, 0.45 * (self.bbox[3] - self.bbox[1]), 6)
+        labels = [f"{v:.0f}" for v in vals[:-1]] + [f"{vals[-1]:.0f} plume"]
+        if seen is not None and math.isfinite(seen):
+            labels[-1] += f" (max read {seen:.0f})"
+        self._log("world/legend", rr.Points3D(np.column_stack([np.full(6, x0), ys, np.full(6, self.z_map)]),
+                                              colors=plume_colours(vals, self.vmax), radii=[rr.Radius.ui_points(6.0)],
+                                              labels=labels))
+
+    def _callout(self, key: str, xy: tuple[float, float], text: str, colour: tuple[int, int, int, int]) -> None:
+        """Set one callout (a label in the column east of the region, with a leader line to ``xy``)."""
+        self._callouts[key] = ((float(xy[0]), float(xy[1])), text, colour)
+        if getattr(self, "_callouts_live", False):
+            self._log_callouts()
+
+    def _log_callouts(self) -> None:
+        self._callouts_live = True
+        items = sorted(self._callouts.values(), key=lambda c: c[0][1])
+        if not items:
+            return
+        # rerun centres a label on its point: put each point half its label's width (about
+        # 0.0093 x extent per character in the plan view) east of the column's left edge
+        xl = self.bbox[2] + 0.03 * self.extent
+        gap = 0.06 * self.extent
+        ys = spread_labels([(xl, xy[1]) for xy, _, _ in items], gap)
+        anchors = [(xl + 0.0093 * self.extent * len(t), y) for (_, y), (_, t, _) in zip(ys, items)]
+        z = self.z_map + 0.5 * self.vex
+        self._log("world/callouts", rr.Points3D([[a[0], a[1], z] for a in anchors],
+                                                colors=[c for _, _, c in items], radii=[rr.Radius.ui_points(2.0)],
+                                                labels=[t for _, t, _ in items], show_labels=True))
+        self._log("world/callouts/leaders", rr.LineStrips3D(
+            [[[xy[0], xy[1], z], [a[0], a[1], z]] for (xy, _, _), a in zip(items, anchors)],
+            colors=[c[:3] + (110,) for _, _, c in items], radii=[rr.Radius.ui_points(0.7)]))
 
     def _guide(self, run: Any) -> str:
         p = self.params
         return f"""# {run.mission.name}: how to read this recording
 
-**Scrub the time bar at the bottom** (timeline `sim_time`, the vehicle's clock). Every view follows it.
+**Play** (space) runs the mission in about a minute (x{self.playback_speed:g}); drag the time bar to
+scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cursor.
 
-* **Search area 3D** (tab: *Map*): the vehicle (white, with heading arrow), the path flown (white line),
-  every plume reading as a dot coloured by strength (blue 0 -> red {self.vmax:.0f}; scale at the
-  south-west corner), the operating region (grey), the true source (magenta, simulation only).
-  Depth is exaggerated x{self.vex:g}. Survey bins sit at survey depth, coloured by their mean reading:
-  `bins/level0` ({p.spacing0:g} m), `level1` ({p.spacing0 / 3:g} m), ... Green box: the maximum
-  chosen for refinement; yellow dots: the local maxima found. Planned paths: spiral (light blue),
-  dynamic lawnmowers (orange, with their sections labelled by average -- green when >= plume_t
-  {p.plume_t:g}, as in the paper's Fig. 4 -- and the quadrant edges in white), nested lawnmowers
-  (dark red, with their 9 x 9 bin block, Fig. 5). Magenta lines at the surface: GPS fixes and the
-  navigation jump each caused. Toggle any of these with the eye icons (expand the left panel).
-* **Behaviour tree**: every node, coloured by its status after this tick: orange RUNNING, green
-  SUCCESS, red FAILURE, grey idle (not ticked). Guards are checked top first; the first guard whose
-  condition holds preempts the search. Tab *Tree nodes* shows each node's status as a lane over time.
+* **Plan view** (tabs: *3D*, *Map*): from above, north up, like the paper's Figs. 9-10. The
+  vehicle (white, with heading arrow), the path flown (white line), every plume reading as a dot
+  coloured by strength (blue 0 -> red {self.vmax:.0f}; scale west of the region), the operating
+  region (grey). Survey bins lie on one plane below the deepest profile, coloured by their mean:
+  `bins/level0` ({p.spacing0:g} m), `level1` ({p.spacing0 / 3:.3g} m), ... Green wire square: the
+  maximum chosen for refinement; yellow dots: the local maxima found. Plans: **bright** while
+  flown, **faint** while pending, **muted** once done (drawn as flown); plans never flown vanish
+  when the search ends. Spiral light blue; dynamic lawnmowers orange, with their sections
+  labelled by average (green when >= plume_t {p.plume_t:g}, the paper's Fig. 4) and the quadrant
+  edges; nested lawnmowers red with their 9 x 9 block (Fig. 5). The labels east of the region
+  point (thin lines) at the true source (magenta, simulation only), the best candidate, the bin
+  chosen, the detection and the start. Magenta at the surface: GPS fixes and the navigation jump
+  each caused. The true plume field (`plume_truth`, every 10 min) is hidden: expand the left
+  panel and click its eye to see it at the cursor's time.
+* **Tree**: every node, coloured by its status after this tick: orange RUNNING, green SUCCESS,
+  red FAILURE, grey idle (not ticked), with the node's feedback message. Guards are checked top
+  first; the first guard whose condition holds preempts the search. *Node lanes*: each node's
+  status over time, in tree order (nodes that never changed are left out).
 * **What ran when**: the branch of the tree that ran (e.g. `GpsFix / SurfaceForFix`) and the search
-  plan on top of the stack, as coloured lanes over the whole mission.
-* **Decision log**: every decision with its reason (planner) and every safety event. Click a row
-  to move the time cursor there.
-* **Time series**: depth (actual and desired), plume reading with plume_t and the section averages,
-  battery, and the true distance to the source with the navigation error (simulation only).
+  plan being flown, one fixed colour per kind.
+* **Story**: the decisions up to the cursor, with their reasons, wrapped. **Decisions**: the same
+  as a log with the guards and the link (click a row to jump there); **All + GPS** adds every
+  GPS surfacing and fix.
+* **Time series**: depth (drawn negative, surface at the top), plume reading with plume_t and
+  every section average, battery with the reserve, the true distance to the source, and the
+  navigation error with the jump at each GPS fix (simulation only). Peaks are kept (min/max).
 """
 
     def _log_tree_structure(self, root: py_trees.behaviour.Behaviour) -> None:
@@ -490,18 +668,16 @@ class RerunRecorder:
                 path = f"{path}_{used[path]}"
             else:
                 used[path] = 0
-            me = _Node(n, path, depth, parent.path if parent else None)
+            me = _Node(n, len(nodes), path, depth, parent.path if parent else None)
             nodes.append(me)
             for c in n.children:
                 walk(c, me, depth + 1)
 
         walk(root, None, 0)
         self._nodes = nodes
+        self._node_states = [set() for _ in nodes]
         self._node_ids = [n.path for n in nodes]
-        self._node_labels = [n.label for n in nodes]
         self._node_pos = self._tree_layout(nodes)
-        edges = [(n.parent, n.path) for n in nodes if n.parent is not None]
-        self._log("tree/graph", rr.GraphEdges(edges, graph_type=rr.GraphType.Directed), static=True)
         values = ["RUNNING", "SUCCESS", "FAILURE", "idle"]
         colours = [STATUS_COLOURS[S.RUNNING], STATUS_COLOURS[S.SUCCESS], STATUS_COLOURS[S.FAILURE],
                    STATUS_COLOURS[S.INVALID]]
@@ -509,10 +685,11 @@ class RerunRecorder:
             self._log(n.entity, rr.StateConfiguration(values=values, colors=colours), static=True)
 
     @staticmethod
-    def _tree_layout(nodes: list[_Node], indent: float = 28.0, dy: float = 26.0,
-                     col_w: float = 330.0) -> list[tuple[float, float]]:
-        """Indented rows (like ``nestsearch tree show``), in two columns when the tree is long; a
-        column breaks only between subtrees near the top, so each guard stays in one piece."""
+    def _tree_layout(nodes: list[_Node], indent: float = 22.0, dy: float = 26.0,
+                     col_w: float = 400.0) -> list[tuple[float, float]]:
+        """Indented rows (like ``nestsearch tree show``; the indent shows the structure, so no
+        edges cross the labels), in two columns when the tree is long; a column breaks only between
+        subtrees near the top, so each guard stays in one piece."""
         ncol = 2 if len(nodes) > 16 else 1
         target = math.ceil(len(nodes) / ncol)
         pos, col, row = [], 0, 0
@@ -552,15 +729,17 @@ class RerunRecorder:
             self._gps_fix(t, tick, (c["x"][-2], c["y"][-2]), (x, y))
         self._prev_fix = state.gps_fix
 
-        planner, status = run.planner, run.status
-        if len(planner.decisions) > self._n_decisions:
+        search, status = self._search(run), run.status
+        if len(search.decisions) > self._n_decisions:
             self._new_decisions(run, tick)
         if len(status.events) > self._n_events:
             self._new_events(run, tick)
         self._tree(run, t, tick)
-        self._log_plans(run, t, tick)
-        if (t - self._bins_t >= self.bins_every_s and planner.samples_binned != self._bins_n):
+        self._log_plans(run, t, tick, (x, y))
+        if (t - self._bins_t >= self.bins_every_s and search.samples_binned != self._bins_n):
             self._log_bins(run, t, tick)
+        if self.plume is not None and t - self._truth_t >= self.truth_every_s:
+            self._plume_truth(t, tick)
         if len(c["t"]) >= self.flush_every:
             self._flush()
 
@@ -571,32 +750,30 @@ class RerunRecorder:
                                                  radii=[rr.Radius.ui_points(4.0)]))
         self._log("world/gps/jumps", rr.LineStrips3D([[[before[0], before[1], 0.0], [after[0], after[1], 0.0]]],
                                                      colors=[(255, 80, 255, 255)], radii=[rr.Radius.ui_points(1.5)]))
-        self._log("timeseries/distance/gps_jump_m", rr.Scalars(jump))
+        self._log("timeseries/nav/gps_jump_m", rr.Scalars(jump))
         self._gps_fixes.append(after)
-        self._log("map/gps_fixes", rr.GeoPoints(lat_lon=self._geo(self._gps_fixes), colors=[(255, 80, 255, 255)],
+        self._log("map/gps_fixes", rr.GeoPoints(lat_lon=self._geo(self._gps_fixes), colors=[MAP_COLOURS["gps"]],
                                                 radii=[rr.Radius.ui_points(4.0)]))
 
     # decisions ------------------------------------------------------------------------------
     def _new_decisions(self, run: Any, tick: int) -> None:
-        planner = run.planner
-        new = planner.decisions[self._n_decisions:]
-        self._n_decisions = len(planner.decisions)
+        search = self._search(run)
+        new = search.decisions[self._n_decisions:]
+        self._n_decisions = len(search.decisions)
         for dec in new:
             self._time(dec.t, tick)
             level = "WARN" if dec.kind in ("exhausted", "detection_ignored") else "INFO"
             self._log("decisions/search", rr.TextLog(f"[{dec.kind}] {dec.text}", level=level))
+            self._story.append(f"**{dec.t:.0f} s** · search · `{dec.kind}` {dec.text}")
             if dec.kind == "detection":
                 self._detection(run, dec)
             elif dec.kind == "refine":
                 self._maxima(run, dec)
-            elif dec.kind == "line_end":
-                sec = dec.data.get("sections") or []
-                if sec:
-                    self._log("timeseries/plume/section_mean", rr.Scalars(float(sec[-1])))
             elif dec.kind in ("localized", "exhausted"):
                 self._candidates(run)
             if dec.kind in ("refine", "survey_end", "localized", "line_end"):
                 self._log_bins(run, dec.t, tick)
+            self._story_log(dec.t, tick)
 
     def _new_events(self, run: Any, tick: int) -> None:
         events = run.status.events
@@ -604,90 +781,128 @@ class RerunRecorder:
         self._n_events = len(events)
         for ev in new:
             self._time(ev.t, tick)
-            self._log("decisions/safety", rr.TextLog(f"[{ev.kind}] {ev.detail}",
-                                                     level=SAFETY_LEVELS.get(ev.kind, "WARN")))
+            where, level = EVENT_ROUTE.get(ev.kind, ("safety", "WARN"))
+            self._log(f"decisions/{where}", rr.TextLog(f"[{ev.kind}] {ev.detail}", level=level))
+            if where != "gps" or level != "DEBUG":
+                self._story.append(f"**{ev.t:.0f} s** · {where} · `{ev.kind}` {ev.detail}")
+                self._story_log(ev.t, tick)
+
+    def _story_log(self, t: float, tick: int, outcome: str | None = None) -> None:
+        """The decisions so far as markdown, newest first (what the *Story* tab shows at the cursor)."""
+        self._time(t, tick)
+        head = f"**Outcome: {outcome}**\n\n" if outcome else ""
+        body = "\n".join(f"* {s}" for s in reversed(self._story)) or "_no decision yet_"
+        gps = sum(1 for k in self.counts if k == "decisions/gps")
+        tail = ("\n\n_GPS surfacings and fixes: tab All + GPS._" if gps or self._gps_fixes else "")
+        self._log("story", rr.TextDocument(head + body + tail, media_type=rr.MediaType.MARKDOWN))
 
     def _detection(self, run: Any, dec: Any) -> None:
-        planner = run.planner
-        det = planner.detections[-1] if planner.detections else None
+        search = self._search(run)
+        det = search.detections[-1] if search.detections else None
         if det is None:
             return
         self._log("world/detections", rr.Points3D(
-            [[det["x"], det["y"], self.z(det["depth"])]], colors=[(255, 255, 0, 255)], radii=[rr.Radius.ui_points(6.0)],
-            labels=["plume detected"]))
-        if self.plume is not None and not self._slice_logged:
-            self._plume_slice(dec.t, det["survey_depth"])
+            [[det["x"], det["y"], self.z(det["depth"])]], colors=[(255, 255, 0, 255)], radii=[rr.Radius.ui_points(6.0)]))
+        self._callout("detection", (det["x"], det["y"]), f"detected {dec.t:.0f} s", (255, 255, 0, 255))
+        self._truth_depth = float(det.get("survey_depth", det["depth"]))
+        if self.plume is not None:
+            self._plume_truth(dec.t, None)
 
-    def _plume_slice(self, t: float, depth: float) -> None:
+    def _plume_truth(self, t: float, tick: int | None) -> None:
+        """The true field at survey depth (or mid-column before it is fixed) at time ``t``, on the
+        map plane: truth at the cursor's time, to within ``truth_every_s``."""
+        self._truth_t = t
+        depth = self._truth_depth if self._truth_depth is not None else \
+            0.5 * (self.params.profile_min_depth + self.params.profile_max_depth)
         n = 61
         xs = np.linspace(self.bbox[0], self.bbox[2], n)
         ys = np.linspace(self.bbox[1], self.bbox[3], n)
         X, Y = np.meshgrid(xs, ys)
         try:
             v = np.asarray(self.plume.sample(t, X.ravel(), Y.ravel(), np.full(X.size, depth)), float)
-        except Exception:
+        except Exception:  # noqa: BLE001  (a field that cannot be sampled here: no truth drawn)
             return
-        self._slice_logged = True
         keep = np.isfinite(v) & (v >= 0.03 * self.vmax)
-        if not keep.any():
-            return
-        z = self.z(depth) - 3.0 * self.vex
+        if tick is not None:
+            self._time(t, tick)
         step = (self.bbox[2] - self.bbox[0]) / (n - 1)
-        self._log("world/plume_slice", rr.Points3D(
-            np.column_stack([X.ravel()[keep], Y.ravel()[keep], np.full(int(keep.sum()), z)]),
+        self._log("world/plume_truth", rr.Points3D(
+            np.column_stack([X.ravel()[keep], Y.ravel()[keep], np.full(int(keep.sum()), self.z_map - 0.2 * self.vex)]),
             colors=plume_colours(v[keep], self.vmax), radii=[step * 0.42]))
 
     def _maxima(self, run: Any, dec: Any) -> None:
-        bins = run.planner.bins
+        bins = self._search(run).bins
         key = tuple(dec.data.get("key") or ())
         level = key[0] if key else 0
         found = bins.local_maxima(level, self.params.require_closed_contour)
-        z = self.z(run.planner.survey_depth or 0.0) - 1.0 * self.vex
+        z = self.z_map + 0.2 * self.vex
         if found:
             cen = np.array([bins.centre(k) for k in found])
             self._log("world/bins/maxima", rr.Points3D(
                 np.column_stack([cen, np.full(len(found), z)]), colors=[(255, 230, 0, 255)], radii=[rr.Radius.ui_points(5.0)],
-                labels=[f"max {bins.stats[k].max:.1f}" for k in found], show_labels=False))
+                labels=[f"max {bins.stats[k].max:.1f}" for k in found], show_labels=True))
         if key:
             s = bins.spacing(level)
             cx, cy = bins.centre(key)
+            text = f"chosen: {bin_label(key, s)}, max {bins.stats[key].max:.2f}"
+            short = f"chosen L{key[0]} ({key[1]}, {key[2]}) max {bins.stats[key].max:.1f}"
             self._log("world/bins/chosen", rr.Boxes3D(
-                centers=[[cx, cy, z]], half_sizes=[[s / 2, s / 2, 0.5]], colors=[(0, 255, 90, 255)], radii=[rr.Radius.ui_points(2.5)],
-                fill_mode=rr.components.FillMode.MajorWireframe,
-                labels=[f"chosen: bin {key[1:]} level {level}, max {bins.stats[key].max:.1f}"]))
+                centers=[[cx, cy, z]], half_sizes=[[s / 2, s / 2, 0.1 * self.vex]], colors=[(0, 255, 90, 255)],
+                radii=[rr.Radius.ui_points(2.5)], fill_mode=rr.components.FillMode.MajorWireframe,
+                labels=[text], show_labels=False))
+            self._callout("chosen", (cx, cy), short, (0, 255, 90, 255))
 
     def _candidates(self, run: Any) -> None:
-        cands = run.planner.candidates(5)
+        cands = self._search(run).candidates(5)
         if not cands:
             return
-        z = self.z(run.planner.survey_depth or 0.0) + 0.5 * self.vex
+        z = self.z_map + 0.4 * self.vex
         xy = np.array([[c["x"], c["y"]] for c in cands])
-        labels = [f"best candidate (mean {c['mean']:.1f})" if i == 0 else f"#{i + 1}" for i, c in enumerate(cands)]
+        labels = [f"#{i + 1}: value {c['value']:.2f}" for i, c in enumerate(cands)]
         self._log("world/candidates", rr.Points3D(np.column_stack([xy, np.full(len(xy), z)]),
                                                   colors=[(255, 255, 255, 255)] + [(200, 200, 200, 255)] * (len(xy) - 1),
                                                   radii=[rr.Radius.ui_points(7.0)] + [rr.Radius.ui_points(4.0)] * (len(xy) - 1),
-                                                  labels=labels[:1] + [''] * (len(xy) - 1)))
-        self._log("map/candidates", rr.GeoPoints(lat_lon=self._geo(xy), colors=[(255, 255, 255, 255)],
-                                                 radii=[rr.Radius.ui_points(5.0)]))
+                                                  labels=labels, show_labels=False))
+        best = cands[0]
+        self._callout("candidate", (best["x"], best["y"]), f"best: value {best['value']:.2f}",
+                      (255, 255, 255, 255))
+        self._log("map/candidates", rr.GeoPoints(lat_lon=self._geo(xy), colors=[MAP_COLOURS["candidates"]],
+                                                 radii=[rr.Radius.ui_points(6.0)] + [rr.Radius.ui_points(4.0)] * (len(xy) - 1)))
 
     # tree -----------------------------------------------------------------------------------
     def _tree(self, run: Any, t: float, tick: int) -> None:
-        sig = tuple(n.node.status for n in self._nodes)
-        if sig == self._tree_sig:
-            return
+        statuses = tuple(n.node.status for n in self._nodes)
+        feedback = tuple(str(getattr(n.node, "feedback_message", "") or "") for n in self._nodes)
         prev = self._tree_sig
-        self._tree_sig = sig
+        # when only a feedback message changed: at most every feedback_every_s of simulation time
+        if prev is not None and statuses == prev[0] and (
+                feedback == prev[1] or t - self._tree_logged_t < self.feedback_every_s):
+            return
+        self._tree_sig = (statuses, feedback)
+        self._tree_logged_t = t
         self._time(t, tick)
-        self._log("tree/graph", rr.GraphNodes(self._node_ids, positions=self._node_pos, labels=self._node_labels,
-                                              colors=[STATUS_COLOURS[s] for s in sig], show_labels=True,
+        labels = [n.label + (f": {f[:60]}" if f else "") for n, f in zip(self._nodes, feedback)]
+        self._log("tree/graph", rr.GraphNodes(self._node_ids, positions=self._node_pos, labels=labels,
+                                              colors=[STATUS_COLOURS[s] for s in statuses], show_labels=True,
                                               radii=[7.0]))
         for i, n in enumerate(self._nodes):
-            if prev is None or prev[i] != sig[i]:
-                self._log(n.entity, rr.StateChange(state=STATUS_TEXT[sig[i]]))
+            if prev is None or prev[0][i] != statuses[i]:
+                if t > 0:  # the lane's states once the mission runs (all start idle at t = 0)
+                    self._node_states[i].add(STATUS_TEXT[statuses[i]])
+                self._log(n.entity, rr.StateChange(state=STATUS_TEXT[statuses[i]]))
         branch = self._active_branch(run.root)
         if branch != self._branch:
             self._branch = branch
-            self._log("tree/active_branch", rr.StateChange(state=branch))
+            self._lane("tree/active_branch", branch)
+
+    def _lane(self, entity: str, value: str) -> None:
+        """One "what ran when" change, its value's fixed colour declared first."""
+        values = self._lane_values[entity]
+        if value not in values:
+            values.append(value)
+            self._log(entity, rr.StateConfiguration(values=values, colors=[lane_colour(v) for v in values]),
+                      static=True)
+        self._log(entity, rr.StateChange(state=value))
 
     @staticmethod
     def _active_branch(root: py_trees.behaviour.Behaviour) -> str:
@@ -706,74 +921,160 @@ class RerunRecorder:
         return " / ".join(path[-2:]) if len(path) >= 2 else (path[0] if path else "none")
 
     # plans ----------------------------------------------------------------------------------
-    def _log_plans(self, run: Any, t: float, tick: int) -> None:
-        planner = run.planner
-        top = planner.stack[-1] if planner.stack else None
-        name = "search finished" if planner.outcome else (top.name if top is not None else "none")
-        if name != self._plan_name:
-            self._plan_name = name
-            self._time(t, tick)
-            self._log("search/active_plan", rr.StateChange(state=name))
-        for plan in planner.stack:
-            if id(plan) not in self._plans:
-                idx = len(self._plans)
-                self._plans[id(plan)] = (f"world/plans/{idx:02d}_{slug(self._short(plan))}", plan)
-                self._time(t, tick)
-                self._plan_static(plan)
-        if top is not None:
-            self._plan_progress(top, t, tick)
-        if len(planner.completed) > self._completed:
-            for plan in planner.completed[self._completed:]:
-                if id(plan) in self._plans:
-                    self._time(t, tick)
-                    self._plan_progress(plan, t, tick, force=True)
-                    self._plan_path(plan, done=True)
-            self._completed = len(planner.completed)
+    @staticmethod
+    def plan_title(plan: Any, bins: Any = None) -> str:
+        """How a person reads a plan's name: ``spiral``, ``DL(90,180)``, ``nested 16.7 m over bin L1
+        (16, 16), 50 m``."""
+        if plan.kind == "nested_lawnmower" and getattr(plan, "maximum", None) is not None:
+            key = tuple(plan.maximum)
+            parent = bins.spacing(key[0]) if bins is not None else plan.spacing * 3
+            return f"nested {plan.spacing:.3g} m over {bin_label(key, parent)}"
+        return str(plan.name)
 
     @staticmethod
     def _short(plan: Any) -> str:
-        if plan.kind == "nested_lawnmower":
-            return f"nested_{plan.spacing:.0f}m_bin_{'_'.join(str(v) for v in plan.maximum)}"
-        return plan.name
+        """The entity name of a plan: by kind and what it covers, not by push order."""
+        if plan.kind == "nested_lawnmower" and getattr(plan, "maximum", None) is not None:
+            return f"nested_{bin_slug(tuple(plan.maximum))}"
+        return slug(str(plan.name))
 
-    def _plan_static(self, plan: Any) -> None:
+    def _log_plans(self, run: Any, t: float, tick: int, at: tuple[float, float] | None = None) -> None:
+        search = self._search(run)
+        top = search.stack[-1] if search.stack else None
+        name = "search finished" if search.outcome else (
+            self.plan_title(top, search.bins) if top is not None else "none")
+        if name != self._plan_name:
+            self._plan_name = name
+            self._time(t, tick)
+            self._lane("search/active_plan", name)
+        for plan in search.stack:
+            if id(plan) not in self._plans:
+                self._plans[id(plan)] = (f"world/plans/{self._short(plan)}", plan)
+                self._plan_flown[id(plan)] = []
+                self._time(t, tick)
+                self._plan_static(plan, active=plan is top)
+        if top is not None and not search.outcome:
+            if id(top) != self._top_id:
+                self._time(t, tick)
+                prev = self._plans.get(self._top_id) if self._top_id is not None else None
+                if prev is not None and any(p is prev[1] for p in search.stack):
+                    self._plan_done(prev[1])  # interrupted by a plan pushed on top: muted as flown so far
+                self._top_id = id(top)
+                self._was_top.add(id(top))
+                self._plan_static(top, active=True)  # a pending or paused plan (re)starts: bright
+            flown = self._plan_flown[id(top)]
+            if at is not None and (not flown or math.hypot(at[0] - flown[-1][0], at[1] - flown[-1][1]) >= 10.0):
+                flown.append(at)
+            self._plan_progress(top, t, tick)
+        if len(search.completed) > self._completed:
+            for plan in search.completed[self._completed:]:
+                if id(plan) in self._plans:
+                    self._time(t, tick)
+                    self._plan_progress(plan, t, tick, force=True)
+                    self._plan_done(plan)
+            self._completed = len(search.completed)
+        if search.outcome and not getattr(self, "_abandoned", False):
+            self._abandoned = True
+            self._time(t, tick)
+            for pid, (base, plan) in self._plans.items():
+                if pid not in self._was_top:  # pushed, never flown: leave no trace of it
+                    self._log(base, rr.Clear(recursive=True))
+
+    def _plan_static(self, plan: Any, active: bool) -> None:
         base = self._plans[id(plan)][0]
-        self._plan_path(plan)
+        col = PLAN_COLOURS.get(plan.kind, (200, 200, 200, 255))
+        faint = col[:3] + (70,)
+        self._plan_path(plan, col if active else faint, 1.5 if active and plan.kind != "spiral" else 0.8)
+        z = self.z(getattr(plan, "depth", 0.0) or 0.0)
         if plan.kind == "dynamic_lawnmower":
-            L = max(self.bbox[2] - self.bbox[0], self.bbox[3] - self.bbox[1])
-            cx, cy = plan.corner
             strips = []
             for u in (plan.u_al, plan.u_ac):
-                ext = L
-                if plan.region is not None:
-                    try:
-                        ext = max(0.0, min(L, plan.region.exit_distance((cx, cy), u)))
-                    except Exception:
-                        pass
-                strips.append([[cx, cy, self.z(plan.depth)], [cx + u[0] * ext, cy + u[1] * ext, self.z(plan.depth)]])
-            self._log(f"{base}/boundary", rr.LineStrips3D(strips, colors=[(255, 255, 255, 255)], radii=[rr.Radius.ui_points(1.5)]))
+                cx, cy = plan.corner
+                end = self._clip((cx, cy), (cx + u[0] * self.extent, cy + u[1] * self.extent))
+                if end is not None:
+                    strips.append([[cx, cy, z], [end[1][0], end[1][1], z]])
+            if strips:
+                self._log(f"{base}/boundary", rr.LineStrips3D(
+                    strips, colors=[(255, 255, 255, 230) if active else (255, 255, 255, 50)],
+                    radii=[rr.Radius.ui_points(1.5 if active else 0.6)]))
         elif plan.kind == "nested_lawnmower":
             x0, y0 = plan.block_sw
             s = plan.block_side
-            z = self.z(plan.depth)
             sq = [[x0, y0, z], [x0 + s, y0, z], [x0 + s, y0 + s, z], [x0, y0 + s, z], [x0, y0, z]]
-            self._log(f"{base}/block", rr.LineStrips3D([sq], colors=[(200, 30, 30, 255)], radii=[rr.Radius.ui_points(1.5)]))
+            self._log(f"{base}/block", rr.LineStrips3D([sq], colors=[col if active else faint],
+                                                       radii=[rr.Radius.ui_points(1.5 if active else 0.6)]))
 
-    def _plan_path(self, plan: Any, done: bool = False) -> None:
-        base = self._plans[id(plan)][0]
-        pts = plan.planned_path()
-        if len(pts) < 2:
-            return
-        z = self.z(getattr(plan, "depth", 0.0) if plan.kind != "spiral" else 0.0)
-        col = PLAN_COLOURS.get(plan.kind, (200, 200, 200, 255))
-        if done:  # muted toward the 3D view's background
-            col = tuple(int(0.45 * a + 0.55 * b) for a, b in zip(col[:3], (18, 28, 48))) + (255,)
+    def _clip(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """The part of segment a-b inside the region's bounding box (Liang-Barsky), or None."""
+        (x0, y0), (x1, y1) = a, b
+        dx, dy = x1 - x0, y1 - y0
+        lo, hi = 0.0, 1.0
+        for p, q in ((-dx, x0 - self.bbox[0]), (dx, self.bbox[2] - x0), (-dy, y0 - self.bbox[1]), (dy, self.bbox[3] - y0)):
+            if p == 0:
+                if q < 0:
+                    return None
+                continue
+            r = q / p
+            if p < 0:
+                lo = max(lo, r)
+            else:
+                hi = min(hi, r)
+        if lo > hi:
+            return None
+        return (x0 + lo * dx, y0 + lo * dy), (x0 + hi * dx, y0 + hi * dy)
+
+    def _strips(self, pts: list[tuple[float, float]], z: float) -> list[np.ndarray]:
+        """A planned path as strips inside the region: cut at the region's edge and where a step is
+        much longer than the path's usual step (a clipped spiral's chords)."""
         xy = np.asarray(pts, float)
-        self._log(f"{base}/path", rr.LineStrips3D([np.column_stack([xy, np.full(len(xy), z)])], colors=[col],
-                                                  radii=[rr.Radius.ui_points(0.8 if done or plan.kind == "spiral" else 1.5)]))
-        if not done:
-            self._log("map/planned", rr.GeoLineStrings(lat_lon=[self._geo(xy)], colors=[col],
-                                                       radii=[rr.Radius.ui_points(2.0)]))
+        if len(xy) < 2:
+            return []
+        steps = np.hypot(*np.diff(xy, axis=0).T)
+        typical = float(np.median(steps)) if len(steps) else 0.0
+        out: list[list[tuple[float, float]]] = [[]]
+        for i in range(len(xy) - 1):
+            seg = self._clip(tuple(xy[i]), tuple(xy[i + 1]))
+            long_chord = len(steps) > 8 and steps[i] > 3.0 * typical
+            if seg is None or long_chord:
+                out.append([])
+                continue
+            a, b = seg
+            if out[-1] and math.hypot(out[-1][-1][0] - a[0], out[-1][-1][1] - a[1]) > 1e-6:
+                out.append([])
+            if not out[-1]:
+                out[-1].append(a)
+            out[-1].append(b)
+        return [np.column_stack([np.asarray(s), np.full(len(s), z)]) for s in out if len(s) >= 2]
+
+    def _plan_path(self, plan: Any, col: tuple[int, ...], width: float, pts: list | None = None) -> None:
+        base = self._plans[id(plan)][0]
+        z = self.z(getattr(plan, "depth", 0.0) if plan.kind != "spiral" else 0.0)
+        strips = self._strips(plan.planned_path() if pts is None else pts, z)
+        if not strips:
+            return
+        self._log(f"{base}/path", rr.LineStrips3D(strips, colors=[col], radii=[rr.Radius.ui_points(width)]))
+        if col[3] == 255 and pts is None:
+            self._log("map/planned", rr.GeoLineStrings(lat_lon=[self._geo(s[:, :2]) for s in strips],
+                                                       colors=[MAP_COLOURS["planned"]], radii=[rr.Radius.ui_points(2.0)]))
+
+    def _plan_done(self, plan: Any) -> None:
+        """A plan left the stack: draw what was flown of it, muted, and mute its boundary/block."""
+        base = self._plans[id(plan)][0]
+        col = PLAN_COLOURS.get(plan.kind, (200, 200, 200, 255))
+        muted = tuple(int(0.45 * a + 0.55 * b) for a, b in zip(col[:3], (18, 28, 48))) + (255,)
+        flown = self._plan_flown.get(id(plan)) or []
+        if id(plan) not in self._was_top:
+            self._log(base, rr.Clear(recursive=True))
+            return
+        if plan.kind == "spiral":
+            self._plan_path(plan, muted, 0.8, pts=flown)
+        else:
+            self._plan_path(plan, muted, 0.8)
+        if plan.kind == "dynamic_lawnmower":
+            self._log(f"{base}/boundary", rr.LineStrips3D.from_fields(colors=[(255, 255, 255, 60)],
+                                                                      radii=[rr.Radius.ui_points(0.6)]))
+        elif plan.kind == "nested_lawnmower":
+            self._log(f"{base}/block", rr.LineStrips3D.from_fields(colors=[muted], radii=[rr.Radius.ui_points(1.0)]))
 
     def _plan_progress(self, plan: Any, t: float, tick: int, force: bool = False) -> None:
         if plan.kind != "dynamic_lawnmower":
@@ -785,8 +1086,9 @@ class RerunRecorder:
         self._plan_sig[id(plan)] = sig
         self._time(t, tick)
         base = self._plans[id(plan)][0]
-        if old is None or old[0] != sig[0]:
-            self._plan_path(plan, done=plan.done)
+        self._section_means(plan, t)
+        if (old is None or old[0] != sig[0]) and not plan.done:
+            self._plan_path(plan, PLAN_COLOURS["dynamic_lawnmower"], 1.5)
         centres, labels, colours = [], [], []
         sp = plan.spacing
         lines = list(zip(plan.lines_flown, plan.section_means_history))
@@ -794,29 +1096,45 @@ class RerunRecorder:
             u = (plan.u_al[0] * plan.direction, plan.u_al[1] * plan.direction)
             end = (plan.origin[0] + u[0], plan.origin[1] + u[1])
             lines.append(((plan.origin, end), [s.mean for s in plan.sections[:-1] if s.count]))
+        z = self.z_map + 0.1 * self.vex
         for (a, b), means in lines:
             L = math.hypot(b[0] - a[0], b[1] - a[1])
             if L <= 0:
                 continue
             u = ((b[0] - a[0]) / L, (b[1] - a[1]) / L)
             for k, mean in enumerate(means):
-                centres.append([a[0] + u[0] * (k + 0.5) * sp, a[1] + u[1] * (k + 0.5) * sp,
-                                self.z(plan.depth) + 1.0 * self.vex])
+                centres.append([a[0] + u[0] * (k + 0.5) * sp, a[1] + u[1] * (k + 0.5) * sp, z])
                 labels.append(f"{mean:.1f}")
-                colours.append((60, 220, 90, 255) if mean >= plan.plume_t else (150, 150, 150, 255))
+                colours.append((30, 150, 60, 255) if mean >= plan.plume_t else (95, 95, 105, 255))
         if centres:
             self._log(f"{base}/sections", rr.Boxes3D(
                 centers=centres, half_sizes=[[sp / 2 * 0.97, sp / 2 * 0.97, 0.2]] * len(centres), colors=colours,
                 labels=labels, radii=[rr.Radius.ui_points(1.0)], fill_mode=rr.components.FillMode.MajorWireframe))
 
+    def _section_means(self, plan: Any, t: float) -> None:
+        """Every section average on the plume chart, at the time the section ended."""
+        lines_done, in_line = self._sec_logged.get(id(plan), (0, 0))
+        new: list[float] = []
+        hist = plan.section_means_history
+        while lines_done < len(hist):  # lines that ended since: their remaining sections
+            new += hist[lines_done][in_line:]
+            lines_done, in_line = lines_done + 1, 0
+        if not plan.done:
+            current = [s.mean for s in plan.sections[:-1] if s.count]
+            new += current[in_line:]
+            in_line = max(in_line, len(current))
+        self._sec_logged[id(plan)] = (lines_done, in_line)
+        for v in new:
+            if not math.isnan(v):
+                self._log("timeseries/plume/section_mean", rr.Scalars(float(v)))
+
     # bins -----------------------------------------------------------------------------------
     def _log_bins(self, run: Any, t: float, tick: int) -> None:
-        planner = run.planner
-        bins = planner.bins
+        search = self._search(run)
+        bins = search.bins
         self._bins_t = t
-        self._bins_n = planner.samples_binned
+        self._bins_n = search.samples_binned
         self._time(t, tick)
-        z0 = self.z(planner.survey_depth if planner.survey_depth is not None else self.params.profile_min_depth)
         by_level: dict[int, list] = {}
         for key, st in bins.stats.items():
             if st.count and bins.exists(key):
@@ -827,17 +1145,18 @@ class RerunRecorder:
                 continue
             self._bins_logged_levels.add(level)
             s = bins.spacing(level)
-            z = z0 - 1.5 * self.vex + level * 0.4 * self.vex
+            z = self.z_map + level * 0.02 * self.vex  # finer levels a hair above, so they show on top
             cen = np.array([(*bins.centre(k), z) for k, _ in items])
             means = np.array([st.mean for _, st in items])
             self._log(f"world/bins/level{level}", rr.Boxes3D(
-                centers=cen, half_sizes=np.tile([s / 2 * 0.94, s / 2 * 0.94, 0.05 * self.vex], (len(items), 1)),
+                centers=cen, half_sizes=np.tile([s / 2 * 0.94, s / 2 * 0.94, 0.01 * self.vex], (len(items), 1)),
                 colors=plume_colours(means, self.vmax), fill_mode=rr.components.FillMode.Solid,
-                labels=[f"{m:.1f}" for m in means], show_labels=False))
+                labels=[f"{bin_label(k, s)}: mean {st.mean:.2f}, max {st.max:.2f}, {st.count} samples"
+                        for k, st in items], show_labels=False))
         if bins.surveyed:
             keys = sorted(bins.surveyed)
-            cen = np.array([(*bins.centre(k), z0 - 1.5 * self.vex + k[0] * 0.4 * self.vex + 0.3) for k in keys])
-            hs = np.array([[bins.spacing(k[0]) / 2 * 0.94] * 2 + [0.05 * self.vex] for k in keys])
+            cen = np.array([(*bins.centre(k), self.z_map + k[0] * 0.02 * self.vex + 0.05 * self.vex) for k in keys])
+            hs = np.array([[bins.spacing(k[0]) / 2 * 0.94] * 2 + [0.01 * self.vex] for k in keys])
             self._log("world/bins/surveyed", rr.Boxes3D(centers=cen, half_sizes=hs, colors=[(255, 255, 255, 90)],
                                                         radii=[rr.Radius.ui_points(0.5)], fill_mode=rr.components.FillMode.MajorWireframe))
 
@@ -872,17 +1191,21 @@ class RerunRecorder:
         reading = np.asarray(c["reading"], float)
         ok = np.isfinite(reading)
         if ok.any():
+            self._max_reading = max(self._max_reading, float(reading[ok].max()))
             sidx = [rr.TimeColumn(TIMELINE, duration=t[ok]), rr.TimeColumn(TICK, sequence=tick[ok])]
             send("world/samples", sidx, rr.Points3D.columns(positions=pos[ok],
                                                             colors=plume_colours(reading[ok], self.vmax)))
             send("timeseries/plume/reading", sidx, rr.Scalars.columns(scalars=reading[ok]))
         ends = [0, n - 1] if n > 1 else [0]
-        send("timeseries/plume/plume_t", [rr.TimeColumn(TIMELINE, duration=t[ends]), rr.TimeColumn(TICK, sequence=tick[ends])],
-             rr.Scalars.columns(scalars=np.full(len(ends), self.params.plume_t)))
-        send("timeseries/depth/actual", idx, rr.Scalars.columns(scalars=np.asarray(c["depth"], float)))
-        send("timeseries/depth/desired", idx, rr.Scalars.columns(scalars=np.asarray(c["desired"], float)))
+        eidx = [rr.TimeColumn(TIMELINE, duration=t[ends]), rr.TimeColumn(TICK, sequence=tick[ends])]
+        send("timeseries/plume/plume_t", eidx, rr.Scalars.columns(scalars=np.full(len(ends), self.params.plume_t)))
+        send("timeseries/battery/reserve_wh", eidx,
+             rr.Scalars.columns(scalars=np.full(len(ends), float(self.run.status.reserve_wh))))
+        # depth drawn negative, so the surface is at the top of the chart
+        send("timeseries/depth/measured", idx, rr.Scalars.columns(scalars=-np.asarray(c["depth"], float)))
+        send("timeseries/depth/desired", idx, rr.Scalars.columns(scalars=-np.asarray(c["desired"], float)))
         for key, path in (("battery", "timeseries/battery/remaining_wh"), ("dist", "timeseries/distance/to_source_m"),
-                          ("nav_err", "timeseries/distance/nav_error_m")):
+                          ("nav_err", "timeseries/nav/error_m")):
             v = np.asarray(c[key], float)
             ok = np.isfinite(v)
             if ok.any():
@@ -898,8 +1221,8 @@ class RerunRecorder:
                 self._map_trail_t = t[i]
                 self._time(t[i], int(tick[i]))
                 self._log("map/trail", rr.GeoLineStrings(lat_lon=[self._geo(self._map_trail)],
-                                                         colors=[(255, 255, 255, 255)],
-                                                         radii=[rr.Radius.ui_points(1.5)]))
+                                                         colors=[MAP_COLOURS["trail"]],
+                                                         radii=[rr.Radius.ui_points(2.0)]))
         for v in c.values():
             v.clear()
 
@@ -909,21 +1232,35 @@ class RerunRecorder:
 
     def on_end(self, run: Any, summary: dict) -> None:
         t = run.last_state.time_s if run.last_state is not None else 0.0
+        search = self._search(run)
         # anything that arrived after the last tick (the abort note, the final decisions)
-        if len(run.planner.decisions) > self._n_decisions:
+        if len(search.decisions) > self._n_decisions:
             self._new_decisions(run, run.ticks)
         if len(run.status.events) > self._n_events:
             self._new_events(run, run.ticks)
         self._flush()
+        self._log_plans(run, t, run.ticks)
         self._log_bins(run, t, run.ticks)
         self._candidates(run)
         self._time(t, run.ticks)
+        self._log_legend(seen=self._max_reading)
         outcome = summary.get("outcome", "?")
         err = summary.get("error_m")
         text = (f"[mission_end] {outcome}" + (f", error {err:.1f} m" if err is not None else "")
                 + f" after {t:.0f} s, {summary.get('distance_m', 0) / 1000:.2f} km")
+        cands = summary.get("candidates") or []
+        if cands:
+            c0 = cands[0]
+            text += f"; best candidate ({c0['x']:.0f}, {c0['y']:.0f}) value {c0['value']:.2f}"
         self.summary_text = text
-        self.rec.log("mission/outcome", rr.TextLog(text, level="INFO"))
+        self._log("decisions/mission", rr.TextLog(text, level="INFO"))
+        self._story.append(f"**{t:.0f} s** · mission · {text}")
+        self._story_log(t, run.ticks, outcome=text.removeprefix("[mission_end] "))
+        # the node lanes: only the nodes whose status changed, in tree order
+        changing = [n.entity for n, seen in zip(self._nodes, self._node_states) if len(seen) > 1]
+        if changing and len(changing) < len(self._nodes):
+            self.rec.send_blueprint(self._blueprint(changing, len(self._nodes) - len(changing)),
+                                    make_active=True, make_default=True)
         self.rec.flush(timeout_sec=30.0)
         if self._server is None:
             self.rec.disconnect()

@@ -10,7 +10,11 @@ import os
 import subprocess
 import sys
 from datetime import timedelta
+from typing import Any
 
+import re
+
+import numpy as np
 import pytest
 
 rr = pytest.importorskip("rerun")
@@ -31,10 +35,15 @@ class Readback:
         self.timelines: dict[str, set[str]] = collections.defaultdict(set)
         self.values: dict[tuple[str, str], list] = collections.defaultdict(list)
         self.times: dict[str, list[float]] = collections.defaultdict(list)
+        self.static_values: dict[tuple[str, str], list] = collections.defaultdict(list)
+        self.at: dict[tuple[str, str], list[tuple[float, Any]]] = collections.defaultdict(list)
         for chunk in rr.chunk.RrdReader(str(path)).store().stream():
             e = str(chunk.entity_path)
             if chunk.is_static:
                 self.static.add(e)
+                for name, col in chunk.to_record_batch().to_pydict().items():
+                    if ":" in name:
+                        self.static_values[(e, name)] += col
                 continue
             self.rows[e] += chunk.num_rows
             self.timelines[e].update(chunk.timeline_names)
@@ -42,13 +51,23 @@ class Readback:
             if "sim_time" in data:
                 self.times[e] += [v.total_seconds() if isinstance(v, timedelta) else v / 1e9
                                   for v in data["sim_time"]]
-            for comp in ("TextLog:text", "StateChange:state", "GraphNodes:node_ids", "GraphNodes:colors"):
+            for comp in ("TextLog:text", "TextLog:level", "StateChange:state", "GraphNodes:node_ids",
+                         "GraphNodes:colors", "GraphNodes:labels", "Points3D:labels", "TextDocument:text",
+                         "Clear:is_recursive", "Scalars:scalars", "LineStrips3D:strips"):
                 if comp in data:
                     self.values[(e, comp)] += data[comp]
+                    if "sim_time" in data:
+                        secs = [v.total_seconds() if isinstance(v, timedelta) else v / 1e9 for v in data["sim_time"]]
+                        self.at[(e, comp)] += list(zip(secs, data[comp]))
 
     @property
     def entities(self) -> set[str]:
         return set(self.rows) | self.static
+
+
+def flat(values: list) -> list:
+    """One value per row (rerun gives a list per row)."""
+    return [v[0] if isinstance(v, list) else v for v in values]
 
 
 @pytest.fixture(scope="module")
@@ -69,21 +88,25 @@ def test_entity_paths_a_mission_must_produce(flight):
     r = flight["read"]
     must = ["/world/vehicle", "/world/vehicle/heading", "/world/trail", "/world/true_trail", "/world/samples",
             "/world/region", "/world/source", "/world/start", "/world/recovery", "/world/gps/fixes",
-            "/world/gps/jumps", "/world/detections", "/world/plume_slice", "/world/bins/maxima",
-            "/world/bins/chosen", "/world/bins/surveyed", "/world/candidates",
+            "/world/gps/jumps", "/world/detections", "/world/plume_truth", "/world/bins/maxima",
+            "/world/bins/chosen", "/world/bins/surveyed", "/world/candidates", "/world/callouts",
             "/map/vehicle", "/map/trail", "/map/region", "/map/source", "/map/gps_fixes",
-            "/timeseries/depth/actual", "/timeseries/depth/desired", "/timeseries/plume/reading",
+            "/timeseries/depth/measured", "/timeseries/depth/desired", "/timeseries/plume/reading",
             "/timeseries/plume/plume_t", "/timeseries/plume/section_mean", "/timeseries/battery/remaining_wh",
-            "/timeseries/distance/to_source_m", "/timeseries/distance/nav_error_m",
-            "/tree/graph", "/tree/active_branch", "/search/active_plan",
-            "/decisions/search", "/decisions/safety", "/guide"]
+            "/timeseries/battery/reserve_wh", "/timeseries/distance/to_source_m", "/timeseries/nav/error_m",
+            "/timeseries/nav/gps_jump_m", "/tree/graph", "/tree/active_branch", "/search/active_plan",
+            "/decisions/search", "/decisions/gps", "/decisions/mission", "/story", "/guide"]
     missing = [e for e in must if e not in r.entities]
     assert not missing, missing
     plans = {e for e in r.entities if e.startswith("/world/plans/")}
-    assert any("spiral" in e and e.endswith("/path") for e in plans)
+    assert "/world/plans/spiral/path" in plans
     assert any("DL_" in e and e.endswith("/sections") for e in plans), "Fig. 4 section averages"
     assert any("DL_" in e and e.endswith("/boundary") for e in plans)
-    assert sum(1 for e in plans if "nested" in e and e.endswith("/block")) == 2, "one block per nested survey"
+    # named by the bin each nested survey refines (bin_slug), not numbered in push order
+    blocks = sorted(e for e in plans if "nested" in e and e.endswith("/block"))
+    keys = [tuple(d.data["key"]) for d in flight["run"].planner.decisions if d.kind == "refine"]
+    assert blocks == sorted(f"/world/plans/nested_L{k[0]}_{k[1]}_{k[2]}/block" for k in keys)
+    assert not any(re.search(r"/plans/\d\d_", e) for e in plans)
 
 
 def test_duration_timeline_and_tick_on_every_temporal_entity(flight):
@@ -94,7 +117,7 @@ def test_duration_timeline_and_tick_on_every_temporal_entity(flight):
     # one vehicle pose per tick, on the simulation clock, ending when the mission ended
     assert r.rows["/world/vehicle"] == s["ticks"]
     assert r.rows["/map/vehicle"] == s["ticks"]
-    assert r.rows["/timeseries/depth/actual"] == s["ticks"]
+    assert r.rows["/timeseries/depth/measured"] == s["ticks"]
     t = r.times["/world/vehicle"]
     assert t == sorted(t)
     assert t[-1] == pytest.approx(s["sim_time_s"], abs=1.0)
@@ -105,26 +128,47 @@ def test_duration_timeline_and_tick_on_every_temporal_entity(flight):
 def test_decision_log_has_every_decision_and_safety_event(flight):
     r, run = flight["read"], flight["run"]
     n_search = r.rows["/decisions/search"]
-    n_safety = r.rows["/decisions/safety"]
+    n_events = sum(r.rows[f"/decisions/{k}"] for k in ("safety", "link", "gps"))
     assert n_search == len(run.planner.decisions)
-    assert n_safety == len(run.status.events)
-    assert n_search + n_safety == len(run.planner.decisions) + len(run.status.events)
+    assert n_events == len(run.status.events)
+    # GPS surfacings have their own entity and level, so the log view can leave them out
+    gps = [e for e in run.status.events if e.kind in ("gps_surfacing", "gps_fix")]
+    assert gps and r.rows["/decisions/gps"] == len(gps)
+    assert set(flat(r.values[("/decisions/gps", "TextLog:level")])) == {"DEBUG"}
+    assert set(flat(r.values[("/decisions/search", "TextLog:level")])) <= {"INFO", "WARN"}
     texts = [t[0] if isinstance(t, list) else t for t in r.values[("/decisions/search", "TextLog:text")]]
     for d in run.planner.decisions:
         assert any(d.text in t for t in texts), d.text
     assert any("[refine]" in t and "refining maximum" in t for t in texts)
     assert any("[line_end]" in t and "track" in t for t in texts)
-    safety = [t[0] for t in r.values[("/decisions/safety", "TextLog:text")]]
+    safety = [t[0] for t in r.values[("/decisions/gps", "TextLog:text")]]
     assert any("surfacing for GPS" in t for t in safety)
+    # the outcome is in the log and heads the story at the end
+    outcome = r.values[("/decisions/mission", "TextLog:text")]
+    assert len(outcome) == 1 and flight["summary"]["outcome"] in outcome[0][0]
+    last_story = max(r.at[("/story", "TextDocument:text")], key=lambda p: p[0])[1][0]
+    assert last_story.startswith(f"**Outcome: {flight['summary']['outcome']}")
+    assert all(d.text in last_story for d in run.planner.decisions)
 
 
 def test_tree_nodes_and_statuses(flight):
     r, run = flight["read"], flight["run"]
-    nodes = list(run.root.iterate()) if hasattr(run.root, "iterate") else []
-    lanes = {e for e in r.entities if e.startswith("/tree/status/")}
+    nodes: list = []
+
+    def walk(n) -> None:  # pre-order, as the tree reads top to bottom
+        nodes.append(n)
+        for c in n.children:
+            walk(c)
+
+    walk(run.root)
+    lanes = sorted(e for e in r.entities if e.startswith("/tree/status/"))
     assert len(lanes) == len(nodes)
-    for n in nodes:
-        assert any(e.rsplit("/", 1)[-1].startswith(short_name(n)) for e in lanes), short_name(n)
+    # numbered in tree order: sorted by name, the lanes read top to bottom as the tree does
+    assert [e.rsplit("/", 1)[-1].split("_", 1)[1] for e in lanes] == [re.sub(r"[^A-Za-z0-9_\-]+", "_", short_name(n))
+                                                                     for n in nodes]
+    # labelled from t = 0, before any status changed
+    first = min(r.at[("/tree/graph", "GraphNodes:labels")], key=lambda p: p[0])
+    assert first[0] == 0.0 and len(first[1]) == len(nodes) and all(first[1])
     states = set()
     for e in lanes:
         for v in r.values[(e, "StateChange:state")]:
@@ -161,8 +205,8 @@ def test_size_and_blueprint(flight):
             names += [n[0] if isinstance(n, list) else n
                       for n in rb.column("ViewBlueprint:display_name").to_pylist()]
     text = " | ".join(names)
-    for want in ("Search area 3D", "Plan view", "Map", "Behaviour tree", "Tree nodes", "What ran when",
-                 "Decision log", "Depth", "Plume reading", "Battery", "Distance to source"):
+    for want in ("Plan view", "3D", "Map", "Tree", "Node lanes", "Guide", "What ran when", "Story", "Decisions",
+                 "All + GPS", "Depth", "Plume", "Battery", "To source", "Nav error"):
         assert want in text, (want, text)
 
 
@@ -202,3 +246,93 @@ def test_without_flags_nothing_is_recorded(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "RERUN False" in p.stdout
     assert not list(tmp_path.rglob("*.rrd"))
+
+
+def test_every_section_mean_is_logged_when_its_section_ends(flight):
+    r, run = flight["read"], flight["run"]
+    dls = [p for p in run.planner.completed + run.planner.stack if p.kind == "dynamic_lawnmower"]
+    means = [m for p in dls for line in p.section_means_history for m in line if not math.isnan(m)]
+    assert len(means) > len(dls)  # more than one section per line somewhere
+    logged = r.at[("/timeseries/plume/section_mean", "Scalars:scalars")]
+    assert sorted(round(v[0], 2) for _, v in logged) == sorted(round(m, 2) for m in means)
+    assert len({t for t, _ in logged}) > len(means) // 2, "spread over the mission, not one time per line"
+
+
+def test_colour_scale_covers_the_readings_and_peaks_are_kept(flight):
+    r, track = flight["read"], flight["track"]
+    top = max(v for v in track.reading if not math.isnan(v))
+    vals = [lab for row in r.values[("/world/legend", "Points3D:labels")] for lab in row]
+    scale = max(float(re.match(r"\d+", lab).group()) for lab in vals)
+    assert top <= scale < 2 * top, (top, scale)
+    for path in ("/timeseries/plume/reading", "/timeseries/depth/measured", "/timeseries/depth/desired"):
+        policy = flat(r.static_values[(path, "SeriesLines:aggregation_policy")])
+        assert policy == [rr.components.AggregationPolicy.MinMax.value], (path, policy)
+    # depth is drawn negative (surface at the top) and surfacings reach it
+    depth = r.values[("/timeseries/depth/measured", "Scalars:scalars")]
+    assert max(v[0] for v in depth) > -0.3 and min(v[0] for v in depth) < -2.0
+
+
+def test_one_value_for_the_best_candidate_and_one_bin_notation(flight):
+    r, s = flight["read"], flight["summary"]
+    value = f"{s['candidates'][0]['value']:.2f}"
+    callouts = [lab for v in r.values[("/world/callouts", "Points3D:labels")] for lab in v]
+    assert any(lab == f"best: value {value}" for lab in callouts), callouts
+    assert value in flat(r.values[("/decisions/mission", "TextLog:text")])[0]
+    from autonomy.search.bins import bin_label
+    bins = flight["run"].planner.bins
+    chosen = [tuple(d.data["key"]) for d in flight["run"].planner.decisions if d.kind == "refine"]
+    plans = flat(r.values[("/search/active_plan", "StateChange:state")])
+    for k in chosen:
+        assert any(bin_label(k, bins.spacing(k[0])) in p for p in plans), (k, plans)
+
+
+def test_plans_never_flown_are_cleared_and_flown_ones_stay(flight):
+    r, run = flight["read"], flight["run"]
+    dl = sorted(e for e in r.entities if re.fullmatch(r"/world/plans/DL_[^/]+", e) or
+                re.fullmatch(r"/world/plans/DL_[^/]+/boundary", e))
+    cleared = {e for e in r.entities if r.values[(e, "Clear:is_recursive")]}
+    flown = {e.rsplit("/", 1)[0] for e in r.entities if e.endswith("/sections")}
+    quadrants = {e.removesuffix("/boundary") for e in dl}
+    assert len(quadrants) == 4 and len(flown) == 1
+    assert cleared == quadrants - flown  # the three quadrants the search never flew
+    # the spiral, flown for seconds before the plume was found, is redrawn as flown: far shorter
+    spiral = next(p for p in run.planner.completed + run.planner.stack if p.kind == "spiral")
+    planned = np.asarray(spiral.planned_path(), float)
+    planned_m = float(np.hypot(*np.diff(planned, axis=0).T).sum())
+    last = max(r.at[("/world/plans/spiral/path", "LineStrips3D:strips")], key=lambda p: p[0])[1]
+    drawn_m = sum(float(np.hypot(*np.diff(np.asarray(st, float)[:, :2], axis=0).T).sum()) for st in last)
+    assert 0 < drawn_m < 0.1 * planned_m, (drawn_m, planned_m)
+
+
+def test_plume_truth_follows_the_clock_and_is_hidden_by_default(flight):
+    r = flight["read"]
+    times = sorted(set(r.times["/world/plume_truth"]))
+    assert len(times) >= flight["summary"]["sim_time_s"] // 600 - 1
+    assert max(b - a for a, b in zip(times, times[1:])) <= 601.0
+    from autonomy.recording import HIDDEN_BY_DEFAULT
+    assert "world/plume_truth" in HIDDEN_BY_DEFAULT
+
+
+def test_blueprint_opens_to_play_in_about_a_minute(flight):
+    reader = rr.chunk.RrdReader(str(flight["rrd"]))
+    speeds = []
+    for store in reader.blueprints():
+        for chunk in reader.store(store=store).stream():
+            rb = chunk.to_record_batch()
+            speeds += [v for k in rb.schema.names if k.endswith("playback_speed")
+                       for v in flat(rb.column(k).to_pylist()) if v is not None]
+    assert speeds, "the time panel's playback speed is set"
+    timeout = flight["mission"].safety.timeout_s
+    assert all(30 <= timeout / v <= 120 for v in speeds), speeds
+
+
+def test_feedback_message_is_shown_beside_the_node(tmp_path):
+    mission = load_mission(None)
+    short = dataclasses.replace(mission, safety=dataclasses.replace(mission.safety, max_mission_s=120.0))
+    run = prepare(short)
+    node = next(n for n in run.root.iterate() if short_name(n) == "GpsFixDue")
+    node.feedback_message = "next fix in 600 s"
+    p = tmp_path / "fb.rrd"
+    run_mission(short, run=run, recorder=RerunRecorder(rrd=str(p)))
+    labels = Readback(p).values[("/tree/graph", "GraphNodes:labels")]
+    assert labels and all(any(lab == "GpsFixDue: next fix in 600 s" for lab in row) for row in labels)
