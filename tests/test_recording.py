@@ -5,25 +5,25 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import itertools
 import math
 import os
+import re
 import subprocess
 import sys
 from datetime import timedelta
 from typing import Any
-
-import re
 
 import numpy as np
 import pytest
 
 rr = pytest.importorskip("rerun")
 
-from autonomy.config import load_mission  # noqa: E402
-from autonomy.mission import Recorders, prepare, run_mission  # noqa: E402
-from autonomy.plot import TrackRecorder, plot_mission  # noqa: E402
-from autonomy.recording import RerunRecorder  # noqa: E402
-from autonomy.tree import short_name  # noqa: E402
+from autonomy.config import load_mission
+from autonomy.mission import Recorders, prepare, run_mission
+from autonomy.plot import TrackRecorder, plot_mission
+from autonomy.recording import RerunRecorder
+from autonomy.tree import short_name
 
 
 class Readback:
@@ -241,7 +241,7 @@ def test_without_flags_nothing_is_recorded(tmp_path):
     code = ("import sys; from autonomy.cli import main; rc = main(['run', '--quiet']); "
             "print('RERUN', 'rerun' in sys.modules); sys.exit(rc)")
     env = dict(os.environ)
-    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120, check=False,
                        env=env)
     assert p.returncode == 0, p.stderr
     assert "RERUN False" in p.stdout
@@ -308,7 +308,7 @@ def test_plume_truth_follows_the_clock_and_is_hidden_by_default(flight):
     r = flight["read"]
     times = sorted(set(r.times["/world/plume_truth"]))
     assert len(times) >= flight["summary"]["sim_time_s"] // 600 - 1
-    assert max(b - a for a, b in zip(times, times[1:])) <= 601.0
+    assert max(b - a for a, b in itertools.pairwise(times)) <= 601.0
     from autonomy.recording import HIDDEN_BY_DEFAULT
     assert "world/plume_truth" in HIDDEN_BY_DEFAULT
 

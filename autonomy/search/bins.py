@@ -114,7 +114,7 @@ class SurveyBins:
     def add_sample(self, x: float, y: float, value: float, t: float = 0.0) -> None:
         """Add one reading at (x, y), taken at time t (s), to every existing bin that holds it.
         NaN is never added."""
-        if value != value:  # NaN: data missing, not a zero reading
+        if math.isnan(value):  # NaN: data missing, not a zero reading
             return
         i, j = self.index(0, x, y)
         key: BinKey = (0, i, j)
