@@ -460,6 +460,7 @@ class RerunRecorder:
         self._tree_logged_t = -math.inf
         self._branch: str | None = None
         self._plan_name: str | None = None
+        self._plan_key: tuple | None = None
         self._plans: dict[int, tuple[str, Any]] = {}
         self._plan_sig: dict[int, tuple] = {}
         self._plan_flown: dict[int, list[tuple[float, float]]] = {}
@@ -872,11 +873,12 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
     # tree -----------------------------------------------------------------------------------
     def _tree(self, run: Any, t: float, tick: int) -> None:
         statuses = tuple(n.node.status for n in self._nodes)
-        feedback = tuple(str(getattr(n.node, "feedback_message", "") or "") for n in self._nodes)
         prev = self._tree_sig
         # when only a feedback message changed: at most every feedback_every_s of simulation time
-        if prev is not None and statuses == prev[0] and (
-                feedback == prev[1] or t - self._tree_logged_t < self.feedback_every_s):
+        if prev is not None and statuses == prev[0] and t - self._tree_logged_t < self.feedback_every_s:
+            return
+        feedback = tuple(str(getattr(n.node, "feedback_message", "") or "") for n in self._nodes)
+        if prev is not None and statuses == prev[0] and feedback == prev[1]:
             return
         self._tree_sig = (statuses, feedback)
         self._tree_logged_t = t
@@ -941,8 +943,13 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
     def _log_plans(self, run: Any, t: float, tick: int, at: tuple[float, float] | None = None) -> None:
         search = self._search(run)
         top = search.stack[-1] if search.stack else None
-        name = "search finished" if search.outcome else (
-            self.plan_title(top, search.bins) if top is not None else "none")
+        key = (bool(search.outcome), id(top))
+        if key != self._plan_key:
+            self._plan_key = key
+            name = "search finished" if search.outcome else (
+                self.plan_title(top, search.bins) if top is not None else "none")
+        else:
+            name = self._plan_name
         if name != self._plan_name:
             self._plan_name = name
             self._time(t, tick)
@@ -1151,8 +1158,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             self._log(f"world/bins/level{level}", rr.Boxes3D(
                 centers=cen, half_sizes=np.tile([s / 2 * 0.94, s / 2 * 0.94, 0.01 * self.vex], (len(items), 1)),
                 colors=plume_colours(means, self.vmax), fill_mode=rr.components.FillMode.Solid,
-                labels=[f"{bin_label(k, s)}: mean {st.mean:.2f}, max {st.max:.2f}, {st.count} samples"
-                        for k, st in items], show_labels=False))
+                labels=[f"mean {m:.2f}" for m in means], show_labels=False))
         if bins.surveyed:
             keys = sorted(bins.surveyed)
             cen = np.array([(*bins.centre(k), self.z_map + k[0] * 0.02 * self.vex + 0.05 * self.vex) for k in keys])
