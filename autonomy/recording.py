@@ -186,8 +186,8 @@ def blueprint(vex: float = 1.0, eye: Eye | None = None, top: Eye | None = None,
               battery_range: tuple[float, float] | None = None) -> rrb.Blueprint:
     """The viewer layout for a first-time user (fits 1280 x 800: short tab names).
 
-    Left: the plan view (tabs: 3D, Map) over the time series (depth, plume, and in tabs the
-    navigation error, the distance to the source and the battery). Right: the behaviour tree with each node's feedback (tabs: node
+    Left: the plan view (tabs: 3D, Map) over the time series (depth, plume, navigation error,
+    true distance to the source, battery). Right: the behaviour tree with each node's feedback (tabs: node
     lanes; the guide), "what ran when" (tree branch and search plan) and the decisions (tabs:
     the wrapped story; the log of search, guard and link events; everything including GPS).
     ``vex`` is the depth exaggeration named in the 3D title; ``eye``/``top`` optional (position,
@@ -224,15 +224,17 @@ def blueprint(vex: float = 1.0, eye: Eye | None = None, top: Eye | None = None,
         axis = rrb.ScalarAxis(range=y_range) if y_range is not None else None
         return rrb.TimeSeriesView(origin=origin, name=name, axis_x=whole, axis_y=axis, plot_legend=no_legend)
 
-    # one row, tall enough for the axes to keep their tick labels (about 200 px of plot)
+    # one row, tall enough for the axes to keep their tick labels (about 200 px of plot), and no
+    # tabs, whose titles would not fit at 1280 px
     series = rrb.Horizontal(
         chart("timeseries/depth", "Depth m", depth_range),
         chart("timeseries/plume", "Plume"),
-        rrb.Tabs(chart("timeseries/nav", "Nav error"), chart("timeseries/distance", "To source"),
-                 chart("timeseries/battery", "Battery", battery_range), active_tab=0),
-        column_shares=[1, 1, 1])
+        chart("timeseries/nav", "Nav err"),
+        chart("timeseries/distance", "To src"),
+        chart("timeseries/battery", "Battery", battery_range),
+        column_shares=[1.1, 1.5, 1.0, 1.0, 1.0])
     tree_graph = rrb.GraphView(origin="tree/graph", name="Tree")
-    lane_name = "Node lanes" + (f" ({lanes_hidden} constant hidden)" if lanes_hidden else "")
+    lane_name = "Node lanes" + (f" ({lanes_hidden} idle hidden)" if lanes_hidden else "")
     lanes_view = rrb.StateTimelineView(origin="tree/status", contents=lanes if lanes else "$origin/**",
                                        name=lane_name, time_view=whole)
     guide = rrb.TextDocumentView(origin="guide", name="Guide")
@@ -254,9 +256,10 @@ def blueprint(vex: float = 1.0, eye: Eye | None = None, top: Eye | None = None,
         rrb.Vertical(rrb.Tabs(plan_view, view3d, map_view, active_tab=0), series, row_shares=[4, 3]),
         rrb.Vertical(rrb.Tabs(tree_graph, lanes_view, guide, active_tab=0), ran,
                      rrb.Tabs(story, decisions, everything, active_tab=0), row_shares=[5, 2, 4]),
-        column_shares=[11, 9])
+        column_shares=[12, 8])
     return rrb.Blueprint(layout, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-                         rrb.TimePanel(state="collapsed", timeline=TIMELINE, playback_speed=playback_speed))
+                         rrb.TimePanel(state="collapsed", timeline=TIMELINE, playback_speed=playback_speed,
+                                       play_state="paused"))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -908,10 +911,12 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
 
     @staticmethod
     def _active_branch(root: py_trees.behaviour.Behaviour) -> str:
-        path = []
+        """The leaf that ran, short enough for a lane: ``GpsFix: SurfaceForFix`` under a guard
+        (a Sequence), just ``FlyNestedLawnmower`` under a choice (a Selector)."""
+        path: list[py_trees.behaviour.Behaviour] = []
         n = root
         while n is not None:
-            path.append(short_name(n))
+            path.append(n)
             if not n.children:
                 break
             running = [c for c in n.children if c.status == S.RUNNING]
@@ -920,7 +925,11 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
                 continue
             done = [c for c in n.children if c.status == S.SUCCESS]
             n = done[-1] if done else None
-        return " / ".join(path[-2:]) if len(path) >= 2 else (path[0] if path else "none")
+        if not path:
+            return "none"
+        if len(path) >= 2 and not isinstance(path[-2], py_trees.composites.Selector):
+            return f"{short_name(path[-2])}: {short_name(path[-1])}"
+        return short_name(path[-1])
 
     # plans ----------------------------------------------------------------------------------
     @staticmethod

@@ -206,7 +206,7 @@ def test_size_and_blueprint(flight):
                       for n in rb.column("ViewBlueprint:display_name").to_pylist()]
     text = " | ".join(names)
     for want in ("Plan view", "3D", "Map", "Tree", "Node lanes", "Guide", "What ran when", "Story", "Decisions",
-                 "All + GPS", "Depth", "Plume", "Battery", "To source", "Nav error"):
+                 "All + GPS", "Depth", "Plume", "Battery", "To src", "Nav err"):
         assert want in text, (want, text)
 
 
