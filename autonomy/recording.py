@@ -438,7 +438,7 @@ class RerunRecorder:
         self.vmax = self._plume_vmax()
         cx, cy = (self.bbox[0] + self.bbox[2]) / 2, (self.bbox[1] + self.bbox[3]) / 2
         # 3D: from the south, high enough to see the whole region, the legend and the callouts
-        eye = ((cx + 0.08 * extent, self.bbox[1] - 0.45 * extent, 0.6 * extent), (cx + 0.08 * extent, cy, self.z_map))
+        eye = ((cx + 0.08 * extent, self.bbox[1] - 0.3 * extent, 0.5 * extent), (cx + 0.08 * extent, cy, self.z_map))
         # plan view: straight down, at the height that frames the region (and the callout column)
         top = ((cx + 0.06 * extent, cy, self.z_map + 1.25 * extent), (cx + 0.06 * extent, cy, self.z_map))
         # playback: the whole mission (expected duration: the timeout) in about a minute
@@ -844,7 +844,9 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             cen = np.array([bins.centre(k) for k in found])
             self._log("world/bins/maxima", rr.Points3D(
                 np.column_stack([cen, np.full(len(found), z)]), colors=[(255, 230, 0, 255)], radii=[rr.Radius.ui_points(5.0)],
-                labels=[f"max {bins.stats[k].max:.1f}" for k in found], show_labels=True))
+                # the three strongest labelled (a crowd of labels would hide the bins)
+                labels=[f"max {bins.stats[k].max:.1f}" if i < 3 else "" for i, k in enumerate(found)],
+                show_labels=True))
         if key:
             s = bins.spacing(level)
             cx, cy = bins.centre(key)
