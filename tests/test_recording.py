@@ -336,3 +336,22 @@ def test_feedback_message_is_shown_beside_the_node(tmp_path):
     run_mission(short, run=run, recorder=RerunRecorder(rrd=str(p)))
     labels = Readback(p).values[("/tree/graph", "GraphNodes:labels")]
     assert labels and all(any(lab == "GpsFixDue: next fix in 600 s" for lab in row) for row in labels)
+
+
+def test_lane_colours_are_fixed_by_kind_and_level(flight):
+    r = flight["read"]
+    values = max(r.static_values[("/search/active_plan", "StateConfiguration:values")], key=len)
+    colours = max(r.static_values[("/search/active_plan", "StateConfiguration:colors")], key=len)
+    by_value = dict(zip(values, colours))
+    plans = flat(r.values[("/search/active_plan", "StateChange:state")])
+    assert set(plans) <= set(by_value)
+    dl = [v for v in values if v.startswith("DL(")]
+    nested = [v for v in values if v.startswith("nested")]
+    assert dl and len(nested) == 2
+    # the lawnmower and each nested level apart, and the same colour as in any other run
+    assert len({by_value[v] for v in dl + nested}) == 1 + len(nested)
+    from autonomy.recording import lane_colour
+    code = "from autonomy.recording import lane_colour; print(lane_colour('FlyNestedLawnmower'), lane_colour('x y'))"
+    out = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                          env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
+    assert out == {f"{lane_colour('FlyNestedLawnmower')} {lane_colour('x y')}\n"}
