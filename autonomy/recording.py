@@ -472,7 +472,8 @@ class RerunRecorder:
         self._completed = 0
         self._bins_t = -math.inf
         self._bins_n = -1
-        self._bins_logged_levels: set[int] = set()
+        self._bins_sig: dict[int, tuple[int, int]] = {}
+        self._surveyed_n = 0
         self._map_trail_t = 0.0
         self._map_pt_t = 0.0
         self._map_trail: list[tuple[float, float]] = [tuple(m.start)]
@@ -1157,11 +1158,12 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         for key, st in bins.stats.items():
             if st.count and bins.exists(key):
                 by_level.setdefault(key[0], []).append((key, st))
-        for level in sorted(set(by_level) | self._bins_logged_levels):
-            items = by_level.get(level, [])
-            if not items:
+        for level in sorted(by_level):
+            items = by_level[level]
+            sig = (len(items), sum(st.count for _, st in items))
+            if self._bins_sig.get(level) == sig:  # no new sample at this level: nothing to redraw
                 continue
-            self._bins_logged_levels.add(level)
+            self._bins_sig[level] = sig
             s = bins.spacing(level)
             z = self.z_map + level * 0.02 * self.vex  # finer levels a hair above, so they show on top
             cen = np.array([(*bins.centre(k), z) for k, _ in items])
@@ -1170,7 +1172,8 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
                 centers=cen, half_sizes=np.tile([s / 2 * 0.94, s / 2 * 0.94, 0.01 * self.vex], (len(items), 1)),
                 colors=plume_colours(means, self.vmax), fill_mode=rr.components.FillMode.Solid,
                 labels=[f"mean {m:.2f}" for m in means], show_labels=False))
-        if bins.surveyed:
+        if bins.surveyed and len(bins.surveyed) != self._surveyed_n:
+            self._surveyed_n = len(bins.surveyed)
             keys = sorted(bins.surveyed)
             cen = np.array([(*bins.centre(k), self.z_map + k[0] * 0.02 * self.vex + 0.05 * self.vex) for k in keys])
             hs = np.array([[bins.spacing(k[0]) / 2 * 0.94] * 2 + [0.01 * self.vex] for k in keys])
