@@ -441,8 +441,9 @@ class RerunRecorder:
         eye = ((cx + 0.08 * extent, self.bbox[1] - 0.3 * extent, 0.5 * extent), (cx + 0.08 * extent, cy, self.z_map))
         # plan view: straight down, at the height that frames the region (and the callout column)
         top = ((cx + 0.06 * extent, cy, self.z_map + 1.25 * extent), (cx + 0.06 * extent, cy, self.z_map))
-        # playback: the whole mission (expected duration: the timeout) in about a minute
-        self.playback_speed = float(max(1.0, round(self.horizon_s / 60.0 / 10.0) * 10.0))
+        # playback: the whole mission in about a minute (while flying, its expected length is the
+        # timeout; the layout sent at the end uses the length it had)
+        self.playback_speed = self._speed_for(self.horizon_s)
         self._eyes = (eye, top)
         self.depth_range: tuple[float, float] | None = None
         cap = getattr(getattr(run.vehicle, "params", None), "battery_capacity_wh", None)
@@ -497,6 +498,11 @@ class RerunRecorder:
         self._tree(run, 0.0, 0)  # the labelled tree from t = 0, before any status changes
         self._log_plans(run, 0.0, 0)
         self._story_log(0.0, 0)
+
+    @staticmethod
+    def _speed_for(duration_s: float) -> float:
+        """Playback speed (x real time, a multiple of 10) that plays ``duration_s`` in about 60 s."""
+        return float(max(1.0, round(duration_s / 60.0 / 10.0) * 10.0))
 
     def _blueprint(self, lanes: list[str] | None = None, hidden: int = 0) -> rrb.Blueprint:
         return blueprint(self.vex, self._eyes[0], self._eyes[1], depth_range=self.depth_range,
@@ -630,7 +636,7 @@ class RerunRecorder:
         p = self.params
         return f"""# {run.mission.name}: how to read this recording
 
-**Play** (space) runs the mission in about a minute (x{self.playback_speed:g}); drag the time bar to
+**Play** (space) runs the mission in about a minute (the speed beside the time bar); drag the time bar to
 scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cursor.
 
 * **Plan view** (tabs: *3D*, *Map*): from above, north up, like the paper's Figs. 9-10. The
@@ -1276,11 +1282,14 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         self._log("decisions/mission", rr.TextLog(text, level="INFO"))
         self._story.append(f"**{t:.0f} s** · mission · {text}")
         self._story_log(t, run.ticks, outcome=text.removeprefix("[mission_end] "))
-        # the node lanes: only the nodes whose status changed, in tree order
+        # the final layout: playback for the mission's real length; node lanes for the nodes whose
+        # status changed, in tree order
+        self.playback_speed = self._speed_for(t)
         changing = [n.entity for n, seen in zip(self._nodes, self._node_states) if len(seen) > 1]
-        if changing and len(changing) < len(self._nodes):
-            self.rec.send_blueprint(self._blueprint(changing, len(self._nodes) - len(changing)),
-                                    make_active=True, make_default=True)
+        if not changing or len(changing) == len(self._nodes):
+            changing = []
+        self.rec.send_blueprint(self._blueprint(changing or None, len(self._nodes) - len(changing) if changing else 0),
+                                make_active=True, make_default=True)
         self.rec.flush(timeout_sec=30.0)
         if self._server is None:
             self.rec.disconnect()

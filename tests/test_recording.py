@@ -315,15 +315,17 @@ def test_plume_truth_follows_the_clock_and_is_hidden_by_default(flight):
 
 def test_blueprint_opens_to_play_in_about_a_minute(flight):
     reader = rr.chunk.RrdReader(str(flight["rrd"]))
-    speeds = []
+    speeds: list[float] = []
     for store in reader.blueprints():
         for chunk in reader.store(store=store).stream():
             rb = chunk.to_record_batch()
             speeds += [v for k in rb.schema.names if k.endswith("playback_speed")
                        for v in flat(rb.column(k).to_pylist()) if v is not None]
     assert speeds, "the time panel's playback speed is set"
+    # while flying: the timeout in a minute; the layout sent at the end: the mission as flown
     timeout = flight["mission"].safety.timeout_s
-    assert all(30 <= timeout / v <= 120 for v in speeds), speeds
+    assert any(50 <= timeout / v <= 70 for v in speeds), speeds
+    assert any(50 <= flight["summary"]["sim_time_s"] / v <= 70 for v in speeds), speeds
 
 
 def test_feedback_message_is_shown_beside_the_node(tmp_path):
