@@ -895,7 +895,9 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         self._tree_sig = (statuses, feedback)
         self._tree_logged_t = t
         self._time(t, tick)
-        labels = [n.label + (f": {f[:60]}" if f else "") for n, f in zip(self._nodes, feedback)]
+        # a long message would shrink the whole tree to fit: cut it (the lanes keep the status)
+        labels = [n.label + (f": {f if len(f) <= 48 else f[:47] + '…'}" if f else "")
+                  for n, f in zip(self._nodes, feedback)]
         self._log("tree/graph", rr.GraphNodes(self._node_ids, positions=self._node_pos, labels=labels,
                                               colors=[STATUS_COLOURS[s] for s in statuses], show_labels=True,
                                               radii=[7.0]))
