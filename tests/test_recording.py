@@ -357,3 +357,17 @@ def test_lane_colours_are_fixed_by_kind_and_level(flight):
     out = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
     assert out == {f"{lane_colour('FlyNestedLawnmower')} {lane_colour('x y')}\n"}
+
+
+def test_picture_draws_undulations_as_their_range_and_finds_the_denial_window():
+    from autonomy.plot import _envelope, _fault_windows
+    from sim.faults import Fault
+    t = np.arange(0.0, 7200.0, 1.0)
+    depth = 3.0 + 1.5 * np.sin(t / 20.0)  # a yo-yo far denser than the picture's pixels
+    depth[4000] = 6.2                     # one deep excursion must survive
+    tc, lo, hi = _envelope(t, depth, n=300)
+    assert len(tc) == 300 and np.nanmax(hi) == pytest.approx(6.2) and np.nanmin(lo) == pytest.approx(1.5, abs=0.01)
+    mission = dataclasses.replace(load_mission(None), faults=[Fault("gps_denied", 1800.0, 1500.0),
+                                                             {"kind": "gps_denied", "t": 5000, "duration_s": 60},
+                                                             Fault("battery_drop", 100.0, 0.0, 50.0)])
+    assert _fault_windows(mission, "gps_denied") == [(1800.0, 3300.0), (5000.0, 5060.0)]
