@@ -191,11 +191,10 @@ def blueprint(vex: float = 1.0, eye: Eye | None = None, top: Eye | None = None,
     lanes; the guide), "what ran when" (tree branch and search plan) and the decisions (tabs:
     the wrapped story; the log of search, guard and link events; everything including GPS).
     ``vex`` is the depth exaggeration named in the 3D title; ``eye``/``top`` optional (position,
-    look_target) cameras; ``depth_range``, ``battery_range`` fix those axes (chart units: depth
-    is drawn negative); ``lanes`` limits
-    the node-lane tab to those entities (``lanes_hidden`` counts the constant ones left out);
-    ``playback_speed`` opens the time panel at that speed (x real time); ``battery_range`` (Wh)
-    fixes the battery axis.
+    look_target) cameras; ``depth_range`` (m, drawn negative) and ``battery_range`` (Wh) fix
+    those axes; ``lanes`` limits the node-lane tab to those entities (``lanes_hidden`` counts
+    the constant ones left out); ``playback_speed`` opens the time panel at that speed (x real
+    time).
     """
     history = rrb.VisibleTimeRanges([rrb.VisibleTimeRange(
         TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative())])
@@ -445,10 +444,9 @@ class RerunRecorder:
         # timeout; the layout sent at the end uses the length it had)
         self.playback_speed = self._speed_for(self.horizon_s)
         self._eyes = (eye, top)
+        # axes fitted to the data: in the viewer, fixed ranges drew fewer tick labels
         self.depth_range: tuple[float, float] | None = None
-        cap = getattr(getattr(run.vehicle, "params", None), "battery_capacity_wh", None)
-        self.battery_range: tuple[float, float] | None = None  # fixed ranges drew fewer ticks
-        self.capacity_wh = float(cap) if isinstance(cap, (int, float)) and cap > 0 else None
+        self.battery_range: tuple[float, float] | None = None
         self._open_sinks(self._blueprint())
 
         # state
@@ -1000,7 +998,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
                     self._plan_progress(plan, t, tick, force=True)
                     self._plan_done(plan)
             self._completed = len(search.completed)
-        if search.outcome and not getattr(self, "_abandoned", False):
+        if search.outcome and not self._abandoned:
             self._abandoned = True
             self._time(t, tick)
             for pid, (base, plan) in self._plans.items():
