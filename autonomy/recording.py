@@ -130,7 +130,7 @@ def nice_ceiling(v: float) -> float:
 def lane_colour(value: str) -> tuple[int, int, int]:
     """A fixed colour for a "what ran when" lane value: by kind (nested surveys shaded by the
     level they refine), else from a stable hash."""
-    level = re.search(r"nested .* over bin L(\d+)", value)
+    level = re.search(r"nested .* over bin L?(\d+)\b", value)
     if level:
         return NESTED_SHADES[min(int(level.group(1)), len(NESTED_SHADES) - 1)]
     for word, col in LANE_COLOURS:
@@ -138,6 +138,14 @@ def lane_colour(value: str) -> tuple[int, int, int]:
             return col
     h = zlib.crc32(value.encode())
     return (80 + h % 150, 80 + (h >> 8) % 150, 80 + (h >> 16) % 150)
+
+
+def node_label(name: str, feedback: str, limit: int = 48) -> str:
+    """A tree node's label: its name and, when it has one, its feedback message cut to ``limit``
+    characters (a long message would shrink the whole tree to fit)."""
+    if not feedback:
+        return name
+    return f"{name}: {feedback if len(feedback) <= limit else feedback[:limit - 1] + '…'}"
 
 
 def slug(text: str) -> str:
@@ -400,11 +408,22 @@ class RerunRecorder:
         return np.column_stack([np.asarray(lat, float), np.asarray(lon, float)])
 
     @staticmethod
+    def _flying(search: Any) -> Any:
+        """The plan being flown: the search state's ``last_flown`` while it is unfinished and on the
+        stack (a search state whose top is only "flown next"), else the top of the stack."""
+        stack = search.stack
+        if hasattr(search, "last_flown"):
+            p = search.last_flown
+            return p if p is not None and not p.done and any(q is p for q in stack) else None
+        return stack[-1] if stack else None
+
+    @staticmethod
     def _search(run: Any) -> Any:
-        """The search state the recorder reads (today the planner). Everything it reads of it:
-        ``decisions``, ``stack``, ``completed``, ``outcome``, ``bins``, ``samples_binned``,
-        ``detections`` and ``candidates(n)``; see docs/recording.md for the plan attributes."""
-        return run.planner
+        """The search state the recorder reads (``run.search``, else the older ``run.planner``).
+        Everything it reads of it: ``decisions``, ``stack``, ``completed``, ``outcome``, ``bins``,
+        ``samples_binned``, ``detections``, ``candidates(n)`` and, where it exists,
+        ``last_flown``; see docs/recording.md for the plan attributes."""
+        return getattr(run, "search", None) or run.planner
 
     # -- Recorder protocol ----------------------------------------------------------------------
     def on_start(self, run: Any) -> None:
@@ -881,11 +900,12 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
                                                  radii=[rr.Radius.ui_points(6.0)] + [rr.Radius.ui_points(4.0)] * (len(xy) - 1)))
 
     # tree -----------------------------------------------------------------------------------
-    def _tree(self, run: Any, t: float, tick: int) -> None:
+    def _tree(self, run: Any, t: float, tick: int, force: bool = False) -> None:
         statuses = tuple(n.node.status for n in self._nodes)
         prev = self._tree_sig
         # when only a feedback message changed: at most every feedback_every_s of simulation time
-        if prev is not None and statuses == prev[0] and t - self._tree_logged_t < self.feedback_every_s:
+        if prev is not None and statuses == prev[0] and t - self._tree_logged_t < self.feedback_every_s \
+                and not force:
             return
         feedback = tuple(str(getattr(n.node, "feedback_message", "") or "") for n in self._nodes)
         if prev is not None and statuses == prev[0] and feedback == prev[1]:
@@ -893,9 +913,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         self._tree_sig = (statuses, feedback)
         self._tree_logged_t = t
         self._time(t, tick)
-        # a long message would shrink the whole tree to fit: cut it (the lanes keep the status)
-        labels = [n.label + (f": {f if len(f) <= 48 else f[:47] + '…'}" if f else "")
-                  for n, f in zip(self._nodes, feedback)]
+        labels = [node_label(n.label, f) for n, f in zip(self._nodes, feedback)]
         self._log("tree/graph", rr.GraphNodes(self._node_ids, positions=self._node_pos, labels=labels,
                                               colors=[STATUS_COLOURS[s] for s in statuses], show_labels=True,
                                               radii=[7.0]))
@@ -960,7 +978,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
 
     def _log_plans(self, run: Any, t: float, tick: int, at: tuple[float, float] | None = None) -> None:
         search = self._search(run)
-        top = search.stack[-1] if search.stack else None
+        top = self._flying(search)
         key = (bool(search.outcome), id(top))
         if key != self._plan_key:
             self._plan_key = key
@@ -1268,6 +1286,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         self._log_plans(run, t, run.ticks)
         self._log_bins(run, t, run.ticks)
         self._candidates(run)
+        self._tree(run, t, run.ticks, force=True)  # the tree as it ended, with its last messages
         self._time(t, run.ticks)
         self._log_legend(seen=self._max_reading)
         outcome = summary.get("outcome", "?")

@@ -15,6 +15,7 @@ from datetime import timedelta
 from typing import Any
 
 import numpy as np
+import py_trees
 import pytest
 
 rr = pytest.importorskip("rerun")
@@ -329,17 +330,44 @@ def test_blueprint_opens_to_play_in_about_a_minute(flight):
 
 
 def test_feedback_message_is_shown_beside_the_node(tmp_path):
+    from autonomy.recording import node_label
     mission = load_mission(None)
     short = dataclasses.replace(mission, safety=dataclasses.replace(mission.safety, max_mission_s=120.0))
     run = prepare(short)
-    node = next(n for n in run.root.iterate() if short_name(n) == "GpsFixDue")
-    node.feedback_message = "next fix in 600 s"
+    nodes: list = []
+
+    def walk(n) -> None:
+        nodes.append(n)
+        for c in n.children:
+            walk(c)
+
+    walk(run.root)
+    for n in nodes:  # a message for every node that sets none itself
+        n.feedback_message = n.feedback_message or f"{short_name(n)} says why, at some length, beyond the cut"
     p = tmp_path / "fb.rrd"
     run_mission(short, run=run, recorder=RerunRecorder(rrd=str(p)))
-    labels = Readback(p).values[("/tree/graph", "GraphNodes:labels")]
-    assert labels and all(any(lab == "GpsFixDue: next fix in 600 s" for lab in row) for row in labels)
+    rows = Readback(p).at[("/tree/graph", "GraphNodes:labels")]
+    last = max(rows, key=lambda r: r[0])[1]
+    want = [node_label(lab, n.feedback_message) for lab, n in zip(
+        [("-> " if isinstance(n, py_trees.composites.Sequence) else "? " if isinstance(n, py_trees.composites.Selector)
+          else "=> " if isinstance(n, py_trees.composites.Parallel) else "") + short_name(n) for n in nodes], nodes)]
+    assert last == want
+    assert all(len(lab) <= len(n.name) + 60 for lab, n in zip(last, nodes))
+    assert node_label("GpsFixDue", "x" * 60).endswith("…") and node_label("A", "") == "A"
 
 
+def test_picture_draws_undulations_as_their_range_and_finds_the_denial_window():
+    from autonomy.plot import _envelope, _fault_windows
+    from sim.faults import Fault
+    t = np.arange(0.0, 7200.0, 1.0)
+    depth = 3.0 + 1.5 * np.sin(t / 20.0)  # a yo-yo far denser than the picture's pixels
+    depth[4000] = 6.2                     # one deep excursion must survive
+    tc, lo, hi = _envelope(t, depth, n=300)
+    assert len(tc) == 300 and np.nanmax(hi) == pytest.approx(6.2) and np.nanmin(lo) == pytest.approx(1.5, abs=0.01)
+    mission = dataclasses.replace(load_mission(None), faults=[Fault("gps_denied", 1800.0, 1500.0),
+                                                             {"kind": "gps_denied", "t": 5000, "duration_s": 60},
+                                                             Fault("battery_drop", 100.0, 0.0, 50.0)])
+    assert _fault_windows(mission, "gps_denied") == [(1800.0, 3300.0), (5000.0, 5060.0)]
 def test_lane_colours_are_fixed_by_kind_and_level(flight):
     r = flight["read"]
     values = max(r.static_values[("/search/active_plan", "StateConfiguration:values")], key=len)
@@ -357,17 +385,3 @@ def test_lane_colours_are_fixed_by_kind_and_level(flight):
     out = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
     assert out == {f"{lane_colour('FlyNestedLawnmower')} {lane_colour('x y')}\n"}
-
-
-def test_picture_draws_undulations_as_their_range_and_finds_the_denial_window():
-    from autonomy.plot import _envelope, _fault_windows
-    from sim.faults import Fault
-    t = np.arange(0.0, 7200.0, 1.0)
-    depth = 3.0 + 1.5 * np.sin(t / 20.0)  # a yo-yo far denser than the picture's pixels
-    depth[4000] = 6.2                     # one deep excursion must survive
-    tc, lo, hi = _envelope(t, depth, n=300)
-    assert len(tc) == 300 and np.nanmax(hi) == pytest.approx(6.2) and np.nanmin(lo) == pytest.approx(1.5, abs=0.01)
-    mission = dataclasses.replace(load_mission(None), faults=[Fault("gps_denied", 1800.0, 1500.0),
-                                                             {"kind": "gps_denied", "t": 5000, "duration_s": 60},
-                                                             Fault("battery_drop", 100.0, 0.0, 50.0)])
-    assert _fault_windows(mission, "gps_denied") == [(1800.0, 3300.0), (5000.0, 5060.0)]
