@@ -875,7 +875,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             s = bins.spacing(level)
             cx, cy = bins.centre(key)
             text = f"chosen: {bin_label(key, s)}, max {bins.stats[key].max:.2f}"
-            short = f"chosen L{key[0]} ({key[1]}, {key[2]}) max {bins.stats[key].max:.1f}"
+            short = f"chosen {bin_label(key, s)}, max {bins.stats[key].max:.1f}"
             self._log("world/bins/chosen", rr.Boxes3D(
                 centers=[[cx, cy, z]], half_sizes=[[s / 2, s / 2, 0.1 * self.vex]], colors=[(0, 255, 90, 255)],
                 radii=[rr.Radius.ui_points(2.5)], fill_mode=rr.components.FillMode.MajorWireframe,
@@ -961,8 +961,8 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
     # plans ----------------------------------------------------------------------------------
     @staticmethod
     def plan_title(plan: Any, bins: Any = None) -> str:
-        """How a person reads a plan's name: ``spiral``, ``DL(90,180)``, ``nested 16.7 m over bin L1
-        (16, 16), 50 m``."""
+        """How a person reads a plan's name: ``spiral``, ``DL(90,180)``, ``nested 16.7 m over bin
+        1/16/16 (50.0 m)`` (the bin in :func:`bin_label`'s notation)."""
         if plan.kind == "nested_lawnmower" and getattr(plan, "maximum", None) is not None:
             key = tuple(plan.maximum)
             parent = bins.spacing(key[0]) if bins is not None else plan.spacing * 3

@@ -97,7 +97,6 @@ def test_samples_reach_finer_bins_only_where_partitioned():
 
 def test_one_notation_for_a_bin_names_level_index_and_side():
     bins = SurveyBins(spacing0=150.0)
-    assert bin_label((1, 16, 16), bins.spacing(1)) == "bin L1 (16, 16), 50 m"
-    assert bin_label((2, 50, 49), bins.spacing(2)) == "bin L2 (50, 49), 16.7 m"
-    assert bin_label((0, -3, 4), 1500.0) == "bin L0 (-3, 4), 1500 m"
+    assert bin_label((1, 16, 16), bins.spacing(1)) == "bin 1/16/16 (50.0 m)"
+    assert bin_label([2, 50, 49], bins.spacing(2)) == "bin 2/50/49 (16.7 m)"
     assert bin_slug((1, -2, 16)) == "L1_m2_16"

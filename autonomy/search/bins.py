@@ -21,23 +21,17 @@ BinKey = tuple[int, int, int]  # (level, i, j)
 NEIGHBOUR_OFFSETS = tuple((di, dj) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (di, dj) != (0, 0))
 
 
-
-def bin_label(key: BinKey, spacing: float) -> str:
-    """The one way a bin is named to a person: ``bin L1 (16, 16), 50 m``.
-
-    ``key`` is (level, i, j); ``spacing`` the bin's side (m), with three significant digits
-    (150, 50, 16.7, 5.56) and whole metres from 100 m up. Planner texts, the recording and the
-    picture all use this form, so one bin reads the same everywhere.
-    """
-    level, i, j = key
-    side = f"{spacing:.0f}" if spacing >= 100 else f"{spacing:.3g}"
-    return f"bin L{level} ({i}, {j}), {side} m"
+def bin_label(key: BinKey | tuple | list, spacing: float) -> str:
+    """One notation for a bin everywhere: ``bin L/i/j (S m)`` -- level, column, row and size."""
+    level, i, j = (int(v) for v in key)
+    return f"bin {level}/{i}/{j} ({spacing:.1f} m)"
 
 
-def bin_slug(key: BinKey) -> str:
-    """An entity-path/file-safe form of :func:`bin_label`'s key: ``L1_16_16`` (``m`` for minus)."""
-    level, i, j = key
+def bin_slug(key: BinKey | tuple | list) -> str:
+    """An entity-path/file-safe form of a bin key: ``L1_16_16`` (``m`` for minus)."""
+    level, i, j = (int(v) for v in key)
     return f"L{level}_{i}_{j}".replace("-", "m")
+
 
 @dataclass(slots=True)
 class BinStats:
