@@ -140,7 +140,7 @@ def lane_colour(value: str) -> tuple[int, int, int]:
     return (80 + h % 150, 80 + (h >> 8) % 150, 80 + (h >> 16) % 150)
 
 
-def node_label(name: str, feedback: str, limit: int = 48) -> str:
+def node_label(name: str, feedback: str, limit: int = 32) -> str:
     """A tree node's label: its name and, when it has one, its feedback message cut to ``limit``
     characters (a long message would shrink the whole tree to fit)."""
     if not feedback:
@@ -262,7 +262,7 @@ def blueprint(vex: float = 1.0, eye: Eye | None = None, top: Eye | None = None,
     layout = rrb.Horizontal(
         rrb.Vertical(rrb.Tabs(plan_view, view3d, map_view, active_tab=0), series, row_shares=[4, 3]),
         rrb.Vertical(rrb.Tabs(tree_graph, lanes_view, guide, active_tab=0), ran,
-                     rrb.Tabs(story, decisions, everything, active_tab=0), row_shares=[5, 2, 4]),
+                     rrb.Tabs(story, decisions, everything, active_tab=0), row_shares=[6, 2, 4]),
         column_shares=[12, 8])
     return rrb.Blueprint(layout, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
                          rrb.TimePanel(state="collapsed", timeline=TIMELINE, playback_speed=playback_speed,

@@ -352,8 +352,8 @@ def test_feedback_message_is_shown_beside_the_node(tmp_path):
         [("-> " if isinstance(n, py_trees.composites.Sequence) else "? " if isinstance(n, py_trees.composites.Selector)
           else "=> " if isinstance(n, py_trees.composites.Parallel) else "") + short_name(n) for n in nodes], nodes)]
     assert last == want
-    assert all(len(lab) <= len(n.name) + 60 for lab, n in zip(last, nodes))
-    assert node_label("GpsFixDue", "x" * 60).endswith("…") and node_label("A", "") == "A"
+    assert all(len(lab) <= len(n.name) + 40 for lab, n in zip(last, nodes))
+    assert node_label("GpsFixDue", "x" * 40).endswith("…") and node_label("A", "") == "A"
 
 
 def test_picture_draws_undulations_as_their_range_and_finds_the_denial_window():
