@@ -107,10 +107,6 @@ class MissionRun:
     distance_m: float = 0.0
     last_state: VehicleState | None = None
 
-    @property
-    def planner(self) -> SearchState:  # TODO(merge): old name, until every reader says run.search
-        return self.search
-
 
 def new_status(mission: Mission) -> MissionStatus:
     """The safety status for a mission's [safety] table."""

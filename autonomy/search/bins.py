@@ -27,6 +27,12 @@ def bin_label(key: BinKey | tuple | list, spacing: float) -> str:
     return f"bin {level}/{i}/{j} ({spacing:.1f} m)"
 
 
+def bin_slug(key: BinKey | tuple | list) -> str:
+    """An entity-path/file-safe form of a bin key: ``L1_16_16`` (``m`` for minus)."""
+    level, i, j = (int(v) for v in key)
+    return f"L{level}_{i}_{j}".replace("-", "m")
+
+
 @dataclass(slots=True)
 class BinStats:
     """Running statistics of the samples in one bin (values in field units)."""
@@ -102,7 +108,7 @@ class SurveyBins:
     def add_sample(self, x: float, y: float, value: float, t: float = 0.0) -> None:
         """Add one reading at (x, y), taken at time t (s), to every existing bin that holds it.
         NaN is never added."""
-        if value != value:  # NaN: data missing, not a zero reading
+        if math.isnan(value):  # NaN: data missing, not a zero reading
             return
         i, j = self.index(0, x, y)
         key: BinKey = (0, i, j)
