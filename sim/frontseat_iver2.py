@@ -42,11 +42,26 @@ from sim.vehicle import SimVehicle
 
 #: the emulator's clock starts at the paper's second deployment day, 2019-06-05 14:00 UTC
 DEFAULT_EPOCH_UTC_S = float(calendar.timegm((2019, 6, 5, 14, 0, 0, 0, 0, 0)))
-DEFAULT_LAT0, DEFAULT_LON0 = 38.70, -76.54
-DEFAULT_START = (750.0, 300.0)
+
+
+def _default_mission_origin() -> tuple[float, float, tuple[float, float]]:
+    """The default mission's origin (lat, lon deg) and start (x, y m): a rehearsal against an
+    emulator started with no options begins where ``nestsearch run`` expects the vehicle."""
+    import tomllib
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "trees" / "chesapeake_2019.toml"
+    try:
+        m = tomllib.loads(path.read_text(encoding="utf-8"))["mission"]
+        start = m["start"]
+        return float(m["origin"]["lat"]), float(m["origin"]["lon"]), (float(start[0]), float(start[1]))
+    except (OSError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError):
+        return 38.6950, -76.5270, (750.0, 320.0)  # the same values, should the file be missing
+
+
+DEFAULT_LAT0, DEFAULT_LON0, DEFAULT_START = _default_mission_origin()
 OUT_BUFFER_LIMIT = 256 * 1024
 
-#: most simulated seconds the emulator catches up after its process was stalled
 
 
 @dataclass(frozen=True)
@@ -378,14 +393,15 @@ def add_common_arguments(parser: argparse.ArgumentParser, default_port: int) -> 
     parser.add_argument("--time-warp", type=float, default=1.0, metavar="K",
                         help="run simulated time K times faster than wall time")
     parser.add_argument("--start", type=_pair, default=DEFAULT_START, metavar="X,Y",
-                        help="launch point in the local frame, m (default 750,300)")
-    parser.add_argument("--lat0", type=float, default=DEFAULT_LAT0, help="local origin latitude, deg")
-    parser.add_argument("--lon0", type=float, default=DEFAULT_LON0, help="local origin longitude, deg")
+                        help="launch point in the local frame, m (default: the default mission's start)")
+    parser.add_argument("--lat0", type=float, default=DEFAULT_LAT0,
+                        help="local origin latitude, deg (default: the default mission's origin)")
+    parser.add_argument("--lon0", type=float, default=DEFAULT_LON0,
+                        help="local origin longitude, deg (default: the default mission's origin)")
     parser.add_argument("--plume-mission", metavar="MISSION.toml",
                         help="report this mission's plume as the vehicle's sensor (vehicle-sensor mode)")
     parser.add_argument("--sensor-name", default="PLUME", help="name of the reported sensor value")
     parser.add_argument("--max-depth", type=float, default=30.0, help="safety rule: max depth, m")
-    parser.add_argument("--time-limit", type=float, default=4 * 3600.0, help="safety rule: mission time limit, s")
     parser.add_argument("--seed", type=int, default=0, help="simulation random seed")
     parser.add_argument("--duration", type=float, default=None,
                         help="stop after this many wall seconds (default: run until interrupted)")
@@ -425,6 +441,7 @@ def cli_main(argv: list[str]) -> int:
     parser.add_argument("--on-timeout", choices=("park", "mission"), default="park",
                         help="what the frontseat does when $OMS stop arriving")
     parser.add_argument("--park-time", type=float, default=60.0, help="park duration, s")
+    parser.add_argument("--time-limit", type=float, default=4 * 3600.0, help="safety rule: mission time limit, s")
     args = parser.parse_args(argv)
     try:
         plume = load_plume(args.plume_mission)

@@ -2,14 +2,27 @@
 
 It streams HEARTBEAT (MAV_TYPE_SUBMARINE, mode, armed), GLOBAL_POSITION_INT and ATTITUDE at
 2 Hz and SYS_STATUS, BATTERY_STATUS, GPS_RAW_INT, SYSTEM_TIME and VFR_HUD at 1 Hz of simulated
-time (NAMED_VALUE_FLOAT "PLUME" too in vehicle-sensor mode), and obeys DO_SET_MODE / SET_MODE,
-arming, DO_CHANGE_SPEED, SET_POSITION_TARGET_GLOBAL_INT / _LOCAL_NED (depth) and
-SET_ATTITUDE_TARGET (heading) addressed to its system id. Its own rules:
+time (NAMED_VALUE_FLOAT "PLUME" too in vehicle-sensor mode). It moves the way ArduSub 4.x moves
+(see ``../shared/reference/ardusub-control.md``):
 
-* targets must keep coming: after ``command_timeout_s`` without one, an armed vehicle in
-  ALT_HOLD/GUIDED fails safe to SURFACE (speed 0, surface);
-* depth targets beyond ``max_depth_m`` are refused; exceeding it, or the mission time limit,
-  sends the vehicle to SURFACE and disarms it.
+* it boots disarmed in MANUAL; arming can be refused by a pre-arm check (``prearm_failure``:
+  STATUSTEXT "PreArm: ..." and COMMAND_ACK FAILED); GUIDED, AUTO and POSHOLD are refused without
+  a position source (``position_source=False``: no DVL, no USBL);
+* MANUAL_CONTROL from the GCS system id (SYSID_MYGCS, 255) is the pilot's input: x forward,
+  r yaw rate, z vertical (500 neutral). In MANUAL, STABILIZE and ALT_HOLD it is the only source
+  of horizontal thrust; after ``pilot_timeout_s`` (FS_PILOT_TIMEOUT, 3 s) without it the inputs
+  go neutral. In ALT_HOLD the autopilot holds depth (the target set by a z-only position target,
+  or moved by z) and holds heading when r is neutral (or follows a SET_ATTITUDE_TARGET yaw for
+  5 s);
+* in GUIDED, SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT velocity targets hold for 3 s, then the
+  vehicle stops; position targets are flown at the DO_CHANGE_SPEED waypoint speed;
+* MAV_CMD_DO_CHANGE_SPEED only sets that waypoint speed (a speed of 0 or less is refused); it
+  gives no thrust in ALT_HOLD;
+* SURFACE ascends and holds at the surface; there is no "companion targets lost" failsafe
+  (ArduSub has none); the GCS heartbeat failsafe only warns (FS_GCS_ENABLE's default);
+* the pilot can change the mode or disarm at any time (``pilot_set_mode``, ``pilot_disarm``),
+  as a joystick or ground station would;
+* depth targets deeper than ``max_depth_m`` are ignored with a STATUSTEXT (a depth fence).
 
 ``--listen`` binds a UDP port and talks to whoever it hears from (the backseat connects with
 ``mavlink+udpout://``); the default sends to ``127.0.0.1:14550`` (``mavlink+udpin://`` on the
@@ -35,8 +48,7 @@ from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import units
 from autonomy.vehicles.base import DesiredCourse
-from autonomy.vehicles.mavlink import (MODE_ALT_HOLD, MODE_GUIDED, MODE_MANUAL, MODE_SURFACE,
-                                       quaternion_yaw)
+from autonomy.vehicles.mavlink import MODE_ALT_HOLD, MODE_GUIDED, MODE_MANUAL, MODE_SURFACE, quaternion_yaw
 from sim.frontseat_iver2 import add_common_arguments, load_plume, run_until_interrupted
 from sim.plume import PlumeField
 from sim.emulator import TimeWarpedEmulator
@@ -44,22 +56,36 @@ from sim.vehicle import SimVehicle
 
 ARDUSUB_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE",
                  9: "SURFACE", 16: "POSHOLD", 19: "MANUAL"}
+#: modes ArduSub refuses without a position estimate
+NEEDS_POSITION = frozenset({3, 4, 16})
 #: SYS_STATUS sensor bits claimed present, enabled and healthy (gyro, accel, mag, pressure, GPS, battery)
 SENSOR_BITS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
                | mavlink2.MAV_SYS_STATUS_SENSOR_GPS | mavlink2.MAV_SYS_STATUS_SENSOR_BATTERY)
 
-#: most simulated seconds the emulator catches up after its process was stalled
 
 
 @dataclass(frozen=True)
 class SubRules:
-    """The vehicle's own rules: depth (m) and times (s of simulated time)."""
+    """The vehicle's parameters. Depth m, speeds m/s, rates deg/s, times s of simulated time.
+
+    ``max_speed_mps`` is the forward speed at full pilot thrust (x = 1000); ``yaw_rate_dps`` the
+    yaw rate at full r; ``climb_rate_mps`` the vertical rate at full z. ``wp_speed_mps`` is the
+    GUIDED waypoint speed until DO_CHANGE_SPEED sets another (WPNAV_SPEED). ``gcs_sysid`` is
+    SYSID_MYGCS, the only system whose MANUAL_CONTROL is the pilot's.
+    """
 
     max_depth_m: float = 30.0
-    time_limit_s: float = 4.0 * 3600.0
-    command_timeout_s: float = 5.0
     max_speed_mps: float = 2.0
+    yaw_rate_dps: float = 30.0
+    climb_rate_mps: float = 0.5
+    wp_speed_mps: float = 1.0
+    pilot_timeout_s: float = 3.0
+    velocity_timeout_s: float = 3.0
+    attitude_timeout_s: float = 5.0
+    gcs_timeout_s: float = 5.0
+    battery_low_pct: float = 20.0
+    gcs_sysid: int = 255
 
 
 class _Sink:
@@ -81,7 +107,9 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                  listen: bool = True, host: str = "127.0.0.1", port: int = 0,
                  system_id: int = 1, component_id: int = 1, signing_key: bytes | None = None,
                  rules: SubRules = SubRules(), step_s: float = 0.5, plume: PlumeField | None = None,
-                 sensor_name: str = "PLUME", battery_voltage: float = 16.0) -> None:
+                 sensor_name: str = "PLUME", battery_voltage: float = 16.0,
+                 position_source: bool = True, prearm_failure: str | None = None,
+                 battery_status: bool = True) -> None:
         if not time_warp > 0 or not math.isfinite(time_warp):
             raise UserError(f"--time-warp must be a positive number, got {time_warp}")
         self.vehicle = vehicle
@@ -96,18 +124,33 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         if plume is not None:
             vehicle.plume = plume
         self.report_plume = vehicle.plume is not None
-        self.mode = MODE_MANUAL
+        self.position_source = position_source
+        self.prearm_failure = prearm_failure
+        self.battery_status = battery_status
+        self.mode = MODE_MANUAL  # ArduSub boots disarmed in MANUAL
         self.armed = False
         self.silent = False
-        self.stats: dict[str, int] = {"targets": 0, "commands": 0, "refused": 0, "failsafes": 0,
-                                      "foreign": 0, "bad": 0, "sent": 0}
+        self.stats: dict[str, int] = {"targets": 0, "commands": 0, "refused": 0, "manual_control": 0,
+                                      "arm_refused": 0, "foreign": 0, "bad": 0, "sent": 0,
+                                      "speed_commands": 0, "mode_changes": 0}
         self.statustext: list[str] = []
-        self._target_heading = 0.0
-        self._target_depth = 0.0
-        self._target_speed = 0.0
-        self._last_target_s = -math.inf
-        self._mission_start_s = vehicle.time_s
-        self._next_slow_s = vehicle.time_s
+        t0 = vehicle.time_s
+        self.pilot = (0.0, 0.0, 500.0, 0.0)  # MANUAL_CONTROL x, y, z, r as last received
+        self._pilot_t = -math.inf
+        self._depth_target = 0.0
+        self._heading_hold = vehicle.body.heading
+        self._attitude_yaw: float | None = None
+        self._attitude_t = -math.inf
+        self._velocity: tuple[float, float, float] | None = None  # GUIDED NED m/s
+        self._velocity_t = -math.inf
+        self._position: tuple[float, float] | None = None  # GUIDED target, local x east, y north
+        self._guided_yaw: float | None = None
+        self._wp_speed = rules.wp_speed_mps
+        self._gcs_heard_t = -math.inf
+        self._gcs_warned = False
+        self._battery_warned = False
+        self._next_slow_s = t0
+        self._pending_pilot: list[tuple[str, int]] = []
         self._sink = _Sink()
         self.mav = mavlink2.MAVLink(self._sink, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
@@ -213,31 +256,95 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         self.statustext.append(text)
         self._emit(self.mav.statustext_encode(severity, text.encode("ascii")[:50]))
 
+    # -- the pilot (a joystick or ground station) ----------------------------------------------------
+    def pilot_set_mode(self, mode: int) -> None:
+        """The pilot selects a flight mode (as from QGroundControl or a joystick button)."""
+        with self._lock:
+            self._pending_pilot.append(("mode", int(mode)))
+
+    def pilot_disarm(self) -> None:
+        """The pilot disarms the vehicle."""
+        with self._lock:
+            self._pending_pilot.append(("disarm", 0))
+
+    def pilot_arm(self, mode: int | None = None) -> None:
+        """The operator arms the vehicle (and selects ``mode`` first, when given)."""
+        with self._lock:
+            if mode is not None:
+                self._pending_pilot.append(("mode", int(mode)))
+            self._pending_pilot.append(("arm", 0))
+
     # -- vehicle logic ------------------------------------------------------------------------------
     def _step(self) -> None:
         v, r = self.vehicle, self.rules
-        t = v.time_s
-        controlled = self.armed and self.mode in (MODE_ALT_HOLD, MODE_GUIDED)
-        if self.armed and t - self._mission_start_s >= r.time_limit_s:
-            self._surface("Time limit reached: surfacing", disarm=True)
-        elif self.armed and v.body.depth > r.max_depth_m + 0.5:
-            self._surface("Max depth exceeded: surfacing", disarm=True)
-        elif controlled and t - self._last_target_s > r.command_timeout_s:
-            self.stats["failsafes"] += 1
-            self._surface("Failsafe: companion targets lost, surfacing", disarm=False)
-        if self.armed and self.mode in (MODE_ALT_HOLD, MODE_GUIDED):
-            course = DesiredCourse(self._target_heading, self._target_depth, self._target_speed)
-        else:
-            course = DesiredCourse.stop(0.0)
+        t, dt = v.time_s, self.step_s
+        with self._lock:
+            pending, self._pending_pilot = self._pending_pilot, []
+        for what, value in pending:
+            if what == "mode":
+                self._set_mode(value)
+            elif what == "disarm":
+                self.armed = False
+            elif what == "arm":
+                self._arm()
+        if t - self._gcs_heard_t > r.gcs_timeout_s and self._gcs_heard_t > -math.inf and not self._gcs_warned:
+            self._gcs_warned = True  # FS_GCS_ENABLE default: warn only
+            self._text(mavlink2.MAV_SEVERITY_WARNING, "GCS heartbeat lost")
+        x, _, z, yaw_in = self.pilot if t - self._pilot_t <= r.pilot_timeout_s else (0.0, 0.0, 500.0, 0.0)
+        b = v.body
+        heading, speed = b.heading, 0.0
+        if not self.armed:
+            self._depth_target = b.depth
+            self._heading_hold = b.heading
+            course = DesiredCourse(b.heading, b.depth, 0.0)  # motors off: it drifts where it is
+        elif self.mode == MODE_SURFACE:
+            self._depth_target = 0.0
+            course = DesiredCourse(self._heading_hold, 0.0, 0.0)
+        elif self.mode == MODE_GUIDED:
+            course = self._guided_course(t, dt)
+        else:  # MANUAL, STABILIZE, ACRO, ALT_HOLD: the pilot's thrust
+            speed = max(0.0, min(1.0, x / 1000.0)) * r.max_speed_mps
+            climb = (z - 500.0) / 500.0 if abs(z - 500.0) > 50.0 else 0.0
+            if abs(yaw_in) > 50.0:
+                heading = b.heading + math.radians(r.yaw_rate_dps) * (yaw_in / 1000.0) * dt
+                self._heading_hold = units.wrap_heading(heading)
+                self._attitude_yaw = None
+            elif self._attitude_yaw is not None and t - self._attitude_t <= r.attitude_timeout_s \
+                    and self.mode == MODE_ALT_HOLD:
+                self._heading_hold = self._attitude_yaw
+            if self.mode == MODE_ALT_HOLD:
+                self._depth_target = max(0.0, self._depth_target - climb * r.climb_rate_mps * dt)
+            else:  # no depth hold: the vertical thrust moves it, otherwise it stays
+                self._depth_target = max(0.0, b.depth - climb * r.climb_rate_mps * dt)
+            course = DesiredCourse(self._heading_hold, self._depth_target, speed)
         v.command(course)
-        v.wait_for_tick(self.step_s)
+        v.wait_for_tick(dt)
+        pct = 100.0 * v.state().battery_wh / v.params.battery_capacity_wh
+        if pct < r.battery_low_pct and not self._battery_warned:
+            self._battery_warned = True
+            self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Battery low")
         self._stream()
 
-    def _surface(self, why: str, disarm: bool) -> None:
-        self.mode = MODE_SURFACE
-        if disarm:
-            self.armed = False
-        self._text(mavlink2.MAV_SEVERITY_WARNING, why)
+    def _guided_course(self, t: float, dt: float) -> DesiredCourse:
+        """GUIDED: a fresh velocity target, else the position target, else hold."""
+        v, r = self.vehicle, self.rules
+        b = v.body
+        if self._velocity is not None and t - self._velocity_t <= r.velocity_timeout_s:
+            vn, ve, vd = self._velocity
+            self._depth_target = max(0.0, self._depth_target + vd * dt)
+            speed = min(r.max_speed_mps, math.hypot(vn, ve))
+            heading = math.atan2(ve, vn) if speed > 0.05 else b.heading
+            if self._guided_yaw is not None:
+                heading = self._guided_yaw
+            self._heading_hold = units.wrap_heading(heading)
+            return DesiredCourse(self._heading_hold, self._depth_target, speed)
+        self._velocity = None
+        if self._position is not None:
+            dx, dy = self._position[0] - v.nav_x, self._position[1] - v.nav_y
+            if math.hypot(dx, dy) > 2.0:
+                self._heading_hold = math.atan2(dx, dy) % (2 * math.pi)
+                return DesiredCourse(self._heading_hold, self._depth_target, min(self._wp_speed, r.max_speed_mps))
+        return DesiredCourse(self._heading_hold, self._depth_target, 0.0)
 
     def _stream(self) -> None:
         v, m = self.vehicle, self.mav
@@ -271,9 +378,10 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                                        int(pct), 0, 0, 0, 0, 0, 0))
         used_wh = v.body.energy_used_wh
         cells = [millivolts] + [65535] * 9
-        self._emit(m.battery_status_encode(0, mavlink2.MAV_BATTERY_FUNCTION_ALL, mavlink2.MAV_BATTERY_TYPE_LION,
-                                           2000, cells, centiamps, int(used_wh / self.battery_voltage * 1000),
-                                           units.wh_to_hectojoules(used_wh), int(pct)))
+        if self.battery_status:
+            self._emit(m.battery_status_encode(0, mavlink2.MAV_BATTERY_FUNCTION_ALL, mavlink2.MAV_BATTERY_TYPE_LION,
+                                               2000, cells, centiamps, int(used_wh / self.battery_voltage * 1000),
+                                               units.wh_to_hectojoules(used_wh), int(pct)))
         fixed = b.depth < v.nav.gps_depth_m and s.gps_fix_age_s <= 1.0
         tlat, tlon = self.frame.to_geodetic(b.x, b.y)
         fix_type = mavlink2.GPS_FIX_TYPE_3D_FIX if fixed else mavlink2.GPS_FIX_TYPE_NO_FIX
@@ -297,40 +405,76 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         if kind == "BAD_DATA":
             self.stats["bad"] += 1
             return
+        if kind == "HEARTBEAT" and msg.get_srcSystem() == self.rules.gcs_sysid:
+            self._gcs_heard_t, self._gcs_warned = self.vehicle.time_s, False
+            return
         if not self._for_me(msg):
             self.stats["foreign"] += 1
             return
-        if kind == "COMMAND_LONG":
+        if kind == "MANUAL_CONTROL":
+            if msg.get_srcSystem() != self.rules.gcs_sysid or msg.target != self.system_id:
+                self.stats["foreign"] += 1
+                return
+            self.stats["manual_control"] += 1
+            self.pilot = (float(msg.x), float(msg.y), float(msg.z), float(msg.r))
+            self._pilot_t = self.vehicle.time_s
+        elif kind == "COMMAND_LONG":
             self._command(msg)
         elif kind == "SET_MODE":
             self._set_mode(int(msg.custom_mode))
         elif kind in ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED"):
-            self.stats["targets"] += 1
-            z_ignored = msg.type_mask & mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
-            if not z_ignored:
-                depth = -msg.alt if kind == "SET_POSITION_TARGET_GLOBAL_INT" else msg.z
-                if not math.isfinite(depth) or depth > self.rules.max_depth_m:
-                    self.stats["refused"] += 1
-                    self._text(mavlink2.MAV_SEVERITY_ERROR, f"Depth target {depth:.1f} m refused")
-                    return
-                self._target_depth = max(0.0, depth)
-            self._last_target_s = self.vehicle.time_s
+            self._position_target(kind, msg)
         elif kind == "SET_ATTITUDE_TARGET":
             self.stats["targets"] += 1
-            if not msg.type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            if self.mode == MODE_ALT_HOLD and not msg.type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
                 yaw = quaternion_yaw(msg.q)
                 if math.isfinite(yaw):
-                    self._target_heading = units.wrap_heading(yaw)
-            self._last_target_s = self.vehicle.time_s
-        elif kind == "PARAM_REQUEST_LIST":
-            self._emit(self.mav.param_value_encode(b"SYSID_THISMAV", float(self.system_id),
-                                                   mavlink2.MAV_PARAM_TYPE_INT8, 1, 0))
-        elif kind == "PARAM_REQUEST_READ":
+                    self._attitude_yaw, self._attitude_t = units.wrap_heading(yaw), self.vehicle.time_s
+        elif kind == "PARAM_REQUEST_LIST" or kind == "PARAM_REQUEST_READ":
             self._emit(self.mav.param_value_encode(b"SYSID_THISMAV", float(self.system_id),
                                                    mavlink2.MAV_PARAM_TYPE_INT8, 1, 0))
         elif kind == "MISSION_REQUEST_LIST":
             self._emit(self.mav.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), 0,
                                                      getattr(msg, "mission_type", 0)))
+
+    def _position_target(self, kind: str, msg: Any) -> None:
+        """ALT_HOLD: a z-only target is the depth target. GUIDED: velocity and/or position."""
+        self.stats["targets"] += 1
+        m = msg.type_mask
+        pos_ok = not m & (mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE)
+        z_ok = not m & mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
+        vel_ok = not m & (mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                          | mavlink2.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+        global_frame = kind == "SET_POSITION_TARGET_GLOBAL_INT"
+        depth = (-float(msg.alt) if global_frame else float(msg.z)) if z_ok else None
+        if depth is not None:
+            if not math.isfinite(depth) or depth > self.rules.max_depth_m:
+                self.stats["refused"] += 1
+                self._text(mavlink2.MAV_SEVERITY_ERROR, f"Depth target {depth:.1f} m beyond fence")
+                return
+            depth = max(0.0, depth)
+        if self.mode == MODE_ALT_HOLD:
+            if depth is not None and not pos_ok and not vel_ok:
+                self._depth_target = depth
+            return
+        if self.mode != MODE_GUIDED or not self.armed:
+            return
+        t = self.vehicle.time_s
+        if depth is not None:
+            self._depth_target = depth
+        self._guided_yaw = None if m & mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE else units.wrap_heading(msg.yaw)
+        if vel_ok:
+            vals = (float(msg.vx), float(msg.vy), float(msg.vz))
+            if all(math.isfinite(x) for x in vals):
+                self._velocity, self._velocity_t = (vals[0], vals[1], 0.0 if z_ok else vals[2]), t
+        if pos_ok:
+            if global_frame:
+                x, y = self.frame.to_local(units.degE7_to_deg(msg.lat_int), units.degE7_to_deg(msg.lon_int))
+            else:  # NED from the EKF origin (our frame's origin)
+                x, y = float(msg.y), float(msg.x)
+            self._position = (float(x), float(y))
+            if not vel_ok:
+                self._velocity = None
 
     def _ack(self, msg: Any, result: int) -> None:
         self._emit(self.mav.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(),
@@ -339,10 +483,27 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
     def _set_mode(self, mode: int) -> bool:
         if mode not in ARDUSUB_MODES:
             return False
+        if mode in NEEDS_POSITION and not self.position_source:
+            self._text(mavlink2.MAV_SEVERITY_WARNING, f"Flight mode change failed: {ARDUSUB_MODES[mode]} "
+                       "needs a position estimate")
+            return False
         if mode != self.mode:
+            self.stats["mode_changes"] += 1
             self.mode = mode
-            if mode in (MODE_ALT_HOLD, MODE_GUIDED):
-                self._last_target_s = self.vehicle.time_s  # the companion gets a full timeout
+            b = self.vehicle.body
+            self._depth_target, self._heading_hold = b.depth, b.heading
+            self._velocity = self._position = self._attitude_yaw = None
+        return True
+
+    def _arm(self) -> bool:
+        if self.prearm_failure:
+            self.stats["arm_refused"] += 1
+            self._text(mavlink2.MAV_SEVERITY_CRITICAL, f"PreArm: {self.prearm_failure}")
+            return False
+        if not self.armed:
+            b = self.vehicle.body
+            self._depth_target, self._heading_hold = b.depth, b.heading
+        self.armed = True
         return True
 
     def _command(self, msg: Any) -> None:
@@ -350,22 +511,20 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         c = msg.command
         if c == mavlink2.MAV_CMD_DO_SET_MODE:
             ok = self._set_mode(int(msg.param2))
-            self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED if ok else mavlink2.MAV_RESULT_DENIED)
+            self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED if ok else mavlink2.MAV_RESULT_FAILED)
         elif c == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
-            arm = msg.param1 >= 0.5
-            if arm and self.vehicle.time_s - self._mission_start_s >= self.rules.time_limit_s:
-                self._ack(msg, mavlink2.MAV_RESULT_DENIED)  # the time limit stays in force
-                return
-            if arm and not self.armed:
-                self._last_target_s = self.vehicle.time_s
-            self.armed = arm
-            self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED)
+            if msg.param1 >= 0.5:
+                ok = self._arm()
+            else:
+                self.armed, ok = False, True
+            self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED if ok else mavlink2.MAV_RESULT_FAILED)
         elif c == mavlink2.MAV_CMD_DO_CHANGE_SPEED:
+            self.stats["speed_commands"] += 1
             speed = float(msg.param2)
-            if not math.isfinite(speed) or speed < 0 or speed > self.rules.max_speed_mps:
-                self._ack(msg, mavlink2.MAV_RESULT_DENIED)
+            if not math.isfinite(speed) or speed <= 0:
+                self._ack(msg, mavlink2.MAV_RESULT_FAILED)
                 return
-            self._target_speed = speed
+            self._wp_speed = min(speed, self.rules.max_speed_mps)  # waypoint speed only
             self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED)
         elif c in (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAV_CMD_REQUEST_MESSAGE):
             self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED)
@@ -382,6 +541,10 @@ def cli_main(argv: list[str]) -> int:
     parser.add_argument("--system-id", type=int, default=1, help="vehicle MAVLink system id")
     parser.add_argument("--component-id", type=int, default=1, help="vehicle MAVLink component id")
     parser.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
+    parser.add_argument("--no-position-source", action="store_true",
+                        help="no DVL or USBL: GUIDED, AUTO and POSHOLD are refused")
+    parser.add_argument("--prearm-failure", metavar="TEXT",
+                        help="refuse arming with this pre-arm check failure (\"PreArm: TEXT\")")
     args = parser.parse_args(argv)
     try:
         from pathlib import Path
@@ -390,12 +553,14 @@ def cli_main(argv: list[str]) -> int:
 
         key = read_signing_key(Path(args.signing_key)) if args.signing_key else None
         plume = load_plume(args.plume_mission)
-        rules = SubRules(max_depth_m=args.max_depth, time_limit_s=args.time_limit)
+        rules = SubRules(max_depth_m=args.max_depth)
         emulator = MavlinkSubEmulator(SimVehicle(plume, args.start, seed=args.seed),
                                       frame=LocalFrame(args.lat0, args.lon0), time_warp=args.time_warp,
                                       listen=args.listen, host=args.host, port=args.port,
                                       system_id=args.system_id, component_id=args.component_id,
-                                      signing_key=key, rules=rules, plume=plume, sensor_name=args.sensor_name)
+                                      signing_key=key, rules=rules, plume=plume, sensor_name=args.sensor_name,
+                                      position_source=not args.no_position_source,
+                                      prearm_failure=args.prearm_failure)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_status

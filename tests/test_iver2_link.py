@@ -19,7 +19,8 @@ from autonomy.geo import LocalFrame
 from autonomy.vehicles import nmea
 from autonomy.vehicles.base import DesiredCourse, VehicleInterface
 from autonomy.vehicles.iver2 import Iver2Vehicle, TcpByteLink
-from autonomy.vehicles.links import ModelSensor, VehicleClock, open_vehicle
+from autonomy.vehicles.clock import VehicleClock
+from autonomy.vehicles.links import ModelSensor, open_vehicle
 from sim.frontseat_iver2 import FrontseatRules, Iver2Frontseat
 from sim.plume import AnalyticPlume, Blob
 from sim.vehicle import SimVehicle

@@ -18,6 +18,9 @@ class VehicleState:
     ``time_s`` is the vehicle's clock (simulation time in simulation), never the wall clock.
     ``reading`` is the plume sensor value at the vehicle (NaN when there is none this tick).
     ``state_age_s`` is how long ago the link last heard from the vehicle (0 for the simulator).
+    ``battery_pct`` is the charge the vehicle reports (%, NaN when it reports none).
+    ``messages`` are what the link has to tell since the previous tick (vehicle warnings such as
+    STATUSTEXT, commands it stopped asking for); the tree turns them into events.
     """
 
     time_s: float
@@ -39,6 +42,8 @@ class VehicleState:
     true_x: float = math.nan
     true_y: float = math.nan
     faults: tuple[str, ...] = ()
+    battery_pct: float = math.nan
+    messages: tuple[str, ...] = ()
 
 
 @dataclass(slots=True, frozen=True)
@@ -75,6 +80,10 @@ class VehicleInterface(Protocol):
     reads sentences until its clock has advanced that far (or a wall-clock limit expires,
     in which case the returned state carries a growing ``state_age_s``).
     ``command(course)`` sends the desired course; ``close()`` releases the link.
+    A link may also have ``safe_stop(reason)``: at the end of a run, however it ends, command
+    the vehicle's safe state (surface, or hand control back to the vehicle) before ``close()``.
+    ``wait_for_tick`` raises :class:`autonomy.errors.ControlYielded` when the pilot has taken
+    control; the run then ends without commanding anything more.
     """
 
     def wait_for_tick(self, period_s: float) -> VehicleState: ...
@@ -82,3 +91,10 @@ class VehicleInterface(Protocol):
     def command(self, course: DesiredCourse) -> None: ...
 
     def close(self) -> None: ...
+
+
+def safe_stop(vehicle: object, reason: str) -> None:
+    """Call ``vehicle.safe_stop(reason)`` when the vehicle has one (the simulator has none)."""
+    stop = getattr(vehicle, "safe_stop", None)
+    if callable(stop):
+        stop(reason)

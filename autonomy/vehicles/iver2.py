@@ -25,7 +25,7 @@ from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import nmea, units
 from autonomy.vehicles.base import DesiredCourse, LinkStatus, VehicleState
-from autonomy.vehicles.links import VehicleClock, wall_clock
+from autonomy.vehicles.clock import VehicleClock, wall_clock
 
 #: OSI modes in which the frontseat takes backseat commands (goby3's reading): normal, manual
 #: override, manual park, servo, mission. P (park) means the frontseat is in control; S stopped.

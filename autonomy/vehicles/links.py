@@ -11,84 +11,37 @@ URL schemes (the query string sets link options; unknown options are an error):
 
 Iver2 options: ``oms_timeout`` (s, default 5), ``max_pitch`` (deg, 45), ``poll`` (s of vehicle
 time between ``$OSD`` requests, 1), ``sensor_name`` (``$PNEST`` name for the vehicle sensor, any),
-``baud`` (serial only, 19200). MAVLink options: ``sensor_name`` (NAMED_VALUE_FLOAT name, "PLUME"),
-``battery_wh`` (capacity, Wh), ``take_control`` (1/0: arm and set ALT_HOLD, default 1),
-``heartbeat_timeout`` (s, 3), ``connect_timeout`` (wall s to wait for the first heartbeat, 10).
+``baud`` (serial only, 19200). MAVLink options: ``control`` (``manual``: ALT_HOLD steered by
+MANUAL_CONTROL, the default; ``guided``: GUIDED velocity targets, needs a position source),
+``arm`` (1: the backseat selects the mode and arms, once; default 0: the operator does, and the
+backseat waits), ``sensor_name`` (NAMED_VALUE_FLOAT name, "PLUME"), ``battery_wh`` (capacity,
+Wh), ``full_speed`` (m/s at full forward thrust, 2), ``yaw_gain`` (yaw input per degree of
+heading error, 40), ``heartbeat_timeout`` (s, 3), ``connect_timeout`` (wall s to wait for the
+first heartbeat, 10), ``ready_timeout`` (wall s to wait for the operator to arm, 600).
 
 The wall clock is used only inside the links (for socket timeouts); the autonomy sees vehicle
-time, which :class:`VehicleClock` derives from the stamps the vehicle sends.
+time, which :class:`autonomy.vehicles.clock.VehicleClock` derives from the stamps the vehicle
+sends. The drivers (``iver2``, ``mavlink``) import only ``base``, ``clock``, ``units`` and
+``nmea``; this module imports them, never the other way round.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from collections import deque
 from pathlib import Path
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 from urllib.parse import parse_qsl, urlsplit
 
 from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
-from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState
+from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState, safe_stop
 
 if TYPE_CHECKING:  # pragma: no cover
     from sim.plume import PlumeField
 
 SCHEMES = ("iver2+tcp", "iver2+serial", "mavlink+udpin", "mavlink+udpout", "mavlink+tcp")
 SENSOR_MODES = ("model", "vehicle")
-
-
-class VehicleClock:
-    """Mission time (s, from 0 at the first observation) derived from vehicle time stamps.
-
-    ``observe(stamp, wall)`` records a vehicle time stamp (any origin: UTC seconds, boot time)
-    received at wall time ``wall``; ``now(wall)`` extrapolates from the latest stamp at the rate
-    vehicle time has been running against the wall clock (1.0 until measured; a time-warped
-    emulator runs K times faster). The output never goes backwards: a vehicle clock that jumps
-    back (a reboot) is re-based so mission time continues.
-    """
-
-    def __init__(self, window_wall_s: float = 5.0) -> None:
-        self.window_wall_s = window_wall_s
-        self.rate = 1.0
-        self.stamps_seen = 0
-        self._offset: float | None = None
-        self._anchor_t: float | None = None
-        self._anchor_wall = 0.0
-        self._last_out = 0.0
-        self._samples: deque[tuple[float, float]] = deque()
-
-    def observe(self, stamp: float, wall: float) -> float:
-        """Record a vehicle stamp (s) received at ``wall`` (s); return mission time at ``wall``."""
-        if self._offset is None:
-            base = self.now(wall) if self._anchor_t is not None else 0.0
-            self._offset = base - stamp
-        elif self._samples and stamp < self._samples[-1][1] - 1.0:  # vehicle clock went back
-            self._offset = self._last_out - stamp
-            self._samples.clear()
-        self._samples.append((wall, stamp))
-        while len(self._samples) > 2 and wall - self._samples[0][0] > self.window_wall_s:
-            self._samples.popleft()
-        w0, s0 = self._samples[0]
-        if wall - w0 >= 0.02 and stamp > s0:
-            self.rate = min(1e5, max(0.01, (stamp - s0) / (wall - w0)))
-        # the anchor is the vehicle's word; only the output is held monotonic
-        self._anchor_t, self._anchor_wall = stamp + self._offset, wall
-        self.stamps_seen += 1
-        return self.now(wall)
-
-    def now(self, wall: float) -> float:
-        """Estimated mission time (s) at wall time ``wall``."""
-        if self._anchor_t is None:
-            self._anchor_t, self._anchor_wall = 0.0, wall
-        t = self._anchor_t + max(0.0, wall - self._anchor_wall) * self.rate
-        self._last_out = max(t, self._last_out)
-        return self._last_out
-
-    def wall_seconds(self, vehicle_s: float) -> float:
-        """Wall seconds that ``vehicle_s`` of vehicle time take at the measured rate."""
-        return vehicle_s / self.rate
 
 
 class ModelSensor:
@@ -118,6 +71,10 @@ class ModelSensor:
     def command(self, course: DesiredCourse) -> None:
         """Pass the course to the link."""
         self.link.command(course)
+
+    def safe_stop(self, reason: str = "") -> None:
+        """Pass the safe stop to the link."""
+        safe_stop(self.link, reason)
 
     def close(self) -> None:
         """Close the link."""
@@ -178,13 +135,15 @@ def read_signing_key(path: Path) -> bytes:
 
 def open_vehicle(url: str, *, frame: LocalFrame, plume: "PlumeField | None", sensor: str = "model",
                  stale_after_s: float = 10.0, signing_key: Path | None = None, system_id: int = 1,
-                 component_id: int = 1) -> VehicleInterface:
+                 component_id: int = 1, say: Callable[[str], None] | None = None) -> VehicleInterface:
     """Open the vehicle link ``url`` (see the module docstring for schemes and options).
 
     ``sensor`` "model" samples ``plume`` at the navigated state (a :class:`ModelSensor`);
     "vehicle" takes the value the vehicle reports. ``stale_after_s`` (vehicle s) is when the
     driver flags ``link_stale``. ``signing_key`` (MAVLink only) turns MAVLink 2 signing on;
-    ``system_id``/``component_id`` are the vehicle's MAVLink ids, the only ones obeyed.
+    ``system_id``/``component_id`` are the vehicle's MAVLink ids, the only ones obeyed. A
+    MAVLink link returns once the vehicle is armed in the scheme's mode (see ``arm``); ``say``
+    gets what the driver tells the operator meanwhile (default: stderr).
     Raises UserError for a bad scheme, option, unreachable host or missing device.
     """
     if sensor not in SENSOR_MODES:
@@ -221,28 +180,30 @@ def open_vehicle(url: str, *, frame: LocalFrame, plume: "PlumeField | None", sen
     else:
         from autonomy.vehicles import mavlink
 
-        opts = _options(url, parts.query, {"sensor_name": str, "battery_wh": float, "take_control": bool,
-                                           "heartbeat_timeout": float, "connect_timeout": float})
+        opts = _options(url, parts.query, {"sensor_name": str, "battery_wh": float, "arm": bool,
+                                           "control": str, "full_speed": float, "yaw_gain": float,
+                                           "heartbeat_timeout": float, "connect_timeout": float,
+                                           "ready_timeout": float})
         host, port = _host_port(url, parts)
         key = read_signing_key(signing_key) if signing_key is not None else None
         mav = mavlink.MavlinkVehicle(
             url, scheme.split("+", 1)[1], host, port, frame=frame, stale_after_s=stale_after_s,
             signing_key=key, system_id=system_id, component_id=component_id,
             sensor_name=opts.get("sensor_name", "PLUME"), battery_capacity_wh=opts.get("battery_wh"),
-            take_control=opts.get("take_control", True),
-            heartbeat_timeout_s=opts.get("heartbeat_timeout", 3.0))
+            control=opts.get("control", "manual"), arm=opts.get("arm", False),
+            full_speed_mps=opts.get("full_speed", 2.0), yaw_gain=opts.get("yaw_gain", 40.0),
+            heartbeat_timeout_s=opts.get("heartbeat_timeout", 3.0), say=say)
         timeout = opts.get("connect_timeout", 10.0)
-        if not mav.wait_connected(timeout):
+        try:
+            if not mav.wait_connected(timeout):
+                raise UserError(f"vehicle URL {url}: no heartbeat from MAVLink system {system_id} "
+                                f"component {component_id} within {timeout:g} s")
+            mav.take_control(opts.get("ready_timeout", 600.0))
+        except BaseException:
             mav.close()
-            raise UserError(f"vehicle URL {url}: no heartbeat from MAVLink system {system_id} "
-                            f"component {component_id} within {timeout:g} s")
+            raise
         vehicle = mav
     if sensor == "model":
         assert plume is not None
         return ModelSensor(vehicle, plume)
     return vehicle
-
-
-def wall_clock() -> float:
-    """The wall clock the links use for their timeouts (monotonic seconds)."""
-    return time.monotonic()

@@ -1,14 +1,28 @@
 """MAVLink driver for an ArduSub-style vehicle (pymavlink's MAVLink 2 codec, own sockets).
 
-State comes from HEARTBEAT (mode, armed), GLOBAL_POSITION_INT (position, depth, velocity,
-heading and the vehicle clock ``time_boot_ms``), ATTITUDE (yaw), SYS_STATUS and BATTERY_STATUS
-(battery), GPS_RAW_INT (fix) and NAMED_VALUE_FLOAT (the plume sensor in vehicle-sensor mode).
-Only messages from the configured vehicle system/component ids are obeyed; everything else is
-counted and ignored. The course is sent as ArduSub targets in ALT_HOLD: depth as
-SET_POSITION_TARGET_GLOBAL_INT (z only, alt = -depth), heading as SET_ATTITUDE_TARGET (yaw
-quaternion, throttle ignored) and speed as MAV_CMD_DO_CHANGE_SPEED, refreshed every second of
-vehicle time. With ``take_control`` the driver arms the vehicle and selects ALT_HOLD when it has
-a course to follow. A heartbeat older than ``heartbeat_timeout_s`` is the ``heartbeat_lost`` fault.
+State comes from HEARTBEAT (mode, armed, system status), GLOBAL_POSITION_INT (position, depth,
+velocity, heading and the vehicle clock ``time_boot_ms``), ATTITUDE (yaw), SYS_STATUS and
+BATTERY_STATUS (battery), GPS_RAW_INT (fix), STATUSTEXT (warnings) and NAMED_VALUE_FLOAT (the
+plume sensor in vehicle-sensor mode). Only the vehicle's system/component ids are obeyed, and
+only from the address they were first heard from (or, with a signing key, only signed frames);
+everything else is counted and never answered.
+
+The course moves the vehicle the way ArduSub lets a companion computer move it:
+
+* ``control="manual"`` (ALT_HOLD): MANUAL_CONTROL as the pilot's input from the GCS id (x
+  forward thrust for the speed, r yaw rate from a heading controller here in the driver, z
+  neutral), and the depth as a z-only SET_POSITION_TARGET_GLOBAL_INT (alt = -depth);
+* ``control="guided"`` (GUIDED, needs a position source on the vehicle): SET_POSITION_TARGET_LOCAL_NED
+  velocity targets (north, east from the course, down from the depth error) with the yaw.
+
+Both are refreshed every ``refresh_s`` of vehicle time, well inside ArduSub's 3 s timeouts.
+
+The operator arms: without ``arm`` the driver never arms or changes the mode; it waits, saying
+so, until the vehicle is armed in the scheme's mode. With ``arm`` it selects the mode and arms
+once; a refusal ends the run with the autopilot's reason. From then on, a mode change or a
+disarm the driver did not command is the pilot taking over: the driver stops sending anything
+but its heartbeat and ``wait_for_tick`` raises :class:`~autonomy.errors.ControlYielded`.
+``safe_stop`` selects SURFACE (when allowed to change modes) or sends depth 0 with neutral thrust.
 """
 
 from __future__ import annotations
@@ -16,23 +30,37 @@ from __future__ import annotations
 import math
 import select
 import socket
+import sys
+from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from autonomy.errors import UserError
+from autonomy.errors import ControlYielded, UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import units
 from autonomy.vehicles.base import DesiredCourse, LinkStatus, VehicleState
-from autonomy.vehicles.links import VehicleClock, wall_clock
+from autonomy.vehicles.clock import VehicleClock, wall_clock
 
 MODE_ALT_HOLD, MODE_GUIDED, MODE_SURFACE, MODE_MANUAL = 2, 4, 9, 19
 CONTROLLED_MODES = frozenset({MODE_ALT_HOLD, MODE_GUIDED})
+MODE_NAMES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE", 9: "SURFACE",
+              16: "POSHOLD", 19: "MANUAL"}
+#: control scheme -> the mode it flies in
+SCHEMES = {"manual": MODE_ALT_HOLD, "guided": MODE_GUIDED}
+#: SET_POSITION_TARGET_LOCAL_NED type_mask: velocity and yaw used; position, acceleration, yaw rate ignored
+VELOCITY_YAW_MASK = (mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE
+                     | mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE
+                     | mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+                     | mavlink2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+#: a fix counts only this close to the surface (m)
+GPS_SURFACE_DEPTH_M = 0.5
+#: positions implying more than this speed (m/s) are rejected (a few in a row are taken as a reset)
+MAX_PLAUSIBLE_SPEED_MPS = 6.0
+JUMPS_BEFORE_RESET = 5
 ARMED_FLAG = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED  # 128
 #: SET_POSITION_TARGET_* type_mask using only z (everything else ignored)
 DEPTH_ONLY_MASK = 0b1101_1111_1011
-#: SET_ATTITUDE_TARGET type_mask: ignore body rates and throttle, use the quaternion
-ATTITUDE_YAW_MASK = 0b0100_0111
 COMPANION_COMPONENT = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 
 
@@ -60,13 +88,15 @@ def quaternion_yaw(q: Any) -> float:
 class MavlinkSocket:
     """UDP (listen or send) or TCP client carrying MAVLink frames; never blocks after setup.
 
-    ``udpin`` binds ``host:port`` and answers the address the vehicle was last heard from;
-    ``udpout`` sends to ``host:port``; ``tcp`` connects to it.
+    ``udpin`` binds ``host:port`` and answers the address the vehicle was first heard from
+    (``lock(addr)``); ``udpout`` sends to ``host:port``; ``tcp`` connects to it. Once the peer
+    is locked, datagrams from any other address are not the vehicle's (``from_peer``).
     """
 
     def __init__(self, url: str, mode: str, host: str, port: int) -> None:
         self.url, self.mode, self.host, self.port = url, mode, host, port
         self.peer: tuple[str, int] | None = None
+        self.locked = mode != "udpin"  # udpout and tcp know their peer from the start
         try:
             if mode == "tcp":
                 self.sock = socket.create_connection((host, port), timeout=3.0)
@@ -104,6 +134,14 @@ class MavlinkSocket:
         except (BlockingIOError, InterruptedError, ConnectionRefusedError):
             return b"", None
 
+    def lock(self, addr: tuple[str, int]) -> None:
+        """Answer ``addr`` from now on, and only believe it."""
+        self.peer, self.locked = addr, True
+
+    def from_peer(self, addr: tuple[str, int] | None) -> bool:
+        """Whether bytes from ``addr`` may be the vehicle's (always, before the peer is locked)."""
+        return addr is None or not self.locked or self.peer is None or addr == self.peer
+
     def send(self, data: bytes) -> bool:
         """Send one frame; False when it could not go (no peer yet, buffer full, refused)."""
         try:
@@ -121,30 +159,51 @@ class MavlinkSocket:
         self.sock.close()
 
 
+
+
 class MavlinkVehicle:
     """An ArduSub-style vehicle behind :class:`VehicleInterface`.
 
     ``system_id``/``component_id`` are the vehicle's ids (the only ones obeyed); the driver
-    itself speaks as ``own_system_id``/``own_component_id`` (a companion computer). With a
-    ``signing_key`` (32 bytes) outgoing frames are signed and unsigned or badly signed frames
-    are dropped. ``battery_capacity_wh`` (Wh) turns the reported percent into Wh.
+    itself speaks as ``own_system_id``/``own_component_id`` (255 is ArduSub's SYSID_MYGCS,
+    whose MANUAL_CONTROL is the pilot's input). With a ``signing_key`` (32 bytes) outgoing
+    frames are signed and unsigned or badly signed frames are dropped, from any address.
+    ``battery_capacity_wh`` (Wh) turns the reported percent into Wh. ``control`` is the scheme
+    ("manual" or "guided", see the module docstring); ``arm`` lets the driver arm and select
+    the mode once. ``full_speed_mps`` is the speed at full forward thrust (x = 1000) and
+    ``yaw_gain`` the yaw input per degree of heading error. ``max_send_per_s`` bounds what is
+    sent per second of vehicle time (a token bucket; the excess is dropped and counted).
+    ``say`` receives the driver's messages to the operator (waiting for arming, ...).
     """
 
     def __init__(self, url: str, mode: str, host: str, port: int, *, frame: LocalFrame,
                  stale_after_s: float = 10.0, signing_key: bytes | None = None, system_id: int = 1,
                  component_id: int = 1, sensor_name: str = "PLUME",
-                 battery_capacity_wh: float | None = None, take_control: bool = True,
+                 battery_capacity_wh: float | None = None, control: str = "manual", arm: bool = False,
                  heartbeat_timeout_s: float = 3.0, own_system_id: int = 255,
-                 own_component_id: int = COMPANION_COMPONENT, min_silence_wall_s: float = 0.2) -> None:
+                 own_component_id: int = COMPANION_COMPONENT, min_silence_wall_s: float = 0.2,
+                 full_speed_mps: float = 2.0, yaw_gain: float = 40.0, refresh_s: float = 0.5,
+                 max_send_per_s: float = 40.0, say: Callable[[str], None] | None = None) -> None:
+        if control not in SCHEMES:
+            raise UserError(f"vehicle URL {url}: control={control!r}: expected one of {', '.join(SCHEMES)}")
         self.url = url
         self.frame = frame
         self.stale_after_s = stale_after_s
         self.system_id, self.component_id = system_id, component_id
+        self.own_system_id = own_system_id
         self.sensor_name = sensor_name
         self.battery_capacity_wh = battery_capacity_wh
-        self.take_control = take_control
+        self.control = control
+        self.flight_mode = SCHEMES[control]
+        self.arm = arm
         self.heartbeat_timeout_s = heartbeat_timeout_s
         self.min_silence_wall_s = min_silence_wall_s
+        self.full_speed_mps = full_speed_mps
+        self.yaw_gain = yaw_gain
+        self.refresh_s = refresh_s
+        self.max_send_per_s = max_send_per_s
+        self.say = say or (lambda text: print(f"nestsearch: {text}", file=sys.stderr, flush=True))
+        self.signed = signing_key is not None
         self.link_status = LinkStatus()
         self.clock = VehicleClock()
         self.socket = MavlinkSocket(url, mode, host, port)
@@ -168,25 +227,33 @@ class MavlinkVehicle:
         self._reading, self._reading_t = math.nan, -math.inf
         self._armed = False
         self._custom_mode = -1
+        self._system_status = -1
         self._heartbeats = 0
         self._last_hb_t = -math.inf
         self._last_heard_t = -math.inf
         self._have_position = False
+        self._position_stamp = -math.inf
+        self._jumps = 0
+        self._acks: dict[int, int] = {}
         self._command_errors: dict[int, int] = {}
         self.statustext: list[str] = []
+        self._messages: list[str] = []
+        # control
+        self._in_control = False
+        self._yielded: str | None = None
+        self._stopped = False
         # scheduling
         self._tick_t: float | None = None
         self._returned_t = -math.inf
         self._course: DesiredCourse | None = None
         self._targets_t = -math.inf
         self._targets_wall = -math.inf
-        self._speed_sent: float | None = None
-        self._speed_refresh = 0
-        self._control_wall = -math.inf
         self._hb_sent_t = -math.inf
         self._hb_sent_wall = -math.inf
+        self._tokens = max_send_per_s
+        self._tokens_t: float | None = None
 
-    # -- connection --------------------------------------------------------------------------------
+    # -- connection and hand-over ------------------------------------------------------------------
     @property
     def local_port(self) -> int:
         """Local UDP/TCP port of the link."""
@@ -203,10 +270,67 @@ class MavlinkVehicle:
             self._pump(min(0.1, end - now))
         return True
 
+    def take_control(self, ready_timeout_s: float = 600.0, ack_timeout_s: float = 3.0) -> None:
+        """Start steering. With ``arm``: select the scheme's mode and arm, once each; a refusal
+        raises UserError with the autopilot's reason. Without: wait (wall ``ready_timeout_s``),
+        saying so, until the operator has armed the vehicle in that mode."""
+        want = MODE_NAMES[self.flight_mode]
+        if self.arm:
+            if self._custom_mode != self.flight_mode:
+                self._command_once(mavlink2.MAV_CMD_DO_SET_MODE, ack_timeout_s, f"selecting {want}",
+                                   1, self.flight_mode)
+            if not self._armed:
+                self._command_once(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, ack_timeout_s, "arming", 1)
+            self._wait_state(ack_timeout_s + 2.0, f"the vehicle to report armed in {want}", quiet=True)
+        elif not (self._armed and self._custom_mode == self.flight_mode):
+            self._wait_state(ready_timeout_s, f"the operator to arm the vehicle and select {want} "
+                             "(add ?arm=1 to the URL to let the backseat do it)")
+        self._in_control = True
+        self.say(f"vehicle armed in {want}: the backseat steers now (a mode change or disarm by the "
+                 "pilot ends the run)")
+
+    def _command_once(self, command: int, timeout_s: float, doing: str, *params: float) -> None:
+        self._acks.pop(command, None)
+        self._command_long(command, *params)
+        end = wall_clock() + timeout_s
+        while command not in self._acks and wall_clock() < end:
+            now = wall_clock()
+            self._send_heartbeat(now)
+            self._pump(0.05)
+        result = self._acks.get(command)
+        if result in (mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_IN_PROGRESS):
+            return
+        self._pump(0.1)  # the STATUSTEXT saying why may follow the ACK
+        why = "no answer" if result is None else _result_name(result)
+        said = [t for t in self.statustext if t.lower().startswith(("prearm", "arm", "flight mode"))]
+        if said:
+            why += f": {said[-1]}"
+        raise UserError(f"vehicle URL {self.url}: {doing} refused by the autopilot ({why})")
+
+    def _wait_state(self, timeout_s: float, what: str, quiet: bool = False) -> None:
+        end = wall_clock() + timeout_s
+        said = None
+        while not (self._armed and self._custom_mode == self.flight_mode):
+            now = wall_clock()
+            if now >= end:
+                raise UserError(f"vehicle URL {self.url}: gave up waiting {timeout_s:g} s for {what}; "
+                                f"the vehicle is {self._describe()}")
+            now_state = self._describe()
+            if now_state != said and not quiet:
+                self.say(f"waiting for {what}; the vehicle is {now_state}")
+                said = now_state
+            self._send_heartbeat(now)
+            self._pump(0.05)
+
+    def _describe(self) -> str:
+        mode = MODE_NAMES.get(self._custom_mode, str(self._custom_mode))
+        return f"{'armed' if self._armed else 'disarmed'} in {mode}"
+
     # -- VehicleInterface ----------------------------------------------------------------------
     def wait_for_tick(self, period_s: float) -> VehicleState:
         """Read until the vehicle clock is ``period_s`` past the previous tick, or until a
-        wall-clock limit passes (then the last state with a growing ``state_age_s``)."""
+        wall-clock limit passes (then the last state with a growing ``state_age_s``).
+        Raises ControlYielded once the pilot has taken control."""
         period_s = max(0.0, float(period_s)) if math.isfinite(period_s) else 1.0
         start = wall_clock()
         prev_t = self._returned_t
@@ -218,6 +342,8 @@ class MavlinkVehicle:
             limit = start + max(self.min_silence_wall_s, min(2.0 * self.clock.wall_seconds(period_s),
                                                              2.0 * period_s + 1.0))
         while True:
+            if self._yielded:
+                raise ControlYielded(self._yielded)
             now = wall_clock()
             if self._have_position and self._last_heard_t > prev_t and (
                     target is None or self._last_heard_t >= target - tolerance):
@@ -237,7 +363,7 @@ class MavlinkVehicle:
         return self._state(t, prev_t)
 
     def command(self, course: DesiredCourse) -> None:
-        """Steer: send new targets now if the course changed (they are refreshed each second)."""
+        """Steer: send new targets now if the course changed (they are refreshed in between)."""
         if not all(math.isfinite(v) for v in (course.heading, course.depth, course.speed)):
             self._count("bad_course")
             return
@@ -248,8 +374,28 @@ class MavlinkVehicle:
             self._send_targets(now)
         self._service(now)
 
+    def safe_stop(self, reason: str = "") -> None:
+        """Leave the vehicle safe: SURFACE when the driver may change modes (``arm``), else
+        depth 0 with neutral thrust. Nothing when the pilot has control or the driver never had it."""
+        if self._stopped or self._yielded or not self._in_control:
+            return
+        self._stopped = True
+        now = wall_clock()
+        self._course = DesiredCourse(self._heading if math.isfinite(self._heading) else 0.0, 0.0, 0.0)
+        self._tokens = self.max_send_per_s  # the last frames must go out
+        self._send_targets(now)
+        if self.arm:
+            self._command_long(mavlink2.MAV_CMD_DO_SET_MODE, 1, MODE_SURFACE)
+            end = now + 1.0
+            while self._custom_mode != MODE_SURFACE and wall_clock() < end:
+                self._pump(0.05)
+        self._in_control = False
+        what = "SURFACE selected" if self.arm else "depth 0 and neutral thrust sent"
+        self.say(f"safe stop ({reason or 'end of run'}): {what}; the vehicle is {self._describe()}")
+
     def close(self) -> None:
-        """Close the socket (the vehicle's own failsafe takes over when targets stop)."""
+        """Close the socket (without ``safe_stop`` the vehicle keeps its last targets until
+        ArduSub's own timeouts: 3 s of pilot input, 3 s of GUIDED velocity)."""
         self.socket.close()
 
     # -- bytes in ------------------------------------------------------------------------------
@@ -291,30 +437,25 @@ class MavlinkVehicle:
     def _apply(self, kind: str, m: Any, wall: float) -> None:
         stamp_ms = getattr(m, "time_boot_ms", None) if kind in ("GLOBAL_POSITION_INT", "ATTITUDE",
                                                                  "SYSTEM_TIME") else None
-        t = self.clock.observe(stamp_ms / 1000.0, wall) if stamp_ms is not None else self.clock.now(wall)
+        late = False
+        if stamp_ms is not None:
+            late_before = self.clock.late_stamps
+            t = self.clock.observe(stamp_ms / 1000.0, wall)
+            late = self.clock.late_stamps > late_before
+        else:
+            t = self.clock.now(wall)
         if kind == "HEARTBEAT":
             if m.autopilot == mavlink2.MAV_AUTOPILOT_INVALID:
                 return  # a ground station or companion sharing the ids, not the autopilot
-            self._armed = bool(m.base_mode & ARMED_FLAG)
-            self._custom_mode = int(m.custom_mode)
-            self._heartbeats += 1
-            self._last_hb_t = t
-            if self._last_heard_t == -math.inf:
-                self._last_heard_t = t
+            self._heartbeat(bool(m.base_mode & ARMED_FLAG), int(m.custom_mode), int(m.system_status), t)
             return
         if kind == "GLOBAL_POSITION_INT":
-            lat, lon = units.degE7_to_deg(m.lat), units.degE7_to_deg(m.lon)
-            if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-                raise ValueError("position out of range")
-            x, y = self.frame.to_local(lat, lon)
-            self._x, self._y = float(x), float(y)
-            self._depth = max(0.0, -units.mm_to_m(m.relative_alt))
-            self._speed = math.hypot(units.cms_to_mps(m.vx), units.cms_to_mps(m.vy))
-            if m.hdg != 65535:
-                self._heading = units.cdeg_to_rad(m.hdg)
-            self._have_position = True
+            if late:
+                self._count("late_frames")  # an older position than the one we have
+                return
+            self._position(m, t)
         elif kind == "ATTITUDE":
-            if math.isfinite(m.yaw):
+            if math.isfinite(m.yaw) and not late:
                 self._heading = units.wrap_heading(m.yaw)
         elif kind == "SYS_STATUS":
             if 0 <= m.battery_remaining <= 100:
@@ -325,8 +466,12 @@ class MavlinkVehicle:
             if m.energy_consumed >= 0:
                 self._energy_used_wh = units.hectojoules_to_wh(m.energy_consumed)
         elif kind == "GPS_RAW_INT":
-            self._gps_fix = m.fix_type >= mavlink2.GPS_FIX_TYPE_3D_FIX
-            if self._gps_fix:
+            fixed = m.fix_type >= mavlink2.GPS_FIX_TYPE_3D_FIX
+            if fixed and not self._depth <= GPS_SURFACE_DEPTH_M:
+                self._count("fix_below_surface")  # a fix at depth is no fix: GPS does not reach there
+                fixed = False
+            self._gps_fix = fixed
+            if fixed:
                 self._last_fix_t = t
         elif kind == "NAMED_VALUE_FLOAT":
             name = m.name.decode("ascii", "replace") if isinstance(m.name, bytes) else str(m.name)
@@ -334,6 +479,7 @@ class MavlinkVehicle:
                 self._reading, self._reading_t = float(m.value), t
             return
         elif kind == "COMMAND_ACK":
+            self._acks[m.command] = m.result
             if m.result in (mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_IN_PROGRESS):
                 self._command_errors.pop(m.command, None)
             else:
@@ -342,11 +488,55 @@ class MavlinkVehicle:
             return
         elif kind == "STATUSTEXT":
             text = m.text.decode("ascii", "replace") if isinstance(m.text, bytes) else str(m.text)
-            self.statustext = (self.statustext + [text.rstrip("\x00")])[-20:]
+            text = text.rstrip("\x00")
+            self.statustext = (self.statustext + [text])[-20:]
+            if m.severity <= mavlink2.MAV_SEVERITY_WARNING:
+                self._messages.append(f"vehicle: {text}")
             return
         else:
             return
         self._last_heard_t = max(self._last_heard_t, t)
+
+    def _heartbeat(self, armed: bool, mode: int, system_status: int, t: float) -> None:
+        """A vehicle heartbeat: an uncommanded disarm or mode change while steering is the pilot."""
+        self._heartbeats += 1
+        self._last_hb_t = t
+        if self._last_heard_t == -math.inf:
+            self._last_heard_t = t
+        if self._in_control and not self._yielded and not (armed and mode == self.flight_mode):
+            if not armed:
+                why = "the vehicle was disarmed"
+            else:
+                why = f"the mode changed to {MODE_NAMES.get(mode, str(mode))}"
+            self._yielded = f"pilot took control: {why}"
+            self._in_control = False
+        self._armed, self._custom_mode, self._system_status = armed, mode, system_status
+
+    def _position(self, m: Any, t: float) -> None:
+        if m.lat == 0 and m.lon == 0:
+            self._count("no_origin_positions")  # an EKF without an origin: not a position
+            return
+        lat, lon = units.degE7_to_deg(m.lat), units.degE7_to_deg(m.lon)
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise ValueError("position out of range")
+        x, y = (float(v) for v in self.frame.to_local(lat, lon))
+        stamp = m.time_boot_ms / 1000.0
+        if self._have_position:
+            dt = max(0.0, stamp - self._position_stamp)
+            if math.hypot(x - self._x, y - self._y) > 5.0 + MAX_PLAUSIBLE_SPEED_MPS * dt:
+                self._jumps += 1
+                self._count("implausible_jumps")
+                if self._jumps < JUMPS_BEFORE_RESET:
+                    return
+                self._messages.append(f"position reset by the vehicle: {math.hypot(x - self._x, y - self._y):.0f} m "
+                                      f"jump held for {self._jumps} reports")
+        self._jumps = 0
+        self._x, self._y, self._position_stamp = x, y, stamp
+        self._depth = max(0.0, -units.mm_to_m(m.relative_alt))
+        self._speed = math.hypot(units.cms_to_mps(m.vx), units.cms_to_mps(m.vy))
+        if m.hdg != 65535:
+            self._heading = units.cdeg_to_rad(m.hdg)
+        self._have_position = True
 
     # -- bytes out and timing -------------------------------------------------------------------
     def _pump(self, timeout: float) -> None:
@@ -364,29 +554,21 @@ class MavlinkVehicle:
                 return
             if not data:
                 return
-            before = self.link_status.sentences_ok
+            if not self.signed and not self.socket.from_peer(addr):
+                self._count("foreign_address")  # the vehicle's ids from another address: not believed
+                continue
+            before = self._heartbeats
             self.handle_bytes(data)
-            if self.socket.mode == "udpin" and addr is not None and self.link_status.sentences_ok > before:
-                self.socket.peer = addr  # answer where the vehicle is heard from
+            if addr is not None and self._heartbeats > before and (self.signed or not self.socket.locked):
+                self.socket.lock(addr)  # the vehicle's address (with signing: its latest)
 
     def _service(self, now: float) -> None:
         self._send_heartbeat(now)
-        if self._course is None:
-            if not (self.take_control and self._heartbeats):
-                return
-            self._course = DesiredCourse.stop(0.0)  # taking control: hold at the surface
-            self._send_targets(now)
+        if self._course is None or not self._in_control:
+            return
         vehicle_now = self.clock.now(now)
-        if vehicle_now - self._targets_t >= 1.0 or now - self._targets_wall >= 1.0:
+        if vehicle_now - self._targets_t >= self.refresh_s or now - self._targets_wall >= self.refresh_s:
             self._send_targets(now)
-        if self.take_control and self._heartbeats and now - self._control_wall >= 0.25 and \
-                vehicle_now - self._last_hb_t <= self.heartbeat_timeout_s and \
-                (not self._armed or self._custom_mode not in CONTROLLED_MODES):
-            self._control_wall = now
-            if self._custom_mode not in CONTROLLED_MODES:
-                self._command_long(mavlink2.MAV_CMD_DO_SET_MODE, 1, MODE_ALT_HOLD)
-            if not self._armed:
-                self._command_long(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
 
     def _send_heartbeat(self, now: float, force: bool = False) -> None:
         if force or self.clock.now(now) - self._hb_sent_t >= 1.0 or now - self._hb_sent_wall >= 1.0:
@@ -395,23 +577,37 @@ class MavlinkVehicle:
                                                  mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
                                                  mavlink2.MAV_STATE_ACTIVE))
 
+    def manual_inputs(self, course: DesiredCourse) -> tuple[int, int, int, int]:
+        """MANUAL_CONTROL x, y, z, r for a course: x from the speed, r from the heading error
+        (the driver's heading controller), y 0, z 500 (neutral: ALT_HOLD holds the depth)."""
+        x = int(round(1000.0 * max(0.0, min(1.0, course.speed / self.full_speed_mps))))
+        r = 0
+        if math.isfinite(self._heading):
+            error = math.degrees(math.atan2(math.sin(course.heading - self._heading),
+                                            math.cos(course.heading - self._heading)))
+            r = int(round(max(-1000.0, min(1000.0, self.yaw_gain * error))))
+        return x, 0, 500, r
+
     def _send_targets(self, now: float) -> None:
         course = self._course
-        if course is None:
+        if course is None or not self._in_control:
             return
         boot_ms = int(self.clock.now(now) * 1000.0) & 0xFFFFFFFF
         depth = max(0.0, course.depth)
-        self._emit(self.mav.set_position_target_global_int_encode(
-            boot_ms, self.system_id, self.component_id, mavlink2.MAV_FRAME_GLOBAL_INT, DEPTH_ONLY_MASK,
-            0, 0, -depth, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-        self._emit(self.mav.set_attitude_target_encode(
-            boot_ms, self.system_id, self.component_id, ATTITUDE_YAW_MASK,
-            yaw_quaternion(course.heading % (2.0 * math.pi)), 0.0, 0.0, 0.0, 0.5))
-        speed = max(0.0, course.speed)
-        self._speed_refresh += 1
-        if speed != self._speed_sent or self._speed_refresh >= 5:
-            self._speed_sent, self._speed_refresh = speed, 0
-            self._command_long(mavlink2.MAV_CMD_DO_CHANGE_SPEED, 1, speed, -1)
+        if self.control == "manual":
+            x, y, z, r = self.manual_inputs(course)
+            self._emit(self.mav.manual_control_encode(self.system_id, x, y, z, r, 0))
+            self._emit(self.mav.set_position_target_global_int_encode(
+                boot_ms, self.system_id, self.component_id, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                DEPTH_ONLY_MASK, 0, 0, -depth, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        else:
+            speed = max(0.0, course.speed)
+            error = depth - self._depth if math.isfinite(self._depth) else 0.0
+            vz = max(-0.5, min(0.5, 0.3 * error))  # NED: down is positive
+            self._emit(self.mav.set_position_target_local_ned_encode(
+                boot_ms, self.system_id, self.component_id, mavlink2.MAV_FRAME_LOCAL_NED, VELOCITY_YAW_MASK,
+                0.0, 0.0, 0.0, speed * math.cos(course.heading), speed * math.sin(course.heading), vz,
+                0.0, 0.0, 0.0, math.atan2(math.sin(course.heading), math.cos(course.heading)), 0.0))
         self._targets_t, self._targets_wall = self.clock.now(now), now
         self._count("targets_sent")
 
@@ -420,6 +616,9 @@ class MavlinkVehicle:
         self._emit(self.mav.command_long_encode(self.system_id, self.component_id, command, 0, *p))
 
     def _emit(self, msg: Any) -> None:
+        if not self._take_token():
+            self._count("send_rate_limited")
+            return
         try:
             self.mav.send(msg)
         except Exception:  # noqa: BLE001 - a packing error must not reach the tick loop
@@ -427,8 +626,22 @@ class MavlinkVehicle:
             return
         frames, self._sink.frames = self._sink.frames, []
         for frame_bytes in frames:
-            if not self.socket.send(frame_bytes):
+            if self.socket.send(frame_bytes):
+                self._count("sent")
+            else:
                 self._count("send_dropped")
+
+    def _take_token(self) -> bool:
+        """Token bucket over vehicle time (and wall time before the clock runs): at most
+        ``max_send_per_s`` frames a second, bursts of as many."""
+        now = self.clock.now(wall_clock())
+        if self._tokens_t is not None:
+            self._tokens = min(self.max_send_per_s, self._tokens + (now - self._tokens_t) * self.max_send_per_s)
+        self._tokens_t = now
+        if self._tokens < 1.0:
+            return False
+        self._tokens -= 1.0
+        return True
 
     def _count(self, key: str) -> None:
         self.link_status.extra[key] = self.link_status.extra.get(key, 0) + 1
@@ -444,6 +657,11 @@ class MavlinkVehicle:
         """The vehicle's ArduSub flight mode number (-1 before a heartbeat)."""
         return self._custom_mode
 
+    @property
+    def yielded(self) -> str | None:
+        """Why the pilot has control (None while the backseat steers)."""
+        return self._yielded
+
     def _state(self, t: float, prev_t: float) -> VehicleState:
         age = t - self._last_heard_t if self._last_heard_t > -math.inf else math.inf
         hb_age = t - self._last_hb_t
@@ -452,6 +670,8 @@ class MavlinkVehicle:
             faults.append("heartbeat_lost")
         if age > self.stale_after_s:
             faults.append("link_stale")
+        if self._system_status in (mavlink2.MAV_STATE_CRITICAL, mavlink2.MAV_STATE_EMERGENCY):
+            faults.append("vehicle_critical")
         capacity = self.battery_capacity_wh
         if capacity is None and math.isfinite(self._energy_used_wh) and self._energy_used_wh > 0 \
                 and self._battery_pct <= 95.0:
@@ -463,16 +683,22 @@ class MavlinkVehicle:
             battery = capacity - self._energy_used_wh if math.isfinite(self._energy_used_wh) \
                 else capacity * self._battery_pct / 100.0
         fix_age = t - self._last_fix_t
+        messages, self._messages = tuple(self._messages), []
         return VehicleState(
             time_s=t, x=self._x, y=self._y, depth=self._depth,
             heading=self._heading if math.isfinite(self._heading) else 0.0,
             speed=self._speed if math.isfinite(self._speed) else 0.0,
             reading=self._reading if self._reading_t > prev_t else math.nan,
-            battery_wh=battery, battery_capacity_wh=capacity_out,
+            battery_wh=battery, battery_capacity_wh=capacity_out, battery_pct=self._battery_pct,
             gps_fix=self._gps_fix and fix_age <= 1.5, gps_fix_age_s=fix_age, state_age_s=age,
-            accepts_commands=(self._armed and self._custom_mode in CONTROLLED_MODES
+            accepts_commands=(self._in_control and self._armed and self._custom_mode == self.flight_mode
                               and hb_age <= self.heartbeat_timeout_s),
-            faults=tuple(faults))
+            faults=tuple(faults), messages=messages)
+
+
+def _result_name(result: int) -> str:
+    entry = mavlink2.enums["MAV_RESULT"].get(result)
+    return entry.name if entry is not None else f"result {result}"
 
 
 def _unix_time() -> float:

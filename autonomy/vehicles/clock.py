@@ -1,0 +1,98 @@
+"""The vehicle clock the links run on, and the wall clock they use for their timeouts.
+
+Mission time comes from the stamps the vehicle sends (``time_boot_ms``, GPRMC UTC). Over UDP
+frames arrive duplicated and late, so only a stamp newer than every stamp seen so far moves
+the clock; a stamp that goes back is a reboot only when the vehicle keeps counting from the
+new origin for several frames in a row with nothing newer in between.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+#: consecutive stamps behind the newest one, counting up among themselves, that prove a reboot
+REBOOT_CONFIRM_STAMPS = 5
+#: the most vehicle seconds a clock may run per wall second (a warped emulator runs K times faster)
+MAX_RATE = 1e4
+
+
+class VehicleClock:
+    """Mission time (s, from 0 at the first observation) derived from vehicle time stamps.
+
+    ``observe(stamp, wall)`` records a vehicle time stamp (any origin: UTC seconds, boot time)
+    received at wall time ``wall``; ``now(wall)`` extrapolates from the newest stamp at the rate
+    vehicle time has been running against the wall clock (1.0 until measured; a time-warped
+    emulator runs K times faster). The output never goes backwards. A duplicated or late stamp
+    (not newer than the newest) changes nothing and is counted in ``late_stamps``. A vehicle
+    clock that really went back (a reboot: :data:`REBOOT_CONFIRM_STAMPS` increasing stamps in a
+    row, all behind the newest) is re-based so mission time continues; ``reboots`` counts them.
+    """
+
+    def __init__(self, window_wall_s: float = 5.0) -> None:
+        self.window_wall_s = window_wall_s
+        self.rate = 1.0
+        self.stamps_seen = 0
+        self.late_stamps = 0
+        self.reboots = 0
+        self._offset: float | None = None
+        self._newest: float | None = None
+        self._anchor_t: float | None = None
+        self._anchor_wall = 0.0
+        self._last_out = 0.0
+        self._samples: deque[tuple[float, float]] = deque()
+        self._behind: list[tuple[float, float]] = []  # (wall, stamp) of a possible reboot
+
+    def observe(self, stamp: float, wall: float) -> float:
+        """Record a vehicle stamp (s) received at ``wall`` (s); return mission time at ``wall``."""
+        self.stamps_seen += 1
+        if self._offset is None or self._newest is None:
+            base = self.now(wall) if self._anchor_t is not None else 0.0
+            self._offset = base - stamp
+            self._newest = stamp
+        elif stamp <= self._newest:
+            if not self._reboot_confirmed(stamp, wall):
+                self.late_stamps += 1
+                return self.now(wall)
+            self.reboots += 1
+            self._offset = self.now(wall) - stamp
+            self._newest = stamp
+            self._samples.clear()
+        else:
+            self._newest = stamp
+            self._behind.clear()
+        self._samples.append((wall, stamp))
+        while len(self._samples) > 2 and wall - self._samples[0][0] > self.window_wall_s:
+            self._samples.popleft()
+        w0, s0 = self._samples[0]
+        if wall - w0 >= 0.02 and stamp > s0:
+            self.rate = min(MAX_RATE, max(0.01, (stamp - s0) / (wall - w0)))
+        self._anchor_t, self._anchor_wall = stamp + self._offset, wall
+        return self.now(wall)
+
+    def _reboot_confirmed(self, stamp: float, wall: float) -> bool:
+        """A stamp behind the newest: True once enough of them count up in a row (a reboot)."""
+        if self._behind and stamp <= self._behind[-1][1]:
+            self._behind.clear()  # not counting up: late frames, not a new boot
+        self._behind.append((wall, stamp))
+        if len(self._behind) < REBOOT_CONFIRM_STAMPS:
+            return False
+        self._behind.clear()
+        return True
+
+    def now(self, wall: float) -> float:
+        """Estimated mission time (s) at wall time ``wall``."""
+        if self._anchor_t is None:
+            self._anchor_t, self._anchor_wall = 0.0, wall
+        t = self._anchor_t + max(0.0, wall - self._anchor_wall) * self.rate
+        self._last_out = max(t, self._last_out)
+        return self._last_out
+
+    def wall_seconds(self, vehicle_s: float) -> float:
+        """Wall seconds that ``vehicle_s`` of vehicle time take at the measured rate."""
+        return vehicle_s / self.rate
+
+
+def wall_clock() -> float:
+    """The wall clock the links use for their timeouts (monotonic seconds)."""
+    return time.monotonic()
