@@ -40,6 +40,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fault", action="append", default=[], metavar="KIND@T[+DUR][:VALUE]",
                    help="inject a fault in simulation (repeatable), e.g. battery_drop@3600:300")
     r.add_argument("--quiet", action="store_true", help="print only the outcome line")
+    r.add_argument("--progress", type=float, metavar="S",
+                   help="print a progress line every S s of vehicle time (default 60 on a vehicle link, "
+                        "off in simulation; 0 turns it off)")
 
     t = sub.add_parser("tree", help="show or check behaviour trees")
     tsub = t.add_subparsers(dest="tree_command", required=True)
@@ -157,9 +160,21 @@ def _dispatch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM ends a run the way Ctrl-C does (safe stop, log flushed, summary written)."""
+    from autonomy.errors import Terminated
+
+    raise Terminated("SIGTERM")
+
+
 def _run(args: argparse.Namespace) -> int:
+    import signal
+
     from autonomy.config import load_mission
+    from autonomy.errors import Terminated
     from autonomy.mission import run_mission
+
+    signal.signal(signal.SIGTERM, _terminate)
 
     mission_path = args.mission
     if args.resume and mission_path is None:
@@ -213,14 +228,23 @@ def _run(args: argparse.Namespace) -> int:
 
         track = TrackRecorder()
         recorders.append(track)
-    summary = run_mission(mission, run=run, recorder=Recorders(recorders) if recorders else None)
-    if args.summary:
-        path = Path(args.summary)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(summary, indent=2))
-        except OSError as e:
-            raise UserError(f"{path}: cannot write the summary: {e.strerror}") from None
+    progress = args.progress if args.progress is not None else (60.0 if vehicle is not None else 0.0)
+    if progress > 0:
+        from autonomy.progress import ProgressPrinter
+
+        recorders.append(ProgressPrinter(progress))
+    try:
+        summary = run_mission(mission, run=run, recorder=Recorders(recorders) if recorders else None)
+    except BaseException as e:  # the run ended early: its summary is still the user's
+        partial = getattr(e, "summary", None)
+        if partial is not None:
+            _write_summary(args.summary, partial)
+            print(format_summary(partial, quiet=args.quiet))
+        if isinstance(e, Terminated):
+            print("nestsearch: terminated (SIGTERM)", file=sys.stderr)
+            return 143
+        raise
+    _write_summary(args.summary, summary)
     if args.plot:
         from autonomy.plot import plot_mission
 
@@ -229,6 +253,17 @@ def _run(args: argparse.Namespace) -> int:
     if rerun_recorder is not None:
         rerun_recorder.finish()  # --serve: keep the web viewer up until Ctrl-C
     return 0
+
+
+def _write_summary(where: str | None, summary: dict) -> None:
+    if not where:
+        return
+    path = Path(where)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(summary, indent=2))
+    except OSError as e:
+        raise UserError(f"{path}: cannot write the summary: {e.strerror}") from None
 
 
 def format_summary(s: dict, quiet: bool = False) -> str:
@@ -253,6 +288,10 @@ def format_summary(s: dict, quiet: bool = False) -> str:
     lines.append("  decisions:")
     for d in s["decisions"]:
         lines.append(f"    {d['t']:8.0f} s  {d['text']}")
+    if s.get("abort_reason"):
+        lines.append(f"  aborted: {s['abort_reason']}")
+    if s.get("link"):
+        lines.append("  link: " + ", ".join(f"{k} {v}" for k, v in s["link"].items()))
     safety = [e for e in s["events"] if e["kind"] not in ("gps_surfacing", "gps_fix")]
     if safety:
         lines.append("  safety events:")

@@ -23,10 +23,17 @@ import numpy as np
 import py_trees
 
 from autonomy.config import Mission
+from autonomy.errors import ControlYielded, Terminated, UserError
 from autonomy.safety import GpsSurfacing, MissionStatus, RegionMonitor
 from autonomy.search.planner import NestedSearchPlanner
 from autonomy.tree import load_tree
-from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState
+from autonomy.vehicles.base import (
+    DesiredCourse,
+    VehicleInterface,
+    VehicleState,
+    link_counters,
+    safe_stop,
+)
 
 S = py_trees.common.Status
 
@@ -184,7 +191,11 @@ def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | N
 def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
                 tree_path: str | Path | None = None, recorder: Recorder | None = None,
                 run: MissionRun | None = None) -> dict:
-    """Fly a mission to its end and return the summary (see :func:`summarize`)."""
+    """Fly a mission to its end and return the summary (see :func:`summarize`).
+
+    However the loop ends (the tree finishes, the pilot takes control, Ctrl-C, SIGTERM, an
+    internal error) the vehicle is told to stop safely (``safe_stop``), the link is closed and
+    the recorders get the summary; an exception is then raised again carrying ``.summary``."""
     wall0 = time.perf_counter()
     run = run or prepare(mission, vehicle, tree_path)
     if recorder is not None:
@@ -198,6 +209,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     bb = run.blackboard
     root = run.root
     prev = run.last_state
+    pending: BaseException | None = None
     try:
         while True:
             state = run.vehicle.wait_for_tick(tick_s)
@@ -205,6 +217,8 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
                 run.distance_m += math.hypot(state.x - prev.x, state.y - prev.y)
             prev = state
             run.last_state = state
+            for text in state.messages:  # what the link has to say: vehicle warnings, refusals
+                run.status.note(state.time_s, "vehicle_message", text)
             bb.set("/vehicle_state", state)
             t0 = time.perf_counter()
             root.tick_once()
@@ -215,6 +229,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
             if recorder is not None:
                 recorder.on_tick(run, state, course)
             if root.status == S.SUCCESS:
+                aborted_why = run.status.abort_reason
                 break
             if root.status == S.FAILURE:
                 aborted_why = "the tree failed: no branch could run"
@@ -222,14 +237,36 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
             if state.time_s >= hard_stop or run.ticks - start_ticks >= max_ticks:
                 aborted_why = f"hard stop at {state.time_s:.0f} s (max_mission_s)"
                 break
+    except ControlYielded as e:  # the pilot has the vehicle: end at once, command nothing more
+        aborted_why = str(e)
+    except BaseException as e:  # noqa: BLE001 - Ctrl-C, SIGTERM, an internal error: stop safely, re-raise
+        aborted_why = _interrupted_why(e)
+        pending = e
     finally:
-        run.vehicle.close()
+        try:
+            safe_stop(run.vehicle, aborted_why or "end of mission")
+        finally:
+            run.vehicle.close()
     if aborted_why:
         run.status.note(run.last_state.time_s if run.last_state else 0.0, "abort", aborted_why)
     summary = summarize(run, tick_times, time.perf_counter() - wall0, aborted_why)
     if recorder is not None:
         recorder.on_end(run, summary)
+    if pending is not None:
+        pending.summary = summary  # type: ignore[attr-defined]  # the CLI still writes it
+        raise pending
     return summary
+
+
+def _interrupted_why(e: BaseException) -> str:
+    """The abort reason for an exception that ended the tick loop."""
+    if isinstance(e, Terminated):
+        return "interrupted by SIGTERM"
+    if isinstance(e, KeyboardInterrupt):
+        return "interrupted by Ctrl-C (SIGINT)"
+    if isinstance(e, UserError):
+        return str(e)
+    return f"internal error: {type(e).__name__}: {e}"
 
 
 def default_hard_stop(root: py_trees.behaviour.Behaviour, mission: Mission) -> float:
@@ -329,4 +366,5 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "false_refined": false_refined,
         "false_maxima_avoided": planner.false_maxima_avoided,
         "seed": m.seed,
+        "link": link_counters(run.vehicle),
     }

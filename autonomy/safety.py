@@ -174,6 +174,7 @@ class MissionStatus:
     sensor_ok: int = 0
     link_faults: int = 0
     link_lost: bool = False
+    abort_reason: str | None = None  # set by a guard that ends the mission early
 
     def note(self, t: float, kind: str, detail: str) -> None:
         self.events.append(SafetyEvent(t, kind, detail))

@@ -1,7 +1,7 @@
 """An Iver2 frontseat emulator: the simulated vehicle speaking Remote Helm over TCP or a pty.
 
 It plays the OceanServer side: answers ``$OSD`` with ``$ACK,8`` and the requested ``$GPRMC``,
-``$C``, ``$OSI`` and ``$OPI`` (plus ``$PNEST`` plume values in vehicle-sensor mode), obeys
+``$C``, ``$OSI`` (field 16: safety return path active, 0, as goby3 reads it), ``$OPI`` and ``$DVL`` (plus ``$PNEST`` plume values in vehicle-sensor mode), obeys
 ``$OMS`` while they keep arriving inside their timeout (OSI mode ``A``), and enforces its own
 safety rules, which refuse commands with ``$ACK,9,1,26``:
 
@@ -362,8 +362,7 @@ class Iver2Frontseat(TimeWarpedEmulator):
                 mode=self.mode, lat=float(lat), lon=float(lon), speed_kn=units.mps_to_knots(b.speed),
                 error=self.error, park_time_s=park, declination_deg=self.declination_deg,
                 mission="nestsearch-backseat", remaining_time=remaining,
-                true_heading_deg=heading_true, depth_ft=depth_ft,
-                battery_percent=100.0 * s.battery_wh / s.battery_capacity_wh))
+                true_heading_deg=heading_true, depth_ft=depth_ft, srp_active=False))
         if "P" in flags:
             p = v.params
             watts = p.hotel_w + p.propulsion_w_per_m3s3 * b.speed ** 3
@@ -371,6 +370,9 @@ class Iver2Frontseat(TimeWarpedEmulator):
             volts = 13.0 + 3.8 * percent / 100.0
             self._queue(nmea.build_opi(percent, max(0.0, s.battery_wh), watts, volts, watts / volts,
                                        60.0 * max(0.0, s.battery_wh) / watts, "D", "0"))
+        if "D" in flags:  # water-relative velocity (ft/s, body x forward), depth and altitude (ft)
+            ft_s = units.metres_to_feet(b.speed)
+            self._queue(nmea.build_dvl(ft_s, 0.0, 0.0, 0.0, 0.0, depth_ft, 0.0))
         if self.report_plume:
             value = v.read_sensor()
             if math.isfinite(value):

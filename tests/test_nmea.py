@@ -106,14 +106,14 @@ def test_osi_round_trip_in_goby_field_order():
     line = nmea.build_osi(mode="mP", lat=38.7012345, lon=-76.5398765, speed_kn=2.53, error="Sed",
                           altimeter_ft=12.5, park_time_s=42, declination_deg=-11.0, mission="demo",
                           remaining_time=3600, true_heading_deg=271.5, depth_ft=9.84,
-                          battery_percent=87)
+                          srp_active=True)
     rec = nmea.parse_sentence(line.strip())
     assert isinstance(rec, nmea.Osi)
     assert (rec.mode, rec.error, rec.mission) == ("mP", "Sed", "demo")
     assert rec.lat == pytest.approx(38.701235, abs=1e-6) and rec.lon == pytest.approx(-76.539877, abs=1e-6)
     assert (rec.speed_kn, rec.altimeter_ft, rec.park_time_s) == (2.53, 12.5, 42.0)
     assert (rec.declination_deg, rec.remaining_time, rec.true_heading_deg, rec.depth_ft) == (-11.0, 3600, 271.5, 9.84)
-    assert rec.extra == ("87",)
+    assert rec.extra == ("1",)
 
 
 def test_osi_with_missing_optional_fields_parses():

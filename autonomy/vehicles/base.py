@@ -98,3 +98,17 @@ def safe_stop(vehicle: object, reason: str) -> None:
     stop = getattr(vehicle, "safe_stop", None)
     if callable(stop):
         stop(reason)
+
+
+def link_counters(vehicle: object) -> dict[str, int] | None:
+    """A link's counters for the summary (None for the simulator): frames sent and received,
+    refused commands, checksum errors, garbled input, foreign frames and the rest of ``extra``."""
+    status = getattr(vehicle, "link_status", None)
+    if not isinstance(status, LinkStatus):
+        return None
+    extra = status.extra
+    out = {"received": status.sentences_ok, "sent": extra.get("sent", 0), "refused": status.rejected_commands,
+           "checksum_errors": status.checksum_errors, "garbled": status.garbled,
+           "foreign": extra.get("foreign_ids", 0) + extra.get("foreign_address", 0)}
+    out.update((k, v) for k, v in sorted(extra.items()) if k not in out)
+    return out

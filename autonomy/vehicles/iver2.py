@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import errno
 import math
+from collections import deque
 import os
 import select
 import socket
@@ -28,8 +29,15 @@ from autonomy.vehicles.base import DesiredCourse, LinkStatus, VehicleState
 from autonomy.vehicles.clock import VehicleClock, wall_clock
 
 #: OSI modes in which the frontseat takes backseat commands (goby3's reading): normal, manual
-#: override, manual park, servo, mission. P (park) means the frontseat is in control; S stopped.
-ACCEPTING_MODES = frozenset({"N", "M", "mP", "A", "W"})
+#: override, manual park (written ``mP`` and ``Mp`` by different frontseats), servo, mission.
+#: P (park) means the frontseat is in control; S stopped.
+ACCEPTING_MODES = frozenset({"N", "M", "mP", "Mp", "A", "W"})
+#: ACK errors that mean "not these values" (20 bad OMS values, 26 a safety rule refused it)
+REFUSED_ERRORS = frozenset({20, 26})
+#: how often a refused depth is asked for before the driver stops asking (clamps below it)
+MAX_REFUSALS = 3
+#: a GPS fix counts only this close to the surface (m)
+GPS_SURFACE_DEPTH_M = 0.5
 ACK_OSD, ACK_OMS = 8, 9
 READ_CHUNK = 65536
 TX_BUFFER_LIMIT = 8192
@@ -247,6 +255,15 @@ class Iver2Vehicle:
         self._reading = math.nan
         self._reading_t = -math.inf
         self._ack_errors: dict[int, int] = {}
+        self._osi_depth = False
+        self._srp_active = False
+        self._oms_depths: deque[float] = deque(maxlen=64)  # depths of $OMS awaiting their ACK
+        self._max_accepted_depth = 0.0
+        self._min_refused_depth = math.inf
+        self._depth_refusals = 0
+        self.depth_ceiling = math.inf
+        self._messages: list[str] = []
+        self._stopped = False
         self._last_heard_t = -math.inf
         self._have_position = False
         # scheduling (mission time t, wall w)
@@ -300,6 +317,11 @@ class Iver2Vehicle:
         if not all(math.isfinite(v) for v in (course.heading, course.depth, course.speed)):
             self.link_status.extra["bad_course"] = self.link_status.extra.get("bad_course", 0) + 1
             return
+        if self._stopped:
+            return
+        if course.depth > self.depth_ceiling:
+            self._count("depth_commands_clamped")
+            course = DesiredCourse(course.heading, self.depth_ceiling, course.speed)
         self._course = course
         sentence = oms_for_course(course, self.max_pitch_deg, self.oms_timeout_s)
         now = wall_clock()
@@ -308,6 +330,18 @@ class Iver2Vehicle:
             self._send_oms(now)
         else:
             self._service(now, None)
+
+    def safe_stop(self, reason: str = "") -> None:
+        """Send one surfacing ``$OMS`` (depth 0, speed 0, current heading) and stop refreshing
+        it: when its timeout passes the frontseat takes control back (its own mission or park)."""
+        if self._stopped or not self._connected:
+            return
+        self._stopped = True
+        heading = self._heading if math.isfinite(self._heading) else 0.0
+        self._oms = oms_for_course(DesiredCourse(heading, 0.0, 0.0), self.max_pitch_deg, self.oms_timeout_s)
+        self._send_oms(wall_clock())
+        self._oms = None  # no refresh: the frontseat's timeout hands control back
+        self._flush()
 
     def close(self) -> None:
         """Close the link (the frontseat takes control back when the ``$OMS`` timeout passes)."""
@@ -367,8 +401,10 @@ class Iver2Vehicle:
                 self._declination = rec.declination_deg
             if rec.true_heading_deg is not None:
                 self._heading = units.heading_deg_to_rad(rec.true_heading_deg)
-            if rec.depth_ft is not None:
+            if rec.depth_ft is not None:  # corrected depth from surface, as goby3 reads it
                 self._depth = units.feet_to_metres(rec.depth_ft)
+                self._osi_depth = True
+            self._srp_active = bool(rec.extra) and rec.extra[0].strip().upper() in ("1", "Y", "T", "TRUE")
             if rec.altimeter_ft is not None and rec.altimeter_ft > 0:
                 self._altitude = units.feet_to_metres(rec.altimeter_ft)
             self._poll_outstanding = False
@@ -376,7 +412,7 @@ class Iver2Vehicle:
             self._replies += 1
             self._heard(t)
         elif isinstance(rec, nmea.Compass):
-            if rec.depth_ft is not None:
+            if rec.depth_ft is not None and not self._osi_depth:  # raw depth only until OSI gives one
                 self._depth = units.feet_to_metres(rec.depth_ft)
             if rec.heading_deg is not None and math.isnan(self._heading):
                 self._heading = units.heading_deg_to_rad(rec.heading_deg + self._declination)
@@ -391,6 +427,8 @@ class Iver2Vehicle:
             if rec.altitude is not None and rec.altitude > 0:
                 self._altitude = units.feet_to_metres(rec.altitude)
         elif isinstance(rec, nmea.Ack):
+            if rec.msg_type == ACK_OMS and self._oms_depths:
+                self._oms_answered(self._oms_depths.popleft(), rec.status == 0 or rec.error not in REFUSED_ERRORS)
             if rec.status == 0:
                 self._ack_errors.pop(rec.msg_type, None)
             else:
@@ -399,6 +437,23 @@ class Iver2Vehicle:
         elif isinstance(rec, nmea.SensorValue):
             if self.sensor_name is None or rec.name == self.sensor_name:
                 self._reading, self._reading_t = rec.value, t
+
+    def _oms_answered(self, depth: float, accepted: bool) -> None:
+        """Learn the frontseat's depth limit from its answers: after :data:`MAX_REFUSALS`
+        refusals of depths deeper than any it accepted, clamp every command to the deepest accepted."""
+        if accepted:
+            if depth < self._min_refused_depth:
+                self._max_accepted_depth = max(self._max_accepted_depth, depth)
+            return
+        if depth <= self._max_accepted_depth + 0.05:
+            return  # a depth it took before: refused for another reason (mode, a safety stop)
+        self._min_refused_depth = min(self._min_refused_depth, depth)
+        self._depth_refusals += 1
+        if self._depth_refusals >= MAX_REFUSALS and self.depth_ceiling == math.inf:
+            self.depth_ceiling = self._max_accepted_depth
+            self._count("depth_clamped")
+            self._messages.append(f"frontseat refused depth {self._min_refused_depth:.1f} m {self._depth_refusals} "
+                                  f"times: depths clamped to {self.depth_ceiling:.1f} m, the deepest it accepted")
 
     def _heard(self, t: float) -> None:
         self._last_heard_t = max(self._last_heard_t, t)
@@ -426,6 +481,7 @@ class Iver2Vehicle:
                 if self.link.reopen():
                     self._connected = True
                     self._tx.clear()
+                    self._oms_depths.clear()
                     self._poll_outstanding = False
                     self._count("reconnects")
             if not self._connected:
@@ -434,7 +490,7 @@ class Iver2Vehicle:
         if self._poll_due(now, target):
             self._poll_outstanding = True
             self._poll_wall = now
-            self._send(nmea.build_osd("GCSP"))
+            self._send(nmea.build_osd("GCSPD"))  # D: the $DVL this driver reads
             self._count("osd_sent")
         if self._oms is not None:
             refresh = self.oms_timeout_s / 3.0
@@ -466,16 +522,20 @@ class Iver2Vehicle:
     def _send_oms(self, now: float) -> None:
         if self._oms is None or not self._connected:
             return
-        self._send(self._oms)
+        if self._send(self._oms):
+            fields = self._oms.split(b"*")[0].split(b",")
+            self._oms_depths.append(units.feet_to_metres(float(fields[2])))
         self._oms_t, self._oms_wall = self.clock.now(now), now
         self._count("oms_sent")
 
-    def _send(self, data: bytes) -> None:
+    def _send(self, data: bytes) -> bool:
         if len(self._tx) + len(data) > TX_BUFFER_LIMIT:
             self._count("tx_dropped")
-            return
+            return False
         self._tx += data
+        self._count("sent")
         self._flush()
+        return True
 
     def _flush(self) -> None:
         if not self._tx or not self._connected:
@@ -507,15 +567,21 @@ class Iver2Vehicle:
             faults.append("link_stale")
         if not self._connected:
             faults.append("link_down")
+        if self._srp_active:
+            faults.append("frontseat_safety_return")
+        if self.depth_ceiling < math.inf:
+            faults.append("depth_clamped")
+        messages, self._messages = tuple(self._messages), []
         return VehicleState(
             time_s=t, x=self._x, y=self._y, depth=self._depth,
             heading=self._heading if math.isfinite(self._heading) else 0.0,
             speed=self._speed if math.isfinite(self._speed) else 0.0, altitude=self._altitude,
             reading=self._reading if self._reading_t > prev_t else math.nan,
             battery_wh=self._battery_wh, battery_capacity_wh=self._battery_capacity_wh,
-            gps_fix=self._gps_valid and fix_age <= 1.5, gps_fix_age_s=fix_age, state_age_s=age,
-            accepts_commands=self._mode in ACCEPTING_MODES and age <= self.stale_after_s,
-            faults=tuple(faults))
+            gps_fix=self._gps_valid and fix_age <= 1.5 and self._depth <= GPS_SURFACE_DEPTH_M,
+            gps_fix_age_s=fix_age, state_age_s=age,
+            accepts_commands=self._mode in ACCEPTING_MODES and age <= self.stale_after_s and not self._srp_active,
+            faults=tuple(faults), messages=messages)
 
     @property
     def mode(self) -> str:

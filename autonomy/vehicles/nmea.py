@@ -471,13 +471,14 @@ def build_osi(*, mode: str, lat: float, lon: float, speed_kn: float, error: str 
               declination_deg: float = 0.0, mission: str = "", remaining_time: float | None = None,
               true_heading_deg: float | None = None, depth_ft: float | None = None,
               next_waypoint: int = 1, dist_to_next_m: float | None = None, servo: str = "8080808080",
-              battery_percent: float | None = None) -> bytes:
-    """``$OSI`` in goby3's field order; field 16 carries battery percent (Iver3 scripts)."""
+              srp_active: bool = False) -> bytes:
+    """``$OSI`` in goby3's field order; field 16 is "safety return path active" (0/1) as goby3
+    reads it (Iver3 scripts read battery there instead: the field is model dependent)."""
     park = f"P{int(park_time_s)}" if park_time_s is not None else ""
     fields = [servo, mode, str(next_waypoint), _fmt(lat, 6), _fmt(lon, 6), _fmt(speed_kn, 2),
               _fmt(dist_to_next_m), error, _fmt(altimeter_ft), park, _fmt(declination_deg),
               mission, _fmt(remaining_time, 0), _fmt(true_heading_deg), _fmt(depth_ft, 2),
-              _fmt(battery_percent, 0)]
+              "1" if srp_active else "0"]
     return frame("OSI," + ",".join(fields))
 
 
