@@ -175,14 +175,16 @@ class MissionStatus:
     link_faults: int = 0
     link_lost: bool = False
     abort_reason: str | None = None  # set by a guard that ends the mission early
+    reserve_pct: float = 20.0        # battery reserve when only a percentage is known
 
     def note(self, t: float, kind: str, detail: str) -> None:
         self.events.append(SafetyEvent(t, kind, detail))
 
     def battery_low(self, state: VehicleState) -> bool:
-        """True when what is left, less the reserve, no longer covers the way home."""
+        """True when what is left, less the reserve, no longer covers the way home. A vehicle
+        that reports only a percentage (no capacity known) is low at ``reserve_pct``."""
         if state.battery_wh != state.battery_wh:
-            return False
+            return state.battery_pct <= self.reserve_pct  # False for NaN: nothing reported
         need = energy_to_return_wh(state, self.recovery, self.return_speed, self.hotel_w, self.propulsion_w_per_m3s3)
         return state.battery_wh - self.reserve_wh <= need * 1.1
 

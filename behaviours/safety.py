@@ -72,8 +72,12 @@ class BatteryBelowReserve(Node):
             return S.SUCCESS
         if status.returning is None and status.battery_low(state):
             status.returning = "battery"
-            status.note(state.time_s, "battery_reserve", f"{state.battery_wh:.0f} Wh left is near what the way home "
-                        f"needs plus the {status.reserve_wh:g} Wh reserve: returning to recovery")
+            if math.isnan(state.battery_wh):
+                why = f"{state.battery_pct:.0f} % left <= the {status.reserve_pct:g} % reserve"
+            else:
+                why = (f"{state.battery_wh:.0f} Wh left is near what the way home needs plus the "
+                       f"{status.reserve_wh:g} Wh reserve")
+            status.note(state.time_s, "battery_reserve", f"{why}: returning to recovery")
             return S.SUCCESS
         return S.FAILURE
 

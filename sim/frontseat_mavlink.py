@@ -484,8 +484,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         if mode not in ARDUSUB_MODES:
             return False
         if mode in NEEDS_POSITION and not self.position_source:
-            self._text(mavlink2.MAV_SEVERITY_WARNING, f"Flight mode change failed: {ARDUSUB_MODES[mode]} "
-                       "needs a position estimate")
+            self._text(mavlink2.MAV_SEVERITY_WARNING, f"Flight mode change failed: {ARDUSUB_MODES[mode]} needs position")
             return False
         if mode != self.mode:
             self.stats["mode_changes"] += 1

@@ -7,6 +7,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -16,12 +17,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from autonomy.errors import UserError
+from autonomy.errors import ControlYielded, UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import units
 from autonomy.vehicles.base import DesiredCourse
+from autonomy.vehicles.base import link_counters
 from autonomy.vehicles.links import open_vehicle
-from autonomy.vehicles.mavlink import MODE_ALT_HOLD, MODE_SURFACE, MavlinkVehicle
+from autonomy.vehicles.mavlink import MODE_ALT_HOLD, MODE_GUIDED, MODE_MANUAL, MODE_SURFACE, MavlinkVehicle
 from sim.frontseat_mavlink import MavlinkSubEmulator, SubRules
 from sim.plume import AnalyticPlume, Blob
 from sim.vehicle import SimVehicle
@@ -41,44 +43,156 @@ def emulator(warp: float = WARP, **kw) -> MavlinkSubEmulator:
 
 @pytest.fixture
 def link():
-    em = emulator(rules=SubRules(max_depth_m=20.0, command_timeout_s=20.0))
-    drv = open_vehicle(em.url + "?battery_wh=580&connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
+    em = emulator(rules=SubRules(max_depth_m=20.0))
+    drv = open_vehicle(em.url + "?arm=1&battery_wh=580&connect_timeout=5", frame=FRAME, plume=None,
+                       sensor="vehicle", say=lambda text: None)
     yield em, drv
     drv.close()
     em.stop()
 
 
-def test_heartbeat_state_and_taking_control(link):
+def test_heartbeat_state_and_taking_control_when_allowed(link):
     em, drv = link
+    # ?arm=1: the driver selected ALT_HOLD and armed, once each, before returning
+    assert em.armed and em.mode == MODE_ALT_HOLD and drv.armed and drv.custom_mode == MODE_ALT_HOLD
+    assert em.stats["commands"] == 2
     s = drv.wait_for_tick(1.0)
     assert math.hypot(s.x - START[0], s.y - START[1]) < 1.0 and s.depth == pytest.approx(0.0, abs=0.01)
     assert s.battery_capacity_wh == 580.0 and s.battery_wh == pytest.approx(580.0, abs=0.5)
-    # the driver arms the vehicle and selects ALT_HOLD; accepts_commands follows the heartbeat
-    s = tick_until(drv, lambda s: s.accepts_commands, max_ticks=20)
-    assert em.armed and em.mode == MODE_ALT_HOLD and drv.armed and drv.custom_mode == MODE_ALT_HOLD
-    assert s.faults == () and s.state_age_s < 1.0
+    assert s.accepts_commands and s.faults == () and s.state_age_s < 1.0
     fixed = tick_until(drv, lambda s: s.gps_fix, max_ticks=40)
-    assert fixed.gps_fix_age_s <= 1.5
+    assert fixed.gps_fix_age_s <= 1.5 and fixed.depth <= 0.5
 
 
-def test_course_targets_reach_the_vehicle_and_it_follows(link):
+def test_in_alt_hold_the_driver_moves_the_vehicle_with_pilot_inputs(link):
+    em, drv = link
+    first = drv.wait_for_tick(1.0)
+    course = DesiredCourse(heading=math.radians(250.0), depth=3.0, speed=1.1)
+    s = tick_until(drv, lambda s: s.time_s > first.time_s + 150.0, course=course)
+    assert em.stats["manual_control"] > 50 and em.stats["speed_commands"] == 0
+    x, _, z, _ = em.pilot
+    assert x == pytest.approx(1000 * 1.1 / 2.0, abs=1) and z == 500
+    assert math.degrees(s.heading) == pytest.approx(250.0, abs=3.0)
+    assert s.depth == pytest.approx(3.0, abs=0.5) and s.speed == pytest.approx(1.1, abs=0.1)
+    travelled = math.hypot(s.x - first.x, s.y - first.y)
+    assert travelled > 100.0 and s.x < first.x  # it went west-south-west, as asked
+    assert s.battery_wh < 580.0 and not s.gps_fix and s.accepts_commands
+
+
+def test_the_emulator_is_ardusub_do_change_speed_gives_no_thrust_and_no_failsafe_invented(link):
+    em, drv = link
+    first = drv.wait_for_tick(1.0)
+    drv._command_long(mavlink2.MAV_CMD_DO_CHANGE_SPEED, 1, 1.5, -1)
+    s = tick_until(drv, lambda s: mavlink2.MAV_CMD_DO_CHANGE_SPEED in drv._acks)
+    assert drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] == mavlink2.MAV_RESULT_ACCEPTED
+    drv._command_long(mavlink2.MAV_CMD_DO_CHANGE_SPEED, 1, 0.0, -1)
+    tick_until(drv, lambda s: drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] != mavlink2.MAV_RESULT_ACCEPTED)
+    assert drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] == mavlink2.MAV_RESULT_FAILED  # speed 0 refused
+    # no MANUAL_CONTROL, no targets for a minute: ALT_HOLD holds still, no invented SURFACE failsafe
+    s = tick_until(drv, lambda s: s.time_s > first.time_s + 60.0)
+    assert math.hypot(s.x - first.x, s.y - first.y) < 2.0 and em.mode == MODE_ALT_HOLD and em.armed
+
+
+def test_pilot_input_times_out_after_3_s_in_alt_hold(link):
     em, drv = link
     drv.wait_for_tick(1.0)
-    course = DesiredCourse(heading=math.radians(250.0), depth=3.0, speed=1.1)
-    drv.command(course)
-    wait_wall(lambda: em._target_speed == pytest.approx(1.1) and em._target_depth == pytest.approx(3.0), 2.0)
-    assert math.degrees(em._target_heading) == pytest.approx(250.0, abs=1e-3)
-    s = tick_until(drv, lambda s: s.time_s > 100.0)  # no further command() calls: the driver refreshes
-    assert em.stats["failsafes"] == 0 and s.accepts_commands
-    assert math.degrees(s.heading) == pytest.approx(250.0, abs=1.0)
-    assert s.depth == pytest.approx(3.0, abs=0.5) and s.speed == pytest.approx(1.1, abs=0.1)
-    assert s.battery_wh < 580.0 and not s.gps_fix
+    moving = tick_until(drv, lambda s: s.speed > 1.0, course=DesiredCourse(math.radians(90.0), 0.0, 1.5))
+    drv.close()  # the backseat dies: no safe stop, nothing more sent
+    wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
+    assert em.time_s - moving.time_s < 3.0 + 20.0 and em.mode == MODE_ALT_HOLD  # neutral, not SURFACE
+
+
+def test_guided_velocity_targets_fly_and_stop_3_s_after_they_stop_coming():
+    em = emulator()
+    drv = open_vehicle(em.url + "?arm=1&control=guided", frame=FRAME, plume=None, sensor="vehicle",
+                       say=lambda text: None)
+    try:
+        assert em.mode == MODE_GUIDED and em.armed
+        first = drv.wait_for_tick(1.0)
+        s = tick_until(drv, lambda s: s.time_s > first.time_s + 60.0,
+                       course=DesiredCourse(math.radians(0.0), 2.0, 1.0))
+        assert s.y - first.y > 35.0 and abs(s.x - first.x) < 10.0 and s.depth == pytest.approx(2.0, abs=0.6)
+        assert em.stats["manual_control"] == 0 and em.stats["targets"] > 50
+        drv.close()
+        stopped_at = em.time_s
+        wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
+        assert em.time_s - stopped_at < 3.0 + 20.0 and em.mode == MODE_GUIDED
+    finally:
+        drv.close()
+        em.stop()
+
+
+def test_guided_is_refused_without_a_position_source_with_the_autopilots_reason():
+    em = emulator(position_source=False)
+    try:
+        with pytest.raises(UserError, match="selecting GUIDED refused.*GUIDED needs position"):
+            open_vehicle(em.url + "?arm=1&control=guided", frame=FRAME, plume=None, sensor="vehicle",
+                         say=lambda text: None)
+        assert not em.armed and em.mode == MODE_MANUAL
+    finally:
+        em.stop()
+
+
+def test_refused_arming_ends_the_run_with_the_autopilots_reason_after_one_try():
+    em = emulator(prearm_failure="Compass not calibrated")
+    try:
+        with pytest.raises(UserError, match="arming refused by the autopilot.*PreArm: Compass not calibrated"):
+            open_vehicle(em.url + "?arm=1", frame=FRAME, plume=None, sensor="vehicle", say=lambda text: None)
+        time.sleep(0.3)
+        assert em.stats["arm_refused"] == 1 and em.stats["commands"] == 2 and not em.armed
+    finally:
+        em.stop()
+
+
+def test_without_arm_the_backseat_waits_for_the_operator_and_commands_nothing():
+    em = emulator()
+    said: list[str] = []
+    result: dict = {}
+
+    def connect() -> None:
+        result["drv"] = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle", say=said.append)
+
+    thread = threading.Thread(target=connect)
+    thread.start()
+    try:
+        wait_wall(lambda: any("waiting for the operator to arm" in t for t in said), 5.0)
+        time.sleep(0.5)
+        assert thread.is_alive() and em.stats["commands"] == 0 and not em.armed and em.mode == MODE_MANUAL
+        em.pilot_arm(MODE_ALT_HOLD)  # the operator arms in ALT_HOLD
+        thread.join(5.0)
+        drv = result["drv"]
+        assert drv.wait_for_tick(1.0).accepts_commands and em.stats["commands"] == 0
+        assert any("backseat steers now" in t for t in said)
+        drv.close()
+    finally:
+        thread.join(5.0)
+        em.stop()
+
+
+@pytest.mark.parametrize("takeover", ["mode", "disarm"])
+def test_a_pilot_takeover_ends_autonomy_control_with_no_fight(link, takeover):
+    em, drv = link
+    course = DesiredCourse(math.radians(90.0), 2.0, 1.2)
+    tick_until(drv, lambda s: s.speed > 1.0, course=course)
+    if takeover == "mode":
+        em.pilot_set_mode(MODE_MANUAL)
+    else:
+        em.pilot_disarm()
+    with pytest.raises(ControlYielded, match="pilot took control"):
+        tick_until(drv, lambda s: False, course=course, max_ticks=50)
+    commands, manual = em.stats["commands"], em.stats["manual_control"]
+    for _ in range(3):  # the run is over; whatever the caller does, nothing is re-commanded
+        drv.command(course)
+        drv.safe_stop("after takeover")
+    time.sleep(0.5)
+    assert em.stats["commands"] == commands and em.stats["manual_control"] == manual
+    assert (em.mode == MODE_MANUAL) if takeover == "mode" else (not em.armed)
 
 
 def test_time_follows_time_boot_ms():
     warp = 25.0
     em = emulator(warp=warp)
-    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    drv = open_vehicle(em.url + "?arm=1", frame=FRAME, plume=None, sensor="vehicle", say=lambda text: None)
     try:
         first = drv.wait_for_tick(1.0)
         t0, wall0 = em.time_s, time.monotonic()
@@ -110,17 +224,12 @@ def test_heartbeat_loss_is_a_link_fault_and_the_tick_does_not_block(link):
     assert back.faults == ()
 
 
-def test_the_vehicle_fails_safe_to_surface_when_targets_stop():
-    em = emulator(rules=SubRules(command_timeout_s=5.0))
-    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
-    tick_until(drv, lambda s: s.accepts_commands, max_ticks=20)
-    drv.command(DesiredCourse(0.0, 2.0, 1.0))
-    drv.close()  # the autonomy is gone
-    try:
-        wait_wall(lambda: em.mode == MODE_SURFACE, 3.0)
-        assert em.stats["failsafes"] == 1 and any("Failsafe" in t for t in em.statustext)
-    finally:
-        em.stop()
+def test_safe_stop_selects_surface_when_the_backseat_may_change_modes(link):
+    em, drv = link
+    tick_until(drv, lambda s: s.depth > 1.5, course=DesiredCourse(0.0, 2.5, 1.0))
+    drv.safe_stop("test")
+    assert em.mode == MODE_SURFACE and em.armed
+    wait_wall(lambda: em.vehicle.body.depth < 0.3, 5.0)
 
 
 def test_only_the_configured_ids_are_obeyed(link):
@@ -136,11 +245,50 @@ def test_only_the_configured_ids_are_obeyed(link):
     for _ in range(5):
         sock.sendto(fake_pos + fake_hb, ("127.0.0.1", drv.local_port))
     sock.close()
-    s = tick_until(drv, lambda s: drv.link_status.extra.get("foreign_ids", 0) >= 10, max_ticks=20)
-    assert math.hypot(s.x - first.x, s.y - first.y) < 100.0 and s.time_s < 10**6
+    s = tick_until(drv, lambda s: link_counters(drv)["foreign"] >= 5, max_ticks=20)
+    assert math.hypot(s.x - first.x, s.y - first.y) < 100.0 and s.time_s < 10**6 and drv.yielded is None
     # a driver configured for another vehicle hears no heartbeat: one clear error
     with pytest.raises(UserError, match="no heartbeat from MAVLink system 2"):
         open_vehicle(em.url + "?connect_timeout=0.5", frame=FRAME, plume=None, sensor="vehicle", system_id=2)
+
+
+def test_a_spoofed_sender_with_the_vehicles_ids_is_counted_never_believed_never_answered():
+    drv = MavlinkVehicle("mavlink+udpin://127.0.0.1:0", "udpin", "127.0.0.1", 0, frame=FRAME, arm=True,
+                         battery_capacity_wh=580.0, say=lambda text: None)
+    em = emulator(listen=False, port=drv.local_port)  # the vehicle sends to the backseat's udpin port
+    try:
+        assert drv.wait_connected(5.0)
+        drv.take_control()
+        first = drv.wait_for_tick(1.0)
+        spoof = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)  # the vehicle's own ids
+        lat, lon = FRAME.to_geodetic(5000.0, 5000.0)
+        frames = b"".join(bytes(m.pack(spoof)) for m in (
+            spoof.heartbeat_encode(mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 19, 0),
+            spoof.global_position_int_encode(10**9, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                             -20000, -20000, 0, 0, 0, 0),
+            spoof.sys_status_encode(0, 0, 0, 0, 12000, 0, 0, 0, 0, 0, 0, 0, 0)))
+        spoofer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        spoofer.bind(("127.0.0.1", 0))
+        spoofer.settimeout(0.05)
+        heard = 0
+        try:
+            for _ in range(20):
+                spoofer.sendto(frames, ("127.0.0.1", drv.local_port))
+                s = drv.wait_for_tick(1.0)
+                drv.command(DesiredCourse(0.0, 1.0, 1.0))
+                try:
+                    heard += len(spoofer.recv(65536))
+                except OSError:
+                    pass
+        finally:
+            spoofer.close()
+        assert drv.link_status.extra["foreign_address"] >= 15 and heard == 0  # never replied to
+        assert drv.yielded is None and s.accepts_commands and s.depth < 2.0  # not "disarmed at 20 m"
+        assert math.hypot(s.x - first.x, s.y - first.y) < 100.0 and s.time_s - first.time_s < 60.0
+        assert s.battery_wh > 500.0 and em.armed and em.mode == MODE_ALT_HOLD
+    finally:
+        drv.close()
+        em.stop()
 
 
 def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
@@ -148,18 +296,21 @@ def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
     key_file.write_text(KEY.hex())
     em = emulator(signing_key=KEY)
     try:
-        drv = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle",
-                           signing_key=key_file)
+        drv = open_vehicle(em.url + "?connect_timeout=5&arm=1", frame=FRAME, plume=None, sensor="vehicle",
+                           signing_key=key_file, say=lambda text: None)
         s = tick_until(drv, lambda s: s.accepts_commands, max_ticks=30)  # signed commands were obeyed
         assert em.armed and s.faults == ()
         drv.close()
         # an unsigned driver's commands are ignored by the signing vehicle
-        plain = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
-        targets = em.stats["targets"]
+        plain = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle",
+                             say=lambda text: None)
+        targets, manual = em.stats["targets"], em.stats["manual_control"]
         for _ in range(20):
             plain.wait_for_tick(1.0)
+            plain.command(DesiredCourse(0.0, 3.0, 1.0))
         plain.close()
-        assert em.stats["targets"] == targets
+        assert plain.link_status.extra["targets_sent"] >= 5
+        assert em.stats["targets"] == targets and em.stats["manual_control"] == manual
         wrong = tmp_path / "wrong.txt"
         wrong.write_text("a passphrase, not the key")
         with pytest.raises(UserError, match="no heartbeat"):
@@ -179,7 +330,7 @@ def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
 def test_vehicle_sensor_reads_named_value_float():
     plume = AnalyticPlume([Blob(x=760.0, y=320.0, depth=1.0, peak=50.0, sigma_xy=80.0, sigma_z=2.0)])
     em = emulator(plume=plume)
-    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    drv = open_vehicle(em.url + "?arm=1", frame=FRAME, plume=None, sensor="vehicle", say=lambda text: None)
     try:
         drv.wait_for_tick(1.0)
         s = drv.wait_for_tick(1.0)
@@ -195,7 +346,8 @@ def test_vehicle_sensor_reads_named_value_float():
     ("mavlink+udpin://192.0.2.1:14550", ["cannot listen", "192.0.2.1"]),
     ("mavlink+tcp://127.0.0.1:{free}", ["cannot reach"]),
     ("mavlink+udp://127.0.0.1:14550", ["unknown scheme"]),
-    ("mavlink+udpin://127.0.0.1:14550?take_control=maybe", ["take_control"]),
+    ("mavlink+udpin://127.0.0.1:14550?arm=maybe", ["arm"]),
+    ("mavlink+udpin://127.0.0.1:14550?control=auto", ["control", "manual, guided"]),
     ("mavlink+udpout://127.0.0.1:{free}?connect_timeout=0.3", ["no heartbeat"]),
 ])
 def test_bad_mavlink_urls_are_one_clear_user_error(url, words):
@@ -321,17 +473,18 @@ needs_mavproxy = pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProx
 
 @needs_mavproxy
 def test_through_mavproxy_heartbeats_positions_and_commands_pass(tmp_path):
-    em = emulator(warp=20.0, rules=SubRules(command_timeout_s=30.0))
+    em = emulator(warp=20.0)
     drv = MavlinkVehicle("mavlink+udpin://127.0.0.1:0", "udpin", "127.0.0.1", 0, frame=FRAME,
-                         battery_capacity_wh=580.0)
+                         battery_capacity_wh=580.0, arm=True, say=lambda text: None)
     bridge = MavproxyBridge(em.port, drv.local_port, tmp_path)
     try:
         assert drv.wait_connected(30.0), "no heartbeat through MAVProxy"
+        drv.take_control()
         s = drv.wait_for_tick(1.0)
         assert math.hypot(s.x - START[0], s.y - START[1]) < 5.0
-        drv.command(DesiredCourse(math.radians(90.0), 2.0, 1.2))
-        s = tick_until(drv, lambda s: s.accepts_commands and s.speed > 0.8, max_ticks=120)
-        assert em.armed and em.mode == MODE_ALT_HOLD and em._target_depth == pytest.approx(2.0)
+        s = tick_until(drv, lambda s: s.accepts_commands and s.speed > 0.8, max_ticks=120,
+                       course=DesiredCourse(math.radians(90.0), 2.0, 1.2))
+        assert em.armed and em.mode == MODE_ALT_HOLD and em._depth_target == pytest.approx(2.0)
         assert s.x > START[0]  # heading east
     finally:
         out = bridge.close()
@@ -356,18 +509,18 @@ def fly(mission, warp: float, via_mavproxy: Path | None = None) -> tuple[dict, M
     from autonomy.mission import make_sim_vehicle, run_mission
 
     em = MavlinkSubEmulator(make_sim_vehicle(mission, None), frame=mission.frame, time_warp=warp,
-                            rules=SubRules(command_timeout_s=30.0, max_depth_m=mission.safety.max_depth)).start()
+                            rules=SubRules(max_depth_m=mission.safety.max_depth)).start()
     bridge = None
     try:
         if via_mavproxy is None:
-            drv = open_vehicle(em.url + "?battery_wh=580", frame=mission.frame, plume=mission.plume(),
-                               sensor="model", stale_after_s=mission.safety.link_stale_s)
+            drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=mission.frame, plume=mission.plume(),
+                               sensor="model", stale_after_s=mission.safety.link_stale_s, say=lambda text: None)
         else:
             port = _free_udp_port()
             bridge = MavproxyBridge(em.port, port, via_mavproxy)
-            drv = open_vehicle(f"mavlink+udpin://127.0.0.1:{port}?battery_wh=580&connect_timeout=30",
+            drv = open_vehicle(f"mavlink+udpin://127.0.0.1:{port}?battery_wh=580&connect_timeout=30&arm=1",
                                frame=mission.frame, plume=mission.plume(), sensor="model",
-                               stale_after_s=mission.safety.link_stale_s)
+                               stale_after_s=mission.safety.link_stale_s, say=lambda text: None)
         summary = run_mission(mission, drv)
     finally:
         if bridge is not None:
@@ -380,7 +533,9 @@ def test_a_whole_mission_through_the_mavlink_link_localizes_the_source(compact_m
     summary, em = fly(compact_mission, warp=300.0)
     assert summary["outcome"] == "localized", summary["events"][-5:]
     assert summary["final_survey_contains_vent"] is True and summary["error_m"] <= 30.0
-    assert summary["surfacings"] >= 1 and em.stats["targets"] > 1000
+    assert summary["surfacings"] >= 1 and em.stats["manual_control"] > 1000
+    assert summary["link"]["received"] > 1000 and summary["link"]["foreign"] == 0
+    assert em.mode == MODE_SURFACE  # the end of the mission left it surfacing
 
 
 @needs_mavproxy
