@@ -282,9 +282,38 @@ def test_vehicle_clock_measures_the_time_warp_and_never_runs_backwards():
     outs = [clock.observe(1000.0 + 50.0 * i, wall=0.01 * i) for i in range(50)]
     assert clock.rate == pytest.approx(5000.0, rel=1e-6) and outs[0] == 0.0
     assert clock.now(0.495) == pytest.approx(2475.0)
-    # a clock reset (vehicle reboot) is re-based: mission time carries on
-    after = clock.observe(3.0, wall=0.5)
-    assert after >= outs[-1] and clock.observe(53.0, wall=0.51) > after
+
+
+def test_only_a_real_reboot_rebases_the_vehicle_clock():
+    clock = VehicleClock()
+    for i in range(20):
+        clock.observe(1000.0 + i, wall=float(i))
+    # the vehicle reboots at wall 20: its stamps start again at 3 s and keep counting
+    outs = [clock.observe(3.0 + k, wall=20.0 + k) for k in range(10)]
+    assert clock.reboots == 1 and all(b > a for a, b in zip(outs, outs[1:]))
+    assert outs[-1] == pytest.approx(19.0 + 10.0, abs=0.5)  # mission time carried straight on
+    assert clock.rate == pytest.approx(1.0, abs=0.01)
+
+
+def test_duplicated_and_late_stamps_never_move_the_mission_clock():
+    rng = random.Random(5)
+    clock = VehicleClock()
+    arrivals = []  # (wall, stamp): 2 frames a second for 150 s, 30 % late by up to 20 s, 20 % twice
+    for k in range(300):
+        stamp = 50.0 + 0.5 * k
+        for _ in range(2 if rng.random() < 0.2 else 1):
+            delay = rng.uniform(0.0, 20.0) if rng.random() < 0.3 else rng.uniform(0.0, 0.05)
+            arrivals.append((stamp - 50.0 + delay, stamp))
+    arrivals.sort()
+    newest = -math.inf
+    for wall, stamp in arrivals:
+        t = clock.observe(stamp, wall)
+        newest = max(newest, stamp)
+        # mission time follows the newest stamp (plus the time since it came), never a late one;
+        # once the stream ends only late frames arrive and the clock runs on at its measured rate
+        assert newest - 50.0 - 0.01 <= t <= wall + (1.0 if wall < 149.0 else 5.0)
+    assert clock.reboots == 0 and clock.late_stamps > 80
+    assert clock.rate == pytest.approx(1.0, abs=0.05)
 
 
 # -- the serial path, sensors, bad input ------------------------------------------------------------

@@ -11,8 +11,10 @@ from __future__ import annotations
 import time
 from collections import deque
 
-#: consecutive stamps behind the newest one, counting up among themselves, that prove a reboot
+#: consecutive stamps behind the newest one, counting up among themselves at the clock's rate
+#: over at least REBOOT_CONFIRM_WALL_S of wall time with nothing newer in between, prove a reboot
 REBOOT_CONFIRM_STAMPS = 5
+REBOOT_CONFIRM_WALL_S = 1.0
 #: the most vehicle seconds a clock may run per wall second (a warped emulator runs K times faster)
 MAX_RATE = 1e4
 
@@ -25,8 +27,9 @@ class VehicleClock:
     vehicle time has been running against the wall clock (1.0 until measured; a time-warped
     emulator runs K times faster). The output never goes backwards. A duplicated or late stamp
     (not newer than the newest) changes nothing and is counted in ``late_stamps``. A vehicle
-    clock that really went back (a reboot: :data:`REBOOT_CONFIRM_STAMPS` increasing stamps in a
-    row, all behind the newest) is re-based so mission time continues; ``reboots`` counts them.
+    clock that really went back (a reboot: :data:`REBOOT_CONFIRM_STAMPS` stamps in a row over
+    :data:`REBOOT_CONFIRM_WALL_S`, all behind the newest, advancing as the wall clock does) is re-based so mission time
+    continues; ``reboots`` counts them. Until then the clock runs on from its newest stamp.
     """
 
     def __init__(self, window_wall_s: float = 5.0) -> None:
@@ -72,10 +75,13 @@ class VehicleClock:
 
     def _reboot_confirmed(self, stamp: float, wall: float) -> bool:
         """A stamp behind the newest: True once enough of them count up in a row (a reboot)."""
-        if self._behind and stamp <= self._behind[-1][1]:
-            self._behind.clear()  # not counting up: late frames, not a new boot
+        if self._behind:
+            w0, s0 = self._behind[0]
+            expected = self.rate * (wall - w0)
+            if stamp <= self._behind[-1][1] or abs((stamp - s0) - expected) > 0.2 + 0.2 * expected:
+                self._behind.clear()  # not counting up with the wall clock: late frames, not a new boot
         self._behind.append((wall, stamp))
-        if len(self._behind) < REBOOT_CONFIRM_STAMPS:
+        if len(self._behind) < REBOOT_CONFIRM_STAMPS or wall - self._behind[0][0] < REBOOT_CONFIRM_WALL_S:
             return False
         self._behind.clear()
         return True
