@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -425,6 +427,46 @@ def test_well_formed_frames_with_wild_values_never_raise(lat, lon, alt, vx, hdg,
         drv.close()
 
 
+def test_plausibility_no_origin_jumps_a_fix_at_depth_battery_percent_and_warnings():
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def send(wall: float, *msgs) -> None:
+        drv.handle_bytes(b"".join(bytes(x.pack(m)) for x in msgs), wall=wall)
+
+    def at(x: float, y: float, ms: int):
+        lat, lon = FRAME.to_geodetic(x, y)
+        return m.global_position_int_encode(ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                            -3000, -3000, 0, 0, 0, 0)
+    try:
+        send(0.0, m.heartbeat_encode(12, 3, 129, 2, mavlink2.MAV_STATE_ACTIVE), at(*START, 1000))
+        send(1.0, m.global_position_int_encode(2000, 0, 0, -3000, -3000, 0, 0, 0, 0))  # EKF without origin
+        send(2.0, at(START[0] + 3000.0, START[1], 3000))  # 3 km in a second
+        send(2.5, m.gps_raw_int_encode(3_000_000, 3, 0, 0, 0, 0, 0, 0, 0, 9))  # a "fix" at 3 m depth
+        send(3.0, m.sys_status_encode(0, 0, 0, 0, 14000, 300, 12, 0, 0, 0, 0, 0, 0),
+             m.statustext_encode(mavlink2.MAV_SEVERITY_WARNING, b"Battery low"),
+             m.statustext_encode(mavlink2.MAV_SEVERITY_INFO, b"just chatter"),
+             m.heartbeat_encode(12, 3, 129, 2, mavlink2.MAV_STATE_CRITICAL))
+        s = drv._state(drv.clock.now(3.0), -math.inf)
+        assert math.hypot(s.x - START[0], s.y - START[1]) < 1.0 and s.depth == pytest.approx(3.0)
+        extra = drv.link_status.extra
+        assert extra["no_origin_positions"] == 1 and extra["implausible_jumps"] == 1
+        assert extra["fix_below_surface"] == 1 and not s.gps_fix
+        assert s.battery_pct == 12.0 and math.isnan(s.battery_wh) and "vehicle_critical" in s.faults
+        assert s.messages == ("vehicle: Battery low",)
+        from autonomy.config import load_mission
+        from autonomy.mission import new_status
+
+        assert new_status(load_mission(None)).battery_low(s)  # 12 % is below the reserve
+        # a jump the vehicle keeps reporting is a reset of its estimate: taken after a few reports
+        for k in range(5):
+            send(4.0 + k, at(START[0] + 3000.0, START[1], 4000 + 1000 * k))
+        s = drv._state(drv.clock.now(9.0), -math.inf)
+        assert s.x == pytest.approx(START[0] + 3000.0, abs=1.0) and "position reset" in s.messages[0]
+    finally:
+        drv.close()
+
+
 def test_mavlink_parse_rate():
     data = _vehicle_frames() * 300
     drv = _offline_driver()
@@ -544,3 +586,68 @@ def test_a_whole_mission_still_flies_with_mavproxy_in_the_middle(compact_mission
     summary, em = fly(compact_mission, warp=150.0, via_mavproxy=tmp_path)
     assert summary["outcome"] == "localized", summary["events"][-5:]
     assert summary["final_survey_contains_vent"] is True
+
+
+def test_a_pilot_takeover_mid_mission_ends_the_run_cleanly(compact_mission, tmp_path):
+    from autonomy.missionlog import MissionLog
+    from autonomy.mission import run_mission
+
+    em = MavlinkSubEmulator(SimVehicle(None, compact_mission.start, seed=3), frame=compact_mission.frame,
+                            time_warp=200.0).start()
+    drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=compact_mission.frame,
+                       plume=compact_mission.plume(), sensor="model", say=lambda text: None)
+    commands = em.stats["commands"]
+
+    def pilot() -> None:
+        wait_wall(lambda: em.time_s > 400.0, 30.0)
+        em.pilot_set_mode(MODE_MANUAL)
+
+    thread = threading.Thread(target=pilot, daemon=True)
+    thread.start()
+    log = tmp_path / "m.jsonl"
+    try:
+        summary = run_mission(compact_mission, drv, recorder=MissionLog(log))
+        time.sleep(0.3)
+        assert summary["outcome"] == "aborted" and summary["abort_reason"].startswith("pilot took control")
+        assert 400.0 < summary["sim_time_s"] < 600.0
+        assert em.mode == MODE_MANUAL and em.armed and em.stats["commands"] == commands  # no fight
+        lines = [json.loads(line) for line in log.read_text().splitlines()]
+        assert any(r["type"] == "event" and "pilot took control" in r["detail"] for r in lines)
+        assert lines[-1]["type"] == "end" and lines[-1]["outcome"] == "aborted"
+    finally:
+        thread.join(5.0)
+        em.stop()
+
+
+@pytest.mark.parametrize("sig, status, why", [(signal.SIGINT, 130, "Ctrl-C"), (signal.SIGTERM, 143, "SIGTERM")])
+def test_ctrl_c_or_sigterm_leaves_the_vehicle_surfacing_with_the_summary_written(tmp_path, sig, status, why):
+    from test_iver2_link import COMPACT_MISSION
+
+    mission = tmp_path / "compact.toml"
+    mission.write_text(COMPACT_MISSION)
+    em = MavlinkSubEmulator(SimVehicle(None, (220.0, 30.0), seed=3), frame=LocalFrame(38.70, -76.54),
+                            time_warp=20.0).start()
+    summary, log = tmp_path / "s.json", tmp_path / "m.jsonl"
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.Popen([sys.executable, "-m", "autonomy.cli", "run", str(mission), "--vehicle",
+                             em.url + "?arm=1&battery_wh=580", "--summary", str(summary), "--log", str(log),
+                             "--progress", "20"], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            stdin=subprocess.DEVNULL)
+    try:
+        wait_wall(lambda: em.armed and em.vehicle.body.depth > 0.5 and em.time_s > 60.0, 30.0)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=20)
+        assert proc.returncode == status, err.decode()[-2000:]
+        data = json.loads(summary.read_text())
+        assert data["outcome"] == "aborted" and why in data["abort_reason"]
+        assert data["link"]["received"] > 100
+        assert em.mode == MODE_SURFACE  # the backseat left it surfacing
+        assert "link rx" in out.decode()  # progress lines were printed
+        from autonomy.missionlog import read_log
+
+        assert read_log(log).ended is None  # interrupted, not ended: --resume may continue it
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        em.stop()
