@@ -16,10 +16,10 @@ from hypothesis import strategies as st
 
 from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
-from autonomy.vehicles import nmea
+from autonomy.vehicles import nmea, units
 from autonomy.vehicles.base import DesiredCourse, VehicleInterface
-from autonomy.vehicles.iver2 import Iver2Vehicle, TcpByteLink
 from autonomy.vehicles.clock import VehicleClock
+from autonomy.vehicles.iver2 import Iver2Vehicle, TcpByteLink
 from autonomy.vehicles.links import ModelSensor, open_vehicle
 from sim.frontseat_iver2 import FrontseatRules, Iver2Frontseat
 from sim.plume import AnalyticPlume, Blob
@@ -134,6 +134,59 @@ def test_frontseat_safety_rules_refuse_with_ack_26_and_report_their_error():
     finally:
         drv.close()
         em.stop()
+
+
+def test_a_refused_depth_is_asked_for_at_most_3_times_then_clamped_and_logged():
+    em = emulator(rules=FrontseatRules(max_depth_m=5.0))
+    drv = open_vehicle(em.url + "?oms_timeout=15", frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        t0 = drv.wait_for_tick(1.0).time_s
+        tick_until(drv, lambda s: s.time_s > t0 + 10.0, course=DesiredCourse(0.0, depth=3.0, speed=1.0))
+        messages: list[str] = []
+        s = tick_until(drv, lambda s: messages.extend(s.messages) or s.time_s > t0 + 120.0,
+                       course=DesiredCourse(0.0, depth=8.0, speed=1.0))  # the tree keeps asking for 8 m
+        assert 1 <= em.stats["oms_refused"] <= 3
+        assert drv.depth_ceiling == pytest.approx(3.0, abs=0.05) and "depth_clamped" in s.faults
+        assert any("refused depth 8.0 m 3 times: depths clamped to 3.0 m" in m for m in messages)
+        assert em.mode == "A" and em._oms_course.depth == pytest.approx(3.0, abs=0.05)  # flying the clamp
+        assert drv.link_status.extra["depth_commands_clamped"] > 50
+    finally:
+        drv.close()
+        em.stop()
+
+
+def test_safe_stop_sends_a_surfacing_oms_then_lets_the_frontseat_take_over():
+    em = emulator(rules=FrontseatRules(park_time_s=30.0))
+    drv = open_vehicle(em.url + "?oms_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        tick_until(drv, lambda s: s.depth > 1.5, course=DesiredCourse(math.radians(90.0), 2.5, 1.2))
+        oms = em.stats["oms"]
+        drv.safe_stop("test")
+        wait_wall(lambda: em.stats["oms"] == oms + 1, 2.0)
+        assert em._oms_course.depth == 0.0 and em._oms_course.speed == 0.0
+        drv.command(DesiredCourse(0.0, 3.0, 1.0))  # after the stop nothing more is sent
+        wait_wall(lambda: em.mode == "P", 3.0)  # the OMS timeout passed: the frontseat parks
+        assert em.stats["oms"] == oms + 1 and em.vehicle.body.depth < 1.5
+    finally:
+        drv.close()
+        em.stop()
+
+
+def test_iver_points_mp_osi_corrected_depth_srp_field_and_dvl_requested():
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    base = dict(lat=38.701, lon=-76.539, speed_kn=2.0, true_heading_deg=90.0, depth_ft=10.0)
+    for line in (nmea.build_osi(mode="Mp", **base), nmea.build_compass(80.0, 0.0, 0.0, 20.0, 13.0)):
+        drv.handle_bytes(line, wall=0.0)
+    s = _offline_state(drv)
+    assert s.accepts_commands  # Mp is manual park, as mP
+    assert s.depth == pytest.approx(units.feet_to_metres(10.0))  # OSI corrected depth, not the raw $C 13 ft
+    drv.handle_bytes(nmea.build_osi(mode="A", srp_active=True, **base), wall=0.1)
+    s = _offline_state(drv)
+    assert "frontseat_safety_return" in s.faults and not s.accepts_commands
+    sent: list[bytes] = []
+    drv.link.write = lambda data: sent.append(data) or len(data)  # type: ignore[method-assign]
+    drv._service(0.2, None)
+    assert any(b"$OSD,G,C,S,P,,D,,*" in data for data in sent)  # D: the $DVL it parses
 
 
 # -- link faults ----------------------------------------------------------------------------------
