@@ -250,6 +250,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     if aborted_why:
         run.status.note(run.last_state.time_s if run.last_state else 0.0, "abort", aborted_why)
     summary = summarize(run, tick_times, time.perf_counter() - wall0, aborted_why)
+    summary["resumable"] = pending is not None  # the run died rather than ended: --resume continues it
     if recorder is not None:
         recorder.on_end(run, summary)
     if pending is not None:

@@ -78,12 +78,13 @@ class MissionLog:
 
     def on_end(self, run: Any, summary: dict) -> None:
         """The events since the last tick (the abort, the pilot taking over), then the end line;
-        an interrupted mission (Ctrl-C, SIGTERM) gets no end line, so ``--resume`` continues it."""
+        a run that died (Ctrl-C, SIGTERM, an internal error: ``summary["resumable"]``) gets no
+        end line, so ``--resume`` continues it."""
         events = run.status.events
         for e in events[self._n_events:]:
             self._write({"type": "event", "t": e.t, "kind": e.kind, "detail": e.detail})
         self._n_events = len(events)
-        if not str(summary.get("abort_reason") or "").startswith("interrupted"):
+        if not summary.get("resumable"):
             self._write({"type": "end", "outcome": summary["outcome"], "t": summary["sim_time_s"]})
         self._f.close()
 

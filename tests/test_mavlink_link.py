@@ -547,20 +547,24 @@ def compact_mission(tmp_path_factory):
     return load_mission(path)
 
 
-def fly(mission, warp: float, via_mavproxy: Path | None = None) -> tuple[dict, MavlinkSubEmulator]:
+def fly(mission, warp: float, via_mavproxy: Path | None = None, control: str = "manual") -> tuple[dict, MavlinkSubEmulator]:
     from autonomy.mission import make_sim_vehicle, run_mission
 
     em = MavlinkSubEmulator(make_sim_vehicle(mission, None), frame=mission.frame, time_warp=warp,
-                            rules=SubRules(max_depth_m=mission.safety.max_depth)).start()
+                            # ArduSub's 3 s pilot-input timeout is 10 ms of wall time at 300x: slack
+                            # for a loaded machine, as oms_timeout gives the Iver2 rehearsals
+                            rules=SubRules(max_depth_m=mission.safety.max_depth, pilot_timeout_s=20.0)).start()
     bridge = None
     try:
         if via_mavproxy is None:
-            drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=mission.frame, plume=mission.plume(),
+            drv = open_vehicle(em.url + f"?battery_wh=580&arm=1&control={control}", frame=mission.frame,
+                               plume=mission.plume(),
                                sensor="model", stale_after_s=mission.safety.link_stale_s, say=lambda text: None)
         else:
             port = _free_udp_port()
             bridge = MavproxyBridge(em.port, port, via_mavproxy)
-            drv = open_vehicle(f"mavlink+udpin://127.0.0.1:{port}?battery_wh=580&connect_timeout=30&arm=1",
+            drv = open_vehicle(f"mavlink+udpin://127.0.0.1:{port}?battery_wh=580&connect_timeout=30&arm=1"
+                               f"&control={control}",
                                frame=mission.frame, plume=mission.plume(), sensor="model",
                                stale_after_s=mission.safety.link_stale_s, say=lambda text: None)
         summary = run_mission(mission, drv)
@@ -583,7 +587,9 @@ def test_a_whole_mission_through_the_mavlink_link_localizes_the_source(compact_m
 @needs_mavproxy
 @pytest.mark.slow
 def test_a_whole_mission_still_flies_with_mavproxy_in_the_middle(compact_mission, tmp_path):
-    summary, em = fly(compact_mission, warp=150.0, via_mavproxy=tmp_path)
+    # 60x: MAVProxy's tens of ms of wall latency stay under a second of vehicle time, which the
+    # driver's ALT_HOLD heading loop and the 3 s heartbeat timeout tolerate (at 150x they do not)
+    summary, em = fly(compact_mission, warp=60.0, via_mavproxy=tmp_path)
     assert summary["outcome"] == "localized", summary["events"][-5:]
     assert summary["final_survey_contains_vent"] is True
 
@@ -650,4 +656,20 @@ def test_ctrl_c_or_sigterm_leaves_the_vehicle_surfacing_with_the_summary_written
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+        em.stop()
+
+
+def test_a_vehicle_that_does_not_move_is_surfaced_and_the_mission_aborted(compact_mission):
+    from autonomy.mission import run_mission
+
+    # thrusters that give nothing: the link is healthy, the vehicle stays put (issue 13's 200 s)
+    em = MavlinkSubEmulator(SimVehicle(None, compact_mission.start, seed=3), frame=compact_mission.frame,
+                            time_warp=200.0, rules=SubRules(max_speed_mps=0.0)).start()
+    try:
+        drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=compact_mission.frame,
+                           plume=compact_mission.plume(), sensor="model", say=lambda text: None)
+        summary = run_mission(compact_mission, drv)
+        assert summary["outcome"] == "aborted" and summary["abort_reason"].startswith("vehicle not following")
+        assert summary["sim_time_s"] < 200.0 and em.mode == MODE_SURFACE
+    finally:
         em.stop()

@@ -24,6 +24,18 @@
           <LinkLost state="{state}" status="{status}"/>
           <SurfaceAndHold state="{state}" course="{course}"/>
         </Sequence>
+        <Sequence name="VehicleNotAccepting" memory="false">
+          <VehicleNotAccepting state="{state}" status="{status}"/>
+          <HoldStill state="{state}" status="{status}" course="{course}"/>
+        </Sequence>
+        <Sequence name="CommandsRefused" memory="false">
+          <CommandsRefused state="{state}" status="{status}"/>
+          <SurfaceAndAbort state="{state}" status="{status}" course="{course}"/>
+        </Sequence>
+        <Sequence name="NotFollowing" memory="false">
+          <VehicleNotFollowing state="{state}" status="{status}" course="{course}"/>
+          <SurfaceAndAbort state="{state}" status="{status}" course="{course}"/>
+        </Sequence>
         <Sequence name="DepthEnvelope" memory="false">
           <DepthEnvelopeViolated state="{state}" status="{status}"/>
           <RiseToSafeDepth state="{state}" course="{course}"/>
