@@ -180,10 +180,13 @@ def test_iver_points_mp_osi_corrected_depth_srp_field_and_dvl_requested():
     s = _offline_state(drv)
     assert s.accepts_commands  # Mp is manual park, as mP
     assert s.depth == pytest.approx(units.feet_to_metres(10.0))  # OSI corrected depth, not the raw $C 13 ft
+    drv.handle_bytes(nmea.build_osi(mode="A", **dict(base, lat=0.0, lon=0.0)), wall=0.05)  # no nav solution
+    assert _offline_state(drv).x == pytest.approx(s.x) and drv.link_status.extra["no_origin_positions"] == 1
     drv.handle_bytes(nmea.build_osi(mode="A", srp_active=True, **base), wall=0.1)
     s = _offline_state(drv)
     assert "frontseat_safety_return" in s.faults and not s.accepts_commands
     sent: list[bytes] = []
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
     drv.link.write = lambda data: sent.append(data) or len(data)  # type: ignore[method-assign]
     drv._service(0.2, None)
     assert any(b"$OSD,G,C,S,P,,D,,*" in data for data in sent)  # D: the $DVL it parses
@@ -587,3 +590,32 @@ def test_the_link_goes_silent_mid_mission_and_the_tree_takes_its_safe_branch(com
     assert 400.0 <= lost["t"] <= 760.0
     # the backseat kept the vehicle under command (hold at the surface) through the outage
     assert summary["outcome"] == "localized"
+
+
+def test_ctrl_c_to_a_run_on_the_iver2_link_sends_a_surfacing_oms_and_writes_the_summary(tmp_path):
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    mission = tmp_path / "compact.toml"
+    mission.write_text(COMPACT_MISSION)
+    em = Iver2Frontseat(SimVehicle(None, (220.0, 30.0), seed=3), frame=LocalFrame(38.70, -76.54), time_warp=20.0,
+                        rules=FrontseatRules(park_time_s=600.0)).start()
+    summary = tmp_path / "s.json"
+    proc = subprocess.Popen([sys.executable, "-m", "autonomy.cli", "run", str(mission), "--vehicle",
+                             em.url + "?oms_timeout=15", "--summary", str(summary), "--quiet"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    try:
+        wait_wall(lambda: em.mode == "A" and em.vehicle.body.depth > 0.5 and em.time_s > 60.0, 30.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=20)
+        assert proc.returncode == 130, err.decode()[-2000:]
+        data = json.loads(summary.read_text())
+        assert data["outcome"] == "aborted" and "Ctrl-C" in data["abort_reason"] and data["link"]["sent"] > 10
+        assert em._oms_course is not None and em._oms_course.depth == 0.0 and em._oms_course.speed == 0.0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        em.stop()

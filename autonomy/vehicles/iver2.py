@@ -390,7 +390,9 @@ class Iver2Vehicle:
         if isinstance(rec, nmea.Osi):
             self._mode = rec.mode
             self._frontseat_error = rec.error
-            if rec.lat is not None and rec.lon is not None:
+            if rec.lat == 0.0 and rec.lon == 0.0:
+                self._count("no_origin_positions")  # 0/0: no navigation solution, not a position
+            elif rec.lat is not None and rec.lon is not None:
                 x, y = self.frame.to_local(rec.lat, rec.lon)
                 if math.isfinite(float(x)) and math.isfinite(float(y)):
                     self._x, self._y = float(x), float(y)
