@@ -4,6 +4,7 @@ The decisions are in :mod:`autonomy.linkwatch`; these nodes wire them to the bla
 sit with the safety guards (selectors without memory, checked every tick, top first).
 """
 
+# ruff: noqa: RUF012  (ports are class-level tables, as in every behaviours module)
 from __future__ import annotations
 
 from autonomy.linkwatch import FollowWatchdog, Persistence, hold_reason, refusal_faults

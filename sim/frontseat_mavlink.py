@@ -469,10 +469,10 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                 self._velocity, self._velocity_t = (vals[0], vals[1], 0.0 if z_ok else vals[2]), t
         if pos_ok:
             if global_frame:
-                x, y = self.frame.to_local(units.degE7_to_deg(msg.lat_int), units.degE7_to_deg(msg.lon_int))
+                east, north = self.frame.to_local(units.degE7_to_deg(msg.lat_int), units.degE7_to_deg(msg.lon_int))
+                self._position = (float(east), float(north))
             else:  # NED from the EKF origin (our frame's origin)
-                x, y = float(msg.y), float(msg.x)
-            self._position = (float(x), float(y))
+                self._position = (float(msg.y), float(msg.x))
             if not vel_ok:
                 self._velocity = None
 

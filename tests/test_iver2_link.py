@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 import socket
@@ -180,7 +181,7 @@ def test_iver_points_mp_osi_corrected_depth_srp_field_and_dvl_requested():
     s = _offline_state(drv)
     assert s.accepts_commands  # Mp is manual park, as mP
     assert s.depth == pytest.approx(units.feet_to_metres(10.0))  # OSI corrected depth, not the raw $C 13 ft
-    drv.handle_bytes(nmea.build_osi(mode="A", **dict(base, lat=0.0, lon=0.0)), wall=0.05)  # no nav solution
+    drv.handle_bytes(nmea.build_osi(mode="A", **{**base, "lat": 0.0, "lon": 0.0}), wall=0.05)  # no nav solution
     assert _offline_state(drv).x == pytest.approx(s.x) and drv.link_status.extra["no_origin_positions"] == 1
     drv.handle_bytes(nmea.build_osi(mode="A", srp_active=True, **base), wall=0.1)
     s = _offline_state(drv)
@@ -346,7 +347,7 @@ def test_only_a_real_reboot_rebases_the_vehicle_clock():
         clock.observe(1000.0 + i, wall=float(i))
     # the vehicle reboots at wall 20: its stamps start again at 3 s and keep counting
     outs = [clock.observe(3.0 + k, wall=20.0 + k) for k in range(10)]
-    assert clock.reboots == 1 and all(b > a for a, b in zip(outs, outs[1:]))
+    assert clock.reboots == 1 and all(b > a for a, b in itertools.pairwise(outs))
     assert outs[-1] == pytest.approx(19.0 + 10.0, abs=0.5)  # mission time carried straight on
     assert clock.rate == pytest.approx(1.0, abs=0.01)
 

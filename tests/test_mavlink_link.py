@@ -22,10 +22,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from autonomy.errors import ControlYielded, UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import units
-from autonomy.vehicles.base import DesiredCourse
-from autonomy.vehicles.base import link_counters
+from autonomy.vehicles.base import DesiredCourse, link_counters
 from autonomy.vehicles.links import open_vehicle
-from autonomy.vehicles.mavlink import MODE_ALT_HOLD, MODE_GUIDED, MODE_MANUAL, MODE_SURFACE, MavlinkVehicle
+from autonomy.vehicles.mavlink import (
+    MODE_ALT_HOLD,
+    MODE_GUIDED,
+    MODE_MANUAL,
+    MODE_SURFACE,
+    MavlinkVehicle,
+)
 from sim.frontseat_mavlink import MavlinkSubEmulator, SubRules
 from sim.plume import AnalyticPlume, Blob
 from sim.vehicle import SimVehicle
@@ -539,8 +544,9 @@ def test_through_mavproxy_heartbeats_positions_and_commands_pass(tmp_path):
 @pytest.fixture(scope="module")
 def compact_mission(tmp_path_factory):
     pytest.importorskip("autonomy.mission")
-    from autonomy.config import load_mission
     from test_iver2_link import COMPACT_MISSION
+
+    from autonomy.config import load_mission
 
     path = tmp_path_factory.mktemp("missions") / "compact.toml"
     path.write_text(COMPACT_MISSION)
@@ -595,8 +601,8 @@ def test_a_whole_mission_still_flies_with_mavproxy_in_the_middle(compact_mission
 
 
 def test_a_pilot_takeover_mid_mission_ends_the_run_cleanly(compact_mission, tmp_path):
-    from autonomy.missionlog import MissionLog
     from autonomy.mission import run_mission
+    from autonomy.missionlog import MissionLog
 
     em = MavlinkSubEmulator(SimVehicle(None, compact_mission.start, seed=3), frame=compact_mission.frame,
                             time_warp=200.0).start()

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import errno
 import math
-from collections import deque
 import os
 import select
 import socket
+from collections import deque
 from typing import Protocol
 
 from autonomy.errors import UserError

@@ -28,14 +28,19 @@ sends. The drivers (``iver2``, ``mavlink``) import only ``base``, ``clock``, ``u
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from urllib.parse import parse_qsl, urlsplit
 
 from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
-from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState, safe_stop
+from autonomy.vehicles.base import (
+    DesiredCourse,
+    VehicleInterface,
+    VehicleState,
+    safe_stop,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from sim.plume import PlumeField

@@ -580,12 +580,12 @@ class MavlinkVehicle:
     def manual_inputs(self, course: DesiredCourse) -> tuple[int, int, int, int]:
         """MANUAL_CONTROL x, y, z, r for a course: x from the speed, r from the heading error
         (the driver's heading controller), y 0, z 500 (neutral: ALT_HOLD holds the depth)."""
-        x = int(round(1000.0 * max(0.0, min(1.0, course.speed / self.full_speed_mps))))
+        x = round(1000.0 * max(0.0, min(1.0, course.speed / self.full_speed_mps)))
         r = 0
         if math.isfinite(self._heading):
             error = math.degrees(math.atan2(math.sin(course.heading - self._heading),
                                             math.cos(course.heading - self._heading)))
-            r = int(round(max(-1000.0, min(1000.0, self.yaw_gain * error))))
+            r = round(max(-1000.0, min(1000.0, self.yaw_gain * error)))
         return x, 0, 500, r
 
     def _send_targets(self, now: float) -> None:
