@@ -544,6 +544,8 @@ def cli_main(argv: list[str]) -> int:
                         help="no DVL or USBL: GUIDED, AUTO and POSHOLD are refused")
     parser.add_argument("--prearm-failure", metavar="TEXT",
                         help="refuse arming with this pre-arm check failure (\"PreArm: TEXT\")")
+    parser.add_argument("--start-armed", metavar="MODE", choices=("ALT_HOLD", "GUIDED"),
+                        help="start armed in MODE, as if the operator had armed it (else disarmed in MANUAL)")
     args = parser.parse_args(argv)
     try:
         from pathlib import Path
@@ -563,6 +565,8 @@ def cli_main(argv: list[str]) -> int:
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_status
+    if args.start_armed:
+        emulator.pilot_arm(MODE_ALT_HOLD if args.start_armed == "ALT_HOLD" else MODE_GUIDED)
     print(f"mavlink submarine emulator: connect with --vehicle {emulator.url} "
           f"(time warp {args.time_warp:g}x, {'plume on board' if plume else 'no plume'})", flush=True)
     run_until_interrupted(emulator, args.duration)

@@ -472,6 +472,29 @@ def test_plausibility_no_origin_jumps_a_fix_at_depth_battery_percent_and_warning
         drv.close()
 
 
+def test_late_positions_never_replace_newer_ones_and_sends_are_rate_limited():
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def at(x: float, ms: int) -> bytes:
+        lat, lon = FRAME.to_geodetic(x, START[1])
+        return bytes(m.global_position_int_encode(ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                                  0, 0, 0, 0, 0, 0).pack(m))
+    try:
+        drv.handle_bytes(at(START[0], 10_000) + at(START[0] + 10.0, 12_000), wall=0.0)
+        t = drv.clock.now(0.0)
+        drv.handle_bytes(at(START[0] + 5.0, 11_000) + at(START[0] + 10.0, 12_000), wall=0.01)  # late, duplicate
+        s = drv._state(drv.clock.now(0.01), -math.inf)
+        assert s.x == pytest.approx(START[0] + 10.0, abs=0.01) and drv.link_status.extra["late_frames"] == 2
+        assert drv.clock.now(0.01) - t < 0.05  # the late frames did not move mission time
+        drv.max_send_per_s = drv._tokens = 10.0
+        for _ in range(100):  # a burst of frames within one second of vehicle time
+            drv._send_heartbeat(0.0, force=True)
+        assert drv.link_status.extra["send_rate_limited"] >= 85
+    finally:
+        drv.close()
+
+
 def test_mavlink_parse_rate():
     data = _vehicle_frames() * 300
     drv = _offline_driver()
