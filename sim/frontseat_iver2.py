@@ -115,7 +115,7 @@ class Iver2Frontseat(TimeWarpedEmulator):
         self.mode = start_mode
         self.error = "N"
         self.silent = False
-        self.stats: dict[str, int] = {"osd": 0, "oms": 0, "oms_refused": 0, "bad_checksum": 0,
+        self.stats: dict[str, int] = {"osd": 0, "oms": 0, "oms_refused": 0, "oms_too_deep": 0, "bad_checksum": 0,
                                       "handovers": 0, "clients": 0, "dropped_out_bytes": 0}
         self._mission_start_s = vehicle.time_s
         self._oms_course: DesiredCourse | None = None
@@ -332,6 +332,8 @@ class Iver2Frontseat(TimeWarpedEmulator):
         depth_m = units.feet_to_metres(rec.depth_ft)
         if self.mode not in ("W", "A", "N") or self.error != "N" or depth_m > self.rules.max_depth_m:
             self.stats["oms_refused"] += 1
+            if depth_m > self.rules.max_depth_m:
+                self.stats["oms_too_deep"] += 1
             self._queue(nmea.build_ack(9, 1, 26))
             return
         self._oms_course = DesiredCourse(units.heading_deg_to_rad(rec.heading_deg), depth_m,

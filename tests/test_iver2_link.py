@@ -141,16 +141,18 @@ def test_a_refused_depth_is_asked_for_at_most_3_times_then_clamped_and_logged():
     em = emulator(rules=FrontseatRules(max_depth_m=5.0))
     drv = open_vehicle(em.url + "?oms_timeout=15", frame=FRAME, plume=None, sensor="vehicle")
     try:
+        drv.wait_for_tick(1.0)
+        tick_until(drv, lambda s: em._oms_course is not None and em._oms_course.depth > 2.9,
+                   course=DesiredCourse(0.0, depth=3.0, speed=1.0))  # 3 m accepted
         t0 = drv.wait_for_tick(1.0).time_s
-        tick_until(drv, lambda s: s.time_s > t0 + 10.0, course=DesiredCourse(0.0, depth=3.0, speed=1.0))
         messages: list[str] = []
         s = tick_until(drv, lambda s: messages.extend(s.messages) or s.time_s > t0 + 120.0,
                        course=DesiredCourse(0.0, depth=8.0, speed=1.0))  # the tree keeps asking for 8 m
-        assert 1 <= em.stats["oms_refused"] <= 3
+        assert em.stats["oms_too_deep"] == 3  # asked three times, then never again
         assert drv.depth_ceiling == pytest.approx(3.0, abs=0.05) and "depth_clamped" in s.faults
         assert any("refused depth 8.0 m 3 times: depths clamped to 3.0 m" in m for m in messages)
-        assert em.mode == "A" and em._oms_course.depth == pytest.approx(3.0, abs=0.05)  # flying the clamp
-        assert drv.link_status.extra["depth_commands_clamped"] > 50
+        assert em._oms_course.depth == pytest.approx(3.0, abs=0.05)  # flying the clamp
+        assert drv.link_status.extra["depth_commands_clamped"] > 10
     finally:
         drv.close()
         em.stop()

@@ -442,20 +442,29 @@ class Iver2Vehicle:
 
     def _oms_answered(self, depth: float, accepted: bool) -> None:
         """Learn the frontseat's depth limit from its answers: after :data:`MAX_REFUSALS`
-        refusals of depths deeper than any it accepted, clamp every command to the deepest accepted."""
+        refusals of depths deeper than any it accepted, clamp every command to the deepest accepted.
+        A refused depth is asked again at once, so this is settled in a few round trips, well
+        before the last accepted ``$OMS`` times out and the frontseat takes control back."""
         if accepted:
             if depth < self._min_refused_depth:
                 self._max_accepted_depth = max(self._max_accepted_depth, depth)
             return
         if depth <= self._max_accepted_depth + 0.05:
             return  # a depth it took before: refused for another reason (mode, a safety stop)
+        if self.depth_ceiling < math.inf:
+            return  # already clamped: an answer to an $OMS sent before the clamp
         self._min_refused_depth = min(self._min_refused_depth, depth)
         self._depth_refusals += 1
-        if self._depth_refusals >= MAX_REFUSALS and self.depth_ceiling == math.inf:
+        if self._depth_refusals >= MAX_REFUSALS:
             self.depth_ceiling = self._max_accepted_depth
             self._count("depth_clamped")
             self._messages.append(f"frontseat refused depth {self._min_refused_depth:.1f} m {self._depth_refusals} "
                                   f"times: depths clamped to {self.depth_ceiling:.1f} m, the deepest it accepted")
+            if self._course is not None and self._oms is not None and not self._stopped:
+                c = self._course
+                self._course = DesiredCourse(c.heading, min(c.depth, self.depth_ceiling), c.speed)
+                self._oms = oms_for_course(self._course, self.max_pitch_deg, self.oms_timeout_s)
+        self._oms_t = self._oms_wall = -math.inf  # ask again at once: settle it before the OMS timeout
 
     def _heard(self, t: float) -> None:
         self._last_heard_t = max(self._last_heard_t, t)
