@@ -124,10 +124,12 @@ def test_frontseat_safety_rules_refuse_with_ack_26_and_report_their_error():
     try:
         drv.wait_for_tick(1.0)
         drv.command(DesiredCourse(0.0, depth=8.0, speed=1.0))  # deeper than the frontseat allows
-        s = tick_until(drv, lambda s: "ack_error_26" in s.faults, max_ticks=10)
-        assert em.mode == "W" and em._oms_course is None and s.accepts_commands
-        drv.command(DesiredCourse(0.0, depth=3.0, speed=1.0))
-        tick_until(drv, lambda s: "ack_error_26" not in s.faults and em.mode == "A", max_ticks=10)
+        s = tick_until(drv, lambda s: "depth_clamped" in s.faults, max_ticks=10)
+        # refused (ACK 26) three times, then clamped to the only depth it has accepted: the surface
+        assert em.stats["oms_too_deep"] == 3 and drv.link_status.rejected_commands == 3 and s.accepts_commands
+        drv.command(DesiredCourse(0.0, depth=3.0, speed=1.0))  # shallower than the refused 8 m: tried
+        tick_until(drv, lambda s: "ack_error_26" not in s.faults and em.mode == "A"
+                   and em._oms_course.depth == pytest.approx(3.0, abs=0.05), max_ticks=10)
         # the mission time limit aborts: the error code shows and commands stop being taken
         s = tick_until(drv, lambda s: "frontseat_error_Stl" in s.faults, max_ticks=200,
                        course=DesiredCourse(0.0, 3.0, 1.0))
@@ -150,7 +152,7 @@ def test_a_refused_depth_is_asked_for_at_most_3_times_then_clamped_and_logged():
                        course=DesiredCourse(0.0, depth=8.0, speed=1.0))  # the tree keeps asking for 8 m
         assert em.stats["oms_too_deep"] == 3  # asked three times, then never again
         assert drv.depth_ceiling == pytest.approx(3.0, abs=0.05) and "depth_clamped" in s.faults
-        assert any("refused depth 8.0 m 3 times: depths clamped to 3.0 m" in m for m in messages)
+        assert any("refused depth 8.0 m 3 times: depths from 8.0 m clamped to 3.0 m" in m for m in messages)
         assert em._oms_course.depth == pytest.approx(3.0, abs=0.05)  # flying the clamp
         assert drv.link_status.extra["depth_commands_clamped"] > 10
     finally:

@@ -259,9 +259,9 @@ class Iver2Vehicle:
         self._srp_active = False
         self._oms_depths: deque[float] = deque(maxlen=64)  # depths of $OMS awaiting their ACK
         self._max_accepted_depth = 0.0
-        self._min_refused_depth = math.inf
-        self._depth_refusals = 0
-        self.depth_ceiling = math.inf
+        self._refusals: dict[float, int] = {}  # refused depth (m, to 0.1) -> times refused
+        self.banned_depth = math.inf  # a depth refused MAX_REFUSALS times: this deep or deeper is not asked
+        self.depth_ceiling = math.inf  # what such commands are clamped to: the deepest accepted
         self._messages: list[str] = []
         self._stopped = False
         self._last_heard_t = -math.inf
@@ -319,7 +319,7 @@ class Iver2Vehicle:
             return
         if self._stopped:
             return
-        if course.depth > self.depth_ceiling:
+        if course.depth >= self.banned_depth - 0.05:
             self._count("depth_commands_clamped")
             course = DesiredCourse(course.heading, self.depth_ceiling, course.speed)
         self._course = course
@@ -441,30 +441,32 @@ class Iver2Vehicle:
                 self._reading, self._reading_t = rec.value, t
 
     def _oms_answered(self, depth: float, accepted: bool) -> None:
-        """Learn the frontseat's depth limit from its answers: after :data:`MAX_REFUSALS`
-        refusals of depths deeper than any it accepted, clamp every command to the deepest accepted.
-        A refused depth is asked again at once, so this is settled in a few round trips, well
-        before the last accepted ``$OMS`` times out and the frontseat takes control back."""
+        """Learn the frontseat's depth limit from its answers. A depth deeper than any it accepted
+        and refused :data:`MAX_REFUSALS` times is not asked again: commands that deep or deeper
+        are clamped to the deepest depth it accepted (shallower ones are still tried, and may
+        be refused three times in their turn). A refused depth is asked again at once, so this
+        is settled in a few round trips, before the last accepted ``$OMS`` times out."""
         if accepted:
-            if depth < self._min_refused_depth:
+            if depth < self.banned_depth - 0.05:
                 self._max_accepted_depth = max(self._max_accepted_depth, depth)
+                if self.banned_depth < math.inf:
+                    self.depth_ceiling = self._max_accepted_depth
             return
-        if depth <= self._max_accepted_depth + 0.05:
-            return  # a depth it took before: refused for another reason (mode, a safety stop)
-        if self.depth_ceiling < math.inf:
-            return  # already clamped: an answer to an $OMS sent before the clamp
-        self._min_refused_depth = min(self._min_refused_depth, depth)
-        self._depth_refusals += 1
-        if self._depth_refusals >= MAX_REFUSALS:
-            self.depth_ceiling = self._max_accepted_depth
+        if depth <= self._max_accepted_depth + 0.05 or depth >= self.banned_depth - 0.05:
+            return  # refused for another reason (mode, a safety stop), or sent before the clamp
+        key = round(depth, 1)
+        self._refusals[key] = times = self._refusals.get(key, 0) + 1
+        if times >= MAX_REFUSALS:
+            self.banned_depth, self.depth_ceiling = depth, self._max_accepted_depth
             self._count("depth_clamped")
-            self._messages.append(f"frontseat refused depth {self._min_refused_depth:.1f} m {self._depth_refusals} "
-                                  f"times: depths clamped to {self.depth_ceiling:.1f} m, the deepest it accepted")
-            if self._course is not None and self._oms is not None and not self._stopped:
+            self._messages.append(f"frontseat refused depth {depth:.1f} m {times} times: depths from "
+                                  f"{depth:.1f} m clamped to {self.depth_ceiling:.1f} m, the deepest it accepted")
+            if self._course is not None and self._oms is not None and not self._stopped \
+                    and self._course.depth >= depth - 0.05:
                 c = self._course
-                self._course = DesiredCourse(c.heading, min(c.depth, self.depth_ceiling), c.speed)
+                self._course = DesiredCourse(c.heading, self.depth_ceiling, c.speed)
                 self._oms = oms_for_course(self._course, self.max_pitch_deg, self.oms_timeout_s)
-        self._oms_t = self._oms_wall = -math.inf  # ask again at once: settle it before the OMS timeout
+        self._oms_t = self._oms_wall = -math.inf  # ask again at once
 
     def _heard(self, t: float) -> None:
         self._last_heard_t = max(self._last_heard_t, t)
