@@ -41,8 +41,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="inject a fault in simulation (repeatable), e.g. battery_drop@3600:300")
     r.add_argument("--quiet", action="store_true", help="print only the outcome line")
     r.add_argument("--progress", type=float, metavar="S",
-                   help="print a progress line every S s of vehicle time (default 60 on a vehicle link, "
-                        "off in simulation; 0 turns it off)")
+                   help="print a progress line every S s of vehicle time (default 60 on a vehicle link "
+                        "unless --quiet, off in simulation; 0 turns it off)")
 
     t = sub.add_parser("tree", help="show or check behaviour trees")
     tsub = t.add_subparsers(dest="tree_command", required=True)
@@ -170,11 +170,18 @@ def _terminate(signum: int, frame: object) -> None:
 def _run(args: argparse.Namespace) -> int:
     import signal
 
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _run_mission(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _run_mission(args: argparse.Namespace) -> int:
     from autonomy.config import load_mission
     from autonomy.errors import Terminated
     from autonomy.mission import run_mission
 
-    signal.signal(signal.SIGTERM, _terminate)
 
     mission_path = args.mission
     if args.resume and mission_path is None:
@@ -228,7 +235,7 @@ def _run(args: argparse.Namespace) -> int:
 
         track = TrackRecorder()
         recorders.append(track)
-    progress = args.progress if args.progress is not None else (60.0 if vehicle is not None else 0.0)
+    progress = args.progress if args.progress is not None else (60.0 if vehicle and not args.quiet else 0.0)
     if progress > 0:
         from autonomy.progress import ProgressPrinter
 

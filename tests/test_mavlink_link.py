@@ -235,7 +235,7 @@ def test_safe_stop_selects_surface_when_the_backseat_may_change_modes(link):
     em, drv = link
     tick_until(drv, lambda s: s.depth > 1.5, course=DesiredCourse(0.0, 2.5, 1.0))
     drv.safe_stop("test")
-    assert em.mode == MODE_SURFACE and em.armed
+    assert em.mode == MODE_SURFACE and em.armed and drv.yielded is None  # our own mode change
     wait_wall(lambda: em.vehicle.body.depth < 0.3, 5.0)
 
 

@@ -384,12 +384,12 @@ class MavlinkVehicle:
         self._course = DesiredCourse(self._heading if math.isfinite(self._heading) else 0.0, 0.0, 0.0)
         self._tokens = self.max_send_per_s  # the last frames must go out
         self._send_targets(now)
+        self._in_control = False  # from here on a mode change is ours, not the pilot's
         if self.arm:
             self._command_long(mavlink2.MAV_CMD_DO_SET_MODE, 1, MODE_SURFACE)
             end = now + 1.0
             while self._custom_mode != MODE_SURFACE and wall_clock() < end:
                 self._pump(0.05)
-        self._in_control = False
         what = "SURFACE selected" if self.arm else "depth 0 and neutral thrust sent"
         self.say(f"safe stop ({reason or 'end of run'}): {what}; the vehicle is {self._describe()}")
 
