@@ -105,8 +105,13 @@ def test_pilot_input_times_out_after_3_s_in_alt_hold(link):
     drv.wait_for_tick(1.0)
     moving = tick_until(drv, lambda s: s.speed > 1.0, course=DesiredCourse(math.radians(90.0), 0.0, 1.5))
     drv.close()  # the backseat dies: no safe stop, nothing more sent
+    last_input, speed_then = em._pilot_t, em.vehicle.body.speed
+    wait_wall(lambda: em.time_s > last_input + 2.0, 3.0)
+    assert em.vehicle.body.speed >= speed_then - 0.02  # the last input holds for FS_PILOT_TIMEOUT...
     wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
-    assert em.time_s - moving.time_s < 3.0 + 20.0 and em.mode == MODE_ALT_HOLD  # neutral, not SURFACE
+    # ...then neutral: the hull coasts down (speed_tau 4 s: about 11 s from 1.5 m/s)
+    assert 3.0 + 8.0 < em.time_s - last_input < 3.0 + 16.0
+    assert em.mode == MODE_ALT_HOLD and em.armed  # neutral inputs, not an invented SURFACE
 
 
 def test_guided_velocity_targets_fly_and_stop_3_s_after_they_stop_coming():
@@ -121,9 +126,12 @@ def test_guided_velocity_targets_fly_and_stop_3_s_after_they_stop_coming():
         assert s.y - first.y > 35.0 and abs(s.x - first.x) < 10.0 and s.depth == pytest.approx(2.0, abs=0.6)
         assert em.stats["manual_control"] == 0 and em.stats["targets"] > 50
         drv.close()
-        stopped_at = em.time_s
+        last_target, speed_then = em._velocity_t, em.vehicle.body.speed
+        wait_wall(lambda: em.time_s > last_target + 2.0, 3.0)
+        assert em.vehicle.body.speed >= speed_then - 0.02  # the velocity target holds for 3 s...
         wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
-        assert em.time_s - stopped_at < 3.0 + 20.0 and em.mode == MODE_GUIDED
+        assert 3.0 + 6.0 < em.time_s - last_target < 3.0 + 16.0  # ...then the vehicle stops
+        assert em.mode == MODE_GUIDED and em.armed
     finally:
         drv.close()
         em.stop()
