@@ -13,6 +13,8 @@ from collections import deque
 
 from autonomy.vehicles.base import DesiredCourse, VehicleState
 
+#: ticks further apart than this (s) are a pause (a guard above held the tree), not a window
+MAX_GAP_S = 5.0
 #: faults that mean the vehicle cannot be steered right now (the link itself is alive)
 HOLD_FAULTS = ("heartbeat_lost", "link_down")
 
@@ -80,7 +82,8 @@ class FollowWatchdog:
         if not (math.isfinite(state.x) and math.isfinite(state.y) and math.isfinite(state.state_age_s)):
             return None
         prev = self._prev
-        if prev is None:
+        if prev is None or state.time_s - prev.time_s > MAX_GAP_S:
+            self.reset()  # first tick, or back after a guard above held the tree: start afresh
             self._prev = state
             return None
         # judge only what the vehicle reported: a tick that brought no new state asks nothing

@@ -96,7 +96,7 @@ class VehicleNotFollowing(Node):
         dog = self.__dict__.get("_dog")
         if dog is None:
             dog = self.__dict__["_dog"] = FollowWatchdog(self.read("window_s"), self.read("min_fraction"))
-        if hold_reason(state) or status.link_lost:
+        if hold_reason(state) or status.link_stale(state):
             dog.reset()  # holding on purpose: not a failure to follow
             return S.FAILURE
         why = dog.update(state, self.read("course"))
