@@ -23,6 +23,8 @@ class VehicleNotAccepting(Node):
     """SUCCESS while the vehicle cannot be steered (heartbeat lost, not accepting commands);
     after ``limit_s`` of it the mission ends (the reason in ``status.abort_reason``)."""
 
+    NODE_KIND = "Condition"
+
     INPUT_PORTS = {"state": STATE, "status": STATUS,
                    "limit_s": port(float, "how long to hold before giving up, s", 600.0)}
     OUTPUT_PORTS = {}
@@ -38,6 +40,7 @@ class VehicleNotAccepting(Node):
             status.note(state.time_s, "link_hold", f"{why}: holding still")
         elif not why and was:
             status.note(state.time_s, "link_resumed", "the vehicle takes commands again; resuming")
+        self.feedback_message = f"{why} for {for_s:.0f} s" if why else "the vehicle takes commands"
         if why and for_s >= self.read("limit_s") and status.abort_reason is None:
             status.abort_reason = f"{why} for {for_s:.0f} s"
             status.note(state.time_s, "link_abort", status.abort_reason + ": ending the mission")
@@ -54,6 +57,7 @@ class HoldStill(Node):
     def update(self) -> S:
         state: VehicleState = self.read("state")
         self.steer(DesiredCourse(state.heading, state.depth, 0.0))
+        self.feedback_message = f"holding still at {state.depth:.1f} m"
         return S.SUCCESS if self.read("status").abort_reason else S.RUNNING
 
 
@@ -61,6 +65,8 @@ class HoldStill(Node):
 class CommandsRefused(Node):
     """SUCCESS once the vehicle has refused commands without a break for ``limit_s`` (a link
     that stops asking for a refused value, such as the Iver2 depth clamp, clears it sooner)."""
+
+    NODE_KIND = "Condition"
 
     INPUT_PORTS = {"state": STATE, "status": STATUS,
                    "limit_s": port(float, "how long refusals may last, s", 120.0)}
@@ -71,7 +77,9 @@ class CommandsRefused(Node):
         status: MissionStatus = self.read("status")
         refusing: Persistence = self.__dict__.setdefault("_refusing", Persistence())
         faults = refusal_faults(state)
-        if refusing.update(state.time_s, bool(faults)) >= self.read("limit_s"):
+        for_s = refusing.update(state.time_s, bool(faults))
+        self.feedback_message = f"refusing for {for_s:.0f} s ({', '.join(faults)})" if faults else "no refusals"
+        if for_s >= self.read("limit_s"):
             if status.abort_reason is None:
                 status.abort_reason = (f"the vehicle refused commands for {self.read('limit_s'):.0f} s "
                                        f"({', '.join(faults)})")
@@ -84,6 +92,8 @@ class CommandsRefused(Node):
 class VehicleNotFollowing(Node):
     """SUCCESS once the vehicle has made too little way along the commanded heading over
     ``window_s`` (see :class:`autonomy.linkwatch.FollowWatchdog`)."""
+
+    NODE_KIND = "Condition"
 
     INPUT_PORTS = {"state": STATE, "status": STATUS, "course": COURSE_IN,
                    "window_s": port(float, "watchdog window, s of vehicle time", 120.0),
@@ -100,6 +110,7 @@ class VehicleNotFollowing(Node):
             dog.reset()  # holding on purpose: not a failure to follow
             return S.FAILURE
         why = dog.update(state, self.read("course"))
+        self.feedback_message = why or "following"
         if why:
             if status.abort_reason is None:
                 status.abort_reason = why
@@ -118,4 +129,5 @@ class SurfaceAndAbort(Node):
     def update(self) -> S:
         state: VehicleState = self.read("state")
         self.steer(DesiredCourse(state.heading, 0.0, 0.0))
+        self.feedback_message = f"surfacing and ending the mission: {self.read('status').abort_reason}"
         return S.SUCCESS
