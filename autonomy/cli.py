@@ -90,6 +90,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fault", action="append", default=[], metavar="KIND@T[+DUR][:VALUE]",
                    help="inject a fault in simulation (repeatable), e.g. battery_drop@3600:300")
     r.add_argument("--quiet", action="store_true", help="print only the outcome line")
+    r.add_argument("--progress", type=float, metavar="S",
+                   help="print a progress line every S s of vehicle time (default 60 on a vehicle link "
+                        "unless --quiet, off in simulation; 0 turns it off)")
 
     t = sub.add_parser("tree", help="show or check behaviour trees")
     tsub = t.add_subparsers(dest="tree_command", required=True)
@@ -275,8 +278,26 @@ def _resume_inputs(args: argparse.Namespace):
     return logged, mission_path, tree_path, seed
 
 
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM ends a run the way Ctrl-C does (safe stop, log flushed, summary written)."""
+    from autonomy.errors import Terminated
+
+    raise Terminated("SIGTERM")
+
+
 def _run(args: argparse.Namespace) -> int:
+    import signal
+
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _run_mission(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _run_mission(args: argparse.Namespace) -> int:
     from autonomy.config import load_mission
+    from autonomy.errors import Terminated
     from autonomy.mission import run_mission
 
     _check_run_outputs(args)
@@ -349,14 +370,23 @@ def _run(args: argparse.Namespace) -> int:
 
         track = TrackRecorder()
         recorders.append(track)
-    summary = run_mission(mission, run=run, recorder=Recorders(recorders) if recorders else None)
-    if args.summary:
-        path = Path(args.summary)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(summary, indent=2) + "\n")
-        except OSError as e:
-            raise UserError(f"{path}: cannot write the summary: {e.strerror}") from None
+    progress = args.progress if args.progress is not None else (60.0 if vehicle and not args.quiet else 0.0)
+    if progress > 0:
+        from autonomy.progress import ProgressPrinter
+
+        recorders.append(ProgressPrinter(progress))
+    try:
+        summary = run_mission(mission, run=run, recorder=Recorders(recorders) if recorders else None)
+    except BaseException as e:  # the run ended early: its summary is still the user's
+        partial = getattr(e, "summary", None)
+        if partial is not None:
+            _write_summary(args.summary, partial)
+            print(format_summary(partial, quiet=args.quiet))
+        if isinstance(e, Terminated):
+            print("nestsearch: terminated (SIGTERM)", file=sys.stderr)
+            return 143
+        raise
+    _write_summary(args.summary, summary)
     if args.plot:
         from autonomy.plot import plot_mission
 
@@ -406,6 +436,17 @@ def _tree(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_summary(where: str | None, summary: dict) -> None:
+    if not where:
+        return
+    path = Path(where)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(summary, indent=2) + "\n")
+    except OSError as e:
+        raise UserError(f"{path}: cannot write the summary: {e.strerror}") from None
+
+
 def format_summary(s: dict, quiet: bool = False) -> str:
     """A readable account of a mission summary."""
     localized = s["outcome"] == "localized"
@@ -439,6 +480,10 @@ def format_summary(s: dict, quiet: bool = False) -> str:
     lines.append("  decisions:")
     for d in s["decisions"]:
         lines.append(f"    {d['t']:8.0f} s  {d['text']}")
+    if s.get("abort_reason"):
+        lines.append(f"  aborted: {s['abort_reason']}")
+    if s.get("link"):
+        lines.append("  link: " + ", ".join(f"{k} {v}" for k, v in s["link"].items()))
     safety = [e for e in s["events"] if e["kind"] not in ("gps_surfacing", "gps_fix")]
     if safety:
         lines.append("  safety events:")

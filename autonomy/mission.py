@@ -22,10 +22,11 @@ import numpy as np
 import py_trees
 
 from autonomy.config import Mission
+from autonomy.errors import ControlYielded, Terminated, UserError
 from autonomy.safety import GpsSurfacing, MissionStatus, RegionMonitor
 from autonomy.search.state import SearchState
 from autonomy.tree import load_tree, short_name
-from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState
+from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState, link_counters, safe_stop
 
 S = py_trees.common.Status
 
@@ -225,6 +226,8 @@ def tick(run: MissionRun, tick_s: float) -> tuple[VehicleState, float]:
     if prev is not None:
         run.distance_m += math.hypot(state.x - prev.x, state.y - prev.y)
     run.last_state = state
+    for text in state.messages:  # what the link has to say: vehicle warnings, refusals
+        run.status.note(state.time_s, "vehicle_message", text)
     run.blackboard.set("/vehicle_state", state)
     t0 = time.perf_counter()
     run.root.tick_once()
@@ -250,7 +253,11 @@ def fly_until(mission: Mission, at_s: float, tree_path: str | Path | None = None
 def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
                 tree_path: str | Path | None = None, recorder: Recorder | None = None,
                 run: MissionRun | None = None) -> dict:
-    """Fly a mission to its end and return the summary (see :func:`summarize`)."""
+    """Fly a mission to its end and return the summary (see :func:`summarize`).
+
+    However the loop ends (the tree finishes, the pilot takes control, Ctrl-C, SIGTERM, an
+    internal error) the vehicle is told to stop safely (``safe_stop``), the link is closed and
+    the recorders get the summary; an exception is then raised again carrying ``.summary``."""
     wall0 = time.perf_counter()
     run = run or prepare(mission, vehicle, tree_path)
     if recorder is not None:
@@ -263,6 +270,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     start_time_s = run.last_state.time_s if run.last_state is not None else 0.0
     aborted_why = None
     root = run.root
+    pending: BaseException | None = None
     try:
         while True:
             state, tree_s = tick(run, tick_s)
@@ -270,6 +278,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
             if recorder is not None:
                 recorder.on_tick(run, state, run.blackboard.get("/course"))
             if root.status == S.SUCCESS:
+                aborted_why = run.status.abort_reason
                 break
             if root.status == S.FAILURE:
                 aborted_why = failure_reason(root)
@@ -277,8 +286,16 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
             if state.time_s >= hard_stop or run.ticks - start_ticks >= max_ticks:
                 aborted_why = f"hard stop at {state.time_s:.0f} s (max_mission_s)"
                 break
+    except ControlYielded as e:  # the pilot has the vehicle: end at once, command nothing more
+        aborted_why = str(e)
+    except BaseException as e:  # noqa: BLE001 - Ctrl-C, SIGTERM, an internal error: stop safely, re-raise
+        aborted_why = _interrupted_why(e)
+        pending = e
     finally:
-        run.vehicle.close()
+        try:
+            safe_stop(run.vehicle, aborted_why or "end of mission")
+        finally:
+            run.vehicle.close()
     if aborted_why:
         run.status.note(run.last_state.time_s if run.last_state else 0.0, "abort", aborted_why)
     summary = summarize(run, tick_times, time.perf_counter() - wall0, aborted_why)
@@ -286,9 +303,24 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     flown_s = summary["sim_time_s"] - start_time_s
     summary["ticks_this_run"] = run.ticks - start_ticks
     summary["speedup"] = round(flown_s / summary["wall_time_s"], 1) if summary["wall_time_s"] > 0 else None
+    summary["resumable"] = pending is not None  # the run died rather than ended: --resume continues it
     if recorder is not None:
         recorder.on_end(run, summary)
+    if pending is not None:
+        pending.summary = summary  # type: ignore[attr-defined]  # the CLI still writes it
+        raise pending
     return summary
+
+
+def _interrupted_why(e: BaseException) -> str:
+    """The abort reason for an exception that ended the tick loop."""
+    if isinstance(e, Terminated):
+        return "interrupted by SIGTERM"
+    if isinstance(e, KeyboardInterrupt):
+        return "interrupted by Ctrl-C (SIGINT)"
+    if isinstance(e, UserError):
+        return str(e)
+    return f"internal error: {type(e).__name__}: {e}"
 
 
 def default_hard_stop(root: py_trees.behaviour.Behaviour, mission: Mission) -> float:
@@ -388,4 +420,5 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "false_refined": false_refined,
         "false_maxima_avoided": search.false_maxima_avoided,
         "seed": m.seed,
+        "link": link_counters(run.vehicle),
     }

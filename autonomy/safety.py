@@ -178,6 +178,8 @@ class MissionStatus:
     sensor_nan: int = 0
     sensor_ok: int = 0
     link_faults: int = 0
+    abort_reason: str | None = None  # set by a guard that ends the mission early
+    reserve_pct: float = 20.0        # battery reserve when only a percentage is known
     last_reading_s: float | None = None  # vehicle time of the last valid plume reading
 
     def observe(self, state: VehicleState) -> None:
@@ -198,9 +200,10 @@ class MissionStatus:
         self.events.append(SafetyEvent(t, kind, detail))
 
     def battery_low(self, state: VehicleState) -> bool:
-        """True when what is left, less the reserve, no longer covers the way home."""
+        """True when what is left, less the reserve, no longer covers the way home. A vehicle
+        that reports only a percentage (no capacity known) is low at ``reserve_pct``."""
         if state.battery_wh != state.battery_wh:
-            return False
+            return state.battery_pct <= self.reserve_pct  # False for NaN: nothing reported
         need = energy_to_return_wh(state, self.recovery, self.return_speed, self.hotel_w, self.propulsion_w_per_m3s3)
         return state.battery_wh - self.reserve_wh <= need * 1.1
 

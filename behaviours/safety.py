@@ -67,6 +67,8 @@ class BatteryBelowReserve(Guard):
         if status.returning == "battery":
             return True, "returning on the battery reserve"
         if status.battery_low(state):
+            if math.isnan(state.battery_wh):  # the vehicle reports only a percentage
+                return True, f"{state.battery_pct:.0f} % left <= the {status.reserve_pct:g} % reserve"
             return True, (f"{state.battery_wh:.0f} Wh left is near what the way home needs plus the "
                           f"{status.reserve_wh:g} Wh reserve")
         left = "unknown" if state.battery_wh != state.battery_wh else f"{state.battery_wh:.0f} Wh"

@@ -1,7 +1,7 @@
 """An Iver2 frontseat emulator: the simulated vehicle speaking Remote Helm over TCP or a pty.
 
 It plays the OceanServer side: answers ``$OSD`` with ``$ACK,8`` and the requested ``$GPRMC``,
-``$C``, ``$OSI`` and ``$OPI`` (plus ``$PNEST`` plume values in vehicle-sensor mode), obeys
+``$C``, ``$OSI`` (field 16: safety return path active, 0, as goby3 reads it), ``$OPI`` and ``$DVL`` (plus ``$PNEST`` plume values in vehicle-sensor mode), obeys
 ``$OMS`` while they keep arriving inside their timeout (OSI mode ``A``), and enforces its own
 safety rules, which refuse commands with ``$ACK,9,1,26``:
 
@@ -42,11 +42,26 @@ from sim.vehicle import SimVehicle
 
 #: the emulator's clock starts at the paper's second deployment day, 2019-06-05 14:00 UTC
 DEFAULT_EPOCH_UTC_S = float(calendar.timegm((2019, 6, 5, 14, 0, 0, 0, 0, 0)))
-DEFAULT_LAT0, DEFAULT_LON0 = 38.70, -76.54
-DEFAULT_START = (750.0, 300.0)
+
+
+def _default_mission_origin() -> tuple[float, float, tuple[float, float]]:
+    """The default mission's origin (lat, lon deg) and start (x, y m): a rehearsal against an
+    emulator started with no options begins where ``nestsearch run`` expects the vehicle."""
+    import tomllib
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "trees" / "chesapeake_2019.toml"
+    try:
+        m = tomllib.loads(path.read_text(encoding="utf-8"))["mission"]
+        start = m["start"]
+        return float(m["origin"]["lat"]), float(m["origin"]["lon"]), (float(start[0]), float(start[1]))
+    except (OSError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError):
+        return 38.6950, -76.5270, (750.0, 320.0)  # the same values, should the file be missing
+
+
+DEFAULT_LAT0, DEFAULT_LON0, DEFAULT_START = _default_mission_origin()
 OUT_BUFFER_LIMIT = 256 * 1024
 
-#: most simulated seconds the emulator catches up after its process was stalled
 
 
 @dataclass(frozen=True)
@@ -100,7 +115,7 @@ class Iver2Frontseat(TimeWarpedEmulator):
         self.mode = start_mode
         self.error = "N"
         self.silent = False
-        self.stats: dict[str, int] = {"osd": 0, "oms": 0, "oms_refused": 0, "bad_checksum": 0,
+        self.stats: dict[str, int] = {"osd": 0, "oms": 0, "oms_refused": 0, "oms_too_deep": 0, "bad_checksum": 0,
                                       "handovers": 0, "clients": 0, "dropped_out_bytes": 0}
         self._mission_start_s = vehicle.time_s
         self._oms_course: DesiredCourse | None = None
@@ -317,6 +332,8 @@ class Iver2Frontseat(TimeWarpedEmulator):
         depth_m = units.feet_to_metres(rec.depth_ft)
         if self.mode not in ("W", "A", "N") or self.error != "N" or depth_m > self.rules.max_depth_m:
             self.stats["oms_refused"] += 1
+            if depth_m > self.rules.max_depth_m:
+                self.stats["oms_too_deep"] += 1
             self._queue(nmea.build_ack(9, 1, 26))
             return
         self._oms_course = DesiredCourse(units.heading_deg_to_rad(rec.heading_deg), depth_m,
@@ -347,8 +364,7 @@ class Iver2Frontseat(TimeWarpedEmulator):
                 mode=self.mode, lat=float(lat), lon=float(lon), speed_kn=units.mps_to_knots(b.speed),
                 error=self.error, park_time_s=park, declination_deg=self.declination_deg,
                 mission="nestsearch-backseat", remaining_time=remaining,
-                true_heading_deg=heading_true, depth_ft=depth_ft,
-                battery_percent=100.0 * s.battery_wh / s.battery_capacity_wh))
+                true_heading_deg=heading_true, depth_ft=depth_ft, srp_active=False))
         if "P" in flags:
             p = v.params
             watts = p.hotel_w + p.propulsion_w_per_m3s3 * b.speed ** 3
@@ -356,6 +372,9 @@ class Iver2Frontseat(TimeWarpedEmulator):
             volts = 13.0 + 3.8 * percent / 100.0
             self._queue(nmea.build_opi(percent, max(0.0, s.battery_wh), watts, volts, watts / volts,
                                        60.0 * max(0.0, s.battery_wh) / watts, "D", "0"))
+        if "D" in flags:  # water-relative velocity (ft/s, body x forward), depth and altitude (ft)
+            ft_s = units.metres_to_feet(b.speed)
+            self._queue(nmea.build_dvl(ft_s, 0.0, 0.0, 0.0, 0.0, depth_ft, 0.0))
         if self.report_plume:
             value = v.read_sensor()
             if math.isfinite(value):
@@ -400,14 +419,15 @@ def add_common_arguments(parser: argparse.ArgumentParser, default_port: int) -> 
     parser.add_argument("--time-warp", type=_warp, default=1.0, metavar="K",
                         help="run simulated time K times faster than wall time")
     parser.add_argument("--start", type=_pair, default=DEFAULT_START, metavar="X,Y",
-                        help="launch point in the local frame, m (default 750,300)")
-    parser.add_argument("--lat0", type=float, default=DEFAULT_LAT0, help="local origin latitude, deg")
-    parser.add_argument("--lon0", type=float, default=DEFAULT_LON0, help="local origin longitude, deg")
+                        help="launch point in the local frame, m (default: the default mission's start)")
+    parser.add_argument("--lat0", type=float, default=DEFAULT_LAT0,
+                        help="local origin latitude, deg (default: the default mission's origin)")
+    parser.add_argument("--lon0", type=float, default=DEFAULT_LON0,
+                        help="local origin longitude, deg (default: the default mission's origin)")
     parser.add_argument("--plume-mission", metavar="MISSION.toml",
                         help="report this mission's plume as the vehicle's sensor (vehicle-sensor mode)")
     parser.add_argument("--sensor-name", default="PLUME", help="name of the reported sensor value")
     parser.add_argument("--max-depth", type=float, default=30.0, help="safety rule: max depth, m")
-    parser.add_argument("--time-limit", type=float, default=4 * 3600.0, help="safety rule: mission time limit, s")
     parser.add_argument("--seed", type=int, default=0, help="simulation random seed")
     parser.add_argument("--duration", type=float, default=None,
                         help="stop after this many wall seconds (default: run until interrupted)")
@@ -447,6 +467,7 @@ def cli_main(argv: list[str]) -> int:
     parser.add_argument("--on-timeout", choices=("park", "mission"), default="park",
                         help="what the frontseat does when $OMS stop arriving")
     parser.add_argument("--park-time", type=float, default=60.0, help="park duration, s")
+    parser.add_argument("--time-limit", type=float, default=4 * 3600.0, help="safety rule: mission time limit, s")
     args = parser.parse_args(argv)
     try:
         plume = load_plume(args.plume_mission)

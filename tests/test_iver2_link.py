@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 import socket
@@ -16,10 +17,11 @@ from hypothesis import strategies as st
 
 from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
-from autonomy.vehicles import nmea
+from autonomy.vehicles import nmea, units
 from autonomy.vehicles.base import DesiredCourse, VehicleInterface
+from autonomy.vehicles.clock import VehicleClock
 from autonomy.vehicles.iver2 import Iver2Vehicle, TcpByteLink
-from autonomy.vehicles.links import ModelSensor, VehicleClock, open_vehicle
+from autonomy.vehicles.links import ModelSensor, open_vehicle
 from sim.frontseat_iver2 import FrontseatRules, Iver2Frontseat
 from sim.plume import AnalyticPlume, Blob
 from sim.vehicle import SimVehicle
@@ -122,10 +124,12 @@ def test_frontseat_safety_rules_refuse_with_ack_26_and_report_their_error():
     try:
         drv.wait_for_tick(1.0)
         drv.command(DesiredCourse(0.0, depth=8.0, speed=1.0))  # deeper than the frontseat allows
-        s = tick_until(drv, lambda s: "ack_error_26" in s.faults, max_ticks=10)
-        assert em.mode == "W" and em._oms_course is None and s.accepts_commands
-        drv.command(DesiredCourse(0.0, depth=3.0, speed=1.0))
-        tick_until(drv, lambda s: "ack_error_26" not in s.faults and em.mode == "A", max_ticks=10)
+        s = tick_until(drv, lambda s: "depth_clamped" in s.faults, max_ticks=10)
+        # refused (ACK 26) three times, then clamped to the only depth it has accepted: the surface
+        assert em.stats["oms_too_deep"] == 3 and drv.link_status.rejected_commands == 3 and s.accepts_commands
+        drv.command(DesiredCourse(0.0, depth=3.0, speed=1.0))  # shallower than the refused 8 m: tried
+        tick_until(drv, lambda s: "ack_error_26" not in s.faults and em.mode == "A"
+                   and em._oms_course.depth == pytest.approx(3.0, abs=0.05), max_ticks=10)
         # the mission time limit aborts: the error code shows and commands stop being taken
         s = tick_until(drv, lambda s: "frontseat_error_Stl" in s.faults, max_ticks=200,
                        course=DesiredCourse(0.0, 3.0, 1.0))
@@ -133,6 +137,64 @@ def test_frontseat_safety_rules_refuse_with_ack_26_and_report_their_error():
     finally:
         drv.close()
         em.stop()
+
+
+def test_a_refused_depth_is_asked_for_at_most_3_times_then_clamped_and_logged():
+    em = emulator(rules=FrontseatRules(max_depth_m=5.0))
+    drv = open_vehicle(em.url + "?oms_timeout=15", frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        drv.wait_for_tick(1.0)
+        tick_until(drv, lambda s: em._oms_course is not None and em._oms_course.depth > 2.9,
+                   course=DesiredCourse(0.0, depth=3.0, speed=1.0))  # 3 m accepted
+        t0 = drv.wait_for_tick(1.0).time_s
+        messages: list[str] = []
+        s = tick_until(drv, lambda s: messages.extend(s.messages) or s.time_s > t0 + 120.0,
+                       course=DesiredCourse(0.0, depth=8.0, speed=1.0))  # the tree keeps asking for 8 m
+        assert em.stats["oms_too_deep"] == 3  # asked three times, then never again
+        assert drv.depth_ceiling == pytest.approx(3.0, abs=0.05) and "depth_clamped" in s.faults
+        assert any("refused depth 8.0 m 3 times: depths from 8.0 m clamped to 3.0 m" in m for m in messages)
+        assert em._oms_course.depth == pytest.approx(3.0, abs=0.05)  # flying the clamp
+        assert drv.link_status.extra["depth_commands_clamped"] > 10
+    finally:
+        drv.close()
+        em.stop()
+
+
+def test_safe_stop_sends_a_surfacing_oms_then_lets_the_frontseat_take_over():
+    em = emulator(rules=FrontseatRules(park_time_s=30.0))
+    drv = open_vehicle(em.url + "?oms_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        tick_until(drv, lambda s: s.depth > 1.5, course=DesiredCourse(math.radians(90.0), 2.5, 1.2))
+        oms = em.stats["oms"]
+        drv.safe_stop("test")
+        wait_wall(lambda: em.stats["oms"] == oms + 1, 2.0)
+        assert em._oms_course.depth == 0.0 and em._oms_course.speed == 0.0
+        drv.command(DesiredCourse(0.0, 3.0, 1.0))  # after the stop nothing more is sent
+        wait_wall(lambda: em.mode == "P", 3.0)  # the OMS timeout passed: the frontseat parks
+        assert em.stats["oms"] == oms + 1 and em.vehicle.body.depth < 1.5
+    finally:
+        drv.close()
+        em.stop()
+
+
+def test_iver_points_mp_osi_corrected_depth_srp_field_and_dvl_requested():
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    base = dict(lat=38.701, lon=-76.539, speed_kn=2.0, true_heading_deg=90.0, depth_ft=10.0)
+    for line in (nmea.build_osi(mode="Mp", **base), nmea.build_compass(80.0, 0.0, 0.0, 20.0, 13.0)):
+        drv.handle_bytes(line, wall=0.0)
+    s = _offline_state(drv)
+    assert s.accepts_commands  # Mp is manual park, as mP
+    assert s.depth == pytest.approx(units.feet_to_metres(10.0))  # OSI corrected depth, not the raw $C 13 ft
+    drv.handle_bytes(nmea.build_osi(mode="A", **{**base, "lat": 0.0, "lon": 0.0}), wall=0.05)  # no nav solution
+    assert _offline_state(drv).x == pytest.approx(s.x) and drv.link_status.extra["no_origin_positions"] == 1
+    drv.handle_bytes(nmea.build_osi(mode="A", srp_active=True, **base), wall=0.1)
+    s = _offline_state(drv)
+    assert "frontseat_safety_return" in s.faults and not s.accepts_commands
+    sent: list[bytes] = []
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    drv.link.write = lambda data: sent.append(data) or len(data)  # type: ignore[method-assign]
+    drv._service(0.2, None)
+    assert any(b"$OSD,G,C,S,P,,D,,*" in data for data in sent)  # D: the $DVL it parses
 
 
 # -- link faults ----------------------------------------------------------------------------------
@@ -281,9 +343,38 @@ def test_vehicle_clock_measures_the_time_warp_and_never_runs_backwards():
     outs = [clock.observe(1000.0 + 50.0 * i, wall=0.01 * i) for i in range(50)]
     assert clock.rate == pytest.approx(5000.0, rel=1e-6) and outs[0] == 0.0
     assert clock.now(0.495) == pytest.approx(2475.0)
-    # a clock reset (vehicle reboot) is re-based: mission time carries on
-    after = clock.observe(3.0, wall=0.5)
-    assert after >= outs[-1] and clock.observe(53.0, wall=0.51) > after
+
+
+def test_only_a_real_reboot_rebases_the_vehicle_clock():
+    clock = VehicleClock()
+    for i in range(20):
+        clock.observe(1000.0 + i, wall=float(i))
+    # the vehicle reboots at wall 20: its stamps start again at 3 s and keep counting
+    outs = [clock.observe(3.0 + k, wall=20.0 + k) for k in range(10)]
+    assert clock.reboots == 1 and all(b > a for a, b in itertools.pairwise(outs))
+    assert outs[-1] == pytest.approx(19.0 + 10.0, abs=0.5)  # mission time carried straight on
+    assert clock.rate == pytest.approx(1.0, abs=0.01)
+
+
+def test_duplicated_and_late_stamps_never_move_the_mission_clock():
+    rng = random.Random(5)
+    clock = VehicleClock()
+    arrivals = []  # (wall, stamp): 2 frames a second for 150 s, 30 % late by up to 20 s, 20 % twice
+    for k in range(300):
+        stamp = 50.0 + 0.5 * k
+        for _ in range(2 if rng.random() < 0.2 else 1):
+            delay = rng.uniform(0.0, 20.0) if rng.random() < 0.3 else rng.uniform(0.0, 0.05)
+            arrivals.append((stamp - 50.0 + delay, stamp))
+    arrivals.sort()
+    newest = -math.inf
+    for wall, stamp in arrivals:
+        t = clock.observe(stamp, wall)
+        newest = max(newest, stamp)
+        # mission time follows the newest stamp (plus the time since it came), never a late one;
+        # once the stream ends only late frames arrive and the clock runs on at its measured rate
+        assert newest - 50.0 - 0.01 <= t <= wall + (1.0 if wall < 149.0 else 5.0)
+    assert clock.reboots == 0 and clock.late_stamps > 80
+    assert clock.rate == pytest.approx(1.0, abs=0.05)
 
 
 # -- the serial path, sensors, bad input ------------------------------------------------------------
@@ -508,3 +599,32 @@ def test_the_link_goes_silent_mid_mission_and_the_tree_takes_its_safe_branch(com
     assert 400.0 <= lost["t"] <= 760.0
     # the backseat kept the vehicle under command (hold at the surface) through the outage
     assert summary["outcome"] == "localized"
+
+
+def test_ctrl_c_to_a_run_on_the_iver2_link_sends_a_surfacing_oms_and_writes_the_summary(tmp_path):
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    mission = tmp_path / "compact.toml"
+    mission.write_text(COMPACT_MISSION)
+    em = Iver2Frontseat(SimVehicle(None, (220.0, 30.0), seed=3), frame=LocalFrame(38.70, -76.54), time_warp=20.0,
+                        rules=FrontseatRules(park_time_s=600.0)).start()
+    summary = tmp_path / "s.json"
+    proc = subprocess.Popen([sys.executable, "-m", "autonomy.cli", "run", str(mission), "--vehicle",
+                             em.url + "?oms_timeout=15", "--summary", str(summary), "--quiet"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    try:
+        wait_wall(lambda: em.mode == "A" and em.vehicle.body.depth > 0.5 and em.time_s > 60.0, 30.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=20)
+        assert proc.returncode == 130, err.decode()[-2000:]
+        data = json.loads(summary.read_text())
+        assert data["outcome"] == "aborted" and "Ctrl-C" in data["abort_reason"] and data["link"]["sent"] > 10
+        assert em._oms_course is not None and em._oms_course.depth == 0.0 and em._oms_course.speed == 0.0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        em.stop()

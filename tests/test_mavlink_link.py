@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
+import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -16,12 +19,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from autonomy.errors import UserError
+from autonomy.errors import ControlYielded, UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import units
-from autonomy.vehicles.base import DesiredCourse
+from autonomy.vehicles.base import DesiredCourse, link_counters
 from autonomy.vehicles.links import open_vehicle
-from autonomy.vehicles.mavlink import MODE_ALT_HOLD, MODE_SURFACE, MavlinkVehicle
+from autonomy.vehicles.mavlink import (
+    MODE_ALT_HOLD,
+    MODE_GUIDED,
+    MODE_MANUAL,
+    MODE_SURFACE,
+    MavlinkVehicle,
+)
 from sim.frontseat_mavlink import MavlinkSubEmulator, SubRules
 from sim.plume import AnalyticPlume, Blob
 from sim.vehicle import SimVehicle
@@ -41,44 +50,164 @@ def emulator(warp: float = WARP, **kw) -> MavlinkSubEmulator:
 
 @pytest.fixture
 def link():
-    em = emulator(rules=SubRules(max_depth_m=20.0, command_timeout_s=20.0))
-    drv = open_vehicle(em.url + "?battery_wh=580&connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
+    em = emulator(rules=SubRules(max_depth_m=20.0))
+    drv = open_vehicle(em.url + "?arm=1&battery_wh=580&connect_timeout=5", frame=FRAME, plume=None,
+                       sensor="vehicle", say=lambda text: None)
     yield em, drv
     drv.close()
     em.stop()
 
 
-def test_heartbeat_state_and_taking_control(link):
+def test_heartbeat_state_and_taking_control_when_allowed(link):
     em, drv = link
+    # ?arm=1: the driver selected ALT_HOLD and armed, once each, before returning
+    assert em.armed and em.mode == MODE_ALT_HOLD and drv.armed and drv.custom_mode == MODE_ALT_HOLD
+    assert em.stats["commands"] == 2
     s = drv.wait_for_tick(1.0)
     assert math.hypot(s.x - START[0], s.y - START[1]) < 1.0 and s.depth == pytest.approx(0.0, abs=0.01)
     assert s.battery_capacity_wh == 580.0 and s.battery_wh == pytest.approx(580.0, abs=0.5)
-    # the driver arms the vehicle and selects ALT_HOLD; accepts_commands follows the heartbeat
-    s = tick_until(drv, lambda s: s.accepts_commands, max_ticks=20)
-    assert em.armed and em.mode == MODE_ALT_HOLD and drv.armed and drv.custom_mode == MODE_ALT_HOLD
-    assert s.faults == () and s.state_age_s < 1.0
+    assert s.accepts_commands and s.faults == () and s.state_age_s < 1.0
     fixed = tick_until(drv, lambda s: s.gps_fix, max_ticks=40)
-    assert fixed.gps_fix_age_s <= 1.5
+    assert fixed.gps_fix_age_s <= 1.5 and fixed.depth <= 0.5
 
 
-def test_course_targets_reach_the_vehicle_and_it_follows(link):
+def test_in_alt_hold_the_driver_moves_the_vehicle_with_pilot_inputs(link):
+    em, drv = link
+    first = drv.wait_for_tick(1.0)
+    course = DesiredCourse(heading=math.radians(250.0), depth=3.0, speed=1.1)
+    s = tick_until(drv, lambda s: s.time_s > first.time_s + 150.0, course=course)
+    assert em.stats["manual_control"] > 50 and em.stats["speed_commands"] == 0
+    x, _, z, _ = em.pilot
+    assert x == pytest.approx(1000 * 1.1 / 2.0, abs=1) and z == 500
+    assert math.degrees(s.heading) == pytest.approx(250.0, abs=3.0)
+    assert s.depth == pytest.approx(3.0, abs=0.5) and s.speed == pytest.approx(1.1, abs=0.1)
+    travelled = math.hypot(s.x - first.x, s.y - first.y)
+    assert travelled > 100.0 and s.x < first.x  # it went west-south-west, as asked
+    assert s.battery_wh < 580.0 and not s.gps_fix and s.accepts_commands
+
+
+def test_the_emulator_is_ardusub_do_change_speed_gives_no_thrust_and_no_failsafe_invented(link):
+    em, drv = link
+    first = drv.wait_for_tick(1.0)
+    drv._command_long(mavlink2.MAV_CMD_DO_CHANGE_SPEED, 1, 1.5, -1)
+    s = tick_until(drv, lambda s: mavlink2.MAV_CMD_DO_CHANGE_SPEED in drv._acks)
+    assert drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] == mavlink2.MAV_RESULT_ACCEPTED
+    drv._command_long(mavlink2.MAV_CMD_DO_CHANGE_SPEED, 1, 0.0, -1)
+    tick_until(drv, lambda s: drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] != mavlink2.MAV_RESULT_ACCEPTED)
+    assert drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] == mavlink2.MAV_RESULT_FAILED  # speed 0 refused
+    # no MANUAL_CONTROL, no targets for a minute: ALT_HOLD holds still, no invented SURFACE failsafe
+    s = tick_until(drv, lambda s: s.time_s > first.time_s + 60.0)
+    assert math.hypot(s.x - first.x, s.y - first.y) < 2.0 and em.mode == MODE_ALT_HOLD and em.armed
+
+
+def test_pilot_input_times_out_after_3_s_in_alt_hold(link):
     em, drv = link
     drv.wait_for_tick(1.0)
-    course = DesiredCourse(heading=math.radians(250.0), depth=3.0, speed=1.1)
-    drv.command(course)
-    wait_wall(lambda: em._target_speed == pytest.approx(1.1) and em._target_depth == pytest.approx(3.0), 2.0)
-    assert math.degrees(em._target_heading) == pytest.approx(250.0, abs=1e-3)
-    s = tick_until(drv, lambda s: s.time_s > 100.0)  # no further command() calls: the driver refreshes
-    assert em.stats["failsafes"] == 0 and s.accepts_commands
-    assert math.degrees(s.heading) == pytest.approx(250.0, abs=1.0)
-    assert s.depth == pytest.approx(3.0, abs=0.5) and s.speed == pytest.approx(1.1, abs=0.1)
-    assert s.battery_wh < 580.0 and not s.gps_fix
+    moving = tick_until(drv, lambda s: s.speed > 1.0, course=DesiredCourse(math.radians(90.0), 0.0, 1.5))
+    drv.close()  # the backseat dies: no safe stop, nothing more sent
+    last_input, speed_then = em._pilot_t, em.vehicle.body.speed
+    wait_wall(lambda: em.time_s > last_input + 2.0, 3.0)
+    assert em.vehicle.body.speed >= speed_then - 0.02  # the last input holds for FS_PILOT_TIMEOUT...
+    wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
+    # ...then neutral: the hull coasts down (speed_tau 4 s: about 11 s from 1.5 m/s)
+    assert 3.0 + 8.0 < em.time_s - last_input < 3.0 + 16.0
+    assert em.mode == MODE_ALT_HOLD and em.armed  # neutral inputs, not an invented SURFACE
+
+
+def test_guided_velocity_targets_fly_and_stop_3_s_after_they_stop_coming():
+    em = emulator()
+    drv = open_vehicle(em.url + "?arm=1&control=guided", frame=FRAME, plume=None, sensor="vehicle",
+                       say=lambda text: None)
+    try:
+        assert em.mode == MODE_GUIDED and em.armed
+        first = drv.wait_for_tick(1.0)
+        s = tick_until(drv, lambda s: s.time_s > first.time_s + 60.0,
+                       course=DesiredCourse(math.radians(0.0), 2.0, 1.0))
+        assert s.y - first.y > 35.0 and abs(s.x - first.x) < 10.0 and s.depth == pytest.approx(2.0, abs=0.6)
+        assert em.stats["manual_control"] == 0 and em.stats["targets"] > 50
+        drv.close()
+        last_target, speed_then = em._velocity_t, em.vehicle.body.speed
+        wait_wall(lambda: em.time_s > last_target + 2.0, 3.0)
+        assert em.vehicle.body.speed >= speed_then - 0.02  # the velocity target holds for 3 s...
+        wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
+        assert 3.0 + 6.0 < em.time_s - last_target < 3.0 + 16.0  # ...then the vehicle stops
+        assert em.mode == MODE_GUIDED and em.armed
+    finally:
+        drv.close()
+        em.stop()
+
+
+def test_guided_is_refused_without_a_position_source_with_the_autopilots_reason():
+    em = emulator(position_source=False)
+    try:
+        with pytest.raises(UserError, match="selecting GUIDED refused.*GUIDED needs position"):
+            open_vehicle(em.url + "?arm=1&control=guided", frame=FRAME, plume=None, sensor="vehicle",
+                         say=lambda text: None)
+        assert not em.armed and em.mode == MODE_MANUAL
+    finally:
+        em.stop()
+
+
+def test_refused_arming_ends_the_run_with_the_autopilots_reason_after_one_try():
+    em = emulator(prearm_failure="Compass not calibrated")
+    try:
+        with pytest.raises(UserError, match="arming refused by the autopilot.*PreArm: Compass not calibrated"):
+            open_vehicle(em.url + "?arm=1", frame=FRAME, plume=None, sensor="vehicle", say=lambda text: None)
+        time.sleep(0.3)
+        assert em.stats["arm_refused"] == 1 and em.stats["commands"] == 2 and not em.armed
+    finally:
+        em.stop()
+
+
+def test_without_arm_the_backseat_waits_for_the_operator_and_commands_nothing():
+    em = emulator()
+    said: list[str] = []
+    result: dict = {}
+
+    def connect() -> None:
+        result["drv"] = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle", say=said.append)
+
+    thread = threading.Thread(target=connect)
+    thread.start()
+    try:
+        wait_wall(lambda: any("waiting for the operator to arm" in t for t in said), 5.0)
+        time.sleep(0.5)
+        assert thread.is_alive() and em.stats["commands"] == 0 and not em.armed and em.mode == MODE_MANUAL
+        em.pilot_arm(MODE_ALT_HOLD)  # the operator arms in ALT_HOLD
+        thread.join(5.0)
+        drv = result["drv"]
+        assert drv.wait_for_tick(1.0).accepts_commands and em.stats["commands"] == 0
+        assert any("backseat steers now" in t for t in said)
+        drv.close()
+    finally:
+        thread.join(5.0)
+        em.stop()
+
+
+@pytest.mark.parametrize("takeover", ["mode", "disarm"])
+def test_a_pilot_takeover_ends_autonomy_control_with_no_fight(link, takeover):
+    em, drv = link
+    course = DesiredCourse(math.radians(90.0), 2.0, 1.2)
+    tick_until(drv, lambda s: s.speed > 1.0, course=course)
+    if takeover == "mode":
+        em.pilot_set_mode(MODE_MANUAL)
+    else:
+        em.pilot_disarm()
+    with pytest.raises(ControlYielded, match="pilot took control"):
+        tick_until(drv, lambda s: False, course=course, max_ticks=50)
+    commands, manual = em.stats["commands"], em.stats["manual_control"]
+    for _ in range(3):  # the run is over; whatever the caller does, nothing is re-commanded
+        drv.command(course)
+        drv.safe_stop("after takeover")
+    time.sleep(0.5)
+    assert em.stats["commands"] == commands and em.stats["manual_control"] == manual
+    assert (em.mode == MODE_MANUAL) if takeover == "mode" else (not em.armed)
 
 
 def test_time_follows_time_boot_ms():
     warp = 25.0
     em = emulator(warp=warp)
-    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    drv = open_vehicle(em.url + "?arm=1", frame=FRAME, plume=None, sensor="vehicle", say=lambda text: None)
     try:
         first = drv.wait_for_tick(1.0)
         t0, wall0 = em.time_s, time.monotonic()
@@ -110,17 +239,12 @@ def test_heartbeat_loss_is_a_link_fault_and_the_tick_does_not_block(link):
     assert back.faults == ()
 
 
-def test_the_vehicle_fails_safe_to_surface_when_targets_stop():
-    em = emulator(rules=SubRules(command_timeout_s=5.0))
-    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
-    tick_until(drv, lambda s: s.accepts_commands, max_ticks=20)
-    drv.command(DesiredCourse(0.0, 2.0, 1.0))
-    drv.close()  # the autonomy is gone
-    try:
-        wait_wall(lambda: em.mode == MODE_SURFACE, 3.0)
-        assert em.stats["failsafes"] == 1 and any("Failsafe" in t for t in em.statustext)
-    finally:
-        em.stop()
+def test_safe_stop_selects_surface_when_the_backseat_may_change_modes(link):
+    em, drv = link
+    tick_until(drv, lambda s: s.depth > 1.5, course=DesiredCourse(0.0, 2.5, 1.0))
+    drv.safe_stop("test")
+    assert em.mode == MODE_SURFACE and em.armed and drv.yielded is None  # our own mode change
+    wait_wall(lambda: em.vehicle.body.depth < 0.3, 5.0)
 
 
 def test_only_the_configured_ids_are_obeyed(link):
@@ -136,11 +260,51 @@ def test_only_the_configured_ids_are_obeyed(link):
     for _ in range(5):
         sock.sendto(fake_pos + fake_hb, ("127.0.0.1", drv.local_port))
     sock.close()
-    s = tick_until(drv, lambda s: drv.link_status.extra.get("foreign_ids", 0) >= 10, max_ticks=20)
-    assert math.hypot(s.x - first.x, s.y - first.y) < 100.0 and s.time_s < 10**6
+    s = tick_until(drv, lambda s: link_counters(drv)["foreign"] >= 5, max_ticks=20)
+    assert math.hypot(s.x - first.x, s.y - first.y) < 100.0 and s.time_s < 10**6 and drv.yielded is None
     # a driver configured for another vehicle hears no heartbeat: one clear error
     with pytest.raises(UserError, match="no heartbeat from MAVLink system 2"):
         open_vehicle(em.url + "?connect_timeout=0.5", frame=FRAME, plume=None, sensor="vehicle", system_id=2)
+
+
+def test_a_spoofed_sender_with_the_vehicles_ids_is_counted_never_believed_never_answered():
+    drv = MavlinkVehicle("mavlink+udpin://127.0.0.1:0", "udpin", "127.0.0.1", 0, frame=FRAME, arm=True,
+                         battery_capacity_wh=580.0, say=lambda text: None)
+    em = emulator(listen=False, port=drv.local_port)  # the vehicle sends to the backseat's udpin port
+    try:
+        assert drv.wait_connected(5.0)
+        drv.take_control()
+        first = drv.wait_for_tick(1.0)
+        spoof = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)  # the vehicle's own ids
+        lat, lon = FRAME.to_geodetic(5000.0, 5000.0)
+        frames = b"".join(bytes(m.pack(spoof)) for m in (
+            spoof.heartbeat_encode(mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 19, 0),
+            spoof.global_position_int_encode(10**9, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                             -20000, -20000, 0, 0, 0, 0),
+            spoof.sys_status_encode(0, 0, 0, 0, 12000, 0, 0, 0, 0, 0, 0, 0, 0)))
+        spoofer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        spoofer.bind(("127.0.0.1", 0))
+        spoofer.settimeout(0.05)
+        heard = 0
+        try:
+            for _ in range(20):
+                spoofer.sendto(frames, ("127.0.0.1", drv.local_port))
+                s = drv.wait_for_tick(1.0)
+                drv.command(DesiredCourse(0.0, 1.0, 1.0))
+                try:
+                    heard += len(spoofer.recv(65536))
+                except OSError:
+                    pass
+        finally:
+            spoofer.close()
+        assert drv.link_status.extra["foreign_address"] >= 15 and heard == 0  # never replied to
+        assert drv.yielded is None and s.accepts_commands and s.depth < 2.0  # not "disarmed at 20 m"
+        # not moved to the spoofed 5 km, not a clock run on from its time_boot_ms of 10**9
+        assert math.hypot(s.x - 5000.0, s.y - 5000.0) > 3000.0 and s.time_s - first.time_s < 1000.0
+        assert s.battery_wh > 500.0 and em.armed and em.mode == MODE_ALT_HOLD
+    finally:
+        drv.close()
+        em.stop()
 
 
 def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
@@ -148,18 +312,21 @@ def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
     key_file.write_text(KEY.hex())
     em = emulator(signing_key=KEY)
     try:
-        drv = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle",
-                           signing_key=key_file)
+        drv = open_vehicle(em.url + "?connect_timeout=5&arm=1", frame=FRAME, plume=None, sensor="vehicle",
+                           signing_key=key_file, say=lambda text: None)
         s = tick_until(drv, lambda s: s.accepts_commands, max_ticks=30)  # signed commands were obeyed
         assert em.armed and s.faults == ()
         drv.close()
         # an unsigned driver's commands are ignored by the signing vehicle
-        plain = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
-        targets = em.stats["targets"]
+        plain = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle",
+                             say=lambda text: None)
+        targets, manual = em.stats["targets"], em.stats["manual_control"]
         for _ in range(20):
             plain.wait_for_tick(1.0)
+            plain.command(DesiredCourse(0.0, 3.0, 1.0))
         plain.close()
-        assert em.stats["targets"] == targets
+        assert plain.link_status.extra["targets_sent"] >= 5
+        assert em.stats["targets"] == targets and em.stats["manual_control"] == manual
         wrong = tmp_path / "wrong.txt"
         wrong.write_text("a passphrase, not the key")
         with pytest.raises(UserError, match="no heartbeat"):
@@ -179,7 +346,7 @@ def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
 def test_vehicle_sensor_reads_named_value_float():
     plume = AnalyticPlume([Blob(x=760.0, y=320.0, depth=1.0, peak=50.0, sigma_xy=80.0, sigma_z=2.0)])
     em = emulator(plume=plume)
-    drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
+    drv = open_vehicle(em.url + "?arm=1", frame=FRAME, plume=None, sensor="vehicle", say=lambda text: None)
     try:
         drv.wait_for_tick(1.0)
         s = drv.wait_for_tick(1.0)
@@ -195,7 +362,8 @@ def test_vehicle_sensor_reads_named_value_float():
     ("mavlink+udpin://192.0.2.1:14550", ["cannot listen", "192.0.2.1"]),
     ("mavlink+tcp://127.0.0.1:{free}", ["cannot reach"]),
     ("mavlink+udp://127.0.0.1:14550", ["unknown scheme"]),
-    ("mavlink+udpin://127.0.0.1:14550?take_control=maybe", ["take_control"]),
+    ("mavlink+udpin://127.0.0.1:14550?arm=maybe", ["arm"]),
+    ("mavlink+udpin://127.0.0.1:14550?control=auto", ["control", "manual, guided"]),
     ("mavlink+udpout://127.0.0.1:{free}?connect_timeout=0.3", ["no heartbeat"]),
 ])
 def test_bad_mavlink_urls_are_one_clear_user_error(url, words):
@@ -273,6 +441,69 @@ def test_well_formed_frames_with_wild_values_never_raise(lat, lon, alt, vx, hdg,
         drv.close()
 
 
+def test_plausibility_no_origin_jumps_a_fix_at_depth_battery_percent_and_warnings():
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def send(wall: float, *msgs) -> None:
+        drv.handle_bytes(b"".join(bytes(x.pack(m)) for x in msgs), wall=wall)
+
+    def at(x: float, y: float, ms: int):
+        lat, lon = FRAME.to_geodetic(x, y)
+        return m.global_position_int_encode(ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                            -3000, -3000, 0, 0, 0, 0)
+    try:
+        send(0.0, m.heartbeat_encode(12, 3, 129, 2, mavlink2.MAV_STATE_ACTIVE), at(*START, 1000))
+        send(1.0, m.global_position_int_encode(2000, 0, 0, -3000, -3000, 0, 0, 0, 0))  # EKF without origin
+        send(2.0, at(START[0] + 3000.0, START[1], 3000))  # 3 km in a second
+        send(2.5, m.gps_raw_int_encode(3_000_000, 3, 0, 0, 0, 0, 0, 0, 0, 9))  # a "fix" at 3 m depth
+        send(3.0, m.sys_status_encode(0, 0, 0, 0, 14000, 300, 12, 0, 0, 0, 0, 0, 0),
+             m.statustext_encode(mavlink2.MAV_SEVERITY_WARNING, b"Battery low"),
+             m.statustext_encode(mavlink2.MAV_SEVERITY_INFO, b"just chatter"),
+             m.heartbeat_encode(12, 3, 129, 2, mavlink2.MAV_STATE_CRITICAL))
+        s = drv._state(drv.clock.now(3.0), -math.inf)
+        assert math.hypot(s.x - START[0], s.y - START[1]) < 1.0 and s.depth == pytest.approx(3.0)
+        extra = drv.link_status.extra
+        assert extra["no_origin_positions"] == 1 and extra["implausible_jumps"] == 1
+        assert extra["fix_below_surface"] == 1 and not s.gps_fix
+        assert s.battery_pct == 12.0 and math.isnan(s.battery_wh) and "vehicle_critical" in s.faults
+        assert s.messages == ("vehicle: Battery low",)
+        from autonomy.config import load_mission
+        from autonomy.mission import new_status
+
+        assert new_status(load_mission(None)).battery_low(s)  # 12 % is below the reserve
+        # a jump the vehicle keeps reporting is a reset of its estimate: taken after a few reports
+        for k in range(5):
+            send(4.0 + k, at(START[0] + 3000.0, START[1], 4000 + 1000 * k))
+        s = drv._state(drv.clock.now(9.0), -math.inf)
+        assert s.x == pytest.approx(START[0] + 3000.0, abs=1.0) and "position reset" in s.messages[0]
+    finally:
+        drv.close()
+
+
+def test_late_positions_never_replace_newer_ones_and_sends_are_rate_limited():
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def at(x: float, ms: int) -> bytes:
+        lat, lon = FRAME.to_geodetic(x, START[1])
+        return bytes(m.global_position_int_encode(ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                                  0, 0, 0, 0, 0, 0).pack(m))
+    try:
+        drv.handle_bytes(at(START[0], 10_000) + at(START[0] + 10.0, 12_000), wall=0.0)
+        t = drv.clock.now(0.0)
+        drv.handle_bytes(at(START[0] + 5.0, 11_000) + at(START[0] + 10.0, 12_000), wall=0.01)  # late, duplicate
+        s = drv._state(drv.clock.now(0.01), -math.inf)
+        assert s.x == pytest.approx(START[0] + 10.0, abs=0.01) and drv.link_status.extra["late_frames"] == 2
+        assert drv.clock.now(0.01) - t < 0.05  # the late frames did not move mission time
+        drv.max_send_per_s = drv._tokens = 10.0
+        for _ in range(100):  # a burst of frames within one second of vehicle time
+            drv._send_heartbeat(0.0, force=True)
+        assert drv.link_status.extra["send_rate_limited"] >= 85
+    finally:
+        drv.close()
+
+
 def test_mavlink_parse_rate():
     data = _vehicle_frames() * 300
     drv = _offline_driver()
@@ -321,17 +552,18 @@ needs_mavproxy = pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProx
 
 @needs_mavproxy
 def test_through_mavproxy_heartbeats_positions_and_commands_pass(tmp_path):
-    em = emulator(warp=20.0, rules=SubRules(command_timeout_s=30.0))
+    em = emulator(warp=20.0)
     drv = MavlinkVehicle("mavlink+udpin://127.0.0.1:0", "udpin", "127.0.0.1", 0, frame=FRAME,
-                         battery_capacity_wh=580.0)
+                         battery_capacity_wh=580.0, arm=True, say=lambda text: None)
     bridge = MavproxyBridge(em.port, drv.local_port, tmp_path)
     try:
         assert drv.wait_connected(30.0), "no heartbeat through MAVProxy"
+        drv.take_control()
         s = drv.wait_for_tick(1.0)
         assert math.hypot(s.x - START[0], s.y - START[1]) < 5.0
-        drv.command(DesiredCourse(math.radians(90.0), 2.0, 1.2))
-        s = tick_until(drv, lambda s: s.accepts_commands and s.speed > 0.8, max_ticks=120)
-        assert em.armed and em.mode == MODE_ALT_HOLD and em._target_depth == pytest.approx(2.0)
+        s = tick_until(drv, lambda s: s.accepts_commands and s.speed > 0.8, max_ticks=120,
+                       course=DesiredCourse(math.radians(90.0), 2.0, 1.2))
+        assert em.armed and em.mode == MODE_ALT_HOLD and em._depth_target == pytest.approx(2.0)
         assert s.x > START[0]  # heading east
     finally:
         out = bridge.close()
@@ -344,8 +576,9 @@ def test_through_mavproxy_heartbeats_positions_and_commands_pass(tmp_path):
 @pytest.fixture(scope="module")
 def compact_mission(tmp_path_factory):
     pytest.importorskip("autonomy.mission")
-    from autonomy.config import load_mission
     from test_iver2_link import COMPACT_MISSION
+
+    from autonomy.config import load_mission
 
     path = tmp_path_factory.mktemp("missions") / "compact.toml"
     path.write_text(COMPACT_MISSION)
@@ -356,22 +589,26 @@ def compact_mission(tmp_path_factory):
     return mission
 
 
-def fly(mission, warp: float, via_mavproxy: Path | None = None) -> tuple[dict, MavlinkSubEmulator]:
+def fly(mission, warp: float, via_mavproxy: Path | None = None, control: str = "manual") -> tuple[dict, MavlinkSubEmulator]:
     from autonomy.mission import make_sim_vehicle, run_mission
 
     em = MavlinkSubEmulator(make_sim_vehicle(mission, None), frame=mission.frame, time_warp=warp,
-                            rules=SubRules(command_timeout_s=30.0, max_depth_m=mission.safety.max_depth)).start()
+                            # ArduSub's 3 s pilot-input timeout is 10 ms of wall time at 300x: slack
+                            # for a loaded machine, as oms_timeout gives the Iver2 rehearsals
+                            rules=SubRules(max_depth_m=mission.safety.max_depth, pilot_timeout_s=20.0)).start()
     bridge = None
     try:
         if via_mavproxy is None:
-            drv = open_vehicle(em.url + "?battery_wh=580", frame=mission.frame, plume=mission.plume(),
-                               sensor="model", stale_after_s=mission.safety.link_stale_s)
+            drv = open_vehicle(em.url + f"?battery_wh=580&arm=1&control={control}", frame=mission.frame,
+                               plume=mission.plume(),
+                               sensor="model", stale_after_s=mission.safety.link_stale_s, say=lambda text: None)
         else:
             port = _free_udp_port()
             bridge = MavproxyBridge(em.port, port, via_mavproxy)
-            drv = open_vehicle(f"mavlink+udpin://127.0.0.1:{port}?battery_wh=580&connect_timeout=30",
+            drv = open_vehicle(f"mavlink+udpin://127.0.0.1:{port}?battery_wh=580&connect_timeout=30&arm=1"
+                               f"&control={control}",
                                frame=mission.frame, plume=mission.plume(), sensor="model",
-                               stale_after_s=mission.safety.link_stale_s)
+                               stale_after_s=mission.safety.link_stale_s, say=lambda text: None)
         summary = run_mission(mission, drv)
     finally:
         if bridge is not None:
@@ -384,12 +621,97 @@ def test_a_whole_mission_through_the_mavlink_link_localizes_the_source(compact_m
     summary, em = fly(compact_mission, warp=300.0)
     assert summary["outcome"] == "localized", summary["events"][-5:]
     assert summary["final_survey_contains_vent"] is True and summary["error_m"] <= 30.0
-    assert summary["surfacings"] >= 1 and em.stats["targets"] > 1000
+    assert summary["surfacings"] >= 1 and em.stats["manual_control"] > 1000
+    assert summary["link"]["received"] > 1000 and summary["link"]["foreign"] == 0
+    assert em.mode == MODE_SURFACE  # the end of the mission left it surfacing
 
 
 @needs_mavproxy
 @pytest.mark.slow
 def test_a_whole_mission_still_flies_with_mavproxy_in_the_middle(compact_mission, tmp_path):
-    summary, em = fly(compact_mission, warp=150.0, via_mavproxy=tmp_path)
+    # 60x: MAVProxy's tens of ms of wall latency stay under a second of vehicle time, which the
+    # driver's ALT_HOLD heading loop and the 3 s heartbeat timeout tolerate (at 150x they do not)
+    summary, em = fly(compact_mission, warp=60.0, via_mavproxy=tmp_path)
     assert summary["outcome"] == "localized", summary["events"][-5:]
     assert summary["final_survey_contains_vent"] is True
+
+
+def test_a_pilot_takeover_mid_mission_ends_the_run_cleanly(compact_mission, tmp_path):
+    from autonomy.mission import run_mission
+    from autonomy.missionlog import MissionLog
+
+    em = MavlinkSubEmulator(SimVehicle(None, compact_mission.start, seed=3), frame=compact_mission.frame,
+                            time_warp=200.0).start()
+    drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=compact_mission.frame,
+                       plume=compact_mission.plume(), sensor="model", say=lambda text: None)
+    commands = em.stats["commands"]
+
+    def pilot() -> None:
+        wait_wall(lambda: em.time_s > 400.0, 30.0)
+        em.pilot_set_mode(MODE_MANUAL)
+
+    thread = threading.Thread(target=pilot, daemon=True)
+    thread.start()
+    log = tmp_path / "m.jsonl"
+    try:
+        summary = run_mission(compact_mission, drv, recorder=MissionLog(log))
+        time.sleep(0.3)
+        assert summary["outcome"] == "aborted" and summary["abort_reason"].startswith("pilot took control")
+        assert 300.0 < summary["sim_time_s"] < 600.0  # mission time starts after the emulator's
+        assert em.mode == MODE_MANUAL and em.armed and em.stats["commands"] == commands  # no fight
+        lines = [json.loads(line) for line in log.read_text().splitlines()]
+        assert any(r["type"] == "event" and "pilot took control" in r["detail"] for r in lines)
+        assert lines[-1]["type"] == "end" and lines[-1]["outcome"] == "aborted"
+    finally:
+        thread.join(5.0)
+        em.stop()
+
+
+@pytest.mark.parametrize("sig, status, why", [(signal.SIGINT, 130, "Ctrl-C"), (signal.SIGTERM, 143, "SIGTERM")])
+def test_ctrl_c_or_sigterm_leaves_the_vehicle_surfacing_with_the_summary_written(tmp_path, sig, status, why):
+    from test_iver2_link import COMPACT_MISSION
+
+    mission = tmp_path / "compact.toml"
+    mission.write_text(COMPACT_MISSION)
+    em = MavlinkSubEmulator(SimVehicle(None, (220.0, 30.0), seed=3), frame=LocalFrame(38.70, -76.54),
+                            time_warp=20.0).start()
+    summary, log = tmp_path / "s.json", tmp_path / "m.jsonl"
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.Popen([sys.executable, "-m", "autonomy.cli", "run", str(mission), "--vehicle",
+                             em.url + "?arm=1&battery_wh=580", "--summary", str(summary), "--log", str(log),
+                             "--progress", "20"], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            stdin=subprocess.DEVNULL)
+    try:
+        wait_wall(lambda: em.armed and em.vehicle.body.depth > 0.5 and em.time_s > 60.0, 30.0)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=20)
+        assert proc.returncode == status, err.decode()[-2000:]
+        data = json.loads(summary.read_text())
+        assert data["outcome"] == "aborted" and why in data["abort_reason"]
+        assert data["link"]["received"] > 100
+        assert em.mode == MODE_SURFACE  # the backseat left it surfacing
+        assert "link rx" in out.decode()  # progress lines were printed
+        from autonomy.missionlog import read_log
+
+        assert read_log(log).ended is None  # interrupted, not ended: --resume may continue it
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        em.stop()
+
+
+def test_a_vehicle_that_does_not_move_is_surfaced_and_the_mission_aborted(compact_mission):
+    from autonomy.mission import run_mission
+
+    # thrusters that give nothing: the link is healthy, the vehicle stays put (issue 13's 200 s)
+    em = MavlinkSubEmulator(SimVehicle(None, compact_mission.start, seed=3), frame=compact_mission.frame,
+                            time_warp=200.0, rules=SubRules(max_speed_mps=0.0)).start()
+    try:
+        drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=compact_mission.frame,
+                           plume=compact_mission.plume(), sensor="model", say=lambda text: None)
+        summary = run_mission(compact_mission, drv)
+        assert summary["outcome"] == "aborted" and summary["abort_reason"].startswith("vehicle not following")
+        assert summary["sim_time_s"] < 200.0 and em.mode == MODE_SURFACE
+    finally:
+        em.stop()
