@@ -1,10 +1,10 @@
 """Algorithm 2's dynamic lawnmower (Fig. 4 section logic) and the nested lawnmower (Fig. 5)."""
 
+import itertools
 import math
 
 import pytest
 
-from autonomy.search.bins import SurveyBins
 from autonomy.search.geometry import Region
 from autonomy.search.params import SearchParams
 from autonomy.search.planner import NestedSearchPlanner
@@ -42,8 +42,8 @@ def sections(values, spacing=150.0, step=1.0, x=75.0, y0=0.0, sign=1):
 
 
 def make_dl(**kw):
-    args = dict(corner=(0.0, 0.0), depth=3.0, along_deg=90.0, across_deg=0.0, spacing=150.0,
-                plume_t=10.0, min_sections=3, sections_limit=2, speed=1.3)
+    args = {"corner": (0.0, 0.0), "depth": 3.0, "along_deg": 90.0, "across_deg": 0.0, "spacing": 150.0,
+            "plume_t": 10.0, "min_sections": 3, "sections_limit": 2, "speed": 1.3}
     args.update(kw)
     return DynamicLawnmower(**args)
 
@@ -126,7 +126,7 @@ def test_nested_lawnmower_flies_one_line_per_row_of_nested_bins_at_one_third_spa
         assert len(keys) == 9
     # boustrophedon: consecutive lines run opposite ways
     dirs = [math.copysign(1, b[0] - a[0]) for a, b, _ in plan.legs]
-    assert all(d1 != d2 for d1, d2 in zip(dirs, dirs[1:]))
+    assert all(d1 != d2 for d1, d2 in itertools.pairwise(dirs))
     assert plan.contains(600.0, 1000.0) and not plan.contains(400.0, 1000.0)
 
 
@@ -150,3 +150,18 @@ def test_nested_rows_are_clipped_to_the_region():
     for a, b, keys in plan.legs:
         assert min(a[0], b[0]) >= 0.0
         assert len(keys) == 6
+
+
+def test_a_vent_exactly_on_the_final_blocks_edge_is_inside_despite_float_corners():
+    pl = nested_planner()
+    pl.survey_depth = 3.0
+    pl.bins.partition((0, -2, 3))           # level-1 bins around (-300, 450)
+    plan = pl._nested_for((1, -4, 10))       # level-2 block: its west edge is -15 x 16.67 m
+    x0, y0 = plan.block_sw
+    assert x0 != -250.0 and x0 == pytest.approx(-250.0)   # the corner carries the float error
+    assert plan.contains(-250.0, y0 + 10.0)               # a vent on that edge counts as inside
+    east = pl.bins.corner((2, -6, 30))[0]                 # the nominal east edge, -6 x 16.67 m
+    assert east == -100.0 and x0 + plan.block_side < -100.0   # the float east edge falls short of it
+    assert plan.contains(-100.0, y0 + 10.0)               # a vent on that edge counts as inside
+    assert not plan.contains(-250.01, y0 + 10.0)          # a centimetre outside does not
+    assert not plan.contains(-99.99, y0 + 10.0)

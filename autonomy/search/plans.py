@@ -8,9 +8,10 @@ where it stopped when it is on top of the stack again.
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from autonomy.search.bins import BinKey
 from autonomy.search.geometry import Point, Region, unit
@@ -193,13 +194,13 @@ def line_should_end(means: list[float], plume_t: float, min_sections: int, secti
     section averages are all below ``plume_t`` and strictly decreasing. Sections without valid
     data (NaN mean) are left out: missing data is not a low reading.
     """
-    valid = [m for m in means if m == m]
+    valid = [m for m in means if not math.isnan(m)]
     if len(means) < min_sections or len(valid) < sections_limit:
         return False
     last = valid[-sections_limit:]
     if any(m >= plume_t for m in last):
         return False
-    return all(b < a for a, b in zip(last, last[1:]))
+    return all(b < a for a, b in itertools.pairwise(last))
 
 
 class DynamicLawnmower(Plan):
@@ -300,10 +301,8 @@ class DynamicLawnmower(Plan):
             s = self.sections[-1]
             s.total += obs.value
             s.count += 1
-            if obs.value > s.max:
-                s.max = obs.value
-            if obs.value > self.line_max:
-                self.line_max = obs.value
+            s.max = max(s.max, obs.value)
+            self.line_max = max(self.line_max, obs.value)
         if boundary:
             self._end_line(obs, prog, log, "boundary")
 
@@ -459,6 +458,12 @@ class NestedLawnmower(LegSurvey):
         self.name = (f"closing contour of bin {maximum}" if closing else f"nested {spacing:.1f} m at bin {maximum}")
 
     def contains(self, x: float, y: float) -> bool:
-        """Whether (x, y) lies inside the block this survey covers."""
+        """Whether (x, y) lies inside the block this survey covers, its edges included.
+
+        The corner is ``i * spacing`` in floating point (-15 x 16.67 m = -250.00000000000003), so a
+        point on an edge is compared with a tolerance of a micrometre per kilometre of block.
+        """
         x0, y0 = self.block_sw
-        return x0 <= x <= x0 + self.block_side and y0 <= y <= y0 + self.block_side
+        tol = 1e-9 * max(1.0, self.block_side, abs(x0), abs(y0))
+        side = self.block_side
+        return x0 - tol <= x <= x0 + side + tol and y0 - tol <= y <= y0 + side + tol
