@@ -87,7 +87,32 @@ class Mission:
 
             self._plume = load_plume(self.plume_section, self.base_dir, (self.frame.lat0, self.frame.lon0),
                                      self.seed, where=f"{self.path}: [plume]")
+            if isinstance(self.plume_section.get("sources"), list):
+                self.check_sources_detectable()
         return self._plume
+
+    def check_sources_detectable(self) -> None:
+        """UserError naming ``[plume] sources[i]`` when a declared source never reaches ``plume_t``.
+
+        A source is read over the profile depths every 10 min of the mission's timeout: one that
+        stays below ``plume_t`` cannot be detected, so no search could be scored on it.
+        """
+        import numpy as np
+
+        field = self._plume
+        p = self.search
+        t = np.arange(0.0, self.safety.timeout_s + 1.0, 600.0)
+        z = np.linspace(p.profile_min_depth, p.profile_max_depth, 21)
+        tt, zz = np.meshgrid(t, z, indexing="ij")
+        for n, (x, y) in enumerate(getattr(field, "sources_xy", None) or []):
+            with np.errstate(all="ignore"):
+                peak = float(np.nanmax(np.asarray(field.sample(tt, x, y, zz), dtype=float), initial=-np.inf))
+            if not peak >= p.plume_t:
+                seen = "no data" if peak == -np.inf else f"at most {peak:.2f}"
+                raise UserError(f"{self.path}: [plume] sources[{n}] = [{x:g}, {y:g}]: the plume there reads {seen} "
+                                f"at {p.profile_min_depth:g}-{p.profile_max_depth:g} m over the first "
+                                f"{self.safety.timeout_s / 3600:g} h, below [search] plume_t = {p.plume_t:g}; "
+                                "a source the search cannot detect cannot be scored")
 
     def true_source_3d(self) -> tuple[float, float, float] | None:
         """(x, y, depth) of the true source: depth where the plume is strongest above it at t=0."""

@@ -292,6 +292,15 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
     found = None
     if truths and planner.params.multi_source:
         found = sum(any(math.hypot(s["x"] - tx, s["y"] - ty) <= radius for s in sources) for tx, ty in truths) / len(truths)
+    scores = []
+    fp = planner.final_plan
+    for tx, ty in truths:  # every true source scored: the best candidate's distance, the final block
+        scores.append({"x": round(tx, 2), "y": round(ty, 2),
+                       "error_m": round(math.hypot(cands[0]["x"] - tx, cands[0]["y"] - ty), 2) if cands else None,
+                       "contained": bool(fp is not None and fp.contains(tx, ty))})
+    block = None
+    if fp is not None and hasattr(fp, "block_sw"):
+        block = {"x0": round(fp.block_sw[0], 3), "y0": round(fp.block_sw[1], 3), "side": round(fp.block_side, 3)}
     false_refined = None
     if truths:
         false_refined = 0
@@ -325,7 +334,13 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "sources": sources,
         "true_sources": [{"x": round(x, 2), "y": round(y, 2)} for x, y in truths],
         "sources_found_fraction": found,
+        "true_source_scores": scores,
+        "final_block": block,
         "refined": len(planner.refined),
+        "refined_bins": [{"key": list(r["key"]), "x": round(r["x"], 1), "y": round(r["y"], 1),
+                          "value": round(r["value"], 3), "t": round(r["t"], 1),
+                          "unsampled_neighbours": len(planner.bins.unsampled_neighbours(tuple(r["key"])))}
+                         for r in planner.refined],
         "false_refined": false_refined,
         "false_maxima_avoided": planner.false_maxima_avoided,
         "seed": m.seed,

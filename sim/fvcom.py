@@ -38,7 +38,7 @@ from autonomy.geo import LocalFrame, wrap_longitude
 from sim.mesh import TriangleLocator, bisect_interval
 
 #: [plume] keys understood by ``kind = "fvcom"`` (see docs/plume-worlds.md)
-FVCOM_KEYS = frozenset({"kind", "file", "variable", "coordinates"})
+FVCOM_KEYS = frozenset({"kind", "file", "variable", "coordinates", "sources"})
 #: placement keys shared by ``kind = "fvcom"`` and ``kind = "synthetic"``
 PLACEMENT_KEYS = frozenset({"time_outside", "time_offset_s", "scale_xy", "keep_layers", "plume_threshold",
                             "flatten_depth_m", "model_source", "source_at", "source_xy"})
@@ -247,7 +247,7 @@ def _depth_mean_current(ds, n_time: int, n_tri: int) -> tuple[np.ndarray | None,
         if east in v and north in v and v[east].dimensions[-1:] == ("nele",):
             try:
                 e, n = _array(ds, east), _array(ds, north)
-            except Exception:  # an unreadable current is no reason to refuse the plume
+            except Exception:  # noqa: BLE001 -- an unreadable current is no reason to refuse the plume
                 return None, None
             if e.ndim == 3:
                 e, n = np.nanmean(e, axis=1), np.nanmean(n, axis=1)
@@ -479,7 +479,7 @@ class FvcomPlume:
         return self._sample_arrays(t.ravel(), x.ravel(), y.ravel(), z.ravel()).reshape(t.shape)
 
     def _sample_scalar(self, t: float, x: float, y: float, z: float) -> float:
-        if not z >= 0.0 or t != t:
+        if not z >= 0.0 or t != t:  # noqa: PLR0124 -- NaN test, the fast way in the hot path
             return math.nan
         tri, (l1, l2, l3) = self._locator.locate_scalar(x, y)
         if tri < 0:
@@ -489,7 +489,7 @@ class FvcomPlume:
         if self._n_time > 1:
             i = bisect_interval(rec, tm)
             w = (tm - rec[i]) / (rec[i + 1] - rec[i])
-            w = 0.0 if w < 0.0 else 1.0 if w > 1.0 else w
+            w = 0.0 if w < 0.0 else min(w, 1.0)
             i1 = i + 1
         else:
             i, i1, w = 0, 0, 0.0
@@ -508,7 +508,7 @@ class FvcomPlume:
                 s = z / depth if depth > 0 else math.inf
                 k = bisect_interval(sig, s)
                 f = (s - sig[k]) / (sig[k + 1] - sig[k])
-                f = 0.0 if f < 0.0 else 1.0 if f > 1.0 else f
+                f = 0.0 if f < 0.0 else min(f, 1.0)
                 a = (1.0 - w) * vals.item(i, k, node) + w * vals.item(i1, k, node)
                 b = (1.0 - w) * vals.item(i, k + 1, node) + w * vals.item(i1, k + 1, node)
                 value = a + f * (b - a)

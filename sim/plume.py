@@ -156,3 +156,26 @@ class FieldWithDecoys:
     def current(self, t: float, x: float, y: float, z: float) -> tuple[float, float]:
         fn = getattr(self.base, "current", None)
         return fn(t, x, y, z) if fn else (0.0, 0.0)
+
+
+class DeclaredSources:
+    """Any field with its true sources named: ``sources`` (local x, y m), the first the primary.
+
+    The ``[plume] sources = [[x, y], ...]`` key of every plume kind; the field's values and
+    currents are the base field's, unchanged.
+    """
+
+    def __init__(self, base: PlumeField, sources: list[tuple[float, float]]) -> None:
+        if not sources:
+            raise ValueError("DeclaredSources needs at least one source")
+        self.base = base
+        self.variable = base.variable
+        self.sources_xy = [(float(x), float(y)) for x, y in sources]
+        self.source_xy = self.sources_xy[0]
+
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+        return self.base.sample(t, x, y, z)
+
+    def current(self, t: float, x: float, y: float, z: float) -> tuple[float, float]:
+        fn = getattr(self.base, "current", None)
+        return fn(t, x, y, z) if fn else (0.0, 0.0)

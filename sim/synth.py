@@ -24,11 +24,29 @@ from pathlib import Path
 import numpy as np
 
 from autonomy.errors import UserError
-from sim.fvcom import MJD_EPOCH, PLACEMENT_KEYS, FvcomPlume, Placement, check_keys, plume_from_file, resolve_file
+from sim.fvcom import (
+    MJD_EPOCH,
+    PLACEMENT_KEYS,
+    FvcomPlume,
+    Placement,
+    check_keys,
+    plume_from_file,
+    resolve_file,
+)
 from sim.mesh import element_neighbours
-from sim.plume_model import GENERATOR_VERSION, Progress, World, WorldFields, load_world, simulate
+from sim.plume import DeclaredSources
+from sim.plume_model import (
+    GENERATOR_VERSION,
+    Progress,
+    Source,
+    World,
+    WorldFields,
+    WorldParams,
+    load_world,
+    simulate,
+)
 
-SYNTHETIC_KEYS = frozenset({"kind", "world", "cache_dir"})
+SYNTHETIC_KEYS = frozenset({"kind", "world", "cache_dir", "sources"})
 
 
 def default_cache_dir() -> Path:
@@ -42,7 +60,7 @@ def write_fvcom(path: Path, fields: WorldFields, world: World, seed: int, key: s
     import netCDF4
 
     p = world.params
-    n_time, n_layer, n_node = fields.dye.shape
+    _, n_layer, n_node = fields.dye.shape
     n_tri = len(fields.triangles)
     start = datetime.fromisoformat(p.start_date)
     spin_up = timedelta(seconds=float(fields.time_s[0]))
@@ -82,8 +100,9 @@ def write_fvcom(path: Path, fields: WorldFields, world: World, seed: int, key: s
         var("yc", "f4", ("nele",), centroid[:, 1], long_name="zonal y-coordinate", units="meters")
         var("h", "f4", ("node",), fields.h, long_name="Bathymetry", standard_name="sea_floor_depth_below_geoid",
             units="m", positive="down")
-        sig_attrs = dict(positive="up", valid_min=-1.0, valid_max=0.0, formula_terms="sigma: siglay eta: zeta depth: h",
-                         standard_name="ocean_sigma/general_coordinate")
+        sig_attrs = {"positive": "up", "valid_min": -1.0, "valid_max": 0.0,
+                     "formula_terms": "sigma: siglay eta: zeta depth: h",
+                     "standard_name": "ocean_sigma/general_coordinate"}
         var("siglay", "f4", ("siglay", "node"), np.repeat(fields.siglay[:, None], n_node, 1),
             long_name="Sigma Layers", **sig_attrs)
         var("siglev", "f4", ("siglev", "node"), np.repeat(fields.siglev[:, None], n_node, 1),
@@ -168,7 +187,28 @@ def synthetic_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, f
     cache_dir = (Path(base_dir) / os.path.expanduser(cache)) if cache else default_cache_dir()
     variable = section.get("variable", "DYE")
     path, _ = ensure_world_file(world, effective_seed(world, seed), cache_dir)
-    return plume_from_file(path, variable, "xy", placement, origin_latlon)
+    field = plume_from_file(path, variable, "xy", placement, origin_latlon)
+    if len(world.params.sources) < 2:
+        return field
+    return DeclaredSources(field, world_sources_local(world.params, placement, field.source_xy))
+
+
+def world_sources_local(params: WorldParams, placement: Placement,
+                        primary_xy: tuple[float, float] | None) -> list[tuple[float, float]]:
+    """Every [[sources]] vent of a world in the mission's local frame (m), the primary first.
+
+    local = source_at + scale_xy * (model position - model_source), as the placement moves the mesh.
+    """
+    prim = params.primary
+    pivot = placement.model_source or (prim.x_m, prim.y_m)
+    dest = placement.source_at or pivot
+    scale = placement.scale_xy
+
+    def local(s: Source) -> tuple[float, float]:
+        return dest[0] + scale * (s.x_m - pivot[0]), dest[1] + scale * (s.y_m - pivot[1])
+
+    first = primary_xy if primary_xy is not None else local(prim)
+    return [first] + [local(s) for s in params.sources if s is not prim]
 
 
 def _world_path_from(path: Path) -> Path:

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from autonomy.errors import UserError
-from sim.plume import AnalyticPlume, Blob, PlumeField
+from sim.plume import AnalyticPlume, Blob, DeclaredSources, PlumeField
 
 KINDS = ("analytic", "fvcom", "synthetic", "none")
 BLOB_KEYS = {"x", "y", "depth", "peak", "sigma_xy", "sigma_z", "period_s", "pulse"}
@@ -23,15 +23,36 @@ def load_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float]
         raise UserError(f"{where} kind: expected one of {', '.join(KINDS)}, got {kind!r}")
     if kind == "none":
         return None
+    declared = None
+    if isinstance(section.get("sources"), list) or kind != "analytic" and "sources" in section:
+        declared = declared_sources(section["sources"], where)
+        section = {k: v for k, v in section.items() if k != "sources"}
+    field: PlumeField
     if kind == "analytic":
-        return analytic_plume(section, where)
-    if kind == "fvcom":
+        field = analytic_plume(section, where)
+    elif kind == "fvcom":
         from sim.fvcom import open_fvcom_plume
 
-        return open_fvcom_plume(section, base_dir, origin_latlon)
-    from sim.synth import synthetic_plume
+        field = open_fvcom_plume(section, base_dir, origin_latlon)
+    else:
+        from sim.synth import synthetic_plume
 
-    return synthetic_plume(section, base_dir, origin_latlon, seed)
+        field = synthetic_plume(section, base_dir, origin_latlon, seed)
+    return field if declared is None else DeclaredSources(field, declared)
+
+
+def declared_sources(raw: Any, where: str = "[plume]") -> list[tuple[float, float]]:
+    """``sources = [[x, y], ...]`` (local m, the first the primary) checked; UserError naming the key."""
+    if not isinstance(raw, list) or not raw:
+        raise UserError(f"{where} sources = {raw!r}: expected a list of [x, y] positions in local metres, "
+                        "the first the primary source")
+    out = []
+    for n, pt in enumerate(raw):
+        if (not isinstance(pt, list) or len(pt) != 2
+                or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in pt)):
+            raise UserError(f"{where} sources[{n}] = {pt!r}: expected [x, y] in local metres")
+        out.append((float(pt[0]), float(pt[1])))
+    return out
 
 
 def _num(v: Any, where: str, key: str) -> float:
@@ -72,7 +93,7 @@ def analytic_plume(section: dict, where: str = "[plume]") -> AnalyticPlume:
     n_sources = section.get("sources", 1)
     if isinstance(n_sources, bool) or not isinstance(n_sources, int) or not 1 <= n_sources <= len(blobs):
         raise UserError(f"{where} sources: expected how many of the first blobs are sources (1..{len(blobs)}), "
-                        f"got {n_sources!r}")
+                        f"or a list of [x, y] positions, got {n_sources!r}")
     return AnalyticPlume(
         blobs, tilt=(_num(tilt[0], where, "tilt"), _num(tilt[1], where, "tilt")), n_sources=n_sources, max_depth=_num(section.get("max_depth", math.inf), where, "max_depth") if "max_depth" in section else math.inf,
         drift=(_num(drift[0], where, "drift"), _num(drift[1], where, "drift")),
