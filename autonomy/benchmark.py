@@ -15,13 +15,13 @@ import dataclasses
 import json
 import math
 import os
-import statistics
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -132,25 +132,194 @@ def fly_one(mission_path: str, strategy: str, tree: str, v: Variation, success_r
     try:
         m = varied_mission(mission_path, v, strategy in UNLIMITED)
         s = run_mission(m, tree_path=tree)
-    except Exception as e:  # recorded as a failure; the benchmark goes on
-        row.update({"outcome": "crashed", "success": False, "error": f"{type(e).__name__}: {e}",
+    except Exception as e:  # noqa: BLE001 -- recorded as a failure; the benchmark goes on
+        row.update({"outcome": "crashed", "success": False, "failure_class": "crashed",
+                    "error": f"{type(e).__name__}: {e}",
                     "wall_s": round(time.perf_counter() - t0, 3)})
         return row
+    decoys = [] if v.decoy is None else [(v.decoy[0], v.decoy[1])]
+    row.update(score_row(s, m, success_radius_m, decoys, t0))
+    return row
+
+
+def score_row(s: dict, m: Any, success_radius_m: float, decoys: list[tuple[float, float]], t0: float) -> dict:
+    """The bench row's figures from a mission summary: success (at any true source), its failure
+    class, and the costs."""
+    hits = [d for d in s.get("true_source_scores") or []
+            if d["contained"] and d["error_m"] is not None and d["error_m"] <= success_radius_m]
+    success = bool(s["outcome"] == "localized" and hits)
     err = s["error_m"]
-    success = bool(s["outcome"] == "localized" and s["final_survey_contains_vent"]
-                   and err is not None and err <= success_radius_m)
     timeout = m.safety.timeout_s
-    row.update({
+    n_true = len(s.get("true_source_scores") or [])
+    return {
         "outcome": s["outcome"], "success": success,
+        "failure_class": failure_class(s, success, success_radius_m, decoys),
         "success_within_timeout": success and (s["search_time_s"] or math.inf) <= timeout,
         "contains_vent": s["final_survey_contains_vent"], "error_m": err,
         "distance_m": s["distance_m"], "sim_time_s": s["sim_time_s"], "search_time_s": s["search_time_s"],
         "energy_wh": s["energy_used_wh"], "timed_out": s["outcome"] == "timeout", "ticks": s["ticks"],
         "wall_s": round(time.perf_counter() - t0, 3), "error": None,
         "refined": s["refined"], "false_refined": s["false_refined"],
-        "false_maxima_avoided": s["false_maxima_avoided"], "sources_found": s["sources_found_fraction"],
-    })
+        "false_maxima_avoided": s["false_maxima_avoided"],
+        "sources_found": s["sources_found_fraction"] if s["sources_found_fraction"] is not None
+        else (len(hits) / n_true if n_true > 1 and s["outcome"] == "localized" else None),
+        "true_sources": n_true,
+        "detection_t": next((d["t"] for d in s["decisions"] if d["kind"] == "detection"), None),
+    }
+
+
+# -- world families ----------------------------------------------------------------------
+
+_FAMILY_CACHE: dict[str, Any] = {}
+_WORLD_CACHE: dict[str, Any] = {}
+
+
+def _family(path: str) -> Any:
+    from sim.family import load_family
+
+    fam = _FAMILY_CACHE.get(path)
+    if fam is None:
+        fam = _FAMILY_CACHE[path] = load_family(path)
+    return fam
+
+
+def ensure_family_world(family_path: str, draw: Any) -> tuple[Path, bool]:
+    """The draw's world file in the family's cache (generated when absent): (path, from cache)."""
+    from sim.synth import default_cache_dir, ensure_world_file
+
+    fam = _family(family_path)
+    return ensure_world_file(draw.world(fam.path), draw.params.seed, fam.cache_dir or default_cache_dir())
+
+
+def _generate(job: tuple[str, Any]) -> tuple[str, bool, float]:
+    t0 = time.perf_counter()
+    _, cached = ensure_family_world(*job)
+    return job[1].name, cached, time.perf_counter() - t0
+
+
+def generate_worlds(family_path: str, draws: list, workers: int, quiet: bool = False) -> None:
+    """Generate (or find in the cache) every drawn world before any mission flies, with progress."""
+    import multiprocessing as mp
+
+    t0 = time.perf_counter()
+    jobs = [(family_path, d) for d in draws]
+    made = 0
+
+    def report(k: int, res: tuple[str, bool, float]) -> None:
+        nonlocal made
+        made += not res[1]
+        if not quiet:
+            print(f"\rworlds {k}/{len(jobs)}: {res[0]} {'from cache' if res[1] else f'generated in {res[2]:.1f} s'}, "
+                  f"{time.perf_counter() - t0:.0f} s   ", end="", file=sys.stderr, flush=True)
+
+    if workers <= 1 or len(jobs) == 1:
+        for k, j in enumerate(jobs, 1):
+            report(k, _generate(j))
+    else:
+        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            for k, res in enumerate(pool.map(_generate, jobs), 1):
+                report(k, res)
+    if not quiet:
+        print(f"\r{len(jobs)} worlds ready in {time.perf_counter() - t0:.0f} s ({made} generated, "
+              f"{len(jobs) - made} from the cache)          ", file=sys.stderr, flush=True)
+
+
+def family_plume(family_path: str, draw: Any, mission: Any) -> tuple[Any, list[tuple[float, float]]]:
+    """The draw's placed field, its true sources that reach ``plume_t`` declared (vent first),
+    and the list of true sources too weak to detect (left undeclared). Kept per process."""
+    from sim.fvcom import Placement, plume_from_file
+    from sim.plume import DeclaredSources, peak_reading
+
+    hit = _WORLD_CACHE.get(draw.name)
+    if hit is None:
+        path, _ = ensure_family_world(family_path, draw)
+        field = plume_from_file(path, "DYE", "xy", Placement.from_section(draw.placement, f"{draw.name}"),
+                                (mission.frame.lat0, mission.frame.lon0))
+        p = mission.search
+        strong = [src for src in draw.sources[1:]
+                  if peak_reading(field, src[0], src[1], (p.profile_min_depth, p.profile_max_depth),
+                                  mission.safety.timeout_s) >= p.plume_t]
+        weak = [src for src in draw.sources[1:] if src not in strong]
+        hit = (DeclaredSources(field, [draw.vent, *strong]), weak)
+        if len(_WORLD_CACHE) >= 4:
+            _WORLD_CACHE.pop(next(iter(_WORLD_CACHE)))
+        _WORLD_CACHE[draw.name] = hit
+    return hit
+
+
+def family_mission(family_path: str, draw: Any, unlimited: bool) -> tuple[Any, list[tuple[float, float]]]:
+    """The family's mission flown in the draw's world, from the draw's start, with its seed."""
+    from autonomy.config import load_mission
+
+    fam = _family(family_path)
+    m = load_mission(fam.mission_path)
+    field, weak = family_plume(family_path, draw, m)
+    safety = m.safety
+    if unlimited:
+        safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0)
+    return dataclasses.replace(m, seed=draw.vehicle_seed, start=draw.start, vent_xy=None, _plume=field,
+                               safety=safety), weak
+
+
+def fly_family_one(family_path: str, strategy: str, tree: str, draw: Any, success_radius_m: float) -> dict:
+    """Fly one world of a family; the row names the world and every parameter drawn for it."""
+    from autonomy.mission import run_mission
+
+    row: dict = {"index": draw.index, "world": draw.name, "strategy": strategy, "seed": draw.vehicle_seed,
+                 "world_key": draw.params.cache_key(draw.params.seed), "params": draw.drawn}
+    t0 = time.perf_counter()
+    try:
+        m, weak = family_mission(family_path, draw, strategy in UNLIMITED)
+        row["undetectable_sources"] = [[round(x, 1), round(y, 1)] for x, y in weak]
+        s = run_mission(m, tree_path=tree)
+    except Exception as e:  # noqa: BLE001 -- recorded as a failure; the benchmark goes on
+        row.update({"outcome": "crashed", "success": False, "failure_class": "crashed",
+                    "error": f"{type(e).__name__}: {e}", "wall_s": round(time.perf_counter() - t0, 3)})
+        return row
+    row.update(score_row(s, m, success_radius_m, [(x, y) for x, y, _ in draw.decoys], t0))
     return row
+
+
+#: failure classes, in the order they are tested (defined in docs/benchmark.md)
+FAILURE_CLASSES = ("success", "crashed", "timeout before detection", "never detected", "timeout with candidate",
+                   "timeout before a candidate", "aborted", "decoy localized", "vent outside final block",
+                   "off the vent in the final block", "edge maximum", "plume patch localized")
+
+
+def failure_class(s: dict, success: bool, radius_m: float, decoys: list[tuple[float, float]]) -> str:
+    """The rule or situation that failed a mission, from its summary (see docs/benchmark.md)."""
+    if success:
+        return "success"
+    detected = any(d["kind"] == "detection" for d in s["decisions"])
+    outcome = s["outcome"]
+    if not detected:
+        return "timeout before detection" if outcome == "timeout" else "never detected"
+    if outcome == "timeout":
+        return "timeout with candidate" if s.get("refined") else "timeout before a candidate"
+    if outcome != "localized" or not s["candidates"]:
+        return "aborted"
+    best = s["candidates"][0]
+    scores = s.get("true_source_scores") or []
+    near = min((d["error_m"] for d in scores if d["error_m"] is not None), default=math.inf)
+    decoy = min((math.hypot(best["x"] - x, best["y"] - y) for x, y in decoys), default=math.inf)
+    block = s.get("final_block") or {}
+    side = block.get("side") or 3 * radius_m
+    if decoy < near and decoy <= side:
+        return "decoy localized"
+    if near <= side:
+        return "off the vent in the final block" if any(d["contained"] for d in scores) else "vent outside final block"
+    if block and _chain_open(s.get("refined_bins") or [], block):
+        return "edge maximum"
+    return "plume patch localized"
+
+
+def _chain_open(refined: list[dict], block: dict) -> bool:
+    """Whether a refined bin whose nested 3 x 3 block holds the final block's centre had an
+    unsampled neighbour at the end (it won as a maximum against neighbours never flown)."""
+    cx, cy = block["x0"] + block["side"] / 2, block["y0"] + block["side"] / 2
+    return any(abs(cx - r["x"]) <= 1.5 * r["spacing"] and abs(cy - r["y"]) <= 1.5 * r["spacing"]
+               and r["unsampled_neighbours"] for r in refined)
 
 
 def _pct(values: list[float], q: float) -> float | None:
@@ -186,36 +355,70 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
     return {"strategies": out, "ratios": ratios}
 
 
-class Progress:
-    """A one-line progress bar on stderr."""
+#: a strategy's wall time relative to the nested search's, before any of its missions has finished
+#: (measured on the demo world: the lawnmower flies ~20 h, the oracle and the moth under 1 h)
+STRATEGY_COST = {"lawnmower": 9.0, "oracle": 0.35, "moth": 0.4}
 
-    def __init__(self, total: int) -> None:
-        self.total, self.done, self.t0 = total, 0, time.perf_counter()
+
+class Progress:
+    """A one-line progress bar on stderr; the ETA weights each waiting mission by its strategy's
+    cost: the mean wall time of that strategy's finished missions, or, before one has finished,
+    :data:`STRATEGY_COST` scaled by the strategies seen so far."""
+
+    def __init__(self, strategies: list[str], what: str = "missions") -> None:
+        self.total, self.done, self.t0, self.what = len(strategies), 0, time.perf_counter(), what
+        self.waiting: dict[str, int] = {}
+        for name in strategies:
+            self.waiting[name] = self.waiting.get(name, 0) + 1
+        self.walls: dict[str, list[float]] = {}
+
+    def cost(self, name: str) -> float:
+        """Expected wall time (s) of one mission of ``name``."""
+        seen = {k: sum(v) / len(v) for k, v in self.walls.items() if v}
+        if name in seen:
+            return seen[name]
+        if not seen:
+            return STRATEGY_COST.get(name, 1.0)
+        unit = sum(w / STRATEGY_COST.get(k, 1.0) for k, w in seen.items()) / len(seen)
+        return STRATEGY_COST.get(name, 1.0) * unit
+
+    def eta(self) -> float:
+        """Seconds left: elapsed x (expected cost left / expected cost done)."""
+        el = time.perf_counter() - self.t0
+        done = sum(self.cost(k) * len(v) for k, v in self.walls.items())
+        left = sum(self.cost(k) * n for k, n in self.waiting.items())
+        return el * left / done if done > 0 else 0.0
 
     def step(self, row: dict) -> None:
         self.done += 1
+        name = row["strategy"]
+        self.waiting[name] = max(0, self.waiting.get(name, 0) - 1)
+        self.walls.setdefault(name, []).append(float(row.get("wall_s") or 0.0))
         el = time.perf_counter() - self.t0
-        eta = el / self.done * (self.total - self.done)
         bar = "#" * int(30 * self.done / self.total)
-        print(f"\r[{bar:<30}] {self.done}/{self.total} missions, {el:.0f} s, eta {eta:.0f} s "
-              f"({row['strategy']} #{row['index']}: {row.get('outcome')})   ", end="", file=sys.stderr, flush=True)
+        where = f"{row['strategy']} {row.get('world', '#' + str(row['index']))}"
+        print(f"\r[{bar:<30}] {self.done}/{self.total} {self.what}, {el:.0f} s, eta {self.eta():.0f} s "
+              f"({where}: {row.get('outcome')})   ", end="", file=sys.stderr, flush=True)
         if self.done == self.total:
             print(file=sys.stderr)
 
 
-def run_local(jobs: list[tuple], workers: int, on_row: Callable[[dict], None]) -> list[dict]:
-    """Missions in local worker processes (forked, so the loaded plume is shared)."""
+def run_local(jobs: list[tuple], workers: int, on_row: Callable[[dict], None],
+              fn: Callable[..., dict] | None = None) -> list[dict]:
+    """Missions (``fn(*job)``, default :func:`fly_one`) in local worker processes (forked, so the
+    loaded plume is shared)."""
     import multiprocessing as mp
 
+    fn = fn or fly_one
     rows = []
     if workers <= 1:
         for j in jobs:
-            rows.append(fly_one(*j))
+            rows.append(fn(*j))
             on_row(rows[-1])
         return rows
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(fly_one, *j) for j in jobs]
+        futures = [pool.submit(fn, *j) for j in jobs]
         for f in as_completed(futures):
             rows.append(f.result())
             on_row(rows[-1])
@@ -234,11 +437,12 @@ def connect_scheduler(address: str) -> Any:
         raise UserError(f"--scheduler {address}: cannot reach the Dask scheduler ({e})") from None
 
 
-def run_dask(client: Any, jobs: list[tuple], on_row: Callable[[dict], None]) -> list[dict]:
-    """The same missions on a Dask cluster."""
+def run_dask(client: Any, jobs: list[tuple], on_row: Callable[[dict], None],
+             fn: Callable[..., dict] | None = None) -> list[dict]:
+    """The same missions on a Dask cluster (a worker without the world in its cache generates it)."""
     from dask.distributed import as_completed as dask_completed
 
-    futures = [client.submit(fly_one, *j, pure=False) for j in jobs]
+    futures = [client.submit(fn or fly_one, *j, pure=False) for j in jobs]
     rows = []
     for f in dask_completed(futures):
         rows.append(f.result())
@@ -269,46 +473,93 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def format_failures(result: dict) -> str:
+    """Missions per failure class and strategy, as a Markdown table (classes that occurred)."""
+    fc = result.get("failure_classes") or {}
+    names = list(fc)
+    seen = [c for c in FAILURE_CLASSES if any(fc[n].get(c) for n in names)]
+    lines = ["| failure class | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for c in seen:
+        lines.append(f"| {c} | " + " | ".join(str(fc[n].get(c, 0)) for n in names) + " |")
+    return "\n".join(lines)
+
+
 def bench(mission_path: str | None, strategies: list[str], missions: int, seed: int, json_path: str | None,
           csv_path: str | None, plot_path: str | None, scheduler: str | None, workers: int | None,
           success_radius_m: float | None = None, decoy_fraction: float = 0.3, quiet: bool = False,
-          decoy_strength: tuple[float, float] = DECOY_STRENGTH) -> dict:
-    """Run the benchmark and write what was asked for; returns the JSON-shaped result."""
+          decoy_strength: tuple[float, float] = DECOY_STRENGTH, family_path: str | None = None,
+          worlds: int | None = None) -> dict:
+    """Run the benchmark and write what was asked for; returns the JSON-shaped result.
+
+    With ``family_path`` (a family file) the missions are ``worlds`` drawn worlds of the family,
+    each generated and cached before any mission flies; otherwise ``missions`` variations of one
+    mission's world.
+    """
     from autonomy.config import DEFAULT_MISSION, load_mission
 
-    if missions < 1:
+    family = None
+    if family_path is not None:
+        from sim.family import draw_worlds, load_family
+
+        if mission_path is not None:
+            raise UserError("--family and --mission: give one (a family names its own mission)")
+        family = load_family(family_path)
+        mission_path = str(family.mission_path)
+    elif missions < 1:
         raise UserError(f"--missions must be at least 1, got {missions}")
     mission_path = str(mission_path or DEFAULT_MISSION)
     mission = load_mission(mission_path)   # a world that fails to load fails here, before any mission
-    mission.plume()
+    if family is None:
+        mission.plume()
     trees = {s: str(strategy_tree(s)) for s in strategies}
     for path in (json_path, csv_path, plot_path):
         if path and not Path(path).resolve().parent.exists():
             raise UserError(f"{path}: folder does not exist")
-    client = connect_scheduler(scheduler) if scheduler else None
     radius = success_radius_m or 2 * mission.search.final_spacing
     if not 0 <= decoy_fraction <= 1:
         raise UserError(f"--decoys must be a fraction between 0 and 1, got {decoy_fraction}")
     if not 0 <= decoy_strength[0] <= decoy_strength[1]:
         raise UserError(f"--decoy-strength needs 0 <= LO <= HI, got {decoy_strength}")
-    variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength)
-    jobs = [(mission_path, s, trees[s], v, radius) for s in strategies for v in variations]
-    progress = Progress(len(jobs)) if not quiet else None
+    n_workers = workers or os.cpu_count() or 1
+    if family is not None:
+        draws = draw_worlds(family, mission.region, worlds if worlds is not None else missions, seed)
+        client = connect_scheduler(scheduler) if scheduler else None
+        generate_worlds(str(family.path), draws, n_workers if client is None else 1, quiet)
+        jobs: list[tuple] = [(str(family.path), s, trees[s], d, radius) for d in draws for s in strategies]
+        fn: Callable[..., dict] = fly_family_one
+    else:
+        client = connect_scheduler(scheduler) if scheduler else None
+        variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength)
+        # variation-major, so the strategies finish together and the ETA sees every one early
+        jobs = [(mission_path, s, trees[s], v, radius) for v in variations for s in strategies]
+        fn = fly_one
+    progress = Progress([j[1] for j in jobs]) if not quiet else None
     on_row = progress.step if progress else (lambda row: None)
     t0 = time.perf_counter()
     if client is not None:
-        rows = run_dask(client, jobs, on_row)
+        rows = run_dask(client, jobs, on_row, fn)
     else:
-        rows = run_local(jobs, workers or os.cpu_count() or 1, on_row)
+        rows = run_local(jobs, n_workers, on_row, fn)
     wall = time.perf_counter() - t0
     rows.sort(key=lambda r: (strategies.index(r["strategy"]), r["index"]))
     result = aggregate(rows, strategies)
-    result.update({"mission": mission_path, "seed": seed, "missions_per_strategy": missions,
-                   "decoy_fraction": decoy_fraction, "decoy_strength": list(decoy_strength),
+    result["failure_classes"] = {name: {c: n for c in FAILURE_CLASSES
+                                        if (n := sum(r.get("failure_class") == c for r in rows
+                                                     if r["strategy"] == name))}
+                                 for name in strategies}
+    per = len(jobs) // max(1, len(strategies))
+    result.update({"mission": mission_path, "seed": seed, "missions_per_strategy": per,
                    "success_radius_m": radius, "wall_time_s": round(wall, 1),
-                   "missions_per_minute": round(len(rows) / wall * 60, 1), "missions": rows})
+                   "missions_per_minute": round(len(rows) / wall * 60, 1)})
+    if family is not None:
+        result.update({"family": str(family.path), "worlds": per})
+    else:
+        result.update({"decoy_fraction": decoy_fraction, "decoy_strength": list(decoy_strength)})
+    result["missions"] = rows
     if not quiet:
         print(format_table(result))
+        print()
+        print(format_failures(result))
         print(f"{len(rows)} missions in {wall:.0f} s ({result['missions_per_minute']:.0f} missions/min)")
     if json_path:
         Path(json_path).write_text(json.dumps(result, indent=2))
@@ -317,7 +568,8 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
         with open(csv_path, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=keys)
             w.writeheader()
-            w.writerows(rows)
+            w.writerows([{k: json.dumps(v) if isinstance(v, (dict, list)) else v for k, v in r.items()}
+                         for r in rows])
     if plot_path:
         plot_bench(result, plot_path)
     return result

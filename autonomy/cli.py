@@ -57,6 +57,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--strategies", default="nested,lawnmower,moth,oracle",
                    help="comma-separated: nested, lawnmower, moth, oracle, or paths to tree .xml files")
     b.add_argument("--mission", "--world", dest="mission", metavar="FILE", help="mission .toml (default: the demo)")
+    b.add_argument("--family", metavar="FAMILY.toml",
+                   help="fly a family of generated worlds (e.g. trees/world_family.toml) instead of one world")
+    b.add_argument("--worlds", type=int, default=20, help="with --family: how many worlds to draw (default 20)")
     b.add_argument("--seed", type=int, default=1, help="one seed fixes every variation (default 1)")
     b.add_argument("--decoys", type=float, default=0.3, help="fraction of missions with a decoy patch (0.3)")
     b.add_argument("--decoy-strength", default="0.2,0.5", metavar="LO,HI",
@@ -152,7 +155,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         except ValueError:
             raise UserError(f"--decoy-strength: expected LO,HI like 0.2,0.5, got {args.decoy_strength!r}") from None
         bench(args.mission, names, args.missions, args.seed, args.json, args.csv, args.plot, args.scheduler,
-              args.workers, decoy_fraction=args.decoys, decoy_strength=(lo, hi))
+              args.workers, decoy_fraction=args.decoys, decoy_strength=(lo, hi), family_path=args.family,
+              worlds=args.worlds if args.family else None)
         return 0
     return 0
 
@@ -240,11 +244,11 @@ def format_summary(s: dict, quiet: bool = False) -> str:
     if quiet:
         return head
     lines = [head,
-             f"  sim time {s['sim_time_s'] / 3600:.2f} h (search {((s.get('search_time_s') or 0) / 3600):.2f} h), "
-             f"distance {s['distance_m'] / 1000:.2f} km, {s['ticks']} ticks in {s['wall_time_s']:.2f} s wall "
-             f"({s.get('speedup') or 0:.0f}x real time)",
-             f"  tree tick median {s['tick_ms']['median']:.3f} ms, p99 {s['tick_ms']['p99']:.3f} ms; "
-             f"surfacings {s['surfacings']}; energy {s.get('energy_used_wh')} Wh"]
+             (f"  sim time {s['sim_time_s'] / 3600:.2f} h (search {((s.get('search_time_s') or 0) / 3600):.2f} h), "
+              f"distance {s['distance_m'] / 1000:.2f} km, {s['ticks']} ticks in {s['wall_time_s']:.2f} s wall "
+              f"({s.get('speedup') or 0:.0f}x real time)"),
+             (f"  tree tick median {s['tick_ms']['median']:.3f} ms, p99 {s['tick_ms']['p99']:.3f} ms; "
+              f"surfacings {s['surfacings']}; energy {s.get('energy_used_wh')} Wh")]
     if s.get("vent"):
         lines.append(f"  true source ({s['vent']['x']:.0f}, {s['vent']['y']:.0f})")
     for i, c in enumerate(s["candidates"][:3]):

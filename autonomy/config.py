@@ -97,18 +97,14 @@ class Mission:
         A source is read over the profile depths every 10 min of the mission's timeout: one that
         stays below ``plume_t`` cannot be detected, so no search could be scored on it.
         """
-        import numpy as np
+        from sim.plume import peak_reading
 
         field = self._plume
         p = self.search
-        t = np.arange(0.0, self.safety.timeout_s + 1.0, 600.0)
-        z = np.linspace(p.profile_min_depth, p.profile_max_depth, 21)
-        tt, zz = np.meshgrid(t, z, indexing="ij")
         for n, (x, y) in enumerate(getattr(field, "sources_xy", None) or []):
-            with np.errstate(all="ignore"):
-                peak = float(np.nanmax(np.asarray(field.sample(tt, x, y, zz), dtype=float), initial=-np.inf))
+            peak = peak_reading(field, x, y, (p.profile_min_depth, p.profile_max_depth), self.safety.timeout_s)
             if not peak >= p.plume_t:
-                seen = "no data" if peak == -np.inf else f"at most {peak:.2f}"
+                seen = "no data" if peak == -math.inf else f"at most {peak:.2f}"
                 raise UserError(f"{self.path}: [plume] sources[{n}] = [{x:g}, {y:g}]: the plume there reads {seen} "
                                 f"at {p.profile_min_depth:g}-{p.profile_max_depth:g} m over the first "
                                 f"{self.safety.timeout_s / 3600:g} h, below [search] plume_t = {p.plume_t:g}; "

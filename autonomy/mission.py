@@ -338,6 +338,7 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "final_block": block,
         "refined": len(planner.refined),
         "refined_bins": [{"key": list(r["key"]), "x": round(r["x"], 1), "y": round(r["y"], 1),
+                          "spacing": round(planner.bins.spacing(r["key"][0]), 3),
                           "value": round(r["value"], 3), "t": round(r["t"], 1),
                           "unsampled_neighbours": len(planner.bins.unsampled_neighbours(tuple(r["key"])))}
                          for r in planner.refined],

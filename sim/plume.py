@@ -179,3 +179,15 @@ class DeclaredSources:
     def current(self, t: float, x: float, y: float, z: float) -> tuple[float, float]:
         fn = getattr(self.base, "current", None)
         return fn(t, x, y, z) if fn else (0.0, 0.0)
+
+
+def peak_reading(field: PlumeField, x: float, y: float, depth_range: tuple[float, float], t_end_s: float,
+                 step_s: float = 600.0) -> float:
+    """The largest value at (x, y) over 21 depths in ``depth_range`` (m) and times 0..``t_end_s``
+    every ``step_s`` (s); -inf when every sample is missing (NaN)."""
+    t = np.arange(0.0, t_end_s + 1.0, step_s)
+    z = np.linspace(depth_range[0], depth_range[1], 21)
+    tt, zz = np.meshgrid(t, z, indexing="ij")
+    vals = np.asarray(field.sample(tt, x, y, zz), dtype=float)
+    with np.errstate(all="ignore"):
+        return float(np.nanmax(vals, initial=-np.inf)) if np.isfinite(vals).any() else -math.inf
