@@ -89,7 +89,22 @@ class Mission:
                                      self.seed, where=f"{self.path}: [plume]")
             if isinstance(self.plume_section.get("sources"), list):
                 self.check_sources_detectable()
+            else:
+                self._plume = self.detectable_world_sources(self._plume)
         return self._plume
+
+    def detectable_world_sources(self, field: Any) -> Any:
+        """A synthetic world's own [[sources]] as true sources: the primary, and the others that
+        reach ``plume_t`` (one the search cannot detect is a vent of the world, not scored)."""
+        from sim.plume import DeclaredSources, peak_reading
+
+        if not isinstance(field, DeclaredSources) or len(field.sources_xy) < 2:
+            return field
+        p = self.search
+        kept = [field.sources_xy[0]] + [
+            (x, y) for x, y in field.sources_xy[1:]
+            if peak_reading(field, x, y, (p.profile_min_depth, p.profile_max_depth), self.safety.timeout_s) >= p.plume_t]
+        return field if len(kept) == len(field.sources_xy) else DeclaredSources(field.base, kept)
 
     def check_sources_detectable(self) -> None:
         """UserError naming ``[plume] sources[i]`` when a declared source never reaches ``plume_t``.

@@ -88,3 +88,14 @@ def test_the_summary_scores_every_true_source(tmp_path):
         assert d["error_m"] == pytest.approx(((best["x"] - d["x"]) ** 2 + (best["y"] - d["y"]) ** 2) ** 0.5, abs=0.01)
     assert sum(d["contained"] for d in scores) == 1          # the two are 460 m apart: one final block
     assert s["final_block"]["side"] == pytest.approx(150.0)
+
+
+def test_a_worlds_own_vent_too_weak_to_detect_is_not_scored(tmp_path):
+    from sim.plume import DeclaredSources
+
+    m = load_mission(mission_with(tmp_path, BLOBS + "\n"))
+    field = DeclaredSources(m.plume(), [(820.0, 930.0), (420.0, 1150.0), (1400.0, 200.0)])
+    kept = m.detectable_world_sources(field)
+    assert kept.sources_xy == [(820.0, 930.0), (420.0, 1150.0)]     # (1400, 200) reads ~0 < plume_t
+    assert m.detectable_world_sources(DeclaredSources(m.plume(), [(820.0, 930.0), (420.0, 1150.0)])).sources_xy \
+        == [(820.0, 930.0), (420.0, 1150.0)]
