@@ -1,0 +1,177 @@
+"""Ingredients of a robust nested search, as pure functions (no py_trees, no planner state).
+
+Each answers one question the paper's rules answer badly on worlds they were not tuned on
+(issue 12's failures), from the physics of a plume rather than from any world's draws:
+
+* :func:`quadrant_order` -- which dynamic lawnmower to fly first: the quadrant the evidence points
+  to (where the strong readings lie around the corner, and up-current of the detection, since a
+  plume is carried away from its source), not always the one the paper pushed last.
+* :func:`line_should_end_relative` -- a section rule for a plume above ``plume_t`` everywhere: a
+  line also ends once its sections fall below a fraction of the strongest section seen and keep
+  falling, i.e. it has passed the plume's core.
+* :func:`survey_time_s`, :func:`plan_fits` and :func:`spacing_for_time_left` -- planning to the
+  time left: a survey is only started when it and the way home fit before the timeout, and a coarse
+  survey shrinks (coarser bins) when they would not.
+* :func:`unexplained_maxima` -- before committing to a candidate, the maxima seen that it does not
+  explain (far from it, and nearly as strong), strongest first, to check with the time left.
+* :func:`rank_maxima` -- an order of maxima robust to sensor noise: maxima whose difference is
+  within the noise of a bin maximum are a tie, broken by the bins' means (many samples, not one).
+
+Angles follow :func:`autonomy.search.geometry.unit`: pattern angles in degrees, 0 = east, CCW.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from autonomy.search.geometry import Point, unit
+
+Quadrant = tuple[float, float]  # (along_deg, across_deg) of a dynamic lawnmower
+
+
+def quadrant_direction(q: Quadrant) -> Point:
+    """Unit vector from the corner into quadrant ``q`` (its diagonal)."""
+    a, c = unit(math.radians(q[0])), unit(math.radians(q[1]))
+    x, y = a[0] + c[0], a[1] + c[1]
+    n = math.hypot(x, y) or 1.0
+    return x / n, y / n
+
+
+def evidence_direction(corner: Point, readings: Sequence[tuple[float, float, float]], plume_t: float,
+                       current: Point | None = None, current_weight: float = 0.5) -> Point | None:
+    """Where the source most likely lies from ``corner``, as a unit vector (None: no evidence).
+
+    ``readings``: (x m, y m, value) seen so far (the spiral's profiles and tracks). The readings at
+    or above ``plume_t`` pull toward themselves, each by how far it exceeds ``plume_t`` (the
+    plume's core is where it reads highest). ``current`` (east, north m/s, measured) adds an
+    up-current pull of ``current_weight``: the plume detected here came from up-current.
+    """
+    sx = sy = total = 0.0
+    for x, y, v in readings:
+        if not v >= plume_t:
+            continue
+        w = v - plume_t + 1e-9
+        dx, dy = x - corner[0], y - corner[1]
+        d = math.hypot(dx, dy)
+        if d < 1e-6:
+            continue
+        sx, sy, total = sx + w * dx / d, sy + w * dy / d, total + w
+    ex, ey = (sx / total, sy / total) if total > 0 else (0.0, 0.0)
+    if current is not None and all(math.isfinite(c) for c in current):
+        speed = math.hypot(*current)
+        if speed > 1e-3:
+            ex -= current_weight * current[0] / speed
+            ey -= current_weight * current[1] / speed
+    n = math.hypot(ex, ey)
+    return None if n < 1e-9 else (ex / n, ey / n)
+
+
+def quadrant_order(quadrants: Sequence[Quadrant], direction: Point | None) -> list[Quadrant]:
+    """``quadrants`` best first: by how well their diagonal points along ``direction``; the given
+    order when there is no evidence. Ties keep the given order (deterministic)."""
+    if direction is None:
+        return list(quadrants)
+    score = {q: quadrant_direction(q)[0] * direction[0] + quadrant_direction(q)[1] * direction[1]
+             for q in quadrants}
+    return sorted(quadrants, key=lambda q: (-round(score[q], 9), list(quadrants).index(q)))
+
+
+def line_should_end_relative(means: Sequence[float], plume_t: float, seen_max: float, min_sections: int,
+                             sections_limit: int, fraction: float = 0.5) -> bool:
+    """The paper's section rule with its threshold raised to ``fraction`` of the strongest section
+    mean seen (``seen_max``) when that is above ``plume_t``.
+
+    After ``min_sections`` sections, the line ends when its last ``sections_limit`` valid section
+    means are all below max(``plume_t``, ``fraction`` x ``seen_max``) and strictly decreasing. In a
+    plume that reads above ``plume_t`` along whole lines this ends a line past the core instead
+    of at the region's edge; where the plume is weak it is the paper's rule.
+    """
+    valid = [m for m in means if not math.isnan(m)]
+    if len(means) < min_sections or len(valid) < sections_limit:
+        return False
+    threshold = max(plume_t, fraction * seen_max if math.isfinite(seen_max) else plume_t)
+    last = valid[-sections_limit:]
+    return all(m < threshold for m in last) and all(b < a for a, b in itertools.pairwise(last))
+
+
+def survey_time_s(legs: Sequence[tuple[Point, Point]], start: Point, speed: float, turn_s: float = 30.0) -> float:
+    """Seconds to fly ``legs`` in order from ``start`` at ``speed`` m/s, ``turn_s`` per line."""
+    if speed <= 0:
+        raise ValueError("speed must be positive")
+    dist, here = 0.0, start
+    for a, b in legs:
+        dist += math.dist(here, a) + math.dist(a, b)
+        here = b
+    return dist / speed + turn_s * len(legs)
+
+
+def plan_fits(now_s: float, timeout_s: float, survey_s: float, home_m: float, speed: float,
+              margin: float = 1.15, surface_fraction: float = 0.1) -> bool:
+    """Whether a survey of ``survey_s`` seconds, then the way home (``home_m`` at ``speed``), fit
+    before ``timeout_s``, with a ``margin`` factor on the survey and ``surface_fraction`` of the
+    time spent at GPS surfacings."""
+    need = survey_s * margin * (1 + surface_fraction) + home_m / speed
+    return now_s + need <= timeout_s
+
+
+def spacing_for_time_left(spacing: float, block_side: float, time_left_s: float, speed: float,
+                          min_spacing: float, turn_s: float = 30.0) -> float | None:
+    """The finest lawnmower spacing, from ``spacing`` up to (never below) ``min_spacing`` steps of x3,
+    whose survey of a ``block_side`` square fits in ``time_left_s``; None when none does.
+
+    A square of side L at spacing s takes about L / s lines of length L: L^2 / (s v) + turns.
+    Coarser (x3) spacings are tried when the given one does not fit; the result is never finer
+    than ``spacing``.
+    """
+    s = spacing
+    while s <= block_side:
+        lines = max(1, math.ceil(block_side / s))
+        if lines * block_side / speed + lines * turn_s <= time_left_s and s >= min_spacing:
+            return s
+        s *= 3.0
+    return None
+
+
+@dataclass(frozen=True)
+class Maximum:
+    """A local maximum seen: bin centre (m), its max and mean readings, samples in it."""
+
+    x: float
+    y: float
+    max: float
+    mean: float
+    count: int
+
+
+def unexplained_maxima(maxima: Sequence[Maximum], candidate: Point, candidate_value: float,
+                       separation_m: float, fraction: float = 0.8) -> list[Maximum]:
+    """The maxima a candidate does not explain, strongest first: farther than ``separation_m``
+    from it and reading at least ``fraction`` of ``candidate_value``. A plume's detached patch
+    reads less than its source, so a maximum that strong elsewhere is worth a look before the
+    candidate is called the source."""
+    out = [m for m in maxima if math.dist((m.x, m.y), candidate) > separation_m
+           and m.max >= fraction * candidate_value]
+    return sorted(out, key=lambda m: (-m.max, -m.mean, m.x, m.y))
+
+
+def rank_maxima(maxima: Sequence[Maximum], noise_sd: float, k: float = 2.0) -> list[Maximum]:
+    """Maxima best first, treating maxima within the noise as ties.
+
+    A bin's max is one noisy sample: two maxima differing by less than ``k * noise_sd * sqrt(2)``
+    are not told apart by it. Maxima are grouped greedily from the strongest down by that
+    tolerance; within a group the higher mean (a steadier estimate from many samples) wins, then
+    the larger max, then position (deterministic).
+    """
+    tol = k * noise_sd * math.sqrt(2.0)
+    ordered = sorted(maxima, key=lambda m: (-m.max, m.x, m.y))
+    out: list[Maximum] = []
+    i = 0
+    while i < len(ordered):
+        top = ordered[i].max
+        group = [m for m in ordered[i:] if top - m.max <= tol]
+        i += len(group)
+        out.extend(sorted(group, key=lambda m: (-m.mean, -m.max, m.x, m.y)))
+    return out
