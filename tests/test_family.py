@@ -141,3 +141,21 @@ def test_cli_refuses_a_bad_family_file_with_status_2(tmp_path, capsys):
     bad.write_text('mission = "nowhere.toml"\nworld = "w.toml"\n')
     assert main(["bench", "--family", str(bad), "--worlds", "1", "--strategies", "oracle"]) == 2
     assert "fam.toml: mission = 'nowhere.toml'" in capsys.readouterr().err
+
+
+def test_a_family_on_a_dask_cluster_gives_the_same_rows_as_locally(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("dask.distributed")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None)
+    try:
+        remote = bench(None, ["oracle"], 1, 6, None, None, None, cluster.scheduler_address, None, quiet=True,
+                       family_path=str(FAMILY), worlds=1)
+    finally:
+        cluster.close()
+    local = bench(None, ["oracle"], 1, 6, None, None, None, None, 1, quiet=True, family_path=str(FAMILY), worlds=1)
+
+    def strip(rows):
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+    assert strip(remote["missions"]) == strip(local["missions"]) and remote["missions"][0]["outcome"] != "crashed"
