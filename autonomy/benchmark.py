@@ -293,7 +293,7 @@ def failure_class(s: dict, success: bool, radius_m: float, decoys: list[tuple[fl
         return "success"
     detected = any(d["kind"] == "detection" for d in s["decisions"])
     outcome = s["outcome"]
-    if not detected:
+    if not detected and outcome != "localized":  # (the lawnmower and oracle localize without one)
         return "timeout before detection" if outcome == "timeout" else "never detected"
     if outcome == "timeout":
         return "timeout with candidate" if s.get("refined") else "timeout before a candidate"
@@ -356,8 +356,9 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
 
 
 #: a strategy's wall time relative to the nested search's, before any of its missions has finished
-#: (measured on the demo world: the lawnmower flies ~20 h, the oracle and the moth under 1 h)
-STRATEGY_COST = {"lawnmower": 9.0, "oracle": 0.35, "moth": 0.4}
+#: (measured on the demo world: the lawnmower flies ~20 h in ~4x the nested search's wall time, the
+#: oracle and the moth under 1 h)
+STRATEGY_COST = {"lawnmower": 4.0, "oracle": 0.35, "moth": 0.4}
 
 
 class Progress:

@@ -107,6 +107,7 @@ def _summary(**kw) -> dict:
 @pytest.mark.parametrize("kw, decoys, expected", [
     ({"decisions": [], "outcome": "timeout"}, [], "timeout before detection"),
     ({"decisions": [], "outcome": "exhausted"}, [], "never detected"),
+    ({"decisions": []}, [], "plume patch localized"),          # a lawnmower localizes without a detection
     ({"outcome": "timeout"}, [], "timeout with candidate"),
     ({"outcome": "timeout", "refined": 0}, [], "timeout before a candidate"),
     ({}, [(520.0, 480.0)], "decoy localized"),
@@ -126,12 +127,12 @@ def test_eta_weights_each_waiting_mission_by_its_strategys_cost(monkeypatch):
     p = Progress(["nested", "lawnmower", "nested", "lawnmower"])
     p.waiting["nested"] -= 1
     p.walls["nested"] = [10.0]                   # one nested mission took 10 s of the 10 s elapsed
-    # left: a nested (10 s) and two lawnmowers (9 x 10 s each, before one has finished)
-    assert p.eta() == pytest.approx(10.0 * (10.0 + 2 * 90.0) / 10.0)
+    # left: a nested (10 s) and two lawnmowers (4 x 10 s each, before one has finished)
+    assert p.eta() == pytest.approx(10.0 * (10.0 + 2 * 40.0) / 10.0)
     p.waiting["lawnmower"] -= 1
-    p.walls["lawnmower"] = [40.0]                # measured: the lawnmower's own mean replaces the prior
-    assert p.cost("lawnmower") == 40.0
-    assert p.eta() == pytest.approx(10.0 * (10.0 + 40.0) / (10.0 + 40.0))
+    p.walls["lawnmower"] = [70.0]                # measured: the lawnmower's own mean replaces the prior
+    assert p.cost("lawnmower") == 70.0
+    assert p.eta() == pytest.approx(10.0 * (10.0 + 70.0) / (10.0 + 70.0))
 
 
 def test_cli_refuses_a_bad_family_file_with_status_2(tmp_path, capsys):
