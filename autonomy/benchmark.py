@@ -165,6 +165,7 @@ def score_row(s: dict, m: Any, success_radius_m: float, decoys: list[tuple[float
         else (len(hits) / n_true if n_true > 1 and s["outcome"] == "localized" else None),
         "true_sources": n_true,
         "detection_t": next((d["t"] for d in s["decisions"] if d["kind"] == "detection"), None),
+        "candidate": [s["candidates"][0]["x"], s["candidates"][0]["y"]] if s["candidates"] else None,
     }
 
 
