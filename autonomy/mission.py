@@ -299,8 +299,9 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
                        "error_m": round(math.hypot(cands[0]["x"] - tx, cands[0]["y"] - ty), 2) if cands else None,
                        "contained": bool(fp is not None and fp.contains(tx, ty))})
     block = None
-    if fp is not None and hasattr(fp, "block_sw"):
-        block = {"x0": round(fp.block_sw[0], 3), "y0": round(fp.block_sw[1], 3), "side": round(fp.block_side, 3)}
+    sw, side = getattr(fp, "block_sw", None), getattr(fp, "block_side", None)
+    if sw is not None and side is not None:  # a nested survey's block (the lawnmower's is the region)
+        block = {"x0": round(sw[0], 3), "y0": round(sw[1], 3), "side": round(side, 3)}
     false_refined = None
     if truths:
         false_refined = 0

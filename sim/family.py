@@ -230,7 +230,7 @@ def draw_world(family: Family, region: Any, index: int, rng: np.random.Generator
         for _ in range(200):
             d, b = _uniform(rng, g("second_source", "distance_m")), math.radians(float(rng.uniform(0.0, 360.0)))
             p = (vent[0] + d * math.sin(b), vent[1] + d * math.cos(b))
-            if _inside(region, *p, 100.0):
+            if _inside(region, p[0], p[1], 100.0):
                 second = (p[0], p[1], _uniform(rng, g("second_source", "strength")))
                 taken.append(p)
                 break
@@ -246,7 +246,7 @@ def draw_world(family: Family, region: Any, index: int, rng: np.random.Generator
                 p = (vent[0] + a * dx - across * dy / norm, vent[1] + a * dy + across * dx / norm)
             else:
                 p = (float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1)))
-            if _inside(region, *p, 50.0) and all(math.hypot(p[0] - q[0], p[1] - q[1]) >= sep for q in taken):
+            if _inside(region, p[0], p[1], 50.0) and all(math.hypot(p[0] - q[0], p[1] - q[1]) >= sep for q in taken):
                 decoys.append((p[0], p[1], _uniform(rng, g("decoys", "strength"))))
                 taken.append(p)
                 break
