@@ -28,7 +28,8 @@ import numpy as np
 from autonomy.errors import UserError
 
 TREES = Path(__file__).resolve().parent.parent / "trees"
-#: strategies without the mission timeout and energy limit: their full cost is measured
+#: strategies flown without the mission timeout and energy limit: their full cost is measured
+#: (their trees carry the same safety subtree; the benchmark lifts the limits in their missions)
 UNLIMITED = {"lawnmower", "oracle"}
 
 
@@ -115,10 +116,11 @@ def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
         under = float(np.nan_to_num(field.sample(0.0, v.decoy[0], v.decoy[1], depth)))
         top = max(0.0, v.decoy[2] * peak - under)
         field = FieldWithDecoys(field, [Blob(v.decoy[0], v.decoy[1], depth, top, 50.0, 1.5)])
-    safety = m.safety
+    safety, sim = m.safety, m.sim
     if unlimited:
-        safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0)
-    return dataclasses.replace(m, seed=v.seed, start=v.start, vent_xy=None, _plume=field, safety=safety)
+        safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0, timeout_s=71 * 3600.0)
+        sim = dataclasses.replace(sim, iver2={**sim.iver2, "battery_capacity_wh": 1e9})
+    return dataclasses.replace(m, seed=v.seed, start=v.start, vent_xy=None, _plume=field, safety=safety, sim=sim)
 
 
 def fly_one(mission_path: str, strategy: str, tree: str, v: Variation, success_radius_m: float) -> dict:
@@ -232,7 +234,8 @@ def family_plume(family_path: str, draw: Any, mission: Any) -> tuple[Any, list[t
     from sim.fvcom import Placement, plume_from_file
     from sim.plume import DeclaredSources, peak_reading
 
-    hit = _WORLD_CACHE.get(draw.name)
+    key = f"{draw.params.cache_key(draw.params.seed)} {sorted(draw.placement.items())}"
+    hit = _WORLD_CACHE.get(key)
     if hit is None:
         path, _ = ensure_family_world(family_path, draw)
         field = plume_from_file(path, "DYE", "xy", Placement.from_section(draw.placement, f"{draw.name}"),
@@ -245,7 +248,7 @@ def family_plume(family_path: str, draw: Any, mission: Any) -> tuple[Any, list[t
         hit = (DeclaredSources(field, [draw.vent, *strong]), weak)
         if len(_WORLD_CACHE) >= 4:
             _WORLD_CACHE.pop(next(iter(_WORLD_CACHE)))
-        _WORLD_CACHE[draw.name] = hit
+        _WORLD_CACHE[key] = hit
     return hit
 
 

@@ -182,7 +182,7 @@ def draw_worlds(family: Family, region: Any, n: int, seed: int) -> list[WorldDra
     """``n`` worlds of ``family`` in ``region`` (the mission's), the same for the same seed."""
     if n < 1:
         raise UserError(f"--worlds must be at least 1, got {n}")
-    return [draw_world(family, region, i, np.random.default_rng(ss))
+    return [draw_world(family, region, i, np.random.default_rng(ss), seed)
             for i, ss in enumerate(np.random.SeedSequence(seed).spawn(n))]
 
 
@@ -190,8 +190,9 @@ def _inside(region: Any, x: float, y: float, margin: float) -> bool:
     return region is None or (region.contains(x, y) and region.distance_inside(x, y) >= margin)
 
 
-def draw_world(family: Family, region: Any, index: int, rng: np.random.Generator) -> WorldDraw:
-    """World ``index`` of the family from ``rng`` (see the module docstring for the frames)."""
+def draw_world(family: Family, region: Any, index: int, rng: np.random.Generator, seed: int = 0) -> WorldDraw:
+    """World ``index`` of the family from ``rng`` (see the module docstring for the frames); its
+    name carries the family's ``seed`` and the index: ``NAME-s1-007``."""
     g = family.get
     where = family.path
     xs = [v[0] for v in region.vertices] if region is not None else [0.0, 1500.0]
@@ -267,7 +268,7 @@ def draw_world(family: Family, region: Any, index: int, rng: np.random.Generator
     def toward(speed: float, compass_deg: float) -> tuple[float, float]:
         return speed * math.sin(math.radians(compass_deg)), speed * math.cos(math.radians(compass_deg))
 
-    name = f"{family.name}-{index:03d}"
+    name = f"{family.name}-s{seed}-{index:03d}"
     params = dataclasses.replace(
         base, name=name, seed=world_seed, sources=tuple(srcs),
         rise_height_m=base.depth_m - depth, thickness_m=thickness,

@@ -82,14 +82,14 @@ def test_bench_over_a_family_names_each_world_and_its_draw(tmp_path, monkeypatch
     res = bench(None, ["oracle"], 1, 4, None, None, None, None, workers=1, quiet=True,
                 family_path=str(FAMILY), worlds=2)
     rows = res["missions"]
-    assert [r["world"] for r in rows] == ["chesapeake-family-000", "chesapeake-family-001"]
+    assert [r["world"] for r in rows] == ["chesapeake-family-s4-000", "chesapeake-family-s4-001"]
     draws = draw_worlds(load_family(FAMILY), load_mission(ROOT / "trees" / "chesapeake_2019.toml").region, 2, 4)
     for r, d in zip(rows, draws):
         assert r["params"] == d.drawn and r["seed"] == d.vehicle_seed
         assert r["outcome"] == "localized" and r["failure_class"] in benchmark.FAILURE_CLASSES
     assert res["worlds"] == 2 and res["family"] == str(FAMILY)
     assert sum(res["failure_classes"]["oracle"].values()) == 2
-    assert len(list((tmp_path / "cache" / "nestsearch").glob("chesapeake-family-00*.nc"))) == 2
+    assert len(list((tmp_path / "cache" / "nestsearch").glob("chesapeake-family-s4-00*.nc"))) == 2
     with pytest.raises(UserError, match="--family and --mission"):
         bench(str(ROOT / "trees" / "chesapeake_2019.toml"), ["oracle"], 1, 4, None, None, None, None, 1,
               family_path=str(FAMILY), worlds=1, quiet=True)

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from autonomy.search.planner import QUADRANTS
+from autonomy.search.state import QUADRANTS
 from autonomy.search.plans import line_should_end
 from autonomy.search.robust import (
     Maximum,
