@@ -45,16 +45,22 @@ class Variation:
     decoy: tuple[float, float, float] | None  # x, y, peak as a fraction of the source's
 
 
+#: strategy names whose tree file is named otherwise
+ALIASES = {"nested": "nested_search", "robust": "robust_search"}
+
+
 def strategy_tree(name: str) -> Path:
-    """``trees/NAME.xml`` (``nested`` is ``nested_search.xml``), or a path to a user's tree."""
+    """``trees/NAME.xml`` (``nested`` is ``nested_search.xml``, ``robust`` is ``robust_search.xml``,
+    ``ablation/NAME`` a tree of ``trees/ablation/``), or a path to a user's tree."""
     p = Path(name)
     if p.suffix == ".xml":
         if not p.exists():
             raise UserError(f"--strategies: tree file {p} not found")
         return p
-    f = TREES / ("nested_search.xml" if name == "nested" else f"{name}.xml")
+    f = TREES / (ALIASES.get(name, name) + ".xml")
     if not f.exists():
-        known = sorted(["nested"] + [t.stem for t in TREES.glob("*.xml") if t.stem != "nested_search"])
+        known = sorted([*ALIASES] + [t.stem for t in TREES.glob("*.xml") if t.stem not in ALIASES.values()]
+                       + [f"ablation/{t.stem}" for t in TREES.glob("ablation/*.xml")])
         raise UserError(f"--strategies: unknown strategy {name!r}; known: {', '.join(known)} "
                         "(or give a tree .xml)")
     return f

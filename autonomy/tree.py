@@ -232,7 +232,7 @@ def lint_tree(root: py_trees.behaviour.Behaviour) -> list[str]:
     pickers = {k for k in kinds if k.startswith("Pick") and k.endswith("Maximum")}
     if "FlyNestedLawnmower" in kinds and not pickers:
         warnings.append("FlyNestedLawnmower has no Pick...Maximum step to choose its {maximum}")
-    if not kinds & {"SearchFinished", "Localized", "SearchExhausted"} or "ReturnToRecovery" not in kinds:
+    if not kinds & {"SearchFinished", "Localized", "SearchExhausted", "RobustSearchFinished"} or "ReturnToRecovery" not in kinds:
         warnings.append("no branch ends the mission when the search is finished (SearchFinished then "
                         "ReturnToRecovery): the mission runs until its timeout or hard stop")
     return warnings

@@ -4,7 +4,7 @@ Importing this package registers every node class with py_trees' XML parser regi
 tags in ``trees/*.xml`` resolve to them. :data:`NODES` lists them for ``nestsearch tree nodes``.
 """
 
-from behaviours import safety, search, state  # noqa: F401  (registration)
+from behaviours import robust, safety, search, state  # noqa: F401  (registration)
 from behaviours.base import NODES
 
 __all__ = ["NODES"]

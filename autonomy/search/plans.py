@@ -240,6 +240,9 @@ class DynamicLawnmower(Plan):
         self.sections: list[Section] = []
         self.section_means_history: list[list[float]] = []
         self.line_max = -math.inf
+        #: > 0: lines also end below this fraction of the strongest section seen (robust search)
+        self.relative_fraction = 0.0
+        self.seen_section_max = -math.inf
         self.line_limit = self._limit(self.origin, 1.0)
         self.line_end: Point | None = None
         self.line_just_ended = False
@@ -292,8 +295,7 @@ class DynamicLawnmower(Plan):
         k = int(prog // self.spacing)
         boundary = prog >= self.line_limit
         while len(self.sections) <= min(k, int((self.line_limit - 1e-6) // self.spacing)):
-            if self.sections and line_should_end([s.mean for s in self.sections], self.plume_t,
-                                                 self.min_sections, self.sections_limit):
+            if self.sections and self._section_rule([s.mean for s in self.sections]):
                 self._end_line(obs, prog, log, "sections")
                 return
             self.sections.append(Section())
@@ -305,6 +307,18 @@ class DynamicLawnmower(Plan):
             self.line_max = max(self.line_max, obs.value)
         if boundary:
             self._end_line(obs, prog, log, "boundary")
+
+    def _section_rule(self, means: list[float]) -> bool:
+        """Algorithm 2's rule; with ``relative_fraction`` > 0 the robust search's relative rule
+        (autonomy/search/robust.py), against the strongest section mean this survey has seen."""
+        if self.relative_fraction <= 0:
+            return line_should_end(means, self.plume_t, self.min_sections, self.sections_limit)
+        from autonomy.search.robust import line_should_end_relative
+
+        seen = max([m for m in means if not math.isnan(m)] + [self.seen_section_max], default=-math.inf)
+        self.seen_section_max = seen
+        return line_should_end_relative(means, self.plume_t, seen, self.min_sections, self.sections_limit,
+                                        self.relative_fraction)
 
     def _xte(self, p: Point) -> float:
         d = self._dir()

@@ -175,3 +175,177 @@ def rank_maxima(maxima: Sequence[Maximum], noise_sd: float, k: float = 2.0) -> l
         i += len(group)
         out.extend(sorted(group, key=lambda m: (-m.mean, -m.max, m.x, m.y)))
     return out
+
+
+# -- the robust search's steps over the search state (thin nodes in behaviours/robust.py) ----------
+# They follow autonomy/search/steps.py: each takes the SearchState, answers with a Step, and checks
+# first whether its goal already holds. Bookkeeping lives in ``s.robust``.
+
+def _steps():  # late import: steps imports state, which this module must not need at import time
+    from autonomy.search import steps
+
+    return steps
+
+
+def order_quadrants(s, current_window_s: float = 1800.0, current_weight: float = 0.5):
+    """Reorder a fresh detection's four dynamic lawnmowers so the one the evidence points to flies
+    first (once per detection; SUCCESS always). Evidence: the readings at or above ``plume_t`` seen
+    so far, and the mean current measured over the last ``current_window_s``."""
+    st = _steps()
+    n = len(s.detections)
+    done = s.robust.setdefault("ordered", set())
+    if not s.quadrants or n in done:
+        return st.Step(st.SUCCESS, "quadrant order kept")
+    done.add(n)
+    if any(q.phase != "transit" or q.line > 0 for q in s.quadrants):
+        return st.Step(st.SUCCESS, "a quadrant is under way: order kept")
+    corner = s.detections[-1]["corner"]
+    obs = s.observations
+    readings = [(o[1], o[2], o[4]) for o in obs if o[4] == o[4]]
+    recent = [o for o in obs if len(o) >= 7 and o[0] >= s.t - current_window_s and o[5] == o[5] and o[6] == o[6]]
+    current = ((sum(o[5] for o in recent) / len(recent), sum(o[6] for o in recent) / len(recent))
+               if recent else None)
+    direction = evidence_direction(corner, readings, s.params.plume_t, current, current_weight)
+    quads = [(q.along_deg, q.across_deg) for q in s.quadrants]
+    best_first = quadrant_order(quads, direction)
+    by_key = {(q.along_deg, q.across_deg): q for q in s.quadrants}
+    s.quadrants[:] = [by_key[k] for k in reversed(best_first)]  # the last is flown first
+    first = s.quadrants[-1].name
+    where = "no evidence" if direction is None else f"evidence toward ({direction[0]:+.2f}, {direction[1]:+.2f})"
+    s.log("quadrant_order", f"quadrants ordered by the evidence ({where}): {first} first")
+    return st.Step(st.SUCCESS, f"{first} first ({where})")
+
+
+def end_lines_relative(s, fraction: float = 0.5):
+    """Give every pending dynamic lawnmower the relative line-ending rule (SUCCESS always)."""
+    st = _steps()
+    for q in s.quadrants:
+        q.relative_fraction = fraction
+    return st.Step(st.SUCCESS, f"lines also end below {fraction:.0%} of the strongest section seen")
+
+
+def chain_length_m(spacing_m: float, final_spacing_m: float) -> float:
+    """Track length (m) to refine a maximum of bins ``spacing_m`` down to the final survey: each
+    nested survey flies 9 lines over a block 3 bins wide plus the crossings (about 27.9 bins)."""
+    total, s = 0.0, spacing_m
+    while s > final_spacing_m * (1 + 1e-9):
+        total += 27.9 * s
+        s /= 3.0
+    return total
+
+
+def time_needed_s(length_m: float, speed: float, gps_overhead: float = 0.35) -> float:
+    """Seconds to fly ``length_m`` at ``speed`` m/s with ``gps_overhead`` of it spent surfacing and
+    turning (a 2 min GPS fix every 10 min is 20 %)."""
+    return length_m / speed * (1 + gps_overhead)
+
+
+def final_survey_due(s, now_s: float, timeout_s: float):
+    """SUCCESS (with ``s.robust["final_around"]`` set) when the search has a candidate, is not
+    localized, and only a final survey still fits before the timeout: the search then commits to
+    a final survey around its best maximum instead of timing out with a candidate."""
+    st = _steps()
+    p = s.params
+    if s.localized:
+        return st.Step(st.FAILURE, "localized")
+    if "final_around" in s.robust:
+        return st.Step(st.SUCCESS, "final survey committed before the timeout")
+    nested = s.nested
+    if nested is not None and not nested.closing and nested.spacing <= p.final_spacing * (1 + 1e-9):
+        return st.Step(st.FAILURE, "the final survey is under way")
+    final_s = time_needed_s(chain_length_m(3 * p.final_spacing, p.final_spacing), p.speed)
+    left = timeout_s - now_s
+    if left > final_s * 1.5:
+        return st.Step(st.FAILURE, f"{left:.0f} s to the timeout; a final survey needs about {final_s:.0f} s")
+    best = _best_maximum(s)
+    if best is None:
+        return st.Step(st.FAILURE, "no candidate yet")
+    s.robust["final_around"] = best
+    s.log("commit_final", f"{left:.0f} s to the timeout: a final survey around ({best[0]:.0f}, {best[1]:.0f}), "
+          "the strongest maximum at the finest level flown, before it strikes")
+    return st.Step(st.SUCCESS, "final survey committed before the timeout")
+
+
+def _best_maximum(s) -> tuple[float, float] | None:
+    """Centre of the strongest local maximum at the finest level that holds samples."""
+    levels = sorted({k[0] for k, stt in s.bins.stats.items() if stt.count}, reverse=True)
+    for lvl in levels:
+        keys = s.bins.local_maxima(lvl)
+        if keys:
+            return s.bins.centre(keys[0])
+    return None
+
+
+def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8):
+    """SUCCESS when the search may end: exhausted, or localized and no unexplained maximum nearly
+    as strong as the localized source is left that could be refined to the final survey before
+    the timeout. FAILURE keeps searching (the tree then checks that maximum)."""
+    st = _steps()
+    if s.exhausted:
+        return st.Step(st.SUCCESS, "search exhausted")
+    if not s.localized:
+        return st.Step(st.FAILURE, "not localized")
+    key = unexplained_key(s, now_s, timeout_s, fraction)
+    if key is None:
+        return st.Step(st.SUCCESS, f"localized; no unexplained maximum to check ({len(s.final_plans)} localized)")
+    return st.Step(st.FAILURE, f"localized; checking the unexplained maximum {key} first")
+
+
+def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8):
+    """The strongest unvisited maximum (any level) that no localized source explains, reading at
+    least ``fraction`` of the strongest localized source's max, whose refinement fits in the time
+    left; None when there is none. While a check is under way, the maximum being refined."""
+    p = s.params
+    if s.selected is not None or s.nested is not None:  # a check under way
+        return s.selected or s.nested.maximum
+    strongest = max((b["value"] for b in s.sources), default=math.inf)
+    sep = 1.5 * p.spacing0
+    left = timeout_s - now_s
+    for lvl in sorted({k[0] for k in s.bins.stats}, reverse=True):
+        spacing = s.bins.spacing(lvl)
+        if spacing <= p.final_spacing * (1 + 1e-9):
+            continue
+        for key in s.bins.local_maxima(lvl, p.require_closed_contour, s.t):
+            centre = s.bins.centre(key)
+            if key in s.visited or s.explained(*centre, sep) or s.bins.stats[key].max < fraction * strongest:
+                continue
+            if time_needed_s(chain_length_m(spacing, p.final_spacing) + math.dist(s.xy, centre), p.speed) <= left:
+                return key
+    return None
+
+
+def pick_robust_maximum(s, noise_sd: float, now_s: float, timeout_s: float, fraction: float = 0.8):
+    """Choose the maximum to refine. Before localizing: the strongest unvisited local maximum with
+    maxima within the noise ranked by their mean (:func:`rank_maxima`). After: the unexplained
+    maximum :func:`unexplained_key` names. SUCCESS with ``s.selected`` set, else FAILURE."""
+    st = _steps()
+    from autonomy.search.bins import bin_label
+
+    if s.selected is not None:
+        return st.Step(st.SUCCESS, f"refining {bin_label(s.selected, s.bins.spacing(s.selected[0]))}")
+    if s.localized:
+        key = unexplained_key(s, now_s, timeout_s, fraction)
+        if key is None:
+            return st.Step(st.FAILURE, "no unexplained maximum to check")
+        s.selected = key
+        s.log("check_unexplained", f"localized, but {bin_label(key, s.bins.spacing(key[0]))} (max "
+              f"{s.bins.stats[key].max:.2f}) is unexplained: refining it before reporting the strongest")
+        return st.Step(st.SUCCESS, f"checking unexplained {bin_label(key, s.bins.spacing(key[0]))}")
+    if s.check_level is None:
+        return st.Step(st.FAILURE, "no survey completed since the last maximum was chosen")
+    p = s.params
+    for lvl in range(s.check_level, -1, -1):
+        if s.bins.spacing(lvl) <= p.final_spacing * (1 + 1e-9):
+            continue
+        found = [k for k in s.bins.local_maxima(lvl, p.require_closed_contour, s.t) if k not in s.visited]
+        if not found:
+            continue
+        ms = [Maximum(*s.bins.centre(k), s.bins.stats[k].max, s.bins.stats[k].mean, s.bins.stats[k].count)
+              for k in found]
+        order = rank_maxima(ms, noise_sd)
+        key = found[ms.index(order[0])]
+        s.selected = key
+        tie = "" if order[0] is ms[0] else f" (within the noise of {bin_label(found[0], s.bins.spacing(lvl))}; higher mean)"
+        return st.Step(st.SUCCESS, f"chose {bin_label(key, s.bins.spacing(lvl))}: strongest unvisited maximum{tie}")
+    s.check_level = None
+    return st.Step(st.FAILURE, "no unvisited local maximum in the completed surveys")

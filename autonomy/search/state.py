@@ -109,6 +109,12 @@ class SearchState:
     spiral_flown: bool = False
     t: float = 0.0
     xy: Point = (0.0, 0.0)
+    #: report the strongest localized source (its final survey's best bin by max) rather than the
+    #: first (the robust search checks unexplained maxima after its first localization)
+    report_strongest: bool = False
+    #: the robust search's own bookkeeping (autonomy/search/robust.py): quadrant orderings done,
+    #: a committed final survey, ...
+    robust: dict = field(default_factory=dict)
     _ignored_logged: set[tuple[int, int]] = field(default_factory=set)
 
     def __post_init__(self) -> None:
@@ -133,8 +139,18 @@ class SearchState:
 
     @property
     def final_plan(self) -> Plan | None:
-        """The first final survey completed: where the source was localized."""
-        return self.final_plans[0] if self.final_plans else None
+        """The first final survey completed: where the source was localized (with
+        ``report_strongest``, the one whose best bin reads highest)."""
+        if not self.final_plans:
+            return None
+        if self.report_strongest and len(self.final_plans) > 1:
+            return max(self.final_plans, key=self._strength)
+        return self.final_plans[0]
+
+    def _strength(self, plan: Plan) -> tuple[float, float]:
+        """(max, mean) of a final survey's best bin: how strong the source it localized reads."""
+        best = self.best_in(plan)
+        return (best["value"], best["mean"]) if best else (-math.inf, -math.inf)
 
     @property
     def outcome(self) -> str | None:
@@ -331,6 +347,8 @@ class SearchState:
         through is steadier); before any, the local maxima of the finest level that holds
         samples, strongest first.
         """
+        if len(self.final_plans) > 1 and self.report_strongest:
+            return [self._candidate(k) for k in self._pool(self.final_plan)][:n]  # type: ignore[arg-type]
         if len(self.final_plans) > 1:
             return self.sources[:n]
         if self.final_plan is not None:

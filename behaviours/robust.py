@@ -1,0 +1,113 @@
+"""The robust search's nodes (trees/robust_search.xml): thin wrappers of autonomy/search/robust.py.
+
+Each ingredient is one node, so a tree without it is the ablation that measures it (see
+docs/benchmark.md). Like behaviours/search.py, they only read ports, call one step over the
+search state and report what it did in ``feedback_message``.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from autonomy.safety import MissionStatus
+from autonomy.search import robust
+from autonomy.search.state import SearchState
+from autonomy.vehicles.base import VehicleState
+from behaviours.base import Node, S, node, port
+from behaviours.search import MAXIMUM, SEARCH, STATUS
+
+STATE = port(VehicleState, "navigated vehicle state")
+MSTATUS = port(MissionStatus, "shared safety status (its timeout)")
+FRACTION = port(float, "an unexplained maximum is checked when it reads at least this fraction of the "
+                       "strongest localized source's max", 0.8)
+
+
+class _Step(Node):
+    """Calls ``run`` and maps its Step to a status."""
+
+    def run(self, s: SearchState) -> object:
+        raise NotImplementedError
+
+    def update(self) -> S:
+        result = self.run(self.read("search"))
+        self.feedback_message = result.feedback  # type: ignore[attr-defined]
+        return STATUS[result.status]  # type: ignore[attr-defined]
+
+
+@node
+class OrderQuadrantsByEvidence(_Step):
+    """Once per detection, before its first quadrant flies: fly first the quadrant the evidence
+    points to (strong readings around the corner, up-current of the detection). SUCCESS always."""
+
+    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH,
+                   "current_weight": port(float, "weight of the up-current pull against the readings' pull", 0.5)}
+    OUTPUT_PORTS: ClassVar[dict] = {}
+
+    def run(self, s: SearchState) -> object:
+        return robust.order_quadrants(s, current_weight=float(self.read("current_weight")))
+
+
+@node
+class EndLinesRelative(_Step):
+    """Pending dynamic lawnmowers also end a line once its sections fall below ``fraction`` of the
+    strongest section seen and keep falling (for plumes above plume_t everywhere). SUCCESS always."""
+
+    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH, "fraction": port(float, "fraction of the strongest section mean seen", 0.5)}
+    OUTPUT_PORTS: ClassVar[dict] = {}
+
+    def run(self, s: SearchState) -> object:
+        return robust.end_lines_relative(s, float(self.read("fraction")))
+
+
+@node
+class FinalSurveyDue(_Step):
+    """SUCCESS, writing ``around``, when only a final survey still fits before the timeout and the
+    search has a candidate: the search commits to a final survey around its best maximum."""
+
+    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH, "state": STATE, "status": MSTATUS}
+    OUTPUT_PORTS: ClassVar[dict] = {"around": port(tuple, "centre of the committed final survey, (x, y) m")}
+
+    def run(self, s: SearchState) -> object:
+        result = robust.final_survey_due(s, self.read("state").time_s, self.read("status").timeout_s)
+        if "final_around" in s.robust:
+            self._set_output("around", tuple(s.robust["final_around"]))
+        return result
+
+
+@node
+class RobustSearchFinished(_Step):
+    """SUCCESS once the search may end: exhausted, or localized with no unexplained maximum nearly
+    as strong left that fits in the time. With ``report_strongest`` the summary reports the
+    strongest localized source, not the first."""
+
+    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH, "state": STATE, "status": MSTATUS, "fraction": FRACTION,
+                   "check_unexplained": port(bool, "check unexplained maxima after the first localization", True)}
+    OUTPUT_PORTS: ClassVar[dict] = {}
+
+    def run(self, s: SearchState) -> object:
+        if not self.read("check_unexplained"):
+            from autonomy.search import steps
+
+            return steps.search_finished(s)
+        s.report_strongest = True
+        return robust.robust_finished(s, self.read("state").time_s, self.read("status").timeout_s,
+                                      float(self.read("fraction")))
+
+
+@node
+class PickRobustMaximum(Node):
+    """Choose the maximum to refine, maxima within the sensor noise ranked by their mean; after the
+    first localization, the strongest unexplained maximum. Writes ``maximum``; FAILURE when none."""
+
+    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH, "state": STATE, "status": MSTATUS, "fraction": FRACTION,
+                   "noise_sd": port(float, "sensor noise standard deviation (0: no tie-break)", 0.3)}
+    OUTPUT_PORTS: ClassVar[dict] = {"maximum": MAXIMUM}
+
+    def update(self) -> S:
+        s: SearchState = self.read("search")
+        result = robust.pick_robust_maximum(s, float(self.read("noise_sd")), self.read("state").time_s,
+                                            self.read("status").timeout_s, float(self.read("fraction")))
+        self.feedback_message = result.feedback
+        if result.status == "success":
+            self._set_output("maximum", s.selected)
+        return STATUS[result.status]

@@ -1,0 +1,56 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  A robust nested search (bench strategy "robust"): the paper's steps (nested_search.xml) plus
+  ingredients for worlds the paper's rules were not tuned on, each one node, so each can be
+  measured by taking it out (trees/ablation/, docs/benchmark.md):
+
+    OrderQuadrantsByEvidence  fly first the quadrant the evidence points to (strong readings around
+                              the corner, up-current of the detection), not the last one pushed
+    EndLinesRelative          a track line also ends past the plume's core, below half the
+                              strongest section seen (for plumes above plume_t everywhere)
+    CloseContour              survey a maximum's unsampled neighbours before refining it
+    FinalSurveyDue            when only a final survey still fits before the timeout, fly it
+                              around the best maximum: a mission with a candidate does not time out
+    PickRobustMaximum         maxima within the sensor noise are ranked by their mean; after the
+                              first localization, the strongest unexplained maximum is checked
+    RobustSearchFinished      ... while one nearly as strong is left and fits in the time, and
+                              the strongest localized source is reported
+
+  Blackboard keys and the safety subtree as in nested_search.xml.
+-->
+<root BTCPP_format="4" main_tree_to_execute="RobustSearch">
+  <include path="safety.xml"/>
+  <BehaviorTree ID="RobustSearch">
+    <Sequence name="Mission" memory="false">
+      <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
+      <Selector name="SafetyThenSearch" memory="false">
+        <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
+        <Sequence name="MissionComplete" memory="false">
+          <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
+          <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
+        </Sequence>
+        <KeepRunningUntilFailure name="UntilDone">
+          <Fallback name="RobustSearch" memory="false">
+            <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
+            <Sequence name="CommitBeforeTimeout" memory="false">
+              <FinalSurveyDue search="{search}" state="{state}" status="{status}" around="{final_around}"/>
+              <FlyFinalSurvey search="{search}" state="{state}" around="{final_around}" course="{course}"/>
+            </Sequence>
+            <Sequence name="RefineMaximum" memory="false">
+              <PickRobustMaximum search="{search}" state="{state}" status="{status}" maximum="{maximum}"/>
+              <CloseContour search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
+              <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
+            </Sequence>
+            <Sequence name="SurveyQuadrants" memory="false">
+              <PlumeDetected search="{search}"/>
+              <OrderQuadrantsByEvidence search="{search}"/>
+              <EndLinesRelative search="{search}"/>
+              <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
+            </Sequence>
+            <FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>
+          </Fallback>
+        </KeepRunningUntilFailure>
+      </Selector>
+    </Sequence>
+  </BehaviorTree>
+</root>
