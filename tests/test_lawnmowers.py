@@ -165,3 +165,18 @@ def test_a_vent_exactly_on_the_final_blocks_edge_is_inside_despite_float_corners
     assert plan.contains(-100.0, y0 + 10.0)               # a vent on that edge counts as inside
     assert not plan.contains(-250.01, y0 + 10.0)          # a centimetre outside does not
     assert not plan.contains(-99.99, y0 + 10.0)
+
+
+def test_with_the_relative_rule_a_line_in_a_broad_plume_ends_past_its_core():
+    log = lambda *a: None
+    broad = sections([40, 60, 80, 50, 30, 20, 15, 12])       # above plume_t = 10 everywhere
+    paper = make_dl()
+    paper.update(Observation(0, 75.0, 0.5, 3.0, 1.0), log)
+    fly_line(paper, broad, log)
+    assert paper.phase == "line" and not paper.section_means_history     # the paper's rule never ends it
+    robust = make_dl()
+    robust.relative_fraction = 0.5
+    robust.update(Observation(0, 75.0, 0.5, 3.0, 1.0), log)
+    fly_line(robust, broad, log)
+    assert robust.section_means_history[0] == [40, 60, 80, 50, 30, 20]   # 30, 20 < 40 = half of 80, falling
+    assert robust.phase == "cross"
