@@ -7,8 +7,8 @@ import pytest
 
 from autonomy.search.geometry import Region
 from autonomy.search.params import SearchParams
-from autonomy.search.state import SearchState
 from autonomy.search.plans import DynamicLawnmower, Observation, line_should_end
+from autonomy.search.state import SearchState
 
 
 def test_section_rule_needs_min_sections_then_limit_below_threshold_and_decreasing():
