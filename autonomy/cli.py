@@ -115,6 +115,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--strategies", default="nested,lawnmower,moth,oracle",
                    help="comma-separated: nested, lawnmower, moth, oracle, or paths to tree .xml files")
     b.add_argument("--mission", "--world", dest="mission", metavar="FILE", help="mission .toml (default: the demo)")
+    b.add_argument("--family", metavar="FAMILY.toml",
+                   help="fly a family of generated worlds (e.g. trees/world_family.toml) instead of one world")
+    b.add_argument("--worlds", type=_positive_int, default=20, help="with --family: how many worlds to draw (default 20)")
     b.add_argument("--seed", type=_seed, default=1, help="one seed fixes every variation (default 1)")
     b.add_argument("--decoys", type=_fraction, default=0.3, help="fraction of missions with a decoy patch (0.3)")
     b.add_argument("--decoy-strength", default="0.2,0.5", metavar="LO,HI",
@@ -215,7 +218,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         except ValueError:
             raise UserError(f"--decoy-strength: expected LO,HI like 0.2,0.5, got {args.decoy_strength!r}") from None
         bench(args.mission, names, args.missions, args.seed, args.json, args.csv, args.plot, args.scheduler,
-              args.workers, decoy_fraction=args.decoys, decoy_strength=(lo, hi))
+              args.workers, decoy_fraction=args.decoys, decoy_strength=(lo, hi), family_path=args.family,
+              worlds=args.worlds if args.family else None)
         return 0
     return 0
 

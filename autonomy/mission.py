@@ -381,6 +381,16 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
     found = None
     if truths:
         found = sum(any(math.hypot(s["x"] - tx, s["y"] - ty) <= radius for s in sources) for tx, ty in truths) / len(truths)
+    scores = []
+    fp = search.final_plan
+    for tx, ty in truths:  # every true source scored: the best candidate's distance, the final block
+        scores.append({"x": round(tx, 2), "y": round(ty, 2),
+                       "error_m": round(math.hypot(cands[0]["x"] - tx, cands[0]["y"] - ty), 2) if cands else None,
+                       "contained": bool(fp is not None and fp.contains(tx, ty))})
+    block = None
+    sw, side = getattr(fp, "block_sw", None), getattr(fp, "block_side", None)
+    if sw is not None and side is not None:  # a nested survey's block (the lawnmower's is the region)
+        block = {"x0": round(sw[0], 3), "y0": round(sw[1], 3), "side": round(side, 3)}
     false_refined = None
     if truths:
         false_refined = 0
@@ -416,7 +426,14 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "sources": sources,
         "true_sources": [{"x": round(x, 2), "y": round(y, 2)} for x, y in truths],
         "sources_found_fraction": found,
+        "true_source_scores": scores,
+        "final_block": block,
         "refined": len(search.refined),
+        "refined_bins": [{"key": list(r["key"]), "x": round(r["x"], 1), "y": round(r["y"], 1),
+                          "spacing": round(search.bins.spacing(r["key"][0]), 3),
+                          "value": round(r["value"], 3), "t": round(r["t"], 1),
+                          "unsampled_neighbours": len(search.bins.unsampled_neighbours(tuple(r["key"])))}
+                         for r in search.refined],
         "false_refined": false_refined,
         "false_maxima_avoided": search.false_maxima_avoided,
         "seed": m.seed,

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from autonomy.errors import UserError
-from sim.plume import AnalyticPlume, Blob, PlumeField
+from sim.plume import AnalyticPlume, Blob, DeclaredSources, PlumeField
 
 KINDS = ("analytic", "fvcom", "synthetic", "none")
 BLOB_KEYS = {"x", "y", "depth", "peak", "sigma_xy", "sigma_z", "period_s", "pulse"}
@@ -20,9 +20,48 @@ def attach_world(mission: Any) -> PlumeField | None:
     origin and seed) and attach it, unless already attached; returns it. Errors name the
     mission file and the key."""
     if not mission.plume_attached:
-        mission.attach_plume(build_world(mission.plume_section, mission.base_dir,
-                                         (mission.frame.lat0, mission.frame.lon0), mission.seed, mission.path))
+        field = build_world(mission.plume_section, mission.base_dir, (mission.frame.lat0, mission.frame.lon0),
+                            mission.seed, mission.path)
+        if field is not None:
+            if isinstance(mission.plume_section.get("sources"), list):
+                check_sources_detectable(mission, field)
+            else:
+                field = detectable_world_sources(mission, field)
+        mission.attach_plume(field)
     return mission.plume()
+
+
+def detectable_world_sources(mission: Any, field: Any) -> Any:
+    """A synthetic world's own [[sources]] as true sources: the primary, and the others that
+    reach ``plume_t`` (one the search cannot detect is a vent of the world, not scored)."""
+    from sim.plume import peak_reading
+
+    if not isinstance(field, DeclaredSources) or len(field.sources_xy) < 2:
+        return field
+    p = mission.search
+    kept = [field.sources_xy[0]] + [
+        (x, y) for x, y in field.sources_xy[1:]
+        if peak_reading(field, x, y, (p.profile_min_depth, p.profile_max_depth), mission.safety.timeout_s) >= p.plume_t]
+    return field if len(kept) == len(field.sources_xy) else DeclaredSources(field.base, kept)
+
+
+def check_sources_detectable(mission: Any, field: Any) -> None:
+    """UserError naming ``[plume] sources[i]`` when a declared source never reaches ``plume_t``.
+
+    A source is read over the profile depths every 10 min of the mission's timeout: one that
+    stays below ``plume_t`` cannot be detected, so no search could be scored on it.
+    """
+    from sim.plume import peak_reading
+
+    p = mission.search
+    for n, (x, y) in enumerate(getattr(field, "sources_xy", None) or []):
+        peak = peak_reading(field, x, y, (p.profile_min_depth, p.profile_max_depth), mission.safety.timeout_s)
+        if not peak >= p.plume_t:
+            seen = "no data" if peak == -math.inf else f"at most {peak:.2f}"
+            raise UserError(f"{mission.path}: [plume] sources[{n}] = [{x:g}, {y:g}]: the plume there reads {seen} "
+                            f"at {p.profile_min_depth:g}-{p.profile_max_depth:g} m over the first "
+                            f"{mission.safety.timeout_s / 3600:g} h, below [search] plume_t = {p.plume_t:g}; "
+                            "a source the search cannot detect cannot be scored")
 
 
 def build_world(section: dict, base_dir: Path, origin_latlon: tuple[float, float], seed: int,
@@ -48,15 +87,36 @@ def load_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float]
         raise UserError(f"{where} kind: expected one of {', '.join(KINDS)}, got {kind!r}")
     if kind == "none":
         return None
+    declared = None
+    if isinstance(section.get("sources"), list) or kind != "analytic" and "sources" in section:
+        declared = declared_sources(section["sources"], where)
+        section = {k: v for k, v in section.items() if k != "sources"}
+    field: PlumeField
     if kind == "analytic":
-        return analytic_plume(section, where)
-    if kind == "fvcom":
+        field = analytic_plume(section, where)
+    elif kind == "fvcom":
         from sim.fvcom import open_fvcom_plume
 
-        return open_fvcom_plume(section, base_dir, origin_latlon)
-    from sim.synth import synthetic_plume
+        field = open_fvcom_plume(section, base_dir, origin_latlon)
+    else:
+        from sim.synth import synthetic_plume
 
-    return synthetic_plume(section, base_dir, origin_latlon, seed)
+        field = synthetic_plume(section, base_dir, origin_latlon, seed)
+    return field if declared is None else DeclaredSources(field, declared)
+
+
+def declared_sources(raw: Any, where: str = "[plume]") -> list[tuple[float, float]]:
+    """``sources = [[x, y], ...]`` (local m, the first the primary) checked; UserError naming the key."""
+    if not isinstance(raw, list) or not raw:
+        raise UserError(f"{where} sources = {raw!r}: expected a list of [x, y] positions in local metres, "
+                        "the first the primary source")
+    out = []
+    for n, pt in enumerate(raw):
+        if (not isinstance(pt, list) or len(pt) != 2
+                or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in pt)):
+            raise UserError(f"{where} sources[{n}] = {pt!r}: expected [x, y] in local metres")
+        out.append((float(pt[0]), float(pt[1])))
+    return out
 
 
 def _num(v: Any, where: str, key: str) -> float:
@@ -97,7 +157,7 @@ def analytic_plume(section: dict, where: str = "[plume]") -> AnalyticPlume:
     n_sources = section.get("sources", 1)
     if isinstance(n_sources, bool) or not isinstance(n_sources, int) or not 1 <= n_sources <= len(blobs):
         raise UserError(f"{where} sources: expected how many of the first blobs are sources (1..{len(blobs)}), "
-                        f"got {n_sources!r}")
+                        f"or a list of [x, y] positions, got {n_sources!r}")
     return AnalyticPlume(
         blobs, tilt=(_num(tilt[0], where, "tilt"), _num(tilt[1], where, "tilt")), n_sources=n_sources, max_depth=_num(section.get("max_depth", math.inf), where, "max_depth") if "max_depth" in section else math.inf,
         drift=(_num(drift[0], where, "drift"), _num(drift[1], where, "drift")),

@@ -12,13 +12,14 @@ from autonomy.config import load_mission
 from autonomy.linkwatch import FollowWatchdog, hold_reason
 from autonomy.mission import make_sim_vehicle, run_mission
 from autonomy.vehicles.base import DesiredCourse, VehicleState
+from sim.worlds import attach_world
 
 
 class Faulty:
     """The simulated vehicle, with the state changed by ``change(state)`` from ``start_s`` to ``end_s``."""
 
     def __init__(self, mission, start_s: float, end_s: float, change) -> None:
-        self.sim = make_sim_vehicle(mission, mission.plume())
+        self.sim = make_sim_vehicle(mission, attach_world(mission))
         self.start_s, self.end_s, self.change = start_s, end_s, change
         self.courses: list[tuple[float, DesiredCourse]] = []
         self.t = 0.0
