@@ -112,7 +112,8 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
                              label="operating region"))
     # bins, coarse to fine, coloured by mean
     if run is not None:
-        bins = run.planner.bins
+        search = run.search  # the search state: bins, plans, detections
+        bins = search.bins
         by_level: dict[int, list] = {}
         for key, st in bins.stats.items():
             if st.count and bins.exists(key):
@@ -127,7 +128,7 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
         if by_level:
             sides = ", ".join(f"{bins.spacing(lv):.3g}" for lv in sorted(by_level))
             extra.append(Patch(fc=cmap(0.6), ec="0.5", alpha=0.5, label=f"survey bins ({sides} m; colour = mean)"))
-        nested = [p for p in run.planner.completed + run.planner.stack if p.kind == "nested_lawnmower"]
+        nested = [p for p in search.completed + search.stack if p.kind == "nested_lawnmower"]
         for plan in nested:
             x0, y0 = plan.block_sw
             ax.add_patch(Rectangle((x0, y0), plan.block_side, plan.block_side, fill=False, ec="darkred",
@@ -144,7 +145,7 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
         if nested:
             extra.append(Patch(fill=False, ec="darkred", lw=1.3, label="nested survey: block of 9 x 9 bins"))
             extra.append(Patch(fill=False, ec="limegreen", lw=1.6, label="maximum refined (its bin)"))
-        for d in run.planner.detections:
+        for d in search.detections:
             ax.plot(d["x"], d["y"], marker="^", ms=10, mfc="yellow", mec="k", zorder=9, ls="none",
                     label="plume detected")
     # path coloured by plume strength

@@ -419,11 +419,11 @@ class RerunRecorder:
 
     @staticmethod
     def _search(run: Any) -> Any:
-        """The search state the recorder reads (``run.search``, else the older ``run.planner``).
+        """The search state the recorder reads (``run.search``).
         Everything it reads of it: ``decisions``, ``stack``, ``completed``, ``outcome``, ``bins``,
         ``samples_binned``, ``detections``, ``candidates(n)`` and, where it exists,
         ``last_flown``; see docs/recording.md for the plan attributes."""
-        return getattr(run, "search", None) or run.planner
+        return run.search
 
     # -- Recorder protocol ----------------------------------------------------------------------
     def on_start(self, run: Any) -> None:

@@ -105,7 +105,7 @@ def test_entity_paths_a_mission_must_produce(flight):
     assert any("DL_" in e and e.endswith("/boundary") for e in plans)
     # named by the bin each nested survey refines (bin_slug), not numbered in push order
     blocks = sorted(e for e in plans if "nested" in e and e.endswith("/block"))
-    keys = [tuple(d.data["key"]) for d in flight["run"].planner.decisions if d.kind == "refine"]
+    keys = [tuple(d.data["key"]) for d in flight["run"].search.decisions if d.kind == "refine"]
     assert blocks == sorted(f"/world/plans/nested_L{k[0]}_{k[1]}_{k[2]}/block" for k in keys)
     assert not any(re.search(r"/plans/\d\d_", e) for e in plans)
 
@@ -130,7 +130,7 @@ def test_decision_log_has_every_decision_and_safety_event(flight):
     r, run = flight["read"], flight["run"]
     n_search = r.rows["/decisions/search"]
     n_events = sum(r.rows[f"/decisions/{k}"] for k in ("safety", "link", "gps"))
-    assert n_search == len(run.planner.decisions)
+    assert n_search == len(run.search.decisions)
     assert n_events == len(run.status.events)
     # GPS surfacings have their own entity and level, so the log view can leave them out
     gps = [e for e in run.status.events if e.kind in ("gps_surfacing", "gps_fix")]
@@ -138,7 +138,7 @@ def test_decision_log_has_every_decision_and_safety_event(flight):
     assert set(flat(r.values[("/decisions/gps", "TextLog:level")])) == {"DEBUG"}
     assert set(flat(r.values[("/decisions/search", "TextLog:level")])) <= {"INFO", "WARN"}
     texts = [t[0] if isinstance(t, list) else t for t in r.values[("/decisions/search", "TextLog:text")]]
-    for d in run.planner.decisions:
+    for d in run.search.decisions:
         assert any(d.text in t for t in texts), d.text
     assert any("[refine]" in t and "refining maximum" in t for t in texts)
     assert any("[line_end]" in t and "track" in t for t in texts)
@@ -149,7 +149,7 @@ def test_decision_log_has_every_decision_and_safety_event(flight):
     assert len(outcome) == 1 and flight["summary"]["outcome"] in outcome[0][0]
     last_story = max(r.at[("/story", "TextDocument:text")], key=lambda p: p[0])[1][0]
     assert last_story.startswith(f"**Outcome: {flight['summary']['outcome']}")
-    assert all(d.text in last_story for d in run.planner.decisions)
+    assert all(d.text in last_story for d in run.search.decisions)
 
 
 def test_tree_nodes_and_statuses(flight):
@@ -187,11 +187,11 @@ def test_tree_nodes_and_statuses(flight):
 
 def test_bins_of_every_level_flown(flight):
     r, run = flight["read"], flight["run"]
-    levels = {k[0] for k, st in run.planner.bins.stats.items() if st.count}
+    levels = {k[0] for k, st in run.search.bins.stats.items() if st.count}
     assert levels == {0, 1, 2}
     for lvl in levels:
         assert r.rows[f"/world/bins/level{lvl}"] >= 1, lvl
-    assert r.rows["/world/bins/chosen"] == sum(1 for d in run.planner.decisions if d.kind == "refine")
+    assert r.rows["/world/bins/chosen"] == sum(1 for d in run.search.decisions if d.kind == "refine")
 
 
 def test_size_and_blueprint(flight):
@@ -251,7 +251,7 @@ def test_without_flags_nothing_is_recorded(tmp_path):
 
 def test_every_section_mean_is_logged_when_its_section_ends(flight):
     r, run = flight["read"], flight["run"]
-    dls = [p for p in run.planner.completed + run.planner.stack if p.kind == "dynamic_lawnmower"]
+    dls = [p for p in run.search.completed + run.search.stack if p.kind == "dynamic_lawnmower"]
     means = [m for p in dls for line in p.section_means_history for m in line if not math.isnan(m)]
     assert len(means) > len(dls)  # more than one section per line somewhere
     logged = r.at[("/timeseries/plume/section_mean", "Scalars:scalars")]
@@ -280,8 +280,8 @@ def test_one_value_for_the_best_candidate_and_one_bin_notation(flight):
     assert any(lab == f"best: value {value}" for lab in callouts), callouts
     assert value in flat(r.values[("/decisions/mission", "TextLog:text")])[0]
     from autonomy.search.bins import bin_label
-    bins = flight["run"].planner.bins
-    chosen = [tuple(d.data["key"]) for d in flight["run"].planner.decisions if d.kind == "refine"]
+    bins = flight["run"].search.bins
+    chosen = [tuple(d.data["key"]) for d in flight["run"].search.decisions if d.kind == "refine"]
     plans = flat(r.values[("/search/active_plan", "StateChange:state")])
     for k in chosen:
         assert any(bin_label(k, bins.spacing(k[0])) in p for p in plans), (k, plans)
@@ -297,7 +297,7 @@ def test_plans_never_flown_are_cleared_and_flown_ones_stay(flight):
     assert len(quadrants) == 4 and len(flown) == 1
     assert cleared == quadrants - flown  # the three quadrants the search never flew
     # the spiral, flown for seconds before the plume was found, is redrawn as flown: far shorter
-    spiral = next(p for p in run.planner.completed + run.planner.stack if p.kind == "spiral")
+    spiral = next(p for p in run.search.completed + run.search.stack if p.kind == "spiral")
     planned = np.asarray(spiral.planned_path(), float)
     planned_m = float(np.hypot(*np.diff(planned, axis=0).T).sum())
     last = max(r.at[("/world/plans/spiral/path", "LineStrips3D:strips")], key=lambda p: p[0])[1]
