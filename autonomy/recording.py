@@ -29,7 +29,7 @@ What is where (entity paths; docs/recording.md explains how to read them)::
     tree/graph         the behaviour tree: nodes coloured by status, each with its feedback message
     tree/status/NN_... one StateChange lane per tree node, NN in tree order
     tree/active_branch the branch of the tree that ran (StateChange);  search/active_plan likewise
-    decisions/search   every planner decision with its reason (TextLog, INFO; WARN when nothing found)
+    decisions/search   every search decision with its reason (TextLog, INFO; WARN when nothing found)
     decisions/safety   every guard event (WARN; ERROR for an abort)
     decisions/link     link lost / restored (ERROR / INFO);  decisions/gps: GPS surfacings (DEBUG)
     decisions/mission  the outcome
@@ -39,8 +39,8 @@ What is where (entity paths; docs/recording.md explains how to read them)::
 Per-tick cost is kept low: tick data go to Python lists and leave in columns (``send_columns``)
 every ``flush_every`` ticks; everything else is logged only when it changes.
 
-The planner is read through :meth:`RerunRecorder._search` and a few plan attributes (listed in
-docs/recording.md), so a different planner needs changes in one place.
+The search state is read through :meth:`RerunRecorder._search` and a few plan attributes (listed in
+docs/recording.md), so a different search state needs changes in one place.
 """
 
 from __future__ import annotations
