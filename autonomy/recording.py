@@ -31,7 +31,7 @@ What is where (entity paths; docs/recording.md explains how to read them)::
     tree/active_branch the branch of the tree that ran (StateChange);  search/active_plan likewise
     decisions/search   every search decision with its reason (TextLog, INFO; WARN when nothing found)
     decisions/safety   every guard event (WARN; ERROR for an abort)
-    decisions/link     link lost / restored (ERROR / INFO);  decisions/gps: GPS surfacings (DEBUG)
+    decisions/link     link lost / restored (ERROR / WARN);  decisions/gps: GPS surfacings (DEBUG)
     decisions/mission  the outcome
     story              the decisions so far as wrapped markdown (TextDocument)
     guide              a short markdown "how to read this"
