@@ -406,10 +406,10 @@ def _run_mission(args: argparse.Namespace) -> int:
 
 def _tree(args: argparse.Namespace) -> int:
     """``nestsearch tree show|check|nodes``."""
+    import xml.etree.ElementTree as ET
+
     from autonomy.config import DEFAULT_TREE
     from autonomy.tree import describe_nodes, groot_model, lint_tree, load_tree, render, show_tree
-
-    import xml.etree.ElementTree as ET
 
     if args.tree_command == "show":
         if args.at is None:

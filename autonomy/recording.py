@@ -1023,7 +1023,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         if search.outcome and not self._abandoned:
             self._abandoned = True
             self._time(t, tick)
-            for pid, (base, plan) in self._plans.items():
+            for pid, (base, _plan) in self._plans.items():
                 if pid not in self._was_top:  # pushed, never flown: leave no trace of it
                     self._log(base, rr.Clear(recursive=True))
 

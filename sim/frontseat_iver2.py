@@ -36,8 +36,8 @@ from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import nmea, units
 from autonomy.vehicles.base import DesiredCourse
-from sim.plume import PlumeField
 from sim.emulator import TimeWarpedEmulator
+from sim.plume import PlumeField
 from sim.vehicle import SimVehicle
 
 #: the emulator's clock starts at the paper's second deployment day, 2019-06-05 14:00 UTC

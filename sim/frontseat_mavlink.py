@@ -49,9 +49,9 @@ from autonomy.geo import LocalFrame
 from autonomy.vehicles import units
 from autonomy.vehicles.base import DesiredCourse
 from autonomy.vehicles.mavlink import MODE_ALT_HOLD, MODE_GUIDED, MODE_MANUAL, MODE_SURFACE, quaternion_yaw
+from sim.emulator import TimeWarpedEmulator
 from sim.frontseat_iver2 import add_common_arguments, load_plume, run_until_interrupted
 from sim.plume import PlumeField
-from sim.emulator import TimeWarpedEmulator
 from sim.vehicle import SimVehicle
 
 ARDUSUB_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE",

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from autonomy.vehicles.base import DesiredCourse, VehicleState
-from sim.iver2 import Iver2Body, Iver2Params, step_body
 from sim.faults import FaultSchedule
+from sim.iver2 import Iver2Body, Iver2Params, step_body
 from sim.plume import PlumeField
 
 

@@ -1,8 +1,6 @@
 """The Monte Carlo benchmark and its baseline strategies."""
 
-import dataclasses
 import json
-import math
 
 import pytest
 

@@ -7,10 +7,10 @@ from conftest import ROOT, analytic_mission
 
 from autonomy.config import load_mission
 from autonomy.mission import run_mission
+from autonomy.search import steps
 from autonomy.search.bins import SurveyBins
 from autonomy.search.geometry import Region
 from autonomy.search.params import SearchParams
-from autonomy.search import steps
 from autonomy.search.plans import NESTED_LAWNMOWER, Observation
 from autonomy.search.state import SearchState
 

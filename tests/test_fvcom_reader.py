@@ -13,7 +13,7 @@ import pymap3d
 import pytest
 
 from autonomy.errors import UserError
-from sim.fvcom import Placement, open_fvcom_plume, read_fvcom
+from sim.fvcom import open_fvcom_plume, read_fvcom
 
 ROOT = Path(__file__).resolve().parent.parent
 SFBOFS = ROOT.parent / "shared" / "data" / "fvcom" / "sfbofs_subset.nc"
@@ -371,7 +371,6 @@ def test_sfbofs_centroid_mean_and_mid_time(sfbofs):
 def test_the_fvcom_reader_carries_the_models_depth_mean_current():
     """Currents from the file reach the vehicle (and the moth baseline): ua/va on elements."""
     from autonomy.config import load_mission
-
     from sim.worlds import attach_world
 
     m = load_mission(Path(__file__).resolve().parent.parent / "trees" / "chesapeake_2019.toml")
@@ -385,7 +384,6 @@ def test_the_fvcom_reader_carries_the_models_depth_mean_current():
 
 def test_the_full_scale_axial_mission_is_sized_for_its_world():
     from autonomy.config import load_mission
-
     from sim.worlds import attach_world
 
     m = load_mission(Path(__file__).resolve().parent.parent / "trees" / "axial_full_scale.toml")

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import nmea, units
-from autonomy.vehicles.base import DesiredCourse, VehicleInterface
+from autonomy.vehicles.base import DesiredCourse
 from autonomy.vehicles.clock import VehicleClock
 from autonomy.vehicles.iver2 import Iver2Vehicle, TcpByteLink
 from autonomy.vehicles.links import ModelSensor, open_vehicle

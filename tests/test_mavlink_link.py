@@ -103,7 +103,7 @@ def test_the_emulator_is_ardusub_do_change_speed_gives_no_thrust_and_no_failsafe
 def test_pilot_input_times_out_after_3_s_in_alt_hold(link):
     em, drv = link
     drv.wait_for_tick(1.0)
-    moving = tick_until(drv, lambda s: s.speed > 1.0, course=DesiredCourse(math.radians(90.0), 0.0, 1.5))
+    tick_until(drv, lambda s: s.speed > 1.0, course=DesiredCourse(math.radians(90.0), 0.0, 1.5))
     drv.close()  # the backseat dies: no safe stop, nothing more sent
     last_input, speed_then = em._pilot_t, em.vehicle.body.speed
     wait_wall(lambda: em.time_s > last_input + 2.0, 3.0)

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from autonomy.config import load_mission
-from autonomy.missionlog import MissionLog, read_log
 from autonomy.mission import Recorders, prepare, resume, run_mission
+from autonomy.missionlog import MissionLog, read_log
 from autonomy.safety import GpsSurfacing, RegionMonitor, SafetyEvent
 from autonomy.search.geometry import Region
 from autonomy.vehicles.base import VehicleState

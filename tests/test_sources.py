@@ -7,14 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from sim.worlds import attach_world, detectable_world_sources
-
 from autonomy.config import load_mission
 from autonomy.errors import UserError
 from autonomy.mission import run_mission
 from sim.plume_model import load_world
 from sim.synth import synthetic_plume, world_sources_local
-from sim.worlds import load_plume
+from sim.worlds import attach_world, detectable_world_sources, load_plume
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -55,7 +55,7 @@ class DesiredCourse:
     speed: float
 
     @staticmethod
-    def stop(depth: float = 0.0) -> "DesiredCourse":
+    def stop(depth: float = 0.0) -> DesiredCourse:
         """All-stop at a depth (0 = surface)."""
         return DesiredCourse(heading=0.0, depth=depth, speed=0.0)
 

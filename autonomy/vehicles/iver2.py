@@ -73,7 +73,7 @@ class TcpByteLink:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
 
     @classmethod
-    def connect(cls, url: str, host: str, port: int, timeout_s: float = 3.0) -> "TcpByteLink":
+    def connect(cls, url: str, host: str, port: int, timeout_s: float = 3.0) -> TcpByteLink:
         """Connect or raise UserError naming ``url``."""
         try:
             sock = socket.create_connection((host, port), timeout=timeout_s)
@@ -139,7 +139,7 @@ class SerialByteLink:
         self.device, self.baud = device, baud
 
     @classmethod
-    def open(cls, url: str, device: str, baud: int) -> "SerialByteLink":
+    def open(cls, url: str, device: str, baud: int) -> SerialByteLink:
         """Open ``device`` at ``baud`` or raise UserError naming ``url``."""
         import serial
 

@@ -60,7 +60,7 @@ class ModelSensor:
     Other attributes (``link_status``, ...) pass through to the wrapped link.
     """
 
-    def __init__(self, link: VehicleInterface, plume: "PlumeField", fresh_s: float = 2.0) -> None:
+    def __init__(self, link: VehicleInterface, plume: PlumeField, fresh_s: float = 2.0) -> None:
         self.link = link
         self.plume = plume
         self.fresh_s = fresh_s
@@ -141,7 +141,7 @@ def read_signing_key(path: Path) -> bytes:
     return hashlib.sha256(text.encode("utf-8")).digest()
 
 
-def open_vehicle(url: str, *, frame: LocalFrame, plume: "PlumeField | None", sensor: str = "model",
+def open_vehicle(url: str, *, frame: LocalFrame, plume: PlumeField | None, sensor: str = "model",
                  stale_after_s: float = 10.0, signing_key: Path | None = None, system_id: int = 1,
                  component_id: int = 1, say: Callable[[str], None] | None = None) -> VehicleInterface:
     """Open the vehicle link ``url`` (see the module docstring for schemes and options).

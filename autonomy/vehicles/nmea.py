@@ -18,7 +18,6 @@ import math
 import re
 import time
 from dataclasses import dataclass
-from typing import Union
 
 MAX_LINE_BYTES = 256
 
@@ -306,7 +305,7 @@ class Unknown:
     fields: tuple[str, ...]
 
 
-Sentence = Union[Osi, Compass, Opi, Gprmc, Ack, Dvl, SensorValue, Osd, Oms, Omstop, Omstart, Unknown]
+Sentence = Osi | Compass | Opi | Gprmc | Ack | Dvl | SensorValue | Osd | Oms | Omstop | Omstart | Unknown
 
 
 # -- parsing ------------------------------------------------------------------------------------------
