@@ -94,10 +94,10 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
     path = Path(path)
     run = track.run if track is not None else None
     fig = plt.figure(figsize=(9.0, 12.0), dpi=110)
-    ax = fig.add_axes([0.09, 0.36, 0.78, 0.57])
-    cax = fig.add_axes([0.89, 0.36, 0.025, 0.57])
-    ts = fig.add_axes([0.09, 0.18, 0.78, 0.10])
-    ps = fig.add_axes([0.09, 0.05, 0.78, 0.11], sharex=ts)
+    ax = fig.add_axes((0.09, 0.36, 0.78, 0.57))
+    cax = fig.add_axes((0.89, 0.36, 0.025, 0.57))
+    ts = fig.add_axes((0.09, 0.18, 0.78, 0.10))
+    ps = fig.add_axes((0.09, 0.05, 0.78, 0.11), sharex=ts)
     cmap = plt.get_cmap("viridis")
 
     readings = np.asarray(track.reading if track else [], float)

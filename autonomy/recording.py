@@ -58,9 +58,10 @@ import time
 import urllib.parse
 import zlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+import numpy.typing as npt
 import py_trees
 import rerun as rr
 import rerun.blueprint as rrb
@@ -69,7 +70,17 @@ from autonomy.errors import UserError
 from autonomy.search.bins import bin_label, bin_slug
 from autonomy.tree import short_name
 
+if TYPE_CHECKING:
+    from rerun.blueprint.api import VisualizerLike
+    from rerun.encodings import EntityPathLike
+
 S = py_trees.common.Status
+
+
+def _ui_points(radius: float) -> npt.NDArray[np.float32]:
+    """``rr.Radius.ui_points``, typed as what it returns (a float32 array): its stub says ``ArrayLike``,
+    which the archetypes' ``radii=`` do not accept as a list item."""
+    return cast("npt.NDArray[np.float32]", rr.Radius.ui_points(radius))
 
 TIMELINE = "sim_time"
 TICK = "tick"
@@ -208,7 +219,7 @@ def blueprint(vex: float = 1.0, eye: Eye | None = None, top: Eye | None = None,
         TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative())])
     accumulate = ["world/trail", "world/true_trail", "world/samples", "world/gps/fixes", "world/gps/jumps",
                   "world/detections"]
-    overrides: dict[str, Any] = {p: history for p in accumulate}
+    overrides: dict[EntityPathLike, VisualizerLike] = {p: history for p in accumulate}
     overrides.update({p: rrb.EntityBehavior(visible=False) for p in HIDDEN_BY_DEFAULT})
 
     def camera(e: Eye | None, up: tuple[float, float, float]) -> rrb.EyeControls3D | None:
@@ -556,43 +567,43 @@ class RerunRecorder:
         self._log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         ring = np.vstack([verts, verts[:1]])
         self._log("world/region", rr.LineStrips3D([np.column_stack([ring, np.zeros(len(ring))])],
-                                                  colors=[(200, 200, 200, 255)], radii=[rr.Radius.ui_points(1.0)]),
+                                                  colors=[(200, 200, 200, 255)], radii=[_ui_points(1.0)]),
                   static=True)
         self._log("map/region", rr.GeoLineStrings(lat_lon=[self._geo(ring)], colors=[MAP_COLOURS["region"]],
-                                                  radii=[rr.Radius.ui_points(2.0)]), static=True)
+                                                  radii=[_ui_points(2.0)]), static=True)
         same = math.hypot(m.start[0] - m.recovery[0], m.start[1] - m.recovery[1]) < 0.04 * self.extent
         pts = [(m.start, "start/recovery" if same else "start", (255, 255, 255, 255))]
         if not same:
             pts.append((m.recovery, "recovery", (180, 180, 255, 255)))
         for xy, name, col in pts:
             ent = name.split("/")[0]
-            self._log(f"world/{ent}", rr.Points3D([[xy[0], xy[1], 0.0]], colors=[col], radii=[rr.Radius.ui_points(5.0)]),
+            self._log(f"world/{ent}", rr.Points3D([[xy[0], xy[1], 0.0]], colors=[col], radii=[_ui_points(5.0)]),
                       static=True)
             self._callout(ent, xy, name, col)
             self._log(f"map/{ent}", rr.GeoPoints(lat_lon=self._geo([xy]), colors=[MAP_COLOURS[ent]],
-                                                radii=[rr.Radius.ui_points(6.0)]), static=True)
+                                                radii=[_ui_points(6.0)]), static=True)
         if self.source is not None:
             sx, sy = self.source
             self._log("world/source", rr.Points3D([[sx, sy, self.z_map + 0.3 * self.vex]], colors=[(255, 0, 200, 255)],
-                                                  radii=[rr.Radius.ui_points(7.0)]), static=True)
+                                                  radii=[_ui_points(7.0)]), static=True)
             self._log("world/source/column", rr.LineStrips3D([[[sx, sy, 0.0], [sx, sy, self.z_map]]],
-                                                             colors=[(255, 0, 200, 255)], radii=[rr.Radius.ui_points(1.0)]),
+                                                             colors=[(255, 0, 200, 255)], radii=[_ui_points(1.0)]),
                       static=True)
             self._callout("source", (sx, sy), "true source (sim)", (255, 0, 200, 255))
             self._log("map/source", rr.GeoPoints(lat_lon=self._geo([self.source]), colors=[MAP_COLOURS["source"]],
-                                                 radii=[rr.Radius.ui_points(8.0)]), static=True)
+                                                 radii=[_ui_points(8.0)]), static=True)
         self._log_legend()
         # vehicle styling (positions arrive in columns)
-        self._log("world/vehicle", rr.Points3D.from_fields(radii=[rr.Radius.ui_points(7.0)], colors=[(255, 255, 255, 255)],
+        self._log("world/vehicle", rr.Points3D.from_fields(radii=[_ui_points(7.0)], colors=[(255, 255, 255, 255)],
                                                            labels=["AUV"]), static=True)
         self._log("world/vehicle/heading", rr.Arrows3D.from_fields(colors=[(255, 255, 255, 255)],
-                                                                   radii=[rr.Radius.ui_points(2.0)]), static=True)
-        self._log("world/trail", rr.LineStrips3D.from_fields(colors=[(235, 235, 235, 200)], radii=[rr.Radius.ui_points(1.5)]), static=True)
-        self._log("world/true_trail", rr.LineStrips3D.from_fields(colors=[(120, 120, 120, 160)], radii=[rr.Radius.ui_points(0.8)]),
+                                                                   radii=[_ui_points(2.0)]), static=True)
+        self._log("world/trail", rr.LineStrips3D.from_fields(colors=[(235, 235, 235, 200)], radii=[_ui_points(1.5)]), static=True)
+        self._log("world/true_trail", rr.LineStrips3D.from_fields(colors=[(120, 120, 120, 160)], radii=[_ui_points(0.8)]),
                   static=True)
-        self._log("world/samples", rr.Points3D.from_fields(radii=[rr.Radius.ui_points(2.5)]), static=True)
+        self._log("world/samples", rr.Points3D.from_fields(radii=[_ui_points(2.5)]), static=True)
         self._log("map/vehicle", rr.GeoPoints.from_fields(colors=[MAP_COLOURS["vehicle"]],
-                                                          radii=[rr.Radius.ui_points(7.0)]), static=True)
+                                                          radii=[_ui_points(7.0)]), static=True)
         minmax = rr.components.AggregationPolicy.MinMax
         styles = {
             "timeseries/depth/measured": ("depth (m, negative down)", (80, 170, 255), minmax),
@@ -604,8 +615,8 @@ class RerunRecorder:
             "timeseries/distance/to_source_m": ("true distance to source (m)", (255, 0, 200), minmax),
             "timeseries/nav/error_m": ("navigation error (m)", (170, 170, 170), minmax),
         }
-        for path, (name, col, agg) in styles.items():
-            self._log(path, rr.SeriesLines(names=[name], colors=[col], widths=[1.5], aggregation_policy=agg),
+        for path, (name, rgb, agg) in styles.items():
+            self._log(path, rr.SeriesLines(names=[name], colors=[rgb], widths=[1.5], aggregation_policy=agg),
                       static=True)
         self._log("timeseries/plume/section_mean", rr.SeriesPoints(names=["section average (dynamic lawnmower)"],
                                                                    colors=[(255, 150, 50)], marker_sizes=[3.0]),
@@ -625,7 +636,7 @@ class RerunRecorder:
         if seen is not None and math.isfinite(seen):
             labels[-1] += f" (max read {seen:.0f})"
         self._log("world/legend", rr.Points3D(np.column_stack([np.full(6, x0), ys, np.full(6, self.z_map)]),
-                                              colors=plume_colours(vals, self.vmax), radii=[rr.Radius.ui_points(6.0)],
+                                              colors=plume_colours(vals, self.vmax), radii=[_ui_points(6.0)],
                                               labels=labels))
 
     def _callout(self, key: str, xy: tuple[float, float], text: str, colour: tuple[int, int, int, int]) -> None:
@@ -647,11 +658,11 @@ class RerunRecorder:
         anchors = [(xl + 0.0093 * self.extent * len(t), y) for (_, y), (_, t, _) in zip(ys, items)]
         z = self.z_map + 0.5 * self.vex
         self._log("world/callouts", rr.Points3D([[a[0], a[1], z] for a in anchors],
-                                                colors=[c for _, _, c in items], radii=[rr.Radius.ui_points(2.0)],
+                                                colors=[c for _, _, c in items], radii=[_ui_points(2.0)],
                                                 labels=[t for _, t, _ in items], show_labels=True))
         self._log("world/callouts/leaders", rr.LineStrips3D(
             [[[xy[0], xy[1], z], [a[0], a[1], z]] for (xy, _, _), a in zip(items, anchors)],
-            colors=[c[:3] + (110,) for _, _, c in items], radii=[rr.Radius.ui_points(0.7)]))
+            colors=[c[:3] + (110,) for _, _, c in items], radii=[_ui_points(0.7)]))
 
     def _guide(self, run: Any) -> str:
         p = self.params
@@ -779,13 +790,13 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         self._time(t, tick)
         jump = math.hypot(after[0] - before[0], after[1] - before[1])
         self._log("world/gps/fixes", rr.Points3D([[after[0], after[1], 0.0]], colors=[(255, 80, 255, 255)],
-                                                 radii=[rr.Radius.ui_points(4.0)]))
+                                                 radii=[_ui_points(4.0)]))
         self._log("world/gps/jumps", rr.LineStrips3D([[[before[0], before[1], 0.0], [after[0], after[1], 0.0]]],
-                                                     colors=[(255, 80, 255, 255)], radii=[rr.Radius.ui_points(1.5)]))
+                                                     colors=[(255, 80, 255, 255)], radii=[_ui_points(1.5)]))
         self._log("timeseries/nav/gps_jump_m", rr.Scalars(jump))
         self._gps_fixes.append(after)
         self._log("map/gps_fixes", rr.GeoPoints(lat_lon=self._geo(self._gps_fixes), colors=[MAP_COLOURS["gps"]],
-                                                radii=[rr.Radius.ui_points(4.0)]))
+                                                radii=[_ui_points(4.0)]))
 
     # decisions ------------------------------------------------------------------------------
     def _new_decisions(self, run: Any, tick: int) -> None:
@@ -834,7 +845,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         if det is None:
             return
         self._log("world/detections", rr.Points3D(
-            [[det["x"], det["y"], self.z(det["depth"])]], colors=[(255, 255, 0, 255)], radii=[rr.Radius.ui_points(6.0)]))
+            [[det["x"], det["y"], self.z(det["depth"])]], colors=[(255, 255, 0, 255)], radii=[_ui_points(6.0)]))
         self._callout("detection", (det["x"], det["y"]), f"detected {dec.t:.0f} s", (255, 255, 0, 255))
         self._truth_depth = float(det.get("survey_depth", det["depth"]))
         if self.plume is not None:
@@ -843,6 +854,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
     def _plume_truth(self, t: float, tick: int | None) -> None:
         """The true field at survey depth (or mid-column before it is fixed) at time ``t``, on the
         map plane: truth at the cursor's time, to within ``truth_every_s``."""
+        assert self.plume is not None  # both callers check
         self._truth_t = t
         depth = self._truth_depth if self._truth_depth is not None else \
             0.5 * (self.params.profile_min_depth + self.params.profile_max_depth)
@@ -871,7 +883,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         if found:
             cen = np.array([bins.centre(k) for k in found])
             self._log("world/bins/maxima", rr.Points3D(
-                np.column_stack([cen, np.full(len(found), z)]), colors=[(255, 230, 0, 255)], radii=[rr.Radius.ui_points(5.0)],
+                np.column_stack([cen, np.full(len(found), z)]), colors=[(255, 230, 0, 255)], radii=[_ui_points(5.0)],
                 # the three strongest labelled (a crowd of labels would hide the bins)
                 labels=[f"max {bins.stats[k].max:.1f}" if i < 3 else "" for i, k in enumerate(found)],
                 show_labels=True))
@@ -882,7 +894,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             short = f"chosen {bin_label(key, s)}, max {bins.stats[key].max:.1f}"
             self._log("world/bins/chosen", rr.Boxes3D(
                 centers=[[cx, cy, z]], half_sizes=[[s / 2, s / 2, 0.1 * self.vex]], colors=[(0, 255, 90, 255)],
-                radii=[rr.Radius.ui_points(2.5)], fill_mode=rr.components.FillMode.MajorWireframe,
+                radii=[_ui_points(2.5)], fill_mode=rr.components.FillMode.MajorWireframe,
                 labels=[text], show_labels=False))
             self._callout("chosen", (cx, cy), short, (0, 255, 90, 255))
 
@@ -895,13 +907,13 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         labels = [f"#{i + 1}: value {c['value']:.2f}" for i, c in enumerate(cands)]
         self._log("world/candidates", rr.Points3D(np.column_stack([xy, np.full(len(xy), z)]),
                                                   colors=[(255, 255, 255, 255)] + [(200, 200, 200, 255)] * (len(xy) - 1),
-                                                  radii=[rr.Radius.ui_points(7.0)] + [rr.Radius.ui_points(4.0)] * (len(xy) - 1),
+                                                  radii=[_ui_points(7.0)] + [_ui_points(4.0)] * (len(xy) - 1),
                                                   labels=labels, show_labels=False))
         best = cands[0]
         self._callout("candidate", (best["x"], best["y"]), f"best: value {best['value']:.2f}",
                       (255, 255, 255, 255))
         self._log("map/candidates", rr.GeoPoints(lat_lon=self._geo(xy), colors=[MAP_COLOURS["candidates"]],
-                                                 radii=[rr.Radius.ui_points(6.0)] + [rr.Radius.ui_points(4.0)] * (len(xy) - 1)))
+                                                 radii=[_ui_points(6.0)] + [_ui_points(4.0)] * (len(xy) - 1)))
 
     # tree -----------------------------------------------------------------------------------
     def _tree(self, run: Any, t: float, tick: int, force: bool = False) -> None:
@@ -945,7 +957,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         """The leaf that ran, short enough for a lane: ``GpsFix: SurfaceForFix`` under a guard
         (a Sequence), just ``FlyNestedLawnmower`` under a choice (a Selector)."""
         path: list[py_trees.behaviour.Behaviour] = []
-        n = root
+        n: py_trees.behaviour.Behaviour | None = root
         while n is not None:
             path.append(n)
             if not n.children:
@@ -989,6 +1001,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             name = "search finished" if search.outcome else (
                 self.plan_title(top, search.bins) if top is not None else "none")
         else:
+            assert self._plan_name is not None  # set on the first call, when the key first changed
             name = self._plan_name
         if name != self._plan_name:
             self._plan_name = name
@@ -1043,13 +1056,13 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             if strips:
                 self._log(f"{base}/boundary", rr.LineStrips3D(
                     strips, colors=[(255, 255, 255, 230) if active else (255, 255, 255, 50)],
-                    radii=[rr.Radius.ui_points(1.5 if active else 0.6)]))
+                    radii=[_ui_points(1.5 if active else 0.6)]))
         elif plan.kind == "nested_lawnmower":
             x0, y0 = plan.block_sw
             s = plan.block_side
             sq = [[x0, y0, z], [x0 + s, y0, z], [x0 + s, y0 + s, z], [x0, y0 + s, z], [x0, y0, z]]
             self._log(f"{base}/block", rr.LineStrips3D([sq], colors=[col if active else faint],
-                                                       radii=[rr.Radius.ui_points(1.5 if active else 0.6)]))
+                                                       radii=[_ui_points(1.5 if active else 0.6)]))
 
     def _clip(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[tuple[float, float], tuple[float, float]] | None:
         """The part of segment a-b inside the region's bounding box (Liang-Barsky), or None."""
@@ -1099,10 +1112,10 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         strips = self._strips(plan.planned_path() if pts is None else pts, z)
         if not strips:
             return
-        self._log(f"{base}/path", rr.LineStrips3D(strips, colors=[col], radii=[rr.Radius.ui_points(width)]))
+        self._log(f"{base}/path", rr.LineStrips3D(strips, colors=[col], radii=[_ui_points(width)]))
         if col[3] == 255 and pts is None:
             self._log("map/planned", rr.GeoLineStrings(lat_lon=[self._geo(s[:, :2]) for s in strips],
-                                                       colors=[MAP_COLOURS["planned"]], radii=[rr.Radius.ui_points(2.0)]))
+                                                       colors=[MAP_COLOURS["planned"]], radii=[_ui_points(2.0)]))
 
     def _plan_done(self, plan: Any) -> None:
         """A plan left the stack: draw what was flown of it, muted, and mute its boundary/block."""
@@ -1119,9 +1132,9 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             self._plan_path(plan, muted, 0.8)
         if plan.kind == "dynamic_lawnmower":
             self._log(f"{base}/boundary", rr.LineStrips3D.from_fields(colors=[(255, 255, 255, 60)],
-                                                                      radii=[rr.Radius.ui_points(0.6)]))
+                                                                      radii=[_ui_points(0.6)]))
         elif plan.kind == "nested_lawnmower":
-            self._log(f"{base}/block", rr.LineStrips3D.from_fields(colors=[muted], radii=[rr.Radius.ui_points(1.0)]))
+            self._log(f"{base}/block", rr.LineStrips3D.from_fields(colors=[muted], radii=[_ui_points(1.0)]))
 
     def _plan_progress(self, plan: Any, t: float, tick: int, force: bool = False) -> None:
         if plan.kind != "dynamic_lawnmower":
@@ -1156,7 +1169,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
         if centres:
             self._log(f"{base}/sections", rr.Boxes3D(
                 centers=centres, half_sizes=[[sp / 2 * 0.97, sp / 2 * 0.97, 0.2]] * len(centres), colors=colours,
-                labels=labels, radii=[rr.Radius.ui_points(1.0)], fill_mode=rr.components.FillMode.MajorWireframe))
+                labels=labels, radii=[_ui_points(1.0)], fill_mode=rr.components.FillMode.MajorWireframe))
 
     def _section_means(self, plan: Any, t: float) -> None:
         """Every section average on the plume chart, at the time the section ended."""
@@ -1206,7 +1219,7 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             cen = np.array([(*bins.centre(k), self.z_map + k[0] * 0.02 * self.vex + 0.05 * self.vex) for k in keys])
             hs = np.array([[bins.spacing(k[0]) / 2 * 0.94] * 2 + [0.01 * self.vex] for k in keys])
             self._log("world/bins/surveyed", rr.Boxes3D(centers=cen, half_sizes=hs, colors=[(255, 255, 255, 90)],
-                                                        radii=[rr.Radius.ui_points(0.5)], fill_mode=rr.components.FillMode.MajorWireframe))
+                                                        radii=[_ui_points(0.5)], fill_mode=rr.components.FillMode.MajorWireframe))
 
     # columns --------------------------------------------------------------------------------
     def _flush(self) -> None:
@@ -1270,9 +1283,9 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
                 self._time(t[i], int(tick[i]))
                 self._log("map/trail", rr.GeoLineStrings(lat_lon=[self._geo(self._map_trail)],
                                                          colors=[MAP_COLOURS["trail"]],
-                                                         radii=[rr.Radius.ui_points(2.0)]))
-        for v in c.values():
-            v.clear()
+                                                         radii=[_ui_points(2.0)]))
+        for vals in c.values():
+            vals.clear()
 
     def _send(self, path: str, idx: list, columns: Any) -> None:
         self.rec.send_columns(path, indexes=idx, columns=columns)
