@@ -35,7 +35,7 @@ class SamplesWriter:
             raise UserError(f"{self.path}: cannot create the folder for the samples file: {e.strerror}") from None
         self.every_s = every_s
         self.rows: list[tuple[float, ...]] = list(rows or [])
-        self._last_write = None
+        self._last_write: float | None = None
         self._run: Any = None
 
     def on_start(self, run: Any) -> None:

@@ -7,8 +7,6 @@ search state and report what it did in ``feedback_message``.
 
 from __future__ import annotations
 
-from typing import ClassVar
-
 from autonomy.safety import MissionStatus
 from autonomy.search import robust
 from autonomy.search.state import SearchState
@@ -39,9 +37,9 @@ class OrderQuadrantsByEvidence(_Step):
     """Once per detection, before its first quadrant flies: fly first the quadrant the evidence
     points to (strong readings around the corner, up-current of the detection). SUCCESS always."""
 
-    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH,
+    INPUT_PORTS: dict = {"search": SEARCH,
                    "current_weight": port(float, "weight of the up-current pull against the readings' pull", 0.5)}
-    OUTPUT_PORTS: ClassVar[dict] = {}
+    OUTPUT_PORTS: dict = {}
 
     def run(self, s: SearchState) -> object:
         return robust.order_quadrants(s, current_weight=float(self.read("current_weight")))
@@ -52,8 +50,8 @@ class EndLinesRelative(_Step):
     """Pending dynamic lawnmowers also end a line once its sections fall below ``fraction`` of the
     strongest section seen and keep falling (for plumes above plume_t everywhere). SUCCESS always."""
 
-    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH, "fraction": port(float, "fraction of the strongest section mean seen", 0.5)}
-    OUTPUT_PORTS: ClassVar[dict] = {}
+    INPUT_PORTS: dict = {"search": SEARCH, "fraction": port(float, "fraction of the strongest section mean seen", 0.5)}
+    OUTPUT_PORTS: dict = {}
 
     def run(self, s: SearchState) -> object:
         return robust.end_lines_relative(s, float(self.read("fraction")))
@@ -64,8 +62,8 @@ class FinalSurveyDue(_Step):
     """SUCCESS, writing ``around``, when only a final survey still fits before the timeout and the
     search has a candidate: the search commits to a final survey around its best maximum."""
 
-    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH, "state": STATE, "status": MSTATUS}
-    OUTPUT_PORTS: ClassVar[dict] = {"around": port(tuple, "centre of the committed final survey, (x, y) m")}
+    INPUT_PORTS: dict = {"search": SEARCH, "state": STATE, "status": MSTATUS}
+    OUTPUT_PORTS: dict = {"around": port(tuple, "centre of the committed final survey, (x, y) m")}
 
     def run(self, s: SearchState) -> object:
         result = robust.final_survey_due(s, self.read("state").time_s, self.read("status").timeout_s)
@@ -80,9 +78,9 @@ class RobustSearchFinished(_Step):
     as strong left that fits in the time. With ``report_strongest`` the summary reports the
     strongest localized source, not the first."""
 
-    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH, "state": STATE, "status": MSTATUS, "fraction": FRACTION,
+    INPUT_PORTS: dict = {"search": SEARCH, "state": STATE, "status": MSTATUS, "fraction": FRACTION,
                    "check_unexplained": port(bool, "check unexplained maxima after the first localization", True)}
-    OUTPUT_PORTS: ClassVar[dict] = {}
+    OUTPUT_PORTS: dict = {}
 
     def run(self, s: SearchState) -> object:
         if not self.read("check_unexplained"):
@@ -99,9 +97,9 @@ class PickRobustMaximum(Node):
     """Choose the maximum to refine, maxima within the sensor noise ranked by their mean; after the
     first localization, the strongest unexplained maximum. Writes ``maximum``; FAILURE when none."""
 
-    INPUT_PORTS: ClassVar[dict] = {"search": SEARCH, "state": STATE, "status": MSTATUS, "fraction": FRACTION,
+    INPUT_PORTS: dict = {"search": SEARCH, "state": STATE, "status": MSTATUS, "fraction": FRACTION,
                    "noise_sd": port(float, "sensor noise standard deviation (0: no tie-break)", 0.3)}
-    OUTPUT_PORTS: ClassVar[dict] = {"maximum": MAXIMUM}
+    OUTPUT_PORTS: dict = {"maximum": MAXIMUM}
 
     def update(self) -> S:
         s: SearchState = self.read("search")

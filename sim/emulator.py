@@ -22,6 +22,9 @@ class TimeWarpedEmulator:
     vehicle: Any
     step_s: float
     time_warp: float
+    _stop: threading.Event
+    _lock: threading.Lock
+    _inject: list[bytes]
     thread_name = "frontseat-emulator"
     _thread: threading.Thread | None = None
 

@@ -446,9 +446,9 @@ def load_plume(mission_path: str | None) -> PlumeField | None:
     return attach_world(load_mission(mission_path))
 
 
-def run_until_interrupted(emulator: Iver2Frontseat | object, duration: float | None) -> None:
+def run_until_interrupted(emulator: TimeWarpedEmulator, duration: float | None) -> None:
     """Start the emulator and block until Ctrl-C / SIGTERM or ``duration`` wall seconds."""
-    emulator.start()  # type: ignore[attr-defined]
+    emulator.start()
     try:
         end = math.inf if duration is None else time.monotonic() + duration
         while time.monotonic() < end:
@@ -456,7 +456,7 @@ def run_until_interrupted(emulator: Iver2Frontseat | object, duration: float | N
     except KeyboardInterrupt:
         pass
     finally:
-        emulator.stop()  # type: ignore[attr-defined]
+        emulator.stop()
 
 
 def cli_main(argv: list[str]) -> int:

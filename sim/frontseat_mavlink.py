@@ -171,6 +171,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
             self.sock.close()
             raise UserError(f"mavlink emulator: cannot use {host}:{port}: {exc.strerror}") from None
         self.sock.setblocking(False)
+        self.port: int
         self.host, self.port = (host, self.sock.getsockname()[1]) if listen else (host, port)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None

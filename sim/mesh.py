@@ -207,7 +207,7 @@ def graded_mesh(centre: tuple[float, float], width_m: float, height_m: float, ne
 def element_neighbours(triangles: np.ndarray) -> np.ndarray:
     """(m, 3) neighbour triangle across the edge opposite each node, -1 on the boundary (FVCOM ``nbe``, 0-based)."""
     m = len(triangles)
-    edges = {}
+    edges: dict[tuple[int, int], tuple[int, int]] = {}
     nbe = np.full((m, 3), -1, dtype=np.int64)
     for t, (a, b, c) in enumerate(triangles.tolist()):
         for k, (u, v) in enumerate(((b, c), (c, a), (a, b))):

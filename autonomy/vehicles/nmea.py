@@ -17,6 +17,7 @@ import calendar
 import math
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 MAX_LINE_BYTES = 256
@@ -426,7 +427,7 @@ def _parse_oms(a: list[str]) -> Oms:
     return Oms(heading_deg=h, depth_ft=d, max_pitch_deg=p, speed_kn=s, timeout_s=t)
 
 
-_PARSERS = {
+_PARSERS: dict[str, Callable[[list[str]], Sentence]] = {
     "OSI": _parse_osi, "OPI": _parse_opi, "ACK": _parse_ack, "DVL": _parse_dvl,
     "PNEST": _parse_pnest, "OSD": _parse_osd, "OMS": _parse_oms,
     "OMSTOP": lambda a: Omstop(code=_field(a, 0)), "OMSTART": lambda a: Omstart(fields=tuple(a)),
