@@ -21,7 +21,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -113,6 +113,7 @@ def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
         base = _PLUME_CACHE[mission_path] = attach_world(m)
     else:
         m.attach_plume(base)
+    assert base is not None  # a benchmark mission simulates its plume (ShiftedField needs one)
     field: Any = ShiftedField(base, v.shift[0], v.shift[1], v.time_offset_s)
     if v.decoy is not None:
         src = field.source_xy
@@ -125,11 +126,23 @@ def varied_mission(mission_path: str, v: Variation, unlimited: bool) -> Any:
         under = float(np.nan_to_num(field.sample(0.0, v.decoy[0], v.decoy[1], depth)))
         top = max(0.0, v.decoy[2] * peak - under)
         field = FieldWithDecoys(field, [Blob(v.decoy[0], v.decoy[1], depth, top, 50.0, 1.5)])
-    safety, sim = m.safety, m.sim
-    if unlimited:
-        safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0, timeout_s=71 * 3600.0)
-        sim = dataclasses.replace(sim, iver2={**sim.iver2, "battery_capacity_wh": 1e9})
-    return dataclasses.replace(m, seed=v.seed, start=v.start, vent_xy=None, _plume=field, safety=safety, sim=sim)
+    m = dataclasses.replace(m, seed=v.seed, start=v.start, vent_xy=None, _plume=field)
+    return lift_limits(m) if unlimited else m
+
+
+def lift_limits(m: Any) -> Any:
+    """The mission without its timeout and energy limit (a baseline's full cost is measured);
+    success within the timeout is still scored against the mission's own ``timeout_s``."""
+    safety = dataclasses.replace(m.safety, max_mission_s=72 * 3600.0, timeout_s=71 * 3600.0)
+    sim = dataclasses.replace(m.sim, iver2={**m.sim.iver2, "battery_capacity_wh": 1e9})
+    return dataclasses.replace(m, safety=safety, sim=sim)
+
+
+def _own_timeout(mission_path: Any) -> float:
+    """The mission file's own timeout (s), before a baseline's limits are lifted."""
+    from autonomy.config import load_mission
+
+    return load_mission(mission_path).safety.timeout_s
 
 
 def fly_one(mission_path: str, strategy: str, tree: str, v: Variation, success_radius_m: float) -> dict:
@@ -149,18 +162,19 @@ def fly_one(mission_path: str, strategy: str, tree: str, v: Variation, success_r
                     "wall_s": round(time.perf_counter() - t0, 3)})
         return row
     decoys = [] if v.decoy is None else [(v.decoy[0], v.decoy[1])]
-    row.update(score_row(s, m, success_radius_m, decoys, t0))
+    row.update(score_row(s, m, success_radius_m, decoys, t0, _own_timeout(mission_path)))
     return row
 
 
-def score_row(s: dict, m: Any, success_radius_m: float, decoys: list[tuple[float, float]], t0: float) -> dict:
+def score_row(s: dict, m: Any, success_radius_m: float, decoys: list[tuple[float, float]], t0: float,
+              timeout_s: float | None = None) -> dict:
     """The bench row's figures from a mission summary: success (at any true source), its failure
-    class, and the costs."""
+    class, and the costs. ``timeout_s``: the mission's own timeout, when the run lifted it."""
     hits = [d for d in s.get("true_source_scores") or []
             if d["contained"] and d["error_m"] is not None and d["error_m"] <= success_radius_m]
     success = bool(s["outcome"] == "localized" and hits)
     err = s["error_m"]
-    timeout = m.safety.timeout_s
+    timeout = timeout_s if timeout_s is not None else m.safety.timeout_s
     n_true = len(s.get("true_source_scores") or [])
     return {
         "outcome": s["outcome"], "success": success,
@@ -268,11 +282,8 @@ def family_mission(family_path: str, draw: Any, unlimited: bool) -> tuple[Any, l
     fam = _family(family_path)
     m = load_mission(fam.mission_path)
     field, weak = family_plume(family_path, draw, m)
-    safety = m.safety
-    if unlimited:
-        safety = dataclasses.replace(safety, max_mission_s=72 * 3600.0)
-    return dataclasses.replace(m, seed=draw.vehicle_seed, start=draw.start, vent_xy=None, _plume=field,
-                               safety=safety), weak
+    m = dataclasses.replace(m, seed=draw.vehicle_seed, start=draw.start, vent_xy=None, _plume=field)
+    return (lift_limits(m) if unlimited else m), weak
 
 
 def fly_family_one(family_path: str, strategy: str, tree: str, draw: Any, success_radius_m: float) -> dict:
@@ -290,7 +301,8 @@ def fly_family_one(family_path: str, strategy: str, tree: str, draw: Any, succes
         row.update({"outcome": "crashed", "success": False, "failure_class": "crashed",
                     "error": f"{type(e).__name__}: {e}", "wall_s": round(time.perf_counter() - t0, 3)})
         return row
-    row.update(score_row(s, m, success_radius_m, [(x, y) for x, y, _ in draw.decoys], t0))
+    row.update(score_row(s, m, success_radius_m, [(x, y) for x, y, _ in draw.decoys], t0,
+                         _own_timeout(_family(family_path).mission_path)))
     return row
 
 
@@ -335,7 +347,7 @@ def _chain_open(refined: list[dict], block: dict) -> bool:
                and r["unsampled_neighbours"] for r in refined)
 
 
-def _pct(values: list[float], q: float) -> float | None:
+def _pct(values: list[float | None], q: float) -> float | None:
     vals = [v for v in values if v is not None and math.isfinite(v)]
     return round(float(np.percentile(vals, q)), 2) if vals else None
 
@@ -356,7 +368,7 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
             fig[f"p90_{label}"] = _pct(vals, 90)
         for key in ("false_refined", "sources_found"):
             vals = [r.get(key) for r in ok if r.get(key) is not None]
-            fig[f"mean_{key}"] = round(float(np.mean(vals)), 3) if vals else None
+            fig[f"mean_{key}"] = round(float(np.mean(cast("list[float]", vals))), 3) if vals else None  # Nones dropped
         out[name] = fig
     ratios: dict = {}
     if "nested" in out:
