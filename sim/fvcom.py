@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from functools import lru_cache
 from pathlib import Path
+from typing import SupportsFloat, cast, overload
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -260,6 +261,10 @@ def _depth_mean_current(ds, n_time: int, n_tri: int) -> tuple[np.ndarray | None,
 # placement: the paper's transforms
 
 
+@overload
+def _number(section: dict, key: str, default: float, where: str, positive: bool = False) -> float: ...
+@overload
+def _number(section: dict, key: str, default: None, where: str, positive: bool = False) -> float | None: ...
 def _number(section: dict, key: str, default: float | None, where: str, positive: bool = False) -> float | None:
     if key not in section:
         return default
@@ -481,7 +486,9 @@ class FvcomPlume:
     def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
         """Value at (t s since mission start, x east m, y north m, z depth m); NaN where no data."""
         if type(t) in _SCALARS and type(x) in _SCALARS and type(y) in _SCALARS and type(z) in _SCALARS:
-            return np.array(self._sample_scalar(float(t), float(x), float(y), float(z)))
+            # all four are numeric scalars here (mypy does not narrow through ``type(a) in _SCALARS``)
+            tf, xf, yf, zf = cast("tuple[SupportsFloat, SupportsFloat, SupportsFloat, SupportsFloat]", (t, x, y, z))
+            return np.array(self._sample_scalar(float(tf), float(xf), float(yf), float(zf)))
         t, x, y, z = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (t, x, y, z)))
         return self._sample_arrays(t.ravel(), x.ravel(), y.ravel(), z.ravel()).reshape(t.shape)
 

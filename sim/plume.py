@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Protocol, SupportsFloat, cast, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -25,7 +25,7 @@ class PlumeField(Protocol):
     #: name of the quantity (e.g. "DYE", "temp")
     variable: str
 
-    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray: ...
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray | np.float64: ...
 
 
 @dataclass(frozen=True)
@@ -82,10 +82,12 @@ class AnalyticPlume:
         """Every true source (the first ``n_sources`` blobs)."""
         return [(b.x, b.y) for b in self.blobs[: self.n_sources]]
 
-    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray | np.float64:
         """Field value at (t s, x m, y m, z m down); NaN above the surface or below ``max_depth``."""
         if all(isinstance(a, (int, float)) for a in (t, x, y, z)):
-            return np.float64(self._sample_scalar(float(t), float(x), float(y), float(z)))
+            # all four are int/float here (mypy does not narrow through all())
+            tf, xf, yf, zf = cast("tuple[SupportsFloat, SupportsFloat, SupportsFloat, SupportsFloat]", (t, x, y, z))
+            return np.float64(self._sample_scalar(float(tf), float(xf), float(yf), float(zf)))
         t, x, y, z = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (t, x, y, z)))
         bx, by, bz, peak, sxy, sz, per, pulse = self._arrays
         shift = self.tide_amplitude_m * np.sin(2 * np.pi * t / self.tide_period_s)
@@ -128,7 +130,7 @@ class ShiftedField:
         many = getattr(base, "sources_xy", None)
         self.sources_xy = None if many is None else [(sx + dx, sy + dy) for sx, sy in many]
 
-    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray | np.float64:
         if isinstance(x, (int, float)) and isinstance(y, (int, float)) and isinstance(t, (int, float)):
             return self.base.sample(t + self.dt, x - self.dx, y - self.dy, z)
         return self.base.sample(np.asarray(t, dtype=float) + self.dt, np.asarray(x, dtype=float) - self.dx,
@@ -149,7 +151,7 @@ class FieldWithDecoys:
         self.source_xy = base.source_xy
         self.sources_xy = getattr(base, "sources_xy", None)
 
-    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray | np.float64:
         v = self.base.sample(t, x, y, z)
         return np.minimum(v + self.decoys.sample(t, x, y, z), 100.0)
 
@@ -171,9 +173,9 @@ class DeclaredSources:
         self.base = base
         self.variable = base.variable
         self.sources_xy = [(float(x), float(y)) for x, y in sources]
-        self.source_xy = self.sources_xy[0]
+        self.source_xy: tuple[float, float] | None = self.sources_xy[0]
 
-    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+    def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray | np.float64:
         return self.base.sample(t, x, y, z)
 
     def current(self, t: float, x: float, y: float, z: float) -> tuple[float, float]:

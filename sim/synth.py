@@ -176,7 +176,8 @@ def effective_seed(world: World, seed: int) -> int:
     return world.params.seed if world.params.seed is not None else int(seed)
 
 
-def synthetic_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float], seed: int) -> FvcomPlume:
+def synthetic_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float],
+                    seed: int) -> FvcomPlume | DeclaredSources:
     """The mission's ``[plume] kind = "synthetic"`` table -> the world's DYE field, placed.
 
     Keys: ``world`` (WORLD.toml, relative to ``base_dir``), ``cache_dir`` (optional), and the

@@ -283,6 +283,7 @@ class DynamicLawnmower(Plan):
                 log("line_start", f"{self.name}: track 1 starts at ({self.origin[0]:.0f}, {self.origin[1]:.0f})", {})
             return
         if self.phase == "cross":
+            assert self.line_end is not None  # set where the line ended, before "cross"
             u = self.u_ac
             if along(p, self.line_end, u) >= self.spacing - 3.0 or \
                     math.hypot(p[0] - self.origin[0], p[1] - self.origin[1]) < 8.0:

@@ -26,8 +26,12 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from autonomy.search.geometry import Point, unit
+
+if TYPE_CHECKING:
+    from autonomy.search.state import SearchState
 
 Quadrant = tuple[float, float]  # (along_deg, across_deg) of a dynamic lawnmower
 
@@ -314,7 +318,7 @@ def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8):
     return None
 
 
-def pick_robust_maximum(s, noise_sd: float, now_s: float, timeout_s: float, fraction: float = 0.8):
+def pick_robust_maximum(s: SearchState, noise_sd: float, now_s: float, timeout_s: float, fraction: float = 0.8):
     """Choose the maximum to refine. Before localizing: the strongest unvisited local maximum with
     maxima within the noise ranked by their mean (:func:`rank_maxima`). After: the unexplained
     maximum :func:`unexplained_key` names. SUCCESS with ``s.selected`` set, else FAILURE."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from autonomy.search.bins import BinKey, SurveyBins
 from autonomy.search.geometry import Point, Region, spiral_waypoints
@@ -32,6 +33,9 @@ from autonomy.search.plans import (
     Target,
 )
 from autonomy.search.profile import Profile
+
+if TYPE_CHECKING:
+    from autonomy.search.baselines import ExhaustiveLawnmower
 
 #: the paper's four quadrants as (along-track, across-track) pattern angles, in push order: the
 #: last is flown first (Algorithm 1 pushes them on a stack)
@@ -89,7 +93,7 @@ class SearchState:
     closing_tried: set[BinKey] = field(default_factory=set)
     detections: list[dict] = field(default_factory=list)
     refined: list[dict] = field(default_factory=list)  # every maximum refined: key, centre, value, time
-    final_plans: list[Plan] = field(default_factory=list)  # every completed survey at the final spacing
+    final_plans: list[NestedLawnmower | ExhaustiveLawnmower] = field(default_factory=list)  # every completed survey at the final spacing
     completed: list[Plan] = field(default_factory=list)
     finished_points: list[Point] = field(default_factory=list)  # transits completed (the oracle)
     profiled: set[str] = field(default_factory=set)  # tags of the standalone profiles flown
@@ -138,7 +142,7 @@ class SearchState:
         return bool(self.final_plans)
 
     @property
-    def final_plan(self) -> Plan | None:
+    def final_plan(self) -> NestedLawnmower | ExhaustiveLawnmower | None:
         """The first final survey completed: where the source was localized (with
         ``report_strongest``, the one whose best bin reads highest)."""
         if not self.final_plans:

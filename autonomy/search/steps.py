@@ -124,6 +124,7 @@ def _on_profile(s: SearchState, profile: Profile) -> bool:
             s.log("detection_ignored", f"profile max {d:.2f} >= plume_t {p.plume_t:g} at ({px:.0f}, {py:.0f}) "
                   "is inside the explored area")
         return False
+    table: list[tuple[float, float, int]]
     if p.survey_depth >= 0:
         ph, table = p.survey_depth, []
     else:
