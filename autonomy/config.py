@@ -10,7 +10,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn, cast
 
 from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
@@ -164,7 +164,7 @@ class _Reader:
         if unknown:
             self.fail(unknown[0], f"unknown key; known keys of [{section}]: {', '.join(sorted(known))}")
 
-    def fail(self, key: str | None, msg: str) -> None:
+    def fail(self, key: str | None, msg: str) -> NoReturn:
         where = f"[{self.section}]" + (f" {key}" if key else "")
         raise UserError(f"{self.path}: {where}: {msg}")
 
@@ -298,8 +298,8 @@ def load_mission(path: str | Path | None = None) -> Mission:
             kwargs[f.name] = sr.number(f.name, default)
         elif isinstance(default, tuple):
             kwargs[f.name] = sr.point(f.name)
-        else:
-            kwargs[f.name] = sr.string(f.name, default)
+        else:  # a string field (the key is present, so its default is never used)
+            kwargs[f.name] = sr.string(f.name, cast(str, default))
     try:
         search = SearchParams(**kwargs)
     except ParamError as e:

@@ -199,6 +199,7 @@ def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | N
     replay_search(run, logged.observations)
     restore_status(run, logged)
     last = logged.last_tick
+    assert last is not None  # read_log refuses a log without a tick
     restore = getattr(run.vehicle, "restore", None)
     if vehicle is None and restore is not None:
         restore(last["s"])

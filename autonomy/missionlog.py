@@ -237,6 +237,7 @@ def restore_status(run: Any, logged: LoggedMission) -> None:
     """Put the safety status back as the log left it (events, GPS timer, why it was going home)."""
     st = run.status
     st.events = list(logged.events)
+    assert logged.last_tick is not None  # read_log refuses a log without a tick
     s = logged.last_tick["s"]
     age = s.get("gps_fix_age_s")
     if age is not None and math.isfinite(age):
