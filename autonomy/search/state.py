@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from autonomy.search.bins import BinKey, SurveyBins
+from autonomy.search.bins import BinKey, SurveyBins, bin_label
 from autonomy.search.geometry import Point, Region, spiral_waypoints
 from autonomy.search.params import SearchParams
 from autonomy.search.plans import (
@@ -244,6 +244,18 @@ class SearchState:
         if isinstance(plan, LegSurvey):
             for keys in plan.completed_rows:
                 self.bins.mark_surveyed(keys)
+
+    def finish_maximum_survey(self, plan: NestedLawnmower) -> None:
+        """The survey over the chosen maximum completed (refining or closing its contour): the
+        choice is spent, and its level's maxima are looked for next (then coarser levels)."""
+        self.finish(plan)
+        self.nested = None
+        self.selected = None
+        self.check_level = plan.level
+
+    def label(self, key: BinKey) -> str:
+        """The one notation for a bin (:func:`~autonomy.search.bins.bin_label`)."""
+        return bin_label(key, self.bins.spacing(key[0]))
 
     def default_depth(self) -> float:
         """Survey depth for plans that do not measure it: the mission's fixed ``survey_depth``,

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 from autonomy.search.baselines import ExhaustiveLawnmower, MothTracer, Transit
-from autonomy.search.bins import BinKey, SurveyBins, bin_label
+from autonomy.search.bins import BinKey, SurveyBins
 from autonomy.search.geometry import Point
 from autonomy.search.plans import NestedLawnmower, Observation, Target
 from autonomy.search.profile import Profile, plume_height
@@ -75,10 +75,10 @@ def search_exhausted(s: SearchState) -> Step:
 def maximum_pending(s: SearchState) -> Step:
     """SUCCESS while a chosen maximum awaits its survey, or a completed survey left one to choose."""
     if s.selected is not None:
-        return Step(SUCCESS, f"{bin_label(s.selected, s.bins.spacing(s.selected[0]))} chosen")
+        return Step(SUCCESS, f"{s.label(s.selected)} chosen")
     key = s.next_maximum()
     if key is not None:
-        return Step(SUCCESS, f"{bin_label(key, s.bins.spacing(key[0]))} is an unvisited local maximum")
+        return Step(SUCCESS, f"{s.label(key)} is an unvisited local maximum")
     return Step(FAILURE, "no unvisited local maximum")
 
 
@@ -219,7 +219,7 @@ def pick_local_maximum(s: SearchState, half_life_s: float = 0.0, separation_m: f
     unvisited -- the tree then flies the next quadrant or the spiral.
     """
     if s.selected is not None:
-        return Step(SUCCESS, f"refining {bin_label(s.selected, s.bins.spacing(s.selected[0]))}")
+        return Step(SUCCESS, f"refining {s.label(s.selected)}")
     if s.check_level is None:
         return Step(FAILURE, "no survey completed since the last maximum was chosen")
     key = s.next_maximum(half_life_s, separation_m)
@@ -227,7 +227,7 @@ def pick_local_maximum(s: SearchState, half_life_s: float = 0.0, separation_m: f
         s.check_level = None
         return Step(FAILURE, "no unvisited local maximum in the completed surveys")
     s.selected = key
-    return Step(SUCCESS, f"chose {bin_label(key, s.bins.spacing(key[0]))}: strongest unvisited local maximum")
+    return Step(SUCCESS, f"chose {s.label(key)}: strongest unvisited local maximum")
 
 
 def close_contour(s: SearchState, obs: Observation, maximum: BinKey, depth: float | None = None) -> Step:
@@ -240,33 +240,30 @@ def close_contour(s: SearchState, obs: Observation, maximum: BinKey, depth: floa
     nested = s.nested
     if nested is None or not nested.closing or nested.maximum != maximum:
         if maximum in s.closing_tried:
-            return Step(SUCCESS, f"contour of {bin_label(maximum, s.bins.spacing(maximum[0]))} closed")
+            return Step(SUCCESS, f"contour of {s.label(maximum)} closed")
         open_side = [nb for nb in s.bins.unsampled_neighbours(maximum)
                      if s.region is None or s.region.contains(*s.bins.centre(nb))]
         s.closing_tried.add(maximum)
         if not open_side:
-            return Step(SUCCESS, f"contour of {bin_label(maximum, s.bins.spacing(maximum[0]))} already closed")
+            return Step(SUCCESS, f"contour of {s.label(maximum)} already closed")
         nested = s.closing_survey(maximum, open_side)
         if not nested.legs:
-            return Step(SUCCESS, f"the open side of {bin_label(maximum, s.bins.spacing(maximum[0]))} "
+            return Step(SUCCESS, f"the open side of {s.label(maximum)} "
                                  "lies outside the region")
-        s.log("close_contour", f"closing the contour of {bin_label(maximum, s.bins.spacing(maximum[0]))}: "
+        s.log("close_contour", f"closing the contour of {s.label(maximum)}: "
               f"{len(open_side)} neighbours unsampled; surveying them first", {"key": maximum})
         s.nested = nested
     target = s.fly(nested, obs, depth)
     if not nested.done:
-        return Step(RUNNING, f"closing the contour of {bin_label(maximum, s.bins.spacing(maximum[0]))}: "
+        return Step(RUNNING, f"closing the contour of {s.label(maximum)}: "
                              f"line {nested.leg + 1} of {len(nested.legs)}", target)
-    s.finish(nested)
-    s.nested = None
-    s.selected = None
-    s.check_level = maximum[0]
+    s.finish_maximum_survey(nested)
     if not s.bins.is_local_maximum(maximum, False, s.t):
         s.visited.add(maximum)
         s.false_maxima_avoided += 1
-        s.log("not_a_maximum", f"{bin_label(maximum, s.bins.spacing(maximum[0]))} is not a maximum once its "
+        s.log("not_a_maximum", f"{s.label(maximum)} is not a maximum once its "
               "contour is closed: not refined", {"key": maximum})
-    return Step(RUNNING, f"contour of {bin_label(maximum, s.bins.spacing(maximum[0]))} closed; choosing again")
+    return Step(RUNNING, f"contour of {s.label(maximum)} closed; choosing again")
 
 
 def fly_nested_lawnmower(s: SearchState, obs: Observation, maximum: BinKey, depth: float | None = None) -> Step:
@@ -281,21 +278,18 @@ def fly_nested_lawnmower(s: SearchState, obs: Observation, maximum: BinKey, dept
         nb_max = max((b.max for b in nb if b is not None), default=float("nan"))
         cx, cy = s.bins.centre(maximum)
         s.refined.append({"key": list(maximum), "x": cx, "y": cy, "value": st.max, "t": s.t})
-        s.log("refine", f"refining maximum {bin_label(maximum, s.bins.spacing(maximum[0]))}: max {st.max:.2f} > "
+        s.log("refine", f"refining maximum {s.label(maximum)}: max {st.max:.2f} > "
               f"neighbours' {nb_max:.2f}; nested survey at {nested.spacing:.1f} m, {len(nested.legs)} track lines",
               {"key": maximum, "value": st.max})
         s.nested = nested
     target = s.fly(nested, obs, depth)
     if not nested.done:
-        return Step(RUNNING, f"nested {nested.spacing:.1f} m survey of {bin_label(maximum, s.bins.spacing(maximum[0]))}"
+        return Step(RUNNING, f"nested {nested.spacing:.1f} m survey of {s.label(maximum)}"
                              f": line {nested.leg + 1} of {len(nested.legs)}", target)
-    s.finish(nested)
-    s.nested = None
-    s.selected = None
-    s.check_level = nested.level
+    s.finish_maximum_survey(nested)
     if nested.spacing <= s.params.final_spacing * (1 + _EPS):
         _localize(s, nested)
-    return Step(SUCCESS, f"nested {nested.spacing:.1f} m survey of {bin_label(maximum, s.bins.spacing(maximum[0]))} "
+    return Step(SUCCESS, f"nested {nested.spacing:.1f} m survey of {s.label(maximum)} "
                          "complete", target)
 
 
@@ -368,7 +362,7 @@ def fly_final_survey(s: SearchState, obs: Observation, around: tuple[float, ...]
         s.visited.add(key)
         s.nested = s.nested_survey(key)
         s.log("refine", f"final survey around ({around[0]:.0f}, {around[1]:.0f}): nested {s.nested.spacing:.1f} m "
-              f"over {bin_label(key, s.bins.spacing(key[0]))}", {"key": key})
+              f"over {s.label(key)}", {"key": key})
     nested = s.nested
     target = s.fly(nested, obs)
     if not nested.done:
