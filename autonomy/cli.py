@@ -12,6 +12,7 @@ import json
 import sys
 from pathlib import Path
 
+from autonomy.argtypes import bounded
 from autonomy.errors import UserError
 
 
@@ -24,35 +25,10 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
-def _seed(text: str) -> int:
-    """A seed: a whole number >= 0 (numpy's generators take no negative seeds)."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {v}")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {v}")
-    return v
-
-
-def _fraction(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a fraction in 0..1, got {text!r}") from None
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a fraction in 0..1, got {text}")
-    return v
+#: a seed: a whole number >= 0 (numpy's generators take no negative seeds)
+_seed = bounded(int, lambda v: v >= 0, "a whole number >= 0")
+_positive_int = bounded(int, lambda v: v >= 1, "a whole number >= 1")
+_fraction = bounded(float, lambda v: 0.0 <= v <= 1.0, "a fraction in 0..1")
 
 
 FRONTSEAT_HELP = """usage: nestsearch frontseat {iver2,mavlink} [options]
@@ -431,10 +407,11 @@ def _tree(args: argparse.Namespace) -> int:
     elif args.groot:
         path = Path(args.groot)
         try:
-            path.write_text(groot_model(), encoding="utf-8")
+            palette = groot_model()
+            path.write_text(palette, encoding="utf-8")
         except OSError as e:
             raise UserError(f"{path}: cannot write the node palette: {e.strerror}") from None
-        print(f"{path}: {groot_model().count('<Action') + groot_model().count('<Condition')} nodes for Groot2")
+        print(f"{path}: {palette.count('<Action') + palette.count('<Condition')} nodes for Groot2")
     else:
         print(describe_nodes())
     return 0

@@ -111,13 +111,14 @@ def check_tree(path: Path) -> ET.Element:
     return root
 
 
-def _check_file(path: Path, known_ids: set[str] | None = None) -> None:
-    """Check every element of one tree file (its nodes, attributes and ports)."""
+def _check_file(path: Path, known_ids: set[str]) -> None:
+    """Check every element of one tree file (its nodes, attributes and ports); ``known_ids`` are
+    the BehaviorTree IDs of the whole tree, includes resolved."""
     root, lines = _read_xml(path)
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
     if not ids:
         raise UserError(f"{path}: no <BehaviorTree ID=\"...\"> in the file")
-    all_ids = set(ids) | (known_ids or set()) | set(resolve_includes(path)[1])
+    all_ids = set(ids) | known_ids
     for bt in root.findall("BehaviorTree"):
         if len(bt) == 0:
             raise UserError(f"{path}: <BehaviorTree ID=\"{bt.attrib.get('ID')}\"> is empty; it needs one node "

@@ -32,6 +32,7 @@ import time
 import tty
 from dataclasses import dataclass
 
+from autonomy.argtypes import bounded
 from autonomy.errors import UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import nmea, units
@@ -390,26 +391,10 @@ def _pair(text: str) -> tuple[float, float]:
     return a, b
 
 
-def _port(text: str) -> int:
-    """A TCP/UDP port number, 0 (any free port) to 65535."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number 0..65535, got {text!r}") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port number 0..65535, got {v}")
-    return v
-
-
-def _warp(text: str) -> float:
-    """A time warp: a positive, finite factor."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
-    return v
+#: a TCP/UDP port number, 0 (any free port) to 65535
+_port = bounded(int, lambda v: 0 <= v <= 65535, "a port number 0..65535")
+#: a time warp: a positive, finite factor
+_warp = bounded(float, lambda v: math.isfinite(v) and v > 0, "a positive number")
 
 
 def add_common_arguments(parser: argparse.ArgumentParser, default_port: int) -> None:
