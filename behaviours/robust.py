@@ -8,11 +8,12 @@ search state and report what it did in ``feedback_message``.
 from __future__ import annotations
 
 from autonomy.safety import MissionStatus
-from autonomy.search import robust
+from autonomy.search import robust, steps
+from autonomy.search.plans import Observation
 from autonomy.search.state import SearchState
 from autonomy.vehicles.base import VehicleState
 from behaviours.base import Node, S, node, port
-from behaviours.search import MAXIMUM, SEARCH, STATUS
+from behaviours.search import MAXIMUM, SEARCH, STATUS, SearchStep
 
 STATE = port(VehicleState, "navigated vehicle state")
 MSTATUS = port(MissionStatus, "shared safety status (its timeout)")
@@ -84,8 +85,6 @@ class RobustSearchFinished(_Step):
 
     def run(self, s: SearchState) -> object:
         if not self.read("check_unexplained"):
-            from autonomy.search import steps
-
             return steps.search_finished(s)
         s.report_strongest = True
         return robust.robust_finished(s, self.read("state").time_s, self.read("status").timeout_s,
@@ -109,3 +108,45 @@ class PickRobustMaximum(Node):
         if result.status == "success":
             self._set_output("maximum", s.selected)
         return STATUS[result.status]
+
+
+@node
+class EstimateSourceByPlateau(_Step):
+    """A final survey's source is the centre of its top (bins within ``fraction`` of the best
+    bin's mean, weighted by their excess), not whichever bin read highest. SUCCESS always."""
+
+    INPUT_PORTS: dict = {"search": SEARCH,
+                         "fraction": port(float, "bins within this fraction of the best mean are the top", 0.05)}
+    OUTPUT_PORTS: dict = {}
+
+    def run(self, s: SearchState) -> object:
+        s.plateau_fraction = float(self.read("fraction"))
+        return steps.Step(steps.SUCCESS, f"source = centre of the final survey's top {s.plateau_fraction:.0%}")
+
+
+@node
+class EstimateInsideFinalSurvey(_Step):
+    """SUCCESS when the source estimate lies ``edge_bins`` final bins or more inside its final
+    survey's block, or re-centring is spent or no longer fits in the time; FAILURE: re-centre."""
+
+    INPUT_PORTS: dict = {"search": SEARCH, "state": STATE, "status": MSTATUS,
+                         "edge_bins": port(float, "final bins the estimate must lie inside the block", 1.5),
+                         "max_recentres": port(int, "re-centred final surveys at most", 2)}
+    OUTPUT_PORTS: dict = {}
+
+    def run(self, s: SearchState) -> object:
+        st: VehicleState = self.read("state")
+        status: MissionStatus = self.read("status")
+        home = status.recovery
+        home_m = 0.0 if home is None else ((st.x - home[0]) ** 2 + (st.y - home[1]) ** 2) ** 0.5
+        return robust.estimate_inside(s, st.time_s, status.timeout_s, home_m,
+                                      float(self.read("edge_bins")), int(self.read("max_recentres")))
+
+
+@node
+class RecentreFinalSurvey(SearchStep):
+    """Fly a final survey centred on the source estimate (the rows not yet flown at that
+    resolution); it then stands for the final survey it re-centred. SUCCESS when complete."""
+
+    def step(self, s: SearchState, obs: Observation) -> steps.Step:
+        return robust.recentre_final_survey(s, obs)  # type: ignore[no-any-return]

@@ -151,12 +151,98 @@ def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
 
 
 def test_the_robust_tree_and_its_ablations_check_and_differ_by_one_ingredient():
+    import importlib.util
+
     from autonomy.tree import check_tree
 
-    trees = [ROOT / "trees" / "robust_search.xml", *sorted((ROOT / "trees" / "ablation").glob("robust_no_*.xml"))]
-    assert len(trees) == 7
-    base = trees[0].read_text()
+    spec = importlib.util.spec_from_file_location("make_ablations", ROOT / "bench" / "make_ablations.py")
+    assert spec is not None and spec.loader is not None
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    robust = (ROOT / "trees" / "robust_search.xml").read_text()
+    trees = sorted((ROOT / "trees" / "ablation").glob("robust_no_*.xml"))
+    assert {t.stem.removeprefix("robust_no_") for t in trees} == set(gen.ABLATIONS)
+    check_tree(ROOT / "trees" / "robust_search.xml")
     for t in trees:
         check_tree(t)
-        if t is not trees[0]:
-            assert t.read_text() != base
+        assert t.read_text() == gen.ablation(t.stem.removeprefix("robust_no_"), robust), \
+            f"{t.name} is stale: run python bench/make_ablations.py"
+        assert len(t.read_text().splitlines()) < len(robust.splitlines()) or "=\"0\"" in t.read_text() \
+            or "false" in t.read_text()
+
+
+def _final_survey(s: SearchState, x: float, y: float):
+    """A completed final survey (level 2, 16.7 m bins) over the level-1 bin holding (x, y)."""
+    key = s.final_survey_key(x, y)
+    s.bins.partition(key)
+    plan = s.nested_survey(key)
+    s.final_plans.append(plan)
+    return plan
+
+
+def _fill(s: SearchState, plan, top: dict[tuple[int, int], float], background: float = 40.0) -> None:
+    """Two readings in every bin of ``plan``'s block: ``top`` (block column, row) -> value, else
+    ``background``."""
+    side = plan.block_side / 9
+    for c in range(9):
+        for r in range(9):
+            x, y = plan.block_sw[0] + (c + 0.5) * side, plan.block_sw[1] + (r + 0.5) * side
+            for _ in range(2):
+                s.bins.add_sample(x, y, top.get((c, r), background))
+
+
+def test_a_flat_top_is_reported_at_its_centre_not_at_its_highest_bin():
+    s = _state()
+    plan = _final_survey(s, 810.0, 910.0)
+    _fill(s, plan, {(2, 4): 99.0, (3, 4): 99.5, (4, 4): 100.0, (5, 4): 99.0, (6, 4): 99.2, (7, 4): 60.0})
+    side = plan.block_side / 9
+    best_x = plan.block_sw[0] + 4.5 * side
+    assert s.best_in(plan)["x"] == pytest.approx(best_x)                  # the paper's reading: the best bin
+    s.plateau_fraction = 0.05
+    est = s.best_in(plan)
+    centre_x = plan.block_sw[0] + 4.5 * side
+    assert est["x"] == pytest.approx(centre_x, abs=0.3 * side)             # the top spans columns 2..6
+    assert est["y"] == pytest.approx(plan.block_sw[1] + 4.5 * side)
+    assert est["plateau_bins"] == 5 and est["value"] == pytest.approx(100.0)
+    _fill(s, plan, {(7, 4): 100.0}, background=math.nan)                   # noise does not pull it: 60 -> 80 mean
+    assert s.best_in(plan)["plateau_bins"] == 5
+    assert s.candidates()[0]["x"] == pytest.approx(s.best_in(plan)["x"])   # the summary's first candidate
+
+
+def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
+    from autonomy.search import robust
+    from autonomy.search.plans import Observation
+
+    s = _state()
+    s.plateau_fraction = 0.05
+    plan = _final_survey(s, 810.0, 910.0)
+    _fill(s, plan, {(8, 4): 100.0, (8, 5): 99.0, (7, 4): 70.0})
+    assert robust.estimate_margin_m(s) < plan.block_side / 9
+    assert robust.estimate_inside(s, 12500.0, 12600.0, 500.0).status == "success"   # no time left
+    assert robust.estimate_inside(s, 6000.0, 12600.0, 500.0).status == "failure"
+    est = s.best_in(plan)
+    step = robust.recentre_final_survey(s, Observation(6000.0, 800.0, 900.0, 3.0, 40.0))
+    again = s.robust["recentre"]
+    assert step.status == "running" and again.contains(est["x"], est["y"])
+    assert min(est["x"] - again.block_sw[0], again.block_sw[0] + again.block_side - est["x"]) >= again.block_side / 3
+    assert all(k not in s.bins.surveyed for leg in again.legs for k in leg[2])      # only rows not flown yet
+    again.done = True
+    assert robust.recentre_final_survey(s, Observation(6100.0, 900.0, 900.0, 3.0, 40.0)).status == "success"
+    assert s.final_plan is again and s.superseded == [plan] and s.decisions[-1].kind == "recentred"
+    assert s.best_in(again) is not None                                    # the old block's bins still count
+    s.robust["recentres"] = 2
+    assert robust.estimate_inside(s, 6200.0, 12600.0, 500.0).status == "success"   # spent
+
+
+def test_a_nested_survey_with_nothing_left_to_fly_completes_at_once():
+    from autonomy.search import steps
+    from autonomy.search.plans import Observation
+
+    s = _state()
+    key = s.final_survey_key(810.0, 910.0)
+    s.bins.partition((0, *s.bins.index(0, 810.0, 910.0)))
+    for k in s.bins.partition(key):
+        s.bins.surveyed.add(k)
+    s.bins.add_sample(810.0, 910.0, 50.0)
+    step = steps.fly_nested_lawnmower(s, Observation(100.0, 800.0, 900.0, 3.0, 10.0), key)
+    assert step.status == "success" and s.localized

@@ -15,6 +15,11 @@
                               first localization, the strongest unexplained maximum is checked
     RobustSearchFinished      ... while one nearly as strong is left and fits in the time, and
                               the strongest localized source is reported
+    EstimateSourceByPlateau   the source is the centre of the final survey's top (bins within 5 %
+                              of the best), not whichever bin read highest on a flat or saturated top
+    EstimateInsideFinalSurvey / RecentreFinalSurvey
+                              when that estimate lies near the final block's edge (the top may go on
+                              beyond it) and time allows, fly a final survey centred on it
 
   Blackboard keys and the safety subtree as in nested_search.xml.
 -->
@@ -23,10 +28,15 @@
   <BehaviorTree ID="RobustSearch">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
+      <EstimateSourceByPlateau search="{search}" fraction="0.05"/>
       <Selector name="SafetyThenSearch" memory="false">
         <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
           <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
+          <Fallback name="CentredOnTheEstimate" memory="false">
+            <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}"/>
+            <RecentreFinalSurvey search="{search}" state="{state}" course="{course}"/>
+          </Fallback>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
         <KeepRunningUntilFailure name="UntilDone">

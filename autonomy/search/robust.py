@@ -353,3 +353,75 @@ def pick_robust_maximum(s: SearchState, noise_sd: float, now_s: float, timeout_s
         return st.Step(st.SUCCESS, f"chose {bin_label(key, s.bins.spacing(lvl))}: strongest unvisited maximum{tie}")
     s.check_level = None
     return st.Step(st.FAILURE, "no unvisited local maximum in the completed surveys")
+
+
+def estimate_margin_m(s: SearchState) -> float | None:
+    """How far (m) the reported source estimate lies inside its final survey's block (negative:
+    outside); None when nothing is localized or the final survey is not a block."""
+    plan = s.final_plan
+    est = s.best_in(plan) if plan is not None else None
+    sw, side = getattr(plan, "block_sw", None), getattr(plan, "block_side", None)
+    if est is None or sw is None or side is None:
+        return None
+    x, y = est["x"], est["y"]
+    return min(x - sw[0], sw[0] + side - x, y - sw[1], sw[1] + side - y)
+
+
+def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home_m: float,
+                    edge_bins: float = 1.5, max_recentres: int = 2):
+    """SUCCESS when the final survey is centred enough on the source estimate: the estimate lies at
+    least ``edge_bins`` final bins inside its block, or re-centring is spent (``max_recentres``
+    done) or no longer fits before the timeout with the way home (``home_m``). FAILURE asks for a
+    final survey re-centred on the estimate: readings still high at a block's edge say the top of
+    the plume may lie beyond it."""
+    st = _steps()
+    p = s.params
+    if "recentre" in s.robust:
+        return st.Step(st.FAILURE, "re-centred final survey under way")
+    margin = estimate_margin_m(s)
+    if margin is None:
+        return st.Step(st.SUCCESS, "no final block to centre")
+    plan = s.final_plan
+    need = edge_bins * (plan.block_side / 9 if plan is not None and hasattr(plan, "block_side") else p.final_spacing)
+    if margin >= need:
+        return st.Step(st.SUCCESS, f"estimate {margin:.0f} m inside the final block")
+    done = s.robust.get("recentres", 0)
+    if done >= max_recentres:
+        return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; re-centred {done} times already")
+    survey_s = time_needed_s(chain_length_m(3 * p.final_spacing, p.final_spacing), p.speed)
+    if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed):
+        return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; no time to re-centre")
+    return st.Step(st.FAILURE, f"estimate {margin:.0f} m from the block edge (< {need:.0f} m): re-centre")
+
+
+def recentre_final_survey(s: SearchState, obs):
+    """Fly a final survey centred on the source estimate (only the rows not surveyed yet at that
+    resolution); when it completes it replaces the final survey it re-centres (whose bins still
+    count in the estimate). RUNNING while flying, SUCCESS when done."""
+    st = _steps()
+    plan = s.robust.get("recentre")
+    old = s.final_plan
+    if plan is None:
+        if old is None:
+            return st.Step(st.SUCCESS, "nothing localized to re-centre")
+        est = s.best_in(old)
+        if est is None:
+            return st.Step(st.SUCCESS, "no estimate to re-centre on")
+        key = s.final_survey_key(est["x"], est["y"])
+        plan = s.nested_survey(key)
+        s.robust["recentres"] = s.robust.get("recentres", 0) + 1
+        s.robust["recentre"] = plan
+        s.log("recentre", f"source estimate ({est['x']:.0f}, {est['y']:.0f}) near the final block's edge: final "
+              f"survey re-centred on {s.label(key)}, {len(plan.legs)} new track lines", {"key": key})
+    target = None if plan.done else s.fly(plan, obs)
+    if not plan.done:
+        return st.Step(st.RUNNING, f"re-centred final survey: line {plan.leg + 1} of {len(plan.legs)}", target)
+    s.finish(plan)
+    del s.robust["recentre"]
+    if old is not None and old in s.final_plans:
+        s.final_plans[s.final_plans.index(old)] = plan
+        s.superseded.append(old)
+    est = s.best_in(plan)
+    where = f": estimate ({est['x']:.0f}, {est['y']:.0f})" if est else ""
+    s.log("recentred", f"re-centred final survey complete{where}")
+    return st.Step(st.SUCCESS, "re-centred final survey complete", target)

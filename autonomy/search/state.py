@@ -119,6 +119,12 @@ class SearchState:
     #: the robust search's own bookkeeping (autonomy/search/robust.py): quadrant orderings done,
     #: a committed final survey, ...
     robust: dict = field(default_factory=dict)
+    #: > 0: a final survey's source is the centroid of its bins reading within this fraction of the
+    #: best bin's mean (a flat or saturated top), weighted by how far each is above that level;
+    #: 0: the best bin itself (the paper's reading)
+    plateau_fraction: float = 0.0
+    #: final surveys replaced by one re-centred on their estimate (their bins still count)
+    superseded: list[NestedLawnmower | ExhaustiveLawnmower] = field(default_factory=list)
     _ignored_logged: set[tuple[int, int]] = field(default_factory=set)
 
     def __post_init__(self) -> None:
@@ -233,6 +239,8 @@ class SearchState:
             self.samples_binned += 1
             if plan.kind == DYNAMIC_LAWNMOWER:
                 self.explored.add(self.bins.index(0, obs.x, obs.y))
+        if isinstance(plan, LegSurvey) and not plan.legs:  # nothing left to fly: it completes at once
+            return Target(b=(obs.x, obs.y), depth=plan.depth, speed=plan.speed, label=f"{plan.name}: nothing to fly")
         target = plan.target()
         if depth is not None and not math.isnan(depth):
             target = dataclasses.replace(target, depth=depth)
@@ -346,9 +354,39 @@ class SearchState:
         return keys
 
     def best_in(self, plan: Plan) -> dict | None:
-        """The bin of a final survey with the highest mean reading, as a candidate."""
+        """A final survey's source estimate, as a candidate: the bin with the highest mean reading,
+        or with ``plateau_fraction`` the centre of its plateau (:meth:`plateau_estimate`)."""
         keys = self._pool(plan)
-        return self._candidate(keys[0]) if keys else None
+        if not keys:
+            return None
+        return self.plateau_estimate(plan, keys) if self.plateau_fraction > 0 else self._candidate(keys[0])
+
+    def plateau_estimate(self, plan: Plan, keys: list[BinKey]) -> dict:
+        """The centre of a final survey's top: the bins (its own and those of surveys it
+        superseded) whose rank value is within ``plateau_fraction`` of the best one, each
+        weighted by how far it is above that level.
+
+        Where a plume's top is flat or the sensor saturates, bins within the noise of the best
+        are a tie; their centre is a steadier estimate than whichever of them read highest."""
+        pool = set(keys)
+        for old in self.superseded:
+            pool.update(self._pool(old))
+        ranked = sorted(pool, key=self._rank)
+        best = ranked[0]
+        top = -self._rank(best)[0]
+        floor = top * (1.0 - self.plateau_fraction) if top > 0 else top
+        sx = sy = total = 0.0
+        used = 0
+        for k in ranked:
+            v = -self._rank(k)[0]
+            if v < floor:
+                break
+            w = v - floor + 1e-9
+            x, y = self.bins.centre(k)
+            sx, sy, total, used = sx + w * x, sy + w * y, total + w, used + 1
+        c = self._candidate(best)
+        c.update({"x": sx / total, "y": sy / total, "plateau_bins": used})
+        return c
 
     @property
     def sources(self) -> list[dict]:
@@ -363,12 +401,13 @@ class SearchState:
         through is steadier); before any, the local maxima of the finest level that holds
         samples, strongest first.
         """
-        if len(self.final_plans) > 1 and self.report_strongest:
-            return [self._candidate(k) for k in self._pool(self.final_plan)][:n]  # type: ignore[arg-type]
-        if len(self.final_plans) > 1:
+        if len(self.final_plans) > 1 and not self.report_strongest:
             return self.sources[:n]
         if self.final_plan is not None:
             keys = self._pool(self.final_plan)
+            if self.plateau_fraction > 0 and keys:
+                est = self.best_in(self.final_plan)
+                return ([est] if est else []) + [self._candidate(k) for k in keys[1:n]]
         else:
             keys = []
             levels = sorted({k[0] for k, st in self.bins.stats.items() if st.count}, reverse=True)

@@ -1,15 +1,20 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Ablation of trees/robust_search.xml: the robust search without the noise tie-break (noise_sd="0").
-     Generated from it; measures that ingredient (docs/benchmark.md, "The robust search"). -->
+<!-- Ablation of trees/robust_search.xml: the robust search without noise tie-breaks (noise_sd="0").
+     Generated from it by bench/make_ablations.py; measures that ingredient (docs/benchmark.md). -->
 <root BTCPP_format="4" main_tree_to_execute="RobustSearch">
   <include path="../safety.xml"/>
   <BehaviorTree ID="RobustSearch">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
+      <EstimateSourceByPlateau search="{search}" fraction="0.05"/>
       <Selector name="SafetyThenSearch" memory="false">
         <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
           <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
+          <Fallback name="CentredOnTheEstimate" memory="false">
+            <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}"/>
+            <RecentreFinalSurvey search="{search}" state="{state}" course="{course}"/>
+          </Fallback>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
         <KeepRunningUntilFailure name="UntilDone">
@@ -20,7 +25,7 @@
               <FlyFinalSurvey search="{search}" state="{state}" around="{final_around}" course="{course}"/>
             </Sequence>
             <Sequence name="RefineMaximum" memory="false">
-              <PickRobustMaximum search="{search}" state="{state}" status="{status}" noise_sd="0" maximum="{maximum}"/>
+              <PickRobustMaximum search="{search}" state="{state}" status="{status}" maximum="{maximum}" noise_sd="0"/>
               <CloseContour search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
               <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
             </Sequence>

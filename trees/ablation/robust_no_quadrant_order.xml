@@ -1,15 +1,20 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Ablation of trees/robust_search.xml: the robust search without OrderQuadrantsByEvidence.
-     Generated from it; measures that ingredient (docs/benchmark.md, "The robust search"). -->
+     Generated from it by bench/make_ablations.py; measures that ingredient (docs/benchmark.md). -->
 <root BTCPP_format="4" main_tree_to_execute="RobustSearch">
   <include path="../safety.xml"/>
   <BehaviorTree ID="RobustSearch">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
+      <EstimateSourceByPlateau search="{search}" fraction="0.05"/>
       <Selector name="SafetyThenSearch" memory="false">
         <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
           <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
+          <Fallback name="CentredOnTheEstimate" memory="false">
+            <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}"/>
+            <RecentreFinalSurvey search="{search}" state="{state}" course="{course}"/>
+          </Fallback>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
         <KeepRunningUntilFailure name="UntilDone">
