@@ -220,7 +220,39 @@ def ensure_family_world(family_path: str, draw: Any) -> tuple[Path, bool]:
 def _generate(job: tuple[str, Any]) -> tuple[str, bool, float]:
     t0 = time.perf_counter()
     _, cached = ensure_family_world(*job)
+    world_top(*job)
     return job[1].name, cached, time.perf_counter() - t0
+
+
+def world_top(family_path: str, draw: Any) -> dict:
+    """Where the draw's plume has its time-mean top over the mission (:func:`sim.plume.time_mean_top`,
+    over the region, the profile depths and the timeout), cached beside the world file:
+    {"x", "y", "depth", "value"}."""
+    import hashlib
+    import json
+
+    from autonomy.config import load_mission
+    from sim.plume import time_mean_top
+
+    fam = _family(family_path)
+    m = load_mission(fam.mission_path)
+    if m.region is None:
+        raise ValueError(f"{fam.mission_path}: a family's mission needs [mission] region")
+    xs = [v[0] for v in m.region.vertices]
+    ys = [v[1] for v in m.region.vertices]
+    p = m.search
+    what = (min(xs), min(ys), max(xs), max(ys), p.profile_min_depth, p.profile_max_depth, m.safety.timeout_s)
+    path, _ = ensure_family_world(family_path, draw)
+    cache = path.with_name(f"{path.stem}.top-{hashlib.sha1(repr(what).encode()).hexdigest()[:10]}.json")
+    if cache.exists():
+        return dict(json.loads(cache.read_text()))
+    field, _ = family_plume(family_path, draw, m)
+    x, y, z, v = time_mean_top(field, what[:4], what[4:6], what[6])
+    top = {"x": round(x, 1), "y": round(y, 1), "depth": round(z, 2), "value": round(v, 2)}
+    tmp = cache.with_suffix(".tmp")
+    tmp.write_text(json.dumps(top))
+    tmp.replace(cache)
+    return top
 
 
 def generate_worlds(family_path: str, draws: list, workers: int, quiet: bool = False) -> None:
@@ -296,6 +328,11 @@ def fly_family_one(family_path: str, strategy: str, tree: str, draw: Any, succes
     try:
         m, weak = family_mission(family_path, draw, strategy in UNLIMITED)
         row["undetectable_sources"] = [[round(x, 1), round(y, 1)] for x, y in weak]
+        top = world_top(family_path, draw)
+        truths = list(getattr(m._plume, "sources_xy", None) or [draw.vent])
+        offset = min(math.hypot(top["x"] - x, top["y"] - y) for x, y in truths)
+        row.update({"field_top": [top["x"], top["y"]], "field_top_offset_m": round(offset, 1),
+                    "source_at_top": offset <= success_radius_m})
         s = run_mission(m, tree_path=tree)
     except Exception as e:  # noqa: BLE001 -- recorded as a failure; the benchmark goes on
         row.update({"outcome": "crashed", "success": False, "failure_class": "crashed",
@@ -369,6 +406,13 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
         for key in ("false_refined", "sources_found"):
             vals = [r.get(key) for r in ok if r.get(key) is not None]
             fig[f"mean_{key}"] = round(float(np.mean(cast("list[float]", vals))), 3) if vals else None  # Nones dropped
+        at_top = [r for r in rs if r.get("source_at_top") is True]
+        elsewhere = [r for r in rs if r.get("source_at_top") is False]
+        if at_top or elsewhere:  # a family: how the strategy does where a maximum search can succeed
+            fig["worlds_source_at_top"] = len(at_top)
+            fig["success_rate_source_at_top"] = round(sum(r["success"] for r in at_top) / len(at_top), 4) if at_top else None
+            fig["success_rate_top_elsewhere"] = (round(sum(r["success"] for r in elsewhere) / len(elsewhere), 4)
+                                                 if elsewhere else None)
         out[name] = fig
     ratios: dict = {}
     if "nested" in out:
@@ -493,6 +537,15 @@ def format_table(result: dict) -> str:
     if multi:
         lines.append("")
         lines.append("mean fraction of the true sources found: " + ", ".join(f"{n} {v:.0%}" for n, v in multi.items()))
+    tops = {n: f for n, f in result["strategies"].items() if "worlds_source_at_top" in f}
+    if tops:
+        f0 = next(iter(tops.values()))
+        def pc(v): return "-" if v is None else f"{v:.0%}"
+        lines.append("")
+        lines.append(f"a true source lies at the plume's time-mean top in {f0['worlds_source_at_top']} of "
+                     f"{f0['missions']} worlds; success there / elsewhere: "
+                     + ", ".join(f"{n} {pc(f['success_rate_source_at_top'])} / {pc(f['success_rate_top_elsewhere'])}"
+                                 for n, f in tops.items()))
     if result["ratios"]:
         lines.append("")
         lines.append("ratios of medians: " + ", ".join(f"{k} = {v}" for k, v in result["ratios"].items()))

@@ -193,3 +193,29 @@ def peak_reading(field: PlumeField, x: float, y: float, depth_range: tuple[float
     vals = np.asarray(field.sample(tt, x, y, zz), dtype=float)
     with np.errstate(all="ignore"):
         return float(np.nanmax(vals, initial=-np.inf)) if np.isfinite(vals).any() else -math.inf
+
+
+def time_mean_top(field: PlumeField, bbox: tuple[float, float, float, float], depth_range: tuple[float, float],
+                  t_end_s: float, step_m: float = 12.5, depth_step_m: float = 0.66,
+                  times: int = 13) -> tuple[float, float, float, float]:
+    """Where a plume's time-mean is highest: (x m, y m, depth m, value) over a ``step_m`` grid of
+    ``bbox`` (x0, y0, x1, y1), depths every ``depth_step_m`` in ``depth_range`` and the mean of
+    ``times`` instants over 0..``t_end_s``.
+
+    A concentration-maximum search can only find a source lying near this top; where pulsing and
+    tides fold a weakly diffusing plume's trail, the top lies away from every source."""
+    xs = np.arange(bbox[0], bbox[2] + 1e-9, step_m)
+    ys = np.arange(bbox[1], bbox[3] + 1e-9, step_m)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    ts = np.linspace(0.0, t_end_s, times)
+    best = (math.nan, math.nan, math.nan, -math.inf)
+    for z in np.arange(depth_range[0], depth_range[1] + 1e-9, depth_step_m):
+        with np.errstate(all="ignore"):
+            mean = np.nanmean([np.asarray(field.sample(np.full(X.shape, t), X, Y, np.full(X.shape, z)), dtype=float)
+                               for t in ts], axis=0)
+        if not np.isfinite(mean).any():
+            continue
+        i = np.unravel_index(int(np.nanargmax(mean)), mean.shape)
+        if mean[i] > best[3]:
+            best = (float(X[i]), float(Y[i]), float(z), float(mean[i]))
+    return best
