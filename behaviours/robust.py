@@ -111,17 +111,21 @@ class PickRobustMaximum(Node):
 
 
 @node
-class EstimateSourceByPlateau(_Step):
-    """A final survey's source is the centre of its top (bins within ``fraction`` of the best
-    bin's mean, weighted by their excess), not whichever bin read highest. SUCCESS always."""
+class EstimateSourceFromTop(_Step):
+    """A final survey's source is estimated from its top (the readings within ``fraction`` of its
+    strongest): their centre, moved ``up_current`` of the way to the top's up-current edge, not
+    whichever bin read highest. SUCCESS always."""
 
     INPUT_PORTS: dict = {"search": SEARCH,
-                         "fraction": port(float, "bins within this fraction of the best mean are the top", 0.05)}
+                         "fraction": port(float, "readings within this fraction of the strongest are the top", 0.1),
+                         "up_current": port(float, "how far (0..1) toward the top's up-current edge", 0.5)}
     OUTPUT_PORTS: dict = {}
 
     def run(self, s: SearchState) -> object:
-        s.plateau_fraction = float(self.read("fraction"))
-        return steps.Step(steps.SUCCESS, f"source = centre of the final survey's top {s.plateau_fraction:.0%}")
+        s.top_fraction = float(self.read("fraction"))
+        s.up_current = float(self.read("up_current"))
+        return steps.Step(steps.SUCCESS, f"source estimated from the final survey's top {s.top_fraction:.0%}, "
+                                         f"{s.up_current:.0%} of the way to its up-current edge")
 
 
 @node
@@ -150,3 +154,4 @@ class RecentreFinalSurvey(SearchStep):
 
     def step(self, s: SearchState, obs: Observation) -> steps.Step:
         return robust.recentre_final_survey(s, obs)  # type: ignore[no-any-return]
+

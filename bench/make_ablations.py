@@ -28,6 +28,14 @@ def _drop_block(kind: str, name: str):
     return edit
 
 
+def _set(tag: str, attr: str, value: str):
+    def edit(xml: str) -> str:
+        out, n = re.subn(rf'(<{tag}\b[^\n]*?{attr}=)"[^"]*"', rf'\1"{value}"', xml)
+        assert n >= 1, tag
+        return out
+    return edit
+
+
 def _attribute(tag: str, attr: str):
     def edit(xml: str) -> str:
         out, n = re.subn(rf"<{tag}\b([^\n]*?)(\s*/>)", rf"<{tag}\1 {attr}\2", xml)
@@ -45,7 +53,8 @@ ABLATIONS = {
     "unexplained_check": ("the unexplained-maximum check (check_unexplained=\"false\")",
                           _attribute("RobustSearchFinished", 'check_unexplained="false"')),
     "noise_ties": ("noise tie-breaks (noise_sd=\"0\")", _attribute("PickRobustMaximum", 'noise_sd="0"')),
-    "plateau_estimate": ("EstimateSourceByPlateau", _drop_line("EstimateSourceByPlateau")),
+    "top_estimate": ("EstimateSourceFromTop (the best bin is the source)", _drop_line("EstimateSourceFromTop")),
+    "up_current": ("the up-current move of the top's centre (up_current=\"0\")", _set("EstimateSourceFromTop", "up_current", "0")),
     "recentre": ("the CentredOnTheEstimate fallback", _drop_block("Fallback", "CentredOnTheEstimate")),
 }
 

@@ -180,33 +180,44 @@ def _final_survey(s: SearchState, x: float, y: float):
     return plan
 
 
-def _fill(s: SearchState, plan, top: dict[tuple[int, int], float], background: float = 40.0) -> None:
-    """Two readings in every bin of ``plan``'s block: ``top`` (block column, row) -> value, else
-    ``background``."""
+def _fill(s: SearchState, plan, top: dict[tuple[int, int], float], background: float = 40.0,
+          current: tuple[float, float] = (math.nan, math.nan)) -> None:
+    """Two readings at the survey depth in every bin of ``plan``'s block, binned and observed:
+    ``top`` (block column, row) -> value, else ``background``; ``current`` measured with each."""
     side = plan.block_side / 9
     for c in range(9):
         for r in range(9):
             x, y = plan.block_sw[0] + (c + 0.5) * side, plan.block_sw[1] + (r + 0.5) * side
-            for _ in range(2):
-                s.bins.add_sample(x, y, top.get((c, r), background))
+            v = top.get((c, r), background)
+            for k in range(2):
+                s.bins.add_sample(x, y, v)
+                s.observations.append((float(len(s.observations)), x + 2.0 * k, y, plan.depth, v, *current))
+    plan.done = True
 
 
-def test_a_flat_top_is_reported_at_its_centre_not_at_its_highest_bin():
+def test_the_source_is_estimated_from_the_top_moved_toward_its_up_current_edge():
     s = _state()
     plan = _final_survey(s, 810.0, 910.0)
-    _fill(s, plan, {(2, 4): 99.0, (3, 4): 99.5, (4, 4): 100.0, (5, 4): 99.0, (6, 4): 99.2, (7, 4): 60.0})
+    flat = {(c, 4): 99.0 + 0.2 * c for c in range(2, 7)}                    # a flat top, columns 2..6
+    _fill(s, plan, {**flat, (7, 4): 60.0}, current=(0.05, 0.0))             # the water flows east
     side = plan.block_side / 9
-    best_x = plan.block_sw[0] + 4.5 * side
-    assert s.best_in(plan)["x"] == pytest.approx(best_x)                  # the paper's reading: the best bin
-    s.plateau_fraction = 0.05
+    col = lambda c: plan.block_sw[0] + (c + 0.5) * side                     # noqa: E731
+    assert s.best_in(plan)["x"] == pytest.approx(col(6))                    # the paper's reading: the best bin
+    s.top_fraction, s.up_current = 0.1, 0.0
+    s._estimates.clear()
     est = s.best_in(plan)
-    centre_x = plan.block_sw[0] + 4.5 * side
-    assert est["x"] == pytest.approx(centre_x, abs=0.3 * side)             # the top spans columns 2..6
-    assert est["y"] == pytest.approx(plan.block_sw[1] + 4.5 * side)
-    assert est["plateau_bins"] == 5 and est["value"] == pytest.approx(100.0)
-    _fill(s, plan, {(7, 4): 100.0}, background=math.nan)                   # noise does not pull it: 60 -> 80 mean
-    assert s.best_in(plan)["plateau_bins"] == 5
-    assert s.candidates()[0]["x"] == pytest.approx(s.best_in(plan)["x"])   # the summary's first candidate
+    assert est["x"] == pytest.approx(col(4) + 1.0, abs=1.0) and est["y"] == pytest.approx(plan.block_sw[1] + 4.5 * side)
+    assert est["top_readings"] == 10 and est["value"] == pytest.approx(99.0 + 0.2 * 6)
+    s.up_current = 0.5
+    s._estimates.clear()
+    moved = s.best_in(plan)["x"]
+    assert col(2) < moved < col(4) - 0.25 * side                             # west: up-current of the centre
+    assert s.candidates()[0]["x"] == pytest.approx(moved)                   # the summary's first candidate
+    still = SearchState(s.params, s.start, s.region)                         # no current measured: no move
+    still.survey_depth, still.top_fraction, still.up_current = 3.0, 0.1, 0.5
+    calm = _final_survey(still, 810.0, 910.0)
+    _fill(still, calm, {**flat, (7, 4): 60.0})
+    assert still.best_in(calm)["x"] == pytest.approx(col(4) + 1.0, abs=1.0)
 
 
 def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
@@ -214,7 +225,7 @@ def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     from autonomy.search.plans import Observation
 
     s = _state()
-    s.plateau_fraction = 0.05
+    s.top_fraction = 0.1
     plan = _final_survey(s, 810.0, 910.0)
     _fill(s, plan, {(8, 4): 100.0, (8, 5): 99.0, (7, 4): 70.0})
     assert robust.estimate_margin_m(s) < plan.block_side / 9

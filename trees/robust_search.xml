@@ -15,8 +15,10 @@
                               first localization, the strongest unexplained maximum is checked
     RobustSearchFinished      ... while one nearly as strong is left and fits in the time, and
                               the strongest localized source is reported
-    EstimateSourceByPlateau   the source is the centre of the final survey's top (bins within 5 %
-                              of the best), not whichever bin read highest on a flat or saturated top
+    EstimateSourceFromTop     the source is estimated from the final survey's top (readings within
+                              10 % of its strongest): their centre, moved half way to the top's
+                              up-current edge (the trail runs down-current of its source), not
+                              whichever bin read highest on a flat or saturated top
     EstimateInsideFinalSurvey / RecentreFinalSurvey
                               when that estimate lies near the final block's edge (the top may go on
                               beyond it) and time allows, fly a final survey centred on it
@@ -28,7 +30,7 @@
   <BehaviorTree ID="RobustSearch">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <EstimateSourceByPlateau search="{search}" fraction="0.05"/>
+      <EstimateSourceFromTop search="{search}" fraction="0.1" up_current="0.5"/>
       <Selector name="SafetyThenSearch" memory="false">
         <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">

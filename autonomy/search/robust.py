@@ -425,3 +425,4 @@ def recentre_final_survey(s: SearchState, obs):
     where = f": estimate ({est['x']:.0f}, {est['y']:.0f})" if est else ""
     s.log("recentred", f"re-centred final survey complete{where}")
     return st.Step(st.SUCCESS, "re-centred final survey complete", target)
+

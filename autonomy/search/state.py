@@ -119,13 +119,16 @@ class SearchState:
     #: the robust search's own bookkeeping (autonomy/search/robust.py): quadrant orderings done,
     #: a committed final survey, ...
     robust: dict = field(default_factory=dict)
-    #: > 0: a final survey's source is the centroid of its bins reading within this fraction of the
-    #: best bin's mean (a flat or saturated top), weighted by how far each is above that level;
-    #: 0: the best bin itself (the paper's reading)
-    plateau_fraction: float = 0.0
+    #: > 0: a final survey's source is estimated from its top, the readings within this fraction
+    #: of its strongest (:meth:`top_estimate`); 0: the best bin itself (the paper's reading)
+    top_fraction: float = 0.0
+    #: with ``top_fraction``: how far (0..1) the estimate moves from the top's centre toward its
+    #: up-current edge, against the mean current measured over the mission
+    up_current: float = 0.0
     #: final surveys replaced by one re-centred on their estimate (their bins still count)
     superseded: list[NestedLawnmower | ExhaustiveLawnmower] = field(default_factory=list)
     _ignored_logged: set[tuple[int, int]] = field(default_factory=set)
+    _estimates: dict = field(default_factory=dict)  # top estimates of completed final surveys
 
     def __post_init__(self) -> None:
         p = self.params
@@ -355,38 +358,62 @@ class SearchState:
 
     def best_in(self, plan: Plan) -> dict | None:
         """A final survey's source estimate, as a candidate: the bin with the highest mean reading,
-        or with ``plateau_fraction`` the centre of its plateau (:meth:`plateau_estimate`)."""
+        or with ``top_fraction`` the estimate from its top (:meth:`top_estimate`)."""
         keys = self._pool(plan)
         if not keys:
             return None
-        return self.plateau_estimate(plan, keys) if self.plateau_fraction > 0 else self._candidate(keys[0])
+        best = self._candidate(keys[0])
+        if self.top_fraction <= 0 or not isinstance(plan, NestedLawnmower):
+            return best
+        blocks = tuple(p for p in (plan, *self.superseded) if isinstance(p, NestedLawnmower))
+        cache_key = (tuple(id(p) for p in blocks), self.top_fraction, self.up_current)
+        hit = self._estimates.get(cache_key) if plan.done else None
+        if hit is None:
+            hit = self.top_estimate(blocks)
+            if plan.done:
+                self._estimates[cache_key] = hit
+        if hit is None:
+            return best
+        best.update({"x": hit[0], "y": hit[1], "top_readings": hit[2]})
+        return best
 
-    def plateau_estimate(self, plan: Plan, keys: list[BinKey]) -> dict:
-        """The centre of a final survey's top: the bins (its own and those of surveys it
-        superseded) whose rank value is within ``plateau_fraction`` of the best one, each
-        weighted by how far it is above that level.
+    def top_estimate(self, blocks: tuple[NestedLawnmower, ...]) -> tuple[float, float, int] | None:
+        """Where the source lies from the readings of final survey blocks (x m, y m, readings
+        used), None without readings: the centre of their top -- the readings at the survey depth
+        within ``top_fraction`` of the strongest (its 99th percentile) -- moved ``up_current`` of
+        the way to the top's up-current edge (the 90th percentile of the top readings along the
+        direction against the mean current measured over the mission).
 
-        Where a plume's top is flat or the sensor saturates, bins within the noise of the best
-        are a tie; their centre is a steadier estimate than whichever of them read highest."""
-        pool = set(keys)
-        for old in self.superseded:
-            pool.update(self._pool(old))
-        ranked = sorted(pool, key=self._rank)
-        best = ranked[0]
-        top = -self._rank(best)[0]
-        floor = top * (1.0 - self.plateau_fraction) if top > 0 else top
-        sx = sy = total = 0.0
-        used = 0
-        for k in ranked:
-            v = -self._rank(k)[0]
-            if v < floor:
-                break
-            w = v - floor + 1e-9
-            x, y = self.bins.centre(k)
-            sx, sy, total, used = sx + w * x, sy + w * y, total + w, used + 1
-        c = self._candidate(best)
-        c.update({"x": sx / total, "y": sy / total, "plateau_bins": used})
-        return c
+        A plume's top is flat where it dilutes little or the sensor saturates, so the single
+        best bin is a noisy pick along it; and its trail runs down-current from the source, so the
+        source sits toward the top's up-current side."""
+        import numpy as np
+
+        if not self.observations:
+            return None
+        obs = np.asarray([o[:7] if len(o) >= 7 else (*o[:5], math.nan, math.nan) for o in self.observations], dtype=float)
+        tol = self.depth_tolerance()
+        inside = np.zeros(len(obs), dtype=bool)
+        for b in blocks:
+            (x0, y0), side = b.block_sw, b.block_side
+            inside |= ((obs[:, 1] >= x0) & (obs[:, 1] <= x0 + side) & (obs[:, 2] >= y0) & (obs[:, 2] <= y0 + side)
+                       & (np.abs(obs[:, 3] - b.depth) <= tol))
+        vals = obs[inside, 4]
+        ok = np.isfinite(vals)
+        if not ok.any():
+            return None
+        pts, vals = obs[inside][ok, 1:3], vals[ok]
+        level = float(np.percentile(vals, 99))
+        top = pts[vals >= (1.0 - self.top_fraction) * level] if level > 0 else pts[vals >= level]
+        centre = top.mean(axis=0)
+        current = obs[:, 5:7][np.all(np.isfinite(obs[:, 5:7]), axis=1)]
+        if self.up_current > 0 and len(current):
+            u = current.mean(axis=0)
+            speed = float(np.hypot(u[0], u[1]))
+            if speed > 1e-3:
+                d = -u / speed
+                centre = centre + d * self.up_current * max(0.0, float(np.percentile((top - centre) @ d, 90)))
+        return float(centre[0]), float(centre[1]), int(len(top))
 
     @property
     def sources(self) -> list[dict]:
@@ -405,7 +432,7 @@ class SearchState:
             return self.sources[:n]
         if self.final_plan is not None:
             keys = self._pool(self.final_plan)
-            if self.plateau_fraction > 0 and keys:
+            if self.top_fraction > 0 and keys:
                 est = self.best_in(self.final_plan)
                 return ([est] if est else []) + [self._candidate(k) for k in keys[1:n]]
         else:

@@ -6,7 +6,7 @@
   <BehaviorTree ID="RobustSearch">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <EstimateSourceByPlateau search="{search}" fraction="0.05"/>
+      <EstimateSourceFromTop search="{search}" fraction="0.1" up_current="0.5"/>
       <Selector name="SafetyThenSearch" memory="false">
         <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Ablation of trees/robust_search.xml: the robust search without EstimateSourceByPlateau.
+<!-- Ablation of trees/robust_search.xml: the robust search without EstimateSourceFromTop (the best bin is the source).
      Generated from it by bench/make_ablations.py; measures that ingredient (docs/benchmark.md). -->
 <root BTCPP_format="4" main_tree_to_execute="RobustSearch">
   <include path="../safety.xml"/>
