@@ -374,12 +374,30 @@ class SearchState:
                 self._estimates[cache_key] = hit
         if hit is None:
             return best
-        best.update({"x": hit[0], "y": hit[1], "top_readings": hit[2]})
+        best.update({"x": hit[0], "y": hit[1], "top_readings": hit[2], "top_level": hit[3]})
         return best
 
-    def top_estimate(self, blocks: tuple[NestedLawnmower, ...]) -> tuple[float, float, int] | None:
+    def up_current_direction(self, obs=None) -> tuple[float, float] | None:
+        """Unit vector against the mean current measured over the mission (None: none measured,
+        or slower than 1 mm/s). ``obs``: the observations as an array, when already made."""
+        import numpy as np
+
+        if obs is None:
+            if not self.observations:
+                return None
+            obs = np.asarray([o[5:7] if len(o) >= 7 else (math.nan, math.nan) for o in self.observations], dtype=float)
+        else:
+            obs = obs[:, 5:7]
+        current = obs[np.all(np.isfinite(obs), axis=1)]
+        if not len(current):
+            return None
+        u = current.mean(axis=0)
+        speed = float(np.hypot(u[0], u[1]))
+        return None if speed <= 1e-3 else (float(-u[0] / speed), float(-u[1] / speed))
+
+    def top_estimate(self, blocks: tuple[NestedLawnmower, ...]) -> tuple[float, float, int, float] | None:
         """Where the source lies from the readings of final survey blocks (x m, y m, readings
-        used), None without readings: the centre of their top -- the readings at the survey depth
+        used, the top's level), None without readings: the centre of their top -- the readings at the survey depth
         within ``top_fraction`` of the strongest (its 99th percentile) -- moved ``up_current`` of
         the way to the top's up-current edge (the 90th percentile of the top readings along the
         direction against the mean current measured over the mission).
@@ -406,14 +424,11 @@ class SearchState:
         level = float(np.percentile(vals, 99))
         top = pts[vals >= (1.0 - self.top_fraction) * level] if level > 0 else pts[vals >= level]
         centre = top.mean(axis=0)
-        current = obs[:, 5:7][np.all(np.isfinite(obs[:, 5:7]), axis=1)]
-        if self.up_current > 0 and len(current):
-            u = current.mean(axis=0)
-            speed = float(np.hypot(u[0], u[1]))
-            if speed > 1e-3:
-                d = -u / speed
-                centre = centre + d * self.up_current * max(0.0, float(np.percentile((top - centre) @ d, 90)))
-        return float(centre[0]), float(centre[1]), int(len(top))
+        d = self.up_current_direction(obs)
+        if self.up_current > 0 and d is not None:
+            du = np.asarray(d)
+            centre = centre + du * self.up_current * max(0.0, float(np.percentile((top - centre) @ du, 90)))
+        return float(centre[0]), float(centre[1]), int(len(top)), level
 
     @property
     def sources(self) -> list[dict]:
