@@ -87,9 +87,13 @@ def test_bench_over_a_family_names_each_world_and_its_draw(tmp_path, monkeypatch
     for r, d in zip(rows, draws):
         assert r["params"] == d.drawn and r["seed"] == d.vehicle_seed
         assert r["outcome"] == "localized" and r["failure_class"] in benchmark.FAILURE_CLASSES
+        tx, ty = r["field_top"]                                           # where the plume tops out
+        assert 0 <= tx <= 1500 and 0 <= ty <= 1500 and r["field_top_offset_m"] >= 0
+        assert r["source_at_top"] == (r["field_top_offset_m"] <= res["success_radius_m"])
     assert res["worlds"] == 2 and res["family"] == str(FAMILY)
     assert sum(res["failure_classes"]["oracle"].values()) == 2
     assert len(list((tmp_path / "cache" / "nestsearch").glob("chesapeake-family-s4-00*.nc"))) == 2
+    assert len(list((tmp_path / "cache" / "nestsearch").glob("chesapeake-family-s4-00*.top-*.json"))) == 2
     with pytest.raises(UserError, match="--family and --mission"):
         bench(str(ROOT / "trees" / "chesapeake_2019.toml"), ["oracle"], 1, 4, None, None, None, None, 1,
               family_path=str(FAMILY), worlds=1, quiet=True)
@@ -160,3 +164,25 @@ def test_a_family_on_a_dask_cluster_gives_the_same_rows_as_locally(tmp_path, mon
         return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
     assert strip(remote["missions"]) == strip(local["missions"]) and remote["missions"][0]["outcome"] != "crashed"
+
+
+def test_the_time_mean_top_is_where_the_plume_is_strongest_on_average():
+    from sim.plume import AnalyticPlume, Blob, time_mean_top
+
+    # a steady patch at (400, 900), 3 m deep, and a pulsing one at (1000, 300) whose peak is higher
+    # at some instants but lower on average
+    field = AnalyticPlume([Blob(400.0, 900.0, 3.0, 50.0, 80.0, 1.0),
+                           Blob(1000.0, 300.0, 3.0, 45.0, 80.0, 1.0, period_s=12600.0, pulse=0.9)])
+    x, y, z, v = time_mean_top(field, (0.0, 0.0, 1500.0, 1500.0), (0.7, 5.6), 12600.0)
+    assert math.hypot(x - 400.0, y - 900.0) <= 12.5 and abs(z - 3.0) <= 0.4 and v == pytest.approx(50.0, rel=0.05)
+
+
+def test_success_is_split_by_whether_a_source_lies_at_the_plume_top():
+    rows = [{"strategy": "robust", "success": s, "source_at_top": at, "outcome": "localized"}
+            for s, at in ((True, True), (False, True), (True, True), (True, False), (False, False))]
+    fig = benchmark.aggregate(rows, ["robust"])["strategies"]["robust"]
+    assert fig["worlds_source_at_top"] == 3
+    assert fig["success_rate_source_at_top"] == pytest.approx(2 / 3, abs=1e-4)
+    assert fig["success_rate_top_elsewhere"] == pytest.approx(0.5)
+    plain = benchmark.aggregate([{k: v for k, v in r.items() if k != "source_at_top"} for r in rows], ["robust"])
+    assert "worlds_source_at_top" not in plain["strategies"]["robust"]      # one world, not a family
