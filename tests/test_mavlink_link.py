@@ -195,6 +195,7 @@ def test_a_pilot_takeover_ends_autonomy_control_with_no_fight(link, takeover):
         em.pilot_disarm()
     with pytest.raises(ControlYielded, match="pilot took control"):
         tick_until(drv, lambda s: False, course=course, max_ticks=50)
+    time.sleep(0.5)  # what was sent before the takeover was seen may still be in flight
     commands, manual = em.stats["commands"], em.stats["manual_control"]
     for _ in range(3):  # the run is over; whatever the caller does, nothing is re-commanded
         drv.command(course)
