@@ -7,6 +7,8 @@ search state and report what it did in ``feedback_message``.
 
 from __future__ import annotations
 
+import math
+
 from autonomy.safety import MissionStatus
 from autonomy.search import robust, steps
 from autonomy.search.plans import Observation
@@ -142,7 +144,7 @@ class EstimateInsideFinalSurvey(_Step):
         st: VehicleState = self.read("state")
         status: MissionStatus = self.read("status")
         home = status.recovery
-        home_m = 0.0 if home is None else ((st.x - home[0]) ** 2 + (st.y - home[1]) ** 2) ** 0.5
+        home_m = 0.0 if home is None else math.hypot(st.x - home[0], st.y - home[1])
         return robust.estimate_inside(s, st.time_s, status.timeout_s, home_m,
                                       float(self.read("edge_bins")), int(self.read("max_recentres")))
 
@@ -154,4 +156,3 @@ class RecentreFinalSurvey(SearchStep):
 
     def step(self, s: SearchState, obs: Observation) -> steps.Step:
         return robust.recentre_final_survey(s, obs)  # type: ignore[no-any-return]
-

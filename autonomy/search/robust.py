@@ -381,8 +381,7 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home_m: floa
     margin = estimate_margin_m(s)
     if margin is None:
         return st.Step(st.SUCCESS, "no final block to centre")
-    plan = s.final_plan
-    need = edge_bins * (plan.block_side / 9 if plan is not None and hasattr(plan, "block_side") else p.final_spacing)
+    need = edge_bins * s.final_plan.block_side / 9  # type: ignore[union-attr]  # a margin means a block
     if margin >= need:
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m inside the final block")
     done = s.robust.get("recentres", 0)
@@ -425,4 +424,3 @@ def recentre_final_survey(s: SearchState, obs):
     where = f": estimate ({est['x']:.0f}, {est['y']:.0f})" if est else ""
     s.log("recentred", f"re-centred final survey complete{where}")
     return st.Step(st.SUCCESS, "re-centred final survey complete", target)
-

@@ -438,8 +438,8 @@ class SearchState:
     def candidates(self, n: int = 5) -> list[dict]:
         """The best source candidates, best first: {x, y, depth, value, mean, spacing, level, key}.
 
-        With several sources localized, those; with one, the bins of its final survey ranked by
-        mean reading (the max of a single bin is one noisy sample; the mean of a bin flown
+        With several sources localized (and the first reported), those; with one reported, the
+        source estimate of its final survey (:meth:`best_in`), then its bins ranked by mean reading (the max of a single bin is one noisy sample; the mean of a bin flown
         through is steadier); before any, the local maxima of the finest level that holds
         samples, strongest first.
         """
