@@ -424,6 +424,79 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
     return {"strategies": out, "ratios": ratios}
 
 
+#: drawn world parameters the bench splits its success by (``params`` keys of a family row), and
+#: derived ones: how many decoys, and how far (deg, 0-180) the start's bearing from the vent lies
+#: from the mean current's direction -- 0: the start sits down-current, in the vent's trail
+SPLIT_PARAMETERS = ("radius_m", "diffusivity_m2_s", "mean_current_m_s", "tide_m_s", "meander_m_s", "pulsing",
+                    "start_distance_m", "start_off_trail_deg", "layer_depth_m", "tilt_m_per_km", "decoys")
+
+
+def _split_value(params: dict, key: str) -> float | None:
+    """A row's value of one split parameter (None: not drawn in this row)."""
+    if key == "decoys":
+        return float(len(params["decoys"])) if isinstance(params.get("decoys"), list) else None
+    if key == "start_off_trail_deg":
+        b, c = params.get("start_bearing_deg"), params.get("mean_current_toward_deg")
+        if b is None or c is None:
+            return None
+        return abs((float(b) - float(c) + 180.0) % 360.0 - 180.0)
+    v = params.get(key)
+    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def success_by_parameter(rows: list[dict], strategies: list[str], parts: int = 3) -> dict:
+    """Each strategy's success in the worlds split by one drawn parameter at a time: into ``parts``
+    equal-count ranges of its value over the worlds (the same split for every strategy), or by
+    value where it takes at most four values (a count). ``{parameter: [{"range": [lo, hi],
+    "worlds": n, "success_rate": {strategy: rate}}, ...]}``; empty without family rows."""
+    values: dict[str, dict[int, float]] = {}
+    for r in rows:
+        if not isinstance(r.get("params"), dict):
+            continue
+        for key in SPLIT_PARAMETERS:
+            v = _split_value(r["params"], key)
+            if v is not None:
+                values.setdefault(key, {})[r["index"]] = v
+    out: dict = {}
+    for key, by_world in values.items():
+        vals = np.array(sorted(by_world.values()))
+        uniq = np.unique(vals)
+        if len(uniq) <= 4:
+            edges = [(float(u), float(u)) for u in uniq]
+        else:
+            cuts = np.quantile(vals, np.linspace(0.0, 1.0, parts + 1))
+            edges = [(float(cuts[i]), float(cuts[i + 1])) for i in range(parts)]
+        groups = []
+        for i, (lo, hi) in enumerate(edges):
+            last = i == len(edges) - 1
+            worlds = {w for w, v in by_world.items() if lo <= v and (v <= hi if last or lo == hi else v < hi)}
+            if not worlds:
+                continue
+            rate = {}
+            for name in strategies:
+                rs = [r for r in rows if r["strategy"] == name and r["index"] in worlds]
+                rate[name] = round(sum(bool(r["success"]) for r in rs) / len(rs), 4) if rs else None
+            groups.append({"range": [round(lo, 4), round(hi, 4)], "worlds": len(worlds), "success_rate": rate})
+        out[key] = groups
+    return out
+
+
+def format_by_parameter(result: dict) -> str:
+    """:func:`success_by_parameter`'s figures as a Markdown table ("" when there are none)."""
+    split = result.get("success_by_parameter") or {}
+    if not split:
+        return ""
+    names = list(result["strategies"])
+    lines = ["| drawn parameter | range | worlds | " + " | ".join(names) + " |", "|---|---|---|" + "---|" * len(names)]
+    for key, groups in split.items():
+        for g in groups:
+            lo, hi = g["range"]
+            span = f"{lo:.3g}" if lo == hi else f"{lo:.3g} - {hi:.3g}"
+            cells = ["-" if g["success_rate"].get(n) is None else f"{g['success_rate'][n]:.0%}" for n in names]
+            lines.append(f"| {key} | {span} | {g['worlds']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 #: a strategy's wall time relative to the nested search's, before any of its missions has finished
 #: (measured on the demo world: the lawnmower flies ~20 h in ~4x the nested search's wall time, the
 #: oracle and the moth under 1 h)
@@ -633,7 +706,8 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
                    "success_radius_m": radius, "wall_time_s": round(wall, 1),
                    "missions_per_minute": round(len(rows) / wall * 60, 1)})
     if family is not None:
-        result.update({"family": str(family.path), "worlds": per})
+        result.update({"family": str(family.path), "worlds": per,
+                       "success_by_parameter": success_by_parameter(rows, strategies)})
     else:
         result.update({"decoy_fraction": decoy_fraction, "decoy_strength": list(decoy_strength)})
     result["missions"] = rows
@@ -641,6 +715,10 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
         print(format_table(result))
         print()
         print(format_failures(result))
+        if result.get("success_by_parameter"):
+            print()
+            print("success by drawn parameter (the worlds split into equal thirds of each value):")
+            print(format_by_parameter(result))
         print(f"{len(rows)} missions in {wall:.0f} s ({result['missions_per_minute']:.0f} missions/min)")
     if json_path:
         Path(json_path).write_text(json.dumps(result, indent=2))

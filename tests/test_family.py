@@ -92,6 +92,7 @@ def test_bench_over_a_family_names_each_world_and_its_draw(tmp_path, monkeypatch
         assert r["source_at_top"] == (r["field_top_offset_m"] <= res["success_radius_m"])
     assert res["worlds"] == 2 and res["family"] == str(FAMILY)
     assert sum(res["failure_classes"]["oracle"].values()) == 2
+    assert sum(g["worlds"] for g in res["success_by_parameter"]["radius_m"]) == 2   # split by each drawn value
     assert len(list((tmp_path / "cache" / "nestsearch").glob("chesapeake-family-s4-00*.nc"))) == 2
     assert len(list((tmp_path / "cache" / "nestsearch").glob("chesapeake-family-s4-00*.top-*.json"))) == 2
     with pytest.raises(UserError, match="--family and --mission"):
@@ -186,3 +187,26 @@ def test_success_is_split_by_whether_a_source_lies_at_the_plume_top():
     assert fig["success_rate_top_elsewhere"] == pytest.approx(0.5)
     plain = benchmark.aggregate([{k: v for k, v in r.items() if k != "source_at_top"} for r in rows], ["robust"])
     assert "worlds_source_at_top" not in plain["strategies"]["robust"]      # one world, not a family
+
+
+def test_success_is_split_into_thirds_of_each_drawn_parameter():
+    rows = []
+    for i in range(9):                        # radius 10..90 m; robust succeeds in the compact third only
+        params = {"radius_m": 10.0 * (i + 1), "decoys": [{"x": 0, "y": 0, "strength": 0.5}] * (i % 2),
+                  "start_bearing_deg": 350.0, "mean_current_toward_deg": 10.0 + 20 * i}
+        rows += [{"strategy": "robust", "index": i, "params": params, "success": i < 3},
+                 {"strategy": "nested", "index": i, "params": params, "success": i % 2 == 0}]
+    split = benchmark.success_by_parameter(rows, ["robust", "nested"])
+    radius = split["radius_m"]
+    assert [g["worlds"] for g in radius] == [3, 3, 3]
+    assert [g["success_rate"]["robust"] for g in radius] == [1.0, 0.0, 0.0]
+    assert radius[0]["range"] == [10.0, pytest.approx(36.67, abs=0.01)] and radius[-1]["range"][1] == 90.0
+    decoys = split["decoys"]                  # a count: split by value, not into thirds
+    assert [(g["range"], g["worlds"]) for g in decoys] == [([0.0, 0.0], 5), ([1.0, 1.0], 4)]
+    assert decoys[0]["success_rate"]["nested"] == 1.0 and decoys[1]["success_rate"]["nested"] == 0.0
+    trail = sorted(v for w in range(9) if (v := benchmark._split_value(rows[2 * w]["params"], "start_off_trail_deg")) is not None)
+    assert trail[0] == pytest.approx(20.0) and trail[-1] == pytest.approx(180.0)   # 350 vs 10 deg: 20, not 340
+    table = benchmark.format_by_parameter({"strategies": {"robust": {}, "nested": {}}, "success_by_parameter": split})
+    assert "| radius_m | 10 - 36.7 | 3 | 100% | 67% |" in table
+    assert benchmark.success_by_parameter([{k: v for k, v in r.items() if k != "params"} for r in rows],
+                                          ["robust"]) == {}    # one world's variations: nothing to split
