@@ -7,12 +7,11 @@ silently ignored), and every error names the file, the key and what was expected
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn, cast
 
-from autonomy.errors import UserError
+from autonomy.errors import UserError, read_toml
 from autonomy.geo import LocalFrame
 from autonomy.search.geometry import Point, Region
 from autonomy.search.params import ParamError, SearchParams
@@ -224,16 +223,7 @@ class _Reader:
 def load_mission(path: str | Path | None = None) -> Mission:
     """Read and check a mission file (the default Chesapeake 2019 mission when None)."""
     path = Path(path) if path is not None else DEFAULT_MISSION
-    if not path.exists():
-        raise UserError(f"{path}: mission file not found")
-    if path.is_dir():
-        raise UserError(f"{path}: is a folder, expected a mission .toml file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        raise UserError(f"{path}: not valid TOML: {e}") from None
-    except UnicodeDecodeError:
-        raise UserError(f"{path}: not a text (UTF-8) TOML file") from None
+    data = read_toml(path, "mission")
     unknown = sorted(set(data) - SECTIONS)
     if unknown:
         raise UserError(f"{path}: unknown table [{unknown[0]}]; a mission has {', '.join(sorted(SECTIONS))}")

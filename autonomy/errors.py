@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import tomllib
+from pathlib import Path
+
 
 class UserError(Exception):
     """A mistake in a file or argument the user supplied (tree, mission, plume, link address).
@@ -15,6 +18,25 @@ class UserError(Exception):
 def where(path: object, key: str | None = None) -> str:
     """Format a location for an error message: ``file`` or ``file: key``."""
     return f"{path}: {key}" if key else f"{path}"
+
+
+def read_toml(path: Path, what: str) -> dict:
+    """The tables of a user's TOML file; UserError naming the file when it is missing, a folder,
+    unreadable, not UTF-8 text or not TOML. ``what`` names the kind of file ("mission", "world")."""
+    if path.is_dir():
+        raise UserError(f"{path}: is a folder, expected a {what} .toml file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UserError(f"{path}: {what} file not found") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: not a text (UTF-8) TOML file") from None
+    except OSError as err:
+        raise UserError(f"{path}: cannot read it: {err.strerror}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise UserError(f"{path}: not valid TOML ({err})") from None
 
 
 class Terminated(KeyboardInterrupt):

@@ -19,14 +19,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from autonomy.errors import UserError
+from autonomy.errors import UserError, read_toml
 from sim.plume_model import Source, World, WorldParams, load_world
 
 #: every table and key of a family file, its kind and its default (the shipped family's values)
@@ -123,12 +122,7 @@ def _check(path: Path, table: str, key: str, kind: str, val: Any) -> Any:
 def load_family(path: str | Path) -> Family:
     """Parse and check a family file; UserError naming the file and key on any mistake."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: family file does not exist")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise UserError(f"{path}: not valid TOML ({err})") from None
+    doc = read_toml(path, "family")
     unknown = sorted(set(doc) - TOP_KEYS - set(SPEC))
     if unknown:
         raise UserError(f"{path}: unknown key(s) {', '.join(unknown)}; expected some of: "

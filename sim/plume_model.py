@@ -28,7 +28,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from datetime import datetime
@@ -36,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autonomy.errors import UserError
+from autonomy.errors import UserError, read_toml
 from sim.mesh import graded_mesh
 
 #: bump when the generator's output changes for the same parameters (part of the cache key)
@@ -181,12 +180,7 @@ def _check_value(path: Path, table: str | None, key: str, val: object, default: 
 def load_world(path: Path) -> World:
     """Parse a WORLD.toml; UserError naming the file and key on any mistake."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: world file does not exist")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise UserError(f"{path}: not valid TOML ({err})") from None
+    doc = read_toml(path, "world")
     defaults = WorldParams()
     values: dict = {}
     known_top = set(WORLD_TABLES[None]) | {t for t in WORLD_TABLES if t} | {"sources", "placement"}

@@ -17,13 +17,12 @@ import shutil
 import sys
 import tempfile
 import time
-import tomllib
 from datetime import datetime, timedelta
 from pathlib import Path
 
 import numpy as np
 
-from autonomy.errors import UserError
+from autonomy.errors import UserError, read_toml
 from sim.fvcom import (
     MJD_EPOCH,
     PLACEMENT_KEYS,
@@ -222,16 +221,7 @@ def world_sources_local(params: WorldParams, placement: Placement,
 
 def _world_path_from(path: Path) -> Path:
     """A WORLD.toml itself, or the world a mission's ``[plume]`` table names."""
-    try:
-        doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: world file does not exist") from None
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a folder; expected a WORLD.toml or mission file") from None
-    except OSError as err:
-        raise UserError(f"{path}: cannot read it: {err.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise UserError(f"{path}: not valid TOML ({err})") from None
+    doc = read_toml(path, "world or mission")
     plume = doc.get("plume")
     if isinstance(plume, dict) and isinstance(plume.get("world"), str):
         return resolve_file(plume, "world", path.parent, f"{path}: [plume]")
