@@ -459,7 +459,7 @@ def success_by_parameter(rows: list[dict], strategies: list[str], parts: int = 3
                 values.setdefault(key, {})[r["index"]] = v
     out: dict = {}
     for key, by_world in values.items():
-        vals = np.array(sorted(by_world.values()))
+        vals = np.array(list(by_world.values()))
         uniq = np.unique(vals)
         if len(uniq) <= 4:
             edges = [(float(u), float(u)) for u in uniq]
