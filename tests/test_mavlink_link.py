@@ -706,8 +706,9 @@ def test_a_vehicle_that_does_not_move_is_surfaced_and_the_mission_aborted(compac
     from autonomy.mission import run_mission
 
     # thrusters that give nothing: the link is healthy, the vehicle stays put (issue 13's 200 s)
+    # (a modest time warp: the emulator runs on the wall clock, so a loaded machine must not eat the 200 s)
     em = MavlinkSubEmulator(SimVehicle(None, compact_mission.start, seed=3), frame=compact_mission.frame,
-                            time_warp=200.0, rules=SubRules(max_speed_mps=0.0)).start()
+                            time_warp=50.0, rules=SubRules(max_speed_mps=0.0)).start()
     try:
         drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=compact_mission.frame,
                            plume=compact_mission.plume(), sensor="model", say=lambda text: None)
