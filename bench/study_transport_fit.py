@@ -15,11 +15,12 @@ The model: a source of radius R releasing puffs that drift at v and grow with di
     C(p) = b + A * sum_k exp(-|p - s - v a_k|^2 / (2 w_k^2)) / w_k^2,   w_k^2 = R^2 + 2 K a_k
 
 over puff ages a_k up to 6 h, with source s (m), drift v (m/s), R (m), K (m^2/s), amplitude A and
-background b. ``--profiles`` prints instead, for the worlds named, the plume's time-mean over the
-mission along the mean current's axis through the vent, at the depth of its top: where the vent
-sits on the trail. Without a drift it is a dome centred on s; with one, a trail whose head is at s. The
+background b. Without a drift it is a dome centred on s; with one, a trail whose head is at s. The
 drift is fitted (``--along-current``: only its speed, along the measured mean current), since the
 water at the vehicle need not be the water carrying the plume.
+
+``--profiles`` prints instead, for the worlds named, the plume's time-mean over the mission along
+the mean current's axis through the vent, at the depth of its top: where the vent sits on the trail.
 """
 
 from __future__ import annotations
@@ -152,6 +153,7 @@ def fly(job: tuple[int, int, int]) -> dict:
     return {"index": index, "obs": [o[:7] if len(o) >= 7 else (*o[:5], math.nan, math.nan) for o in s.observations],
             "depth": getattr(fp, "depth", None), "estimate": None if est is None else (est["x"], est["y"]),
             "localized_t": max(localized) if localized else s.t,
+            "up_current": s.up_current_direction(),
             "sources": [draw.vent, *[tuple(x[:2]) for x in draw.sources[1:]]], "radius_m": draw.drawn["radius_m"]}
 
 
@@ -165,13 +167,7 @@ def evaluate(run: dict, window_s: float | None, along_current: bool) -> tuple[fl
     t0 = -math.inf if window_s is None else t1 - window_s
     sel = ((obs[:, 0] >= t0) & (obs[:, 0] <= t1) & (np.abs(obs[:, 3] - run["depth"]) <= 0.4)
            & (np.hypot(obs[:, 1] - est[0], obs[:, 2] - est[1]) <= 300.0))
-    cur = obs[:, 5:7][np.all(np.isfinite(obs[:, 5:7]), axis=1)]
-    up = None
-    if len(cur):
-        u = cur.mean(axis=0)
-        speed = float(np.hypot(u[0], u[1]))
-        up = (float(-u[0] / speed), float(-u[1] / speed)) if speed > 1e-3 else None
-    fit = fit_plume(obs[sel, 1:3], obs[sel, 4], est, up, along_current=along_current)
+    fit = fit_plume(obs[sel, 1:3], obs[sel, 4], est, run["up_current"], along_current=along_current)
     err = lambda p: min(math.dist(p, src) for src in run["sources"])  # noqa: E731
     return err(est), (err((fit.x, fit.y)) if fit else math.inf), fit
 
