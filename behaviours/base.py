@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import py_trees
@@ -9,6 +10,9 @@ from py_trees.blackboard import Blackboard
 from py_trees.ports import BehaviourWithPorts, PortInformation
 
 from autonomy.vehicles.base import DesiredCourse
+from behaviours.pytrees_speedups import install as _install_pytrees_speedups
+
+_install_pytrees_speedups()  # py_trees' per-tick debug text, made cheap (same text, same decisions)
 
 #: every node class the trees may name, by XML tag
 NODES: dict[str, type[BehaviourWithPorts]] = {}
@@ -30,6 +34,10 @@ def port(data_type: Any, doc: str, default: Any = None) -> PortInformation:
 
 
 _MISSING = object()
+_RUNNING = S.RUNNING
+_INVALID = S.INVALID
+_DEBUG_OFF = int(py_trees.logging.Level.INFO)  # py_trees logs debug text below this level
+_STATUSES = tuple(S)  # a tuple: membership by identity, without Enum's Python-level __hash__
 
 
 class Node(BehaviourWithPorts):
@@ -41,6 +49,34 @@ class Node(BehaviourWithPorts):
     """
 
     _port_keys: dict[str, str]
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        """py_trees' leaf tick, the same steps without building a debug message nobody reads.
+
+        Every node is ticked every tick, so py_trees' own ``Behaviour.tick`` (which formats a
+        debug message and lists ``Status`` each time) was a quarter of a simulated mission's wall
+        time. Debug messages are still logged when ``py_trees.logging.level`` is ``DEBUG``.
+        """
+        if py_trees.logging.level < _DEBUG_OFF:
+            self.logger.debug(f"{self.__class__.__name__}.tick()")
+        if self.status is not _RUNNING:
+            self.initialise()
+        new_status = self.update()
+        if new_status not in _STATUSES:
+            self.logger.error(f"A behaviour returned an invalid status, setting to INVALID [{new_status}][{self.name}]")
+            new_status = _INVALID
+        if new_status is not _RUNNING:
+            self.stop(new_status)
+        self.status = new_status
+        yield self
+
+    def stop(self, new_status: py_trees.common.Status) -> None:
+        """py_trees' leaf stop (terminate, set the status, rearm the tick), as in ``tick``."""
+        if py_trees.logging.level < _DEBUG_OFF:
+            self.logger.debug(f"{self.__class__.__name__}.stop({self.status}->{new_status})")
+        self.terminate(new_status)
+        self.status = new_status
+        self.iterator = self.tick()
 
     def read(self, name: str) -> Any:
         keys = self.__dict__.setdefault("_port_keys", {})
@@ -64,3 +100,4 @@ class Node(BehaviourWithPorts):
             keys["course"] = self._get_blackboard_key("course")
         else:
             Blackboard.storage[key] = course
+
