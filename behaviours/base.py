@@ -37,6 +37,7 @@ _MISSING = object()
 _RUNNING = S.RUNNING
 _INVALID = S.INVALID
 _DEBUG_OFF = int(py_trees.logging.Level.INFO)  # py_trees logs debug text below this level
+_IMMUTABLE = (bool, int, float, str, type(None))  # defaults that may be handed out without a copy
 _STATUSES = tuple(S)  # a tuple: membership by identity, without Enum's Python-level __hash__
 
 
@@ -85,10 +86,14 @@ class Node(BehaviourWithPorts):
             value = Blackboard.storage.get(key, _MISSING)
             if value is not _MISSING:
                 return value
+            default = self.__dict__.get("_port_defaults", {}).get(name, _MISSING)
+            if default is not _MISSING:  # nothing wired: the declared (immutable) default
+                return default
         value = self.get_input(name)  # checked: type, defaults, registration
         key = self._get_blackboard_key(name)
-        if key in Blackboard.storage:
-            keys[name] = key
+        keys[name] = key
+        if key not in Blackboard.storage and isinstance(value, _IMMUTABLE):
+            self.__dict__.setdefault("_port_defaults", {})[name] = value
         return value
 
     def steer(self, course: DesiredCourse) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import py_trees
 import pytest
 
-from behaviours.base import Node
+from behaviours.base import Node, port
 
 S = py_trees.common.Status
 
@@ -80,3 +80,29 @@ def test_debug_messages_are_logged_only_at_debug_level(monkeypatch: pytest.Monke
         assert any("Scripted.stop(Status.INVALID->Status.SUCCESS)" in line for line in lines)
     else:
         assert lines == []
+
+
+class Reader(Node):
+    """A leaf with one port that has a default: it reads it once per tick."""
+
+    INPUT_PORTS = {"depth": port(float, "m", default=2.5)}
+    OUTPUT_PORTS: dict[str, object] = {}
+
+    def __init__(self) -> None:
+        super().__init__(name="reader")
+        self.seen: list[float] = []
+
+    def update(self) -> S:
+        self.seen.append(self.read("depth"))
+        return S.SUCCESS
+
+
+def test_an_unwired_port_reads_its_default_until_a_value_is_written() -> None:
+    py_trees.blackboard.Blackboard.clear()
+    leaf = Reader()
+    leaf.setup_ports(port_remappings={"depth": "/test_reader_depth"})
+    leaf.tick_once()
+    leaf.tick_once()  # the shortcut: the default, without py_trees' checked read
+    py_trees.blackboard.Blackboard.storage["/test_reader_depth"] = 4.0
+    leaf.tick_once()
+    assert leaf.seen == [2.5, 2.5, 4.0]
