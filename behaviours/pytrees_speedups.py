@@ -30,13 +30,14 @@ def install() -> None:
     if _installed:
         return
     status = py_trees.common.Status
-    text = {member: enum.Enum.__str__(member) for member in status}
+    for member in status:  # on the member itself: a dict keyed by members would hash them in Python
+        member._text = enum.Enum.__str__(member)  # type: ignore[attr-defined]
 
     def status_str(self: py_trees.common.Status) -> str:
-        return text[self]
+        return self._text  # type: ignore[attr-defined,no-any-return]
 
     def status_format(self: py_trees.common.Status, spec: str) -> str:
-        return text[self] if not spec else format(text[self], spec)
+        return self._text if not spec else format(self._text, spec)  # type: ignore[attr-defined,no-any-return]
 
     info = int(pt_logging.Level.INFO)
 
