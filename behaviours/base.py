@@ -55,8 +55,8 @@ class Node(BehaviourWithPorts):
         """py_trees' leaf tick, the same steps without building a debug message nobody reads.
 
         Every node is ticked every tick, so py_trees' own ``Behaviour.tick`` (which formats a
-        debug message and lists ``Status`` each time) was a quarter of a simulated mission's wall
-        time. Debug messages are still logged when ``py_trees.logging.level`` is ``DEBUG``.
+        debug message and lists ``Status`` each time) was about a fifth of a simulated mission's
+        wall time. Debug messages are still logged when ``py_trees.logging.level`` is ``DEBUG``.
         """
         if py_trees.logging.level < _DEBUG_OFF:
             self.logger.debug(f"{self.__class__.__name__}.tick()")
@@ -105,4 +105,3 @@ class Node(BehaviourWithPorts):
             keys["course"] = self._get_blackboard_key("course")
         else:
             Blackboard.storage[key] = course
-

@@ -1,8 +1,8 @@
-"""Make py_trees' switched-off debug logging cheap: same text, same decisions, about twice the speed.
+"""Make py_trees' switched-off debug logging cheaper: same text, same decisions.
 
 py_trees 2.6 builds a debug message on every tick and stop of every node, whatever its logging
 level: ``self.logger.debug(f"...{self.status}->{new_status}")``. Two pieces of that are slow on
-CPython 3.11, and together they took about half the wall time of a simulated mission:
+CPython 3.11 (together about 8 % of a simulated mission's wall time, measured side by side):
 
 - formatting a ``Status`` member (``Enum.__format__`` calls ``Enum.__str__``, both in Python);
 - the level test inside ``Logger.debug``, ``level < Level.INFO``, which reads an ``IntEnum`` member
