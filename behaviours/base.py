@@ -10,6 +10,7 @@ from py_trees.blackboard import Blackboard
 from py_trees.ports import BehaviourWithPorts, PortInformation
 
 from autonomy.vehicles.base import DesiredCourse
+from behaviours.pytrees_speedups import DEBUG_BELOW
 from behaviours.pytrees_speedups import install as _install_pytrees_speedups
 
 _install_pytrees_speedups()  # py_trees' per-tick debug text, made cheap (same text, same decisions)
@@ -36,7 +37,6 @@ def port(data_type: Any, doc: str, default: Any = None) -> PortInformation:
 _MISSING = object()
 _RUNNING = S.RUNNING
 _INVALID = S.INVALID
-_DEBUG_OFF = int(py_trees.logging.Level.INFO)  # py_trees logs debug text below this level
 _IMMUTABLE = (bool, int, float, str, type(None))  # defaults that may be handed out without a copy
 _STATUSES = tuple(S)  # a tuple: membership by identity, without Enum's Python-level __hash__
 
@@ -58,7 +58,7 @@ class Node(BehaviourWithPorts):
         debug message and lists ``Status`` each time) was about a fifth of a simulated mission's
         wall time. Debug messages are still logged when ``py_trees.logging.level`` is ``DEBUG``.
         """
-        if py_trees.logging.level < _DEBUG_OFF:
+        if py_trees.logging.level < DEBUG_BELOW:
             self.logger.debug(f"{self.__class__.__name__}.tick()")
         if self.status is not _RUNNING:
             self.initialise()
@@ -73,7 +73,7 @@ class Node(BehaviourWithPorts):
 
     def stop(self, new_status: py_trees.common.Status) -> None:
         """py_trees' leaf stop (terminate, set the status, rearm the tick), as in ``tick``."""
-        if py_trees.logging.level < _DEBUG_OFF:
+        if py_trees.logging.level < DEBUG_BELOW:
             self.logger.debug(f"{self.__class__.__name__}.stop({self.status}->{new_status})")
         self.terminate(new_status)
         self.status = new_status

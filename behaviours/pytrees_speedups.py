@@ -21,6 +21,9 @@ import py_trees
 from py_trees import console
 from py_trees import logging as pt_logging
 
+#: py_trees prints debug text while its logging level is below this (its INFO), as a plain int
+DEBUG_BELOW = int(pt_logging.Level.INFO)
+
 _installed = False
 
 
@@ -39,10 +42,8 @@ def install() -> None:
     def status_format(self: py_trees.common.Status, spec: str) -> str:
         return self._text if not spec else format(self._text, spec)  # type: ignore[attr-defined,no-any-return]
 
-    info = int(pt_logging.Level.INFO)
-
     def debug(self: pt_logging.Logger, msg: str) -> None:
-        if pt_logging.level < info:
+        if pt_logging.level < DEBUG_BELOW:
             console.logdebug(self.prefix + msg)
 
     status.__str__ = status_str  # type: ignore[method-assign,assignment]
