@@ -27,6 +27,7 @@ from autonomy.safety import GpsSurfacing, MissionStatus, RegionMonitor
 from autonomy.search.state import SearchState
 from autonomy.tree import load_tree, short_name
 from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState, link_counters, safe_stop
+from behaviours.direct_tick import tick_tree
 
 S = py_trees.common.Status
 
@@ -179,7 +180,7 @@ def replay_search(run: MissionRun, observations: list[tuple[float, ...]]) -> Non
         ce, cn = (o[5], o[6]) if len(o) >= 7 else (math.nan, math.nan)
         bb.set("/state", VehicleState(time_s=o[0], x=o[1], y=o[2], depth=o[3], reading=o[4],
                                       current_east=ce, current_north=cn))
-        sub.tick_once()
+        tick_tree(sub)
     sub.stop(py_trees.common.Status.INVALID)
 
 
@@ -231,7 +232,7 @@ def tick(run: MissionRun, tick_s: float) -> tuple[VehicleState, float]:
         run.status.note(state.time_s, "vehicle_message", text)
     run.blackboard.set("/vehicle_state", state)
     t0 = time.perf_counter()
-    run.root.tick_once()
+    tick_tree(run.root)
     tree_s = time.perf_counter() - t0
     run.ticks += 1
     run.vehicle.command(run.blackboard.get("/course"))

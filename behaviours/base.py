@@ -58,6 +58,11 @@ class Node(BehaviourWithPorts):
         debug message and lists ``Status`` each time) was about a fifth of a simulated mission's
         wall time. Debug messages are still logged when ``py_trees.logging.level`` is ``DEBUG``.
         """
+        self.tick_now()
+        yield self
+
+    def tick_now(self) -> py_trees.common.Status:
+        """One tick of this leaf by a plain call (``behaviours.direct_tick``); its new status."""
         if py_trees.logging.level < DEBUG_BELOW:
             self.logger.debug(f"{self.__class__.__name__}.tick()")
         if self.status is not _RUNNING:
@@ -69,7 +74,7 @@ class Node(BehaviourWithPorts):
         if new_status is not _RUNNING:
             self.stop(new_status)
         self.status = new_status
-        yield self
+        return new_status
 
     def stop(self, new_status: py_trees.common.Status) -> None:
         """py_trees' leaf stop (terminate, set the status, rearm the tick), as in ``tick``."""
