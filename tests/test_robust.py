@@ -231,6 +231,12 @@ def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     assert robust.estimate_margin_m(s) < plan.block_side / 9
     assert robust.estimate_inside(s, 12500.0, 12600.0, 500.0).status == "success"   # no time left
     assert robust.estimate_inside(s, 6000.0, 12600.0, 500.0).status == "failure"
+    # the time asked for is that of the lines to fly from where the vehicle is (here all 9 rows of
+    # the new block, 150 m each: about 1,450 s), not the 2,200 s guessed for any final survey:
+    # with the way home, 2,600 s before the timeout fit, 1,600 s do not
+    s.xy = (900.0, 1000.0)
+    assert robust.estimate_inside(s, 10000.0, 12600.0, 500.0).status == "failure"
+    assert robust.estimate_inside(s, 11000.0, 12600.0, 500.0).status == "success"
     est = s.best_in(plan)
     step = robust.recentre_final_survey(s, Observation(6000.0, 800.0, 900.0, 3.0, 40.0))
     again = s.robust["recentre"]

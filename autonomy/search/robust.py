@@ -238,6 +238,10 @@ def chain_length_m(spacing_m: float, final_spacing_m: float) -> float:
     return total
 
 
+#: share of a survey's time spent surfacing for GPS fixes: up to 2 min every 10 min
+GPS_FRACTION = 0.2
+
+
 def time_needed_s(length_m: float, speed: float, gps_overhead: float = 0.35) -> float:
     """Seconds to fly ``length_m`` at ``speed`` m/s with ``gps_overhead`` of it spent surfacing and
     turning (a 2 min GPS fix every 10 min is 20 %)."""
@@ -387,10 +391,18 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home_m: floa
     done = s.robust.get("recentres", 0)
     if done >= max_recentres:
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; re-centred {done} times already")
-    survey_s = time_needed_s(chain_length_m(3 * p.final_spacing, p.final_spacing), p.speed)
-    if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed):
-        return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; no time to re-centre")
-    return st.Step(st.FAILURE, f"estimate {margin:.0f} m from the block edge (< {need:.0f} m): re-centre")
+    est = s.best_in(s.final_plan) if s.final_plan is not None else None
+    if est is None:  # a margin means a final block with an estimate: not reached
+        return st.Step(st.SUCCESS, "no estimate to centre on")
+    plan = s.nested_survey(s.final_survey_key(est["x"], est["y"]))
+    if not plan.legs:
+        return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; its block is all surveyed")
+    survey_s = survey_time_s([(a, b) for a, b, _ in plan.legs], s.xy, p.speed)
+    if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed, surface_fraction=GPS_FRACTION):
+        return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; no time to re-centre "
+                                   f"({len(plan.legs)} lines, {survey_s:.0f} s)")
+    return st.Step(st.FAILURE, f"estimate {margin:.0f} m from the block edge (< {need:.0f} m): re-centre "
+                               f"({len(plan.legs)} lines, {survey_s:.0f} s)")
 
 
 def recentre_final_survey(s: SearchState, obs):
