@@ -126,3 +126,15 @@ def test_at_debug_level_the_tree_goes_through_py_trees_and_logs(capsys: pytest.C
     finally:
         py_trees.logging.level = level
     assert "Sequence.tick()" in capsys.readouterr().out
+
+
+def test_a_leaf_with_its_own_tick_is_ticked_through_it() -> None:
+    class OwnTick(Scripted):
+        def tick(self):  # type: ignore[no-untyped-def]
+            self.log.append("own tick")
+            yield from super().tick()
+
+    log: list[str] = []
+    root = py_trees.composites.Sequence(name="root", memory=False, children=[OwnTick("leaf", 3, log)])
+    tick_tree(root)
+    assert log[0] == "own tick" and root.children[0].status is not S.INVALID
