@@ -19,7 +19,7 @@ S = py_trees.common.Status
 LEAF_STATUSES = (S.SUCCESS, S.FAILURE, S.RUNNING)
 
 
-class Scripted(Node):
+class RandomLeaf(Node):
     """A leaf whose statuses come from a seeded stream; every hook call goes into ``log``."""
 
     INPUT_PORTS: dict[str, object] = {}
@@ -49,7 +49,7 @@ def build(rng: random.Random, log: list[str], depth: int = 0, counter: list[int]
     name = f"n{counter[0]}"
     kind = rng.random()
     if depth >= 3 or (depth > 0 and kind < 0.35):
-        return Scripted(name, rng.randrange(1 << 30), log)
+        return RandomLeaf(name, rng.randrange(1 << 30), log)
     if 0 < depth and kind < 0.45:
         child = build(rng, log, depth + 1, counter)
         decorator = rng.choice([py_trees.decorators.SuccessIsRunning, py_trees.decorators.Inverter,
@@ -93,7 +93,7 @@ def test_the_random_trees_exercise_their_leaves() -> None:
 
 def test_a_node_kind_it_does_not_know_goes_through_its_generator() -> None:
     log: list[str] = []
-    leaves = [Scripted(f"leaf{i}", i, log) for i in range(3)]
+    leaves = [RandomLeaf(f"leaf{i}", i, log) for i in range(3)]
     parallel = py_trees.composites.Parallel(name="p", policy=py_trees.common.ParallelPolicy.SuccessOnAll(),
                                             children=leaves)
     root = py_trees.composites.Sequence(name="root", memory=False, children=[parallel])
@@ -104,7 +104,7 @@ def test_a_node_kind_it_does_not_know_goes_through_its_generator() -> None:
 
 def test_a_new_selector_choice_stops_the_running_child_of_lower_priority() -> None:
     log: list[str] = []
-    high, low = Scripted("high", 0, log), Scripted("low", 0, log)
+    high, low = RandomLeaf("high", 0, log), RandomLeaf("low", 0, log)
     high.update = lambda: S.FAILURE  # type: ignore[method-assign]
     low.update = lambda: S.RUNNING  # type: ignore[method-assign]
     root = py_trees.composites.Selector(name="root", memory=False, children=[high, low])
@@ -118,7 +118,7 @@ def test_a_new_selector_choice_stops_the_running_child_of_lower_priority() -> No
 
 def test_at_debug_level_the_tree_goes_through_py_trees_and_logs(capsys: pytest.CaptureFixture[str]) -> None:
     log: list[str] = []
-    root = py_trees.composites.Sequence(name="root", memory=False, children=[Scripted("leaf", 1, log)])
+    root = py_trees.composites.Sequence(name="root", memory=False, children=[RandomLeaf("leaf", 1, log)])
     level = py_trees.logging.level
     py_trees.logging.level = py_trees.logging.Level.DEBUG
     try:
@@ -129,7 +129,7 @@ def test_at_debug_level_the_tree_goes_through_py_trees_and_logs(capsys: pytest.C
 
 
 def test_a_leaf_with_its_own_tick_is_ticked_through_it() -> None:
-    class OwnTick(Scripted):
+    class OwnTick(RandomLeaf):
         def tick(self):  # type: ignore[no-untyped-def]
             self.log.append("own tick")
             yield from super().tick()
