@@ -41,6 +41,18 @@ _IMMUTABLE = (bool, int, float, str, type(None))  # defaults that may be handed 
 _STATUSES = tuple(S)  # a tuple: membership by identity, without Enum's Python-level __hash__
 
 
+def settle(node: py_trees.behaviour.Behaviour, new_status: Any) -> py_trees.common.Status:
+    """The end of a py_trees tick, after ``update()``: an invalid status becomes INVALID (logged),
+    a node that stops running is stopped, and the status is set. Returns it."""
+    if new_status not in _STATUSES:
+        node.logger.error(f"A behaviour returned an invalid status, setting to INVALID [{new_status}][{node.name}]")
+        new_status = _INVALID
+    if new_status is not _RUNNING:
+        node.stop(new_status)
+    node.status = new_status
+    return new_status  # type: ignore[no-any-return]
+
+
 class Node(BehaviourWithPorts):
     """A behaviour whose ``update()`` only decides; ``read``/``steer`` wrap the ports.
 
@@ -67,14 +79,7 @@ class Node(BehaviourWithPorts):
             self.logger.debug(f"{self.__class__.__name__}.tick()")
         if self.status is not _RUNNING:
             self.initialise()
-        new_status = self.update()
-        if new_status not in _STATUSES:
-            self.logger.error(f"A behaviour returned an invalid status, setting to INVALID [{new_status}][{self.name}]")
-            new_status = _INVALID
-        if new_status is not _RUNNING:
-            self.stop(new_status)
-        self.status = new_status
-        return new_status
+        return settle(self, self.update())
 
     def stop(self, new_status: py_trees.common.Status) -> None:
         """py_trees' leaf stop (terminate, set the status, rearm the tick), as in ``tick``."""

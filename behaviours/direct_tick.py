@@ -28,12 +28,10 @@ from py_trees.behaviour import Behaviour
 from py_trees.composites import Selector, Sequence
 from py_trees.decorators import Decorator
 
-from behaviours.base import Node
+from behaviours.base import Node, S, settle
 from behaviours.pytrees_speedups import DEBUG_BELOW
 
-S = py_trees.common.Status
 _RUNNING, _SUCCESS, _FAILURE, _INVALID = S.RUNNING, S.SUCCESS, S.FAILURE, S.INVALID
-_STATUSES = tuple(S)
 
 Step = Callable[[Any], S]  # each takes the node kind _step_for chose it for
 
@@ -157,11 +155,4 @@ def _tick_decorator(dec: Decorator) -> S:
     if dec.status is not _RUNNING:
         dec.initialise()
     _tick(dec.decorated)
-    new_status = dec.update()
-    if new_status not in _STATUSES:
-        dec.logger.error(f"A behaviour returned an invalid status, setting to INVALID [{new_status}][{dec.name}]")
-        new_status = _INVALID
-    if new_status is not _RUNNING:
-        dec.stop(new_status)
-    dec.status = new_status
-    return new_status
+    return settle(dec, dec.update())

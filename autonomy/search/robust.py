@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from autonomy.search.geometry import Point, unit
+from autonomy.search.plans import NestedLawnmower
 
 if TYPE_CHECKING:
     from autonomy.search.state import SearchState
@@ -362,13 +363,19 @@ def pick_robust_maximum(s: SearchState, noise_sd: float, now_s: float, timeout_s
 def estimate_margin_m(s: SearchState) -> float | None:
     """How far (m) the reported source estimate lies inside its final survey's block (negative:
     outside); None when nothing is localized or the final survey is not a block."""
+    found = _estimate_and_margin(s)
+    return None if found is None else found[1]
+
+
+def _estimate_and_margin(s: SearchState) -> tuple[dict, float] | None:
+    """The reported source estimate and its margin inside the final block (:func:`estimate_margin_m`)."""
     plan = s.final_plan
     est = s.best_in(plan) if plan is not None else None
     sw, side = getattr(plan, "block_sw", None), getattr(plan, "block_side", None)
     if est is None or sw is None or side is None:
         return None
     x, y = est["x"], est["y"]
-    return min(x - sw[0], sw[0] + side - x, y - sw[1], sw[1] + side - y)
+    return est, min(x - sw[0], sw[0] + side - x, y - sw[1], sw[1] + side - y)
 
 
 def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home_m: float,
@@ -382,27 +389,31 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home_m: floa
     p = s.params
     if "recentre" in s.robust:
         return st.Step(st.FAILURE, "re-centred final survey under way")
-    margin = estimate_margin_m(s)
-    if margin is None:
+    found = _estimate_and_margin(s)
+    if found is None:
         return st.Step(st.SUCCESS, "no final block to centre")
+    est, margin = found
     need = edge_bins * s.final_plan.block_side / 9  # type: ignore[union-attr]  # a margin means a block
     if margin >= need:
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m inside the final block")
     done = s.robust.get("recentres", 0)
     if done >= max_recentres:
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; re-centred {done} times already")
-    est = s.best_in(s.final_plan) if s.final_plan is not None else None
-    if est is None:  # a margin means a final block with an estimate: not reached
-        return st.Step(st.SUCCESS, "no estimate to centre on")
-    plan = s.nested_survey(s.final_survey_key(est["x"], est["y"]))
-    if not plan.legs:
+    # this runs every tick of the way home: the rows are rebuilt only when the block or the
+    # bins surveyed change (the set only grows), their order and time from where the vehicle is
+    key = s.final_survey_key(est["x"], est["y"])
+    cached = s.robust.get("recentre_rows")
+    if cached is None or cached[:2] != (key, len(s.bins.surveyed)):
+        cached = s.robust["recentre_rows"] = (key, len(s.bins.surveyed), s.nested_rows(key))
+    legs = NestedLawnmower.boustrophedon(cached[2], s.xy)
+    if not legs:
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; its block is all surveyed")
-    survey_s = survey_time_s([(a, b) for a, b, _ in plan.legs], s.xy, p.speed)
+    survey_s = survey_time_s([(a, b) for a, b, _ in legs], s.xy, p.speed)
     if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed, surface_fraction=GPS_FRACTION):
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; no time to re-centre "
-                                   f"({len(plan.legs)} lines, {survey_s:.0f} s)")
+                                   f"({len(legs)} lines, {survey_s:.0f} s)")
     return st.Step(st.FAILURE, f"estimate {margin:.0f} m from the block edge (< {need:.0f} m): re-centre "
-                               f"({len(plan.legs)} lines, {survey_s:.0f} s)")
+                               f"({len(legs)} lines, {survey_s:.0f} s)")
 
 
 def recentre_final_survey(s: SearchState, obs):

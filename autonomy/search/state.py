@@ -297,6 +297,13 @@ class SearchState:
         one line per row of nested bins not yet surveyed at that resolution, inside the region."""
         block = self.bins.partition(key)
         s = self.bins.spacing(block[0][0])
+        return NestedLawnmower(key, block, self.bins.corner(block[0]), 9 * s, self.nested_rows(key),
+                               self.current_depth(), self.params.speed, self.xy)
+
+    def nested_rows(self, key: BinKey) -> list[tuple[Point, Point, list[BinKey]]]:
+        """The rows :meth:`nested_survey` flies over ``key``: (west end, east end, bins) each."""
+        block = self.bins.partition(key)
+        s = self.bins.spacing(block[0][0])
         rows = []
         for r in range(9):
             keys = [k for k in block[r * 9:(r + 1) * 9]
@@ -307,8 +314,7 @@ class SearchState:
             ys = self.bins.centre(keys[0])[1]
             xw, xe = self._clip(self.bins.corner(keys[0])[0], self.bins.corner(keys[-1])[0] + s, ys, s / 4)
             rows.append(((xw, ys), (xe, ys), keys))
-        return NestedLawnmower(key, block, self.bins.corner(block[0]), 9 * s, rows, self.current_depth(),
-                               self.params.speed, self.xy)
+        return rows
 
     def closing_survey(self, key: BinKey, keys: list[BinKey]) -> NestedLawnmower:
         """A survey of ``keys`` (unsampled neighbours of ``key``, same level): one line per row."""
