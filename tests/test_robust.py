@@ -130,6 +130,27 @@ def test_final_survey_is_committed_when_only_it_fits_before_the_timeout():
     assert s.decisions[-1].kind == "commit_final"
 
 
+def test_a_committed_final_survey_gives_up_the_refinement_it_interrupts():
+    # Seed 1, world 3 before the fix: once the committed final survey localized, the interrupted
+    # refinement still stood as "selected", read as an unexplained maximum's check under way, and
+    # was flown on (explained or not) until the timeout struck.
+    from autonomy.search import robust
+    from autonomy.search.plans import NestedLawnmower
+
+    s = _state()
+    for x, y, v in ((700.0, 700.0, 20.0), (860.0, 700.0, 40.0), (1000.0, 700.0, 10.0)):
+        s.bins.add_sample(x, y, v)
+    s.selected = (0, 5, 4)                       # its 50 m refinement under way
+    need = robust.time_needed_s(robust.chain_length_m(3 * 25.0, 25.0), 1.3)
+    assert robust.final_survey_due(s, 12600.0 - need * 1.2, 12600.0).status == "success"
+    assert s.selected is None and "given up" in s.decisions[-1].text
+    s.final_plans.append(NestedLawnmower((1, 17, 13), [], (825.0, 625.0), 150.0, [], 3.0, 1.3, (0.0, 0.0)))
+    s.bins.partition((1, 17, 13))
+    s.bins.add_sample(860.0, 700.0, 41.0)
+    assert robust.unexplained_key(s, 12600.0 - need * 0.2, 12600.0) is None
+    assert robust.robust_finished(s, 12600.0 - need * 0.2, 12600.0).status == "success"
+
+
 def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
     from autonomy.search import robust
     from autonomy.search.plans import NestedLawnmower

@@ -270,8 +270,12 @@ def final_survey_due(s, now_s: float, timeout_s: float):
     if best is None:
         return st.Step(st.FAILURE, "no candidate yet")
     s.robust["final_around"] = best
+    # the refinement it interrupts is given up, not resumed once localized (it would read as an
+    # unexplained maximum's check under way and fly on into the timeout)
+    dropped = "" if s.selected is None else f"; the refinement of {s.label(s.selected)} is given up"
+    s.selected = None
     s.log("commit_final", f"{left:.0f} s to the timeout: a final survey around ({best[0]:.0f}, {best[1]:.0f}), "
-          "the strongest maximum at the finest level flown, before it strikes")
+          f"the strongest maximum at the finest level flown, before it strikes{dropped}")
     return st.Step(st.SUCCESS, "final survey committed before the timeout")
 
 
