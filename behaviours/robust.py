@@ -7,8 +7,6 @@ search state and report what it did in ``feedback_message``.
 
 from __future__ import annotations
 
-import math
-
 from autonomy.safety import MissionStatus
 from autonomy.search import robust, steps
 from autonomy.search.plans import Observation
@@ -89,8 +87,9 @@ class RobustSearchFinished(_Step):
         if not self.read("check_unexplained"):
             return steps.search_finished(s)
         s.report_strongest = True
-        return robust.robust_finished(s, self.read("state").time_s, self.read("status").timeout_s,
-                                      float(self.read("fraction")))
+        status: MissionStatus = self.read("status")
+        return robust.robust_finished(s, self.read("state").time_s, status.timeout_s,
+                                      float(self.read("fraction")), status.recovery)
 
 
 @node
@@ -104,8 +103,9 @@ class PickRobustMaximum(Node):
 
     def update(self) -> S:
         s: SearchState = self.read("search")
+        status: MissionStatus = self.read("status")
         result = robust.pick_robust_maximum(s, float(self.read("noise_sd")), self.read("state").time_s,
-                                            self.read("status").timeout_s, float(self.read("fraction")))
+                                            status.timeout_s, float(self.read("fraction")), status.recovery)
         self.feedback_message = result.feedback
         if result.status == "success":
             self._set_output("maximum", s.selected)
@@ -143,9 +143,7 @@ class EstimateInsideFinalSurvey(_Step):
     def run(self, s: SearchState) -> object:
         st: VehicleState = self.read("state")
         status: MissionStatus = self.read("status")
-        home = status.recovery
-        home_m = 0.0 if home is None else math.hypot(st.x - home[0], st.y - home[1])
-        return robust.estimate_inside(s, st.time_s, status.timeout_s, home_m,
+        return robust.estimate_inside(s, st.time_s, status.timeout_s, status.recovery,
                                       float(self.read("edge_bins")), int(self.read("max_recentres")))
 
 

@@ -169,6 +169,14 @@ def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
     assert step.status == "success" and s.bins.centre(s.selected) == (375.0, 1275.0)
     s.selected = None
     assert robust.robust_finished(s, 12000.0, 12600.0).status == "success"     # no time left for it
+    # the check fits only if the way back to the recovery point fits after it (seed 2, world 159:
+    # a check begun with time for itself alone came home 57 s after the timeout)
+    far = robust.time_needed_s(robust.chain_length_m(s.bins.spacing(0), 25.0) + math.dist(s.xy, (375.0, 1275.0)), 1.3)
+    now = 12600.0 - far - 100.0
+    assert robust.unexplained_key(s, now, 12600.0) is not None
+    assert robust.unexplained_key(s, now, 12600.0, home=(1200.0, 1275.0)) is None       # 100 s left, 825 m home
+    assert robust.unexplained_key(s, now, 12600.0, home=(375.0, 1275.0 - 120.0)) is not None   # 92 s home
+    assert robust.robust_finished(s, now, 12600.0, home=s.start).status == "success"    # 1,050 m home: no time
 
 
 def test_the_robust_tree_and_its_ablations_check_and_differ_by_one_ingredient():
@@ -246,18 +254,20 @@ def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     from autonomy.search.plans import Observation
 
     s = _state()
+    HOME = (900.0, 1450.0)                        # the recovery point, about 450 m from the block
     s.top_fraction = 0.1
     plan = _final_survey(s, 810.0, 910.0)
     _fill(s, plan, {(8, 4): 100.0, (8, 5): 99.0, (7, 4): 70.0})
     assert robust.estimate_margin_m(s) < plan.block_side / 9
-    assert robust.estimate_inside(s, 12500.0, 12600.0, 500.0).status == "success"   # no time left
-    assert robust.estimate_inside(s, 6000.0, 12600.0, 500.0).status == "failure"
+    assert robust.estimate_inside(s, 12500.0, 12600.0, HOME).status == "success"   # no time left
+    assert robust.estimate_inside(s, 6000.0, 12600.0, HOME).status == "failure"
     # the time asked for is that of the lines to fly from where the vehicle is (here all 9 rows of
     # the new block, 150 m each: about 1,450 s), not the 2,200 s guessed for any final survey:
     # with the way home, 2,600 s before the timeout fit, 1,600 s do not
     s.xy = (900.0, 1000.0)
-    assert robust.estimate_inside(s, 10000.0, 12600.0, 500.0).status == "failure"
-    assert robust.estimate_inside(s, 11000.0, 12600.0, 500.0).status == "success"
+    assert robust.estimate_inside(s, 10000.0, 12600.0, HOME).status == "failure"
+    assert robust.estimate_inside(s, 11000.0, 12600.0, HOME).status == "success"
+    assert robust.estimate_inside(s, 10000.0, 12600.0, (900.0, -500.0)).status == "success"  # 1.5 km home
     est = s.best_in(plan)
     step = robust.recentre_final_survey(s, Observation(6000.0, 800.0, 900.0, 3.0, 40.0))
     again = s.robust["recentre"]
@@ -269,7 +279,7 @@ def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     assert s.final_plan is again and s.superseded == [plan] and s.decisions[-1].kind == "recentred"
     assert s.best_in(again) is not None                                    # the old block's bins still count
     s.robust["recentres"] = 2
-    assert robust.estimate_inside(s, 6200.0, 12600.0, 500.0).status == "success"   # spent
+    assert robust.estimate_inside(s, 6200.0, 12600.0, HOME).status == "success"   # spent
 
 
 def test_a_nested_survey_with_nothing_left_to_fly_completes_at_once():

@@ -289,25 +289,27 @@ def _best_maximum(s) -> tuple[float, float] | None:
     return None
 
 
-def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8):
+def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None):
     """SUCCESS when the search may end: exhausted, or localized and no unexplained maximum nearly
-    as strong as the localized source is left that could be refined to the final survey before
-    the timeout. FAILURE keeps searching (the tree then checks that maximum)."""
+    as strong as the localized source is left that could be refined to the final survey, and the
+    vehicle brought back to ``home`` (the recovery point; None: not timed), before the timeout.
+    FAILURE keeps searching (the tree then checks that maximum)."""
     st = _steps()
     if s.exhausted:
         return st.Step(st.SUCCESS, "search exhausted")
     if not s.localized:
         return st.Step(st.FAILURE, "not localized")
-    key = unexplained_key(s, now_s, timeout_s, fraction)
+    key = unexplained_key(s, now_s, timeout_s, fraction, home)
     if key is None:
         return st.Step(st.SUCCESS, f"localized; no unexplained maximum to check ({len(s.final_plans)} localized)")
     return st.Step(st.FAILURE, f"localized; checking the unexplained maximum {key} first")
 
 
-def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8):
+def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None):
     """The strongest unvisited maximum (any level) that no localized source explains, reading at
-    least ``fraction`` of the strongest localized source's max, whose refinement fits in the time
-    left; None when there is none. While a check is under way, the maximum being refined."""
+    least ``fraction`` of the strongest localized source's max, whose refinement and then the way
+    from it to ``home`` (the recovery point; None: not timed) fit in the time left; None when
+    there is none. While a check is under way, the maximum being refined."""
     p = s.params
     if s.selected is not None or s.nested is not None:  # a check under way
         return s.selected or s.nested.maximum
@@ -322,22 +324,25 @@ def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8):
             centre = s.bins.centre(key)
             if key in s.visited or s.explained(*centre, sep) or s.bins.stats[key].max < fraction * strongest:
                 continue
-            if time_needed_s(chain_length_m(spacing, p.final_spacing) + math.dist(s.xy, centre), p.speed) <= left:
+            back_s = 0.0 if home is None else math.dist(centre, home) / p.speed
+            if time_needed_s(chain_length_m(spacing, p.final_spacing) + math.dist(s.xy, centre), p.speed) + back_s <= left:
                 return key
     return None
 
 
-def pick_robust_maximum(s: SearchState, noise_sd: float, now_s: float, timeout_s: float, fraction: float = 0.8):
+def pick_robust_maximum(s: SearchState, noise_sd: float, now_s: float, timeout_s: float, fraction: float = 0.8,
+                        home: Point | None = None):
     """Choose the maximum to refine. Before localizing: the strongest unvisited local maximum with
     maxima within the noise ranked by their mean (:func:`rank_maxima`). After: the unexplained
-    maximum :func:`unexplained_key` names. SUCCESS with ``s.selected`` set, else FAILURE."""
+    maximum :func:`unexplained_key` names (``home``: the recovery point its time counts the way
+    back to). SUCCESS with ``s.selected`` set, else FAILURE."""
     st = _steps()
     from autonomy.search.bins import bin_label
 
     if s.selected is not None:
         return st.Step(st.SUCCESS, f"refining {bin_label(s.selected, s.bins.spacing(s.selected[0]))}")
     if s.localized:
-        key = unexplained_key(s, now_s, timeout_s, fraction)
+        key = unexplained_key(s, now_s, timeout_s, fraction, home)
         if key is None:
             return st.Step(st.FAILURE, "no unexplained maximum to check")
         s.selected = key
@@ -382,11 +387,12 @@ def _estimate_and_margin(s: SearchState) -> tuple[dict, float] | None:
     return est, min(x - sw[0], sw[0] + side - x, y - sw[1], sw[1] + side - y)
 
 
-def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home_m: float,
+def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home: Point | None,
                     edge_bins: float = 1.5, max_recentres: int = 2):
     """SUCCESS when the final survey is centred enough on the source estimate: the estimate lies at
     least ``edge_bins`` final bins inside its block, or re-centring is spent (``max_recentres``
-    done) or no longer fits before the timeout with the way home (``home_m``). FAILURE asks for a
+    done) or no longer fits before the timeout with the way home (from the survey's last line to
+    ``home``, the recovery point; None: not timed). FAILURE asks for a
     final survey re-centred on the estimate: readings still high at a block's edge say the top of
     the plume may lie beyond it."""
     st = _steps()
@@ -413,6 +419,7 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home_m: floa
     if not legs:
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; its block is all surveyed")
     survey_s = survey_time_s([(a, b) for a, b, _ in legs], s.xy, p.speed)
+    home_m = 0.0 if home is None else math.dist(legs[-1][1], home)
     if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed, surface_fraction=GPS_FRACTION):
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; no time to re-centre "
                                    f"({len(legs)} lines, {survey_s:.0f} s)")
