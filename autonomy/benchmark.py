@@ -675,26 +675,31 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
     if not 0 <= decoy_strength[0] <= decoy_strength[1]:
         raise UserError(f"--decoy-strength needs 0 <= LO <= HI, got {decoy_strength}")
     n_workers = workers or os.cpu_count() or 1
-    if family is not None:
-        draws = draw_worlds(family, mission.region, worlds if worlds is not None else missions, seed)
-        client = connect_scheduler(scheduler) if scheduler else None
-        generate_worlds(str(family.path), draws, n_workers if client is None else 1, quiet)
-        jobs: list[tuple] = [(str(family.path), s, trees[s], d, radius) for d in draws for s in strategies]
-        fn: Callable[..., dict] = fly_family_one
-    else:
-        client = connect_scheduler(scheduler) if scheduler else None
-        variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength)
-        # variation-major, so the strategies finish together and the ETA sees every one early
-        jobs = [(mission_path, s, trees[s], v, radius) for v in variations for s in strategies]
-        fn = fly_one
-    progress = Progress([j[1] for j in jobs]) if not quiet else None
-    on_row = progress.step if progress else (lambda row: None)
-    t0 = time.perf_counter()
-    if client is not None:
-        rows = run_dask(client, jobs, on_row, fn)
-    else:
-        rows = run_local(jobs, n_workers, on_row, fn)
-    wall = time.perf_counter() - t0
+    # the client is closed however the run ends: a bench called from a long Python session
+    # (a notebook, the tests) would otherwise keep its IO loop threads and connection alive
+    client = connect_scheduler(scheduler) if scheduler else None
+    try:
+        if family is not None:
+            draws = draw_worlds(family, mission.region, worlds if worlds is not None else missions, seed)
+            generate_worlds(str(family.path), draws, n_workers if client is None else 1, quiet)
+            jobs: list[tuple] = [(str(family.path), s, trees[s], d, radius) for d in draws for s in strategies]
+            fn: Callable[..., dict] = fly_family_one
+        else:
+            variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength)
+            # variation-major, so the strategies finish together and the ETA sees every one early
+            jobs = [(mission_path, s, trees[s], v, radius) for v in variations for s in strategies]
+            fn = fly_one
+        progress = Progress([j[1] for j in jobs]) if not quiet else None
+        on_row = progress.step if progress else (lambda row: None)
+        t0 = time.perf_counter()
+        if client is not None:
+            rows = run_dask(client, jobs, on_row, fn)
+        else:
+            rows = run_local(jobs, n_workers, on_row, fn)
+        wall = time.perf_counter() - t0
+    finally:
+        if client is not None:
+            client.close()
     rows.sort(key=lambda r: (strategies.index(r["strategy"]), r["index"]))
     result = aggregate(rows, strategies)
     result["failure_classes"] = {name: {c: n for c in FAILURE_CLASSES

@@ -109,6 +109,8 @@ def test_the_same_missions_on_a_dask_cluster_give_the_same_rows():
                                        dashboard_address=None)
     try:
         remote = bench(None, ["oracle"], 2, 4, None, None, None, cluster.scheduler_address, None)
+        with pytest.raises(ValueError):  # the bench closed the client it opened: none is left behind
+            distributed.default_client()
     finally:
         cluster.close()
     local = bench(None, ["oracle"], 2, 4, None, None, None, None, workers=1)
