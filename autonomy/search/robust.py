@@ -392,9 +392,8 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home: Point 
     """SUCCESS when the final survey is centred enough on the source estimate: the estimate lies at
     least ``edge_bins`` final bins inside its block, or re-centring is spent (``max_recentres``
     done) or no longer fits before the timeout with the way home (from the survey's last line to
-    ``home``, the recovery point; None: not timed). FAILURE asks for a
-    final survey re-centred on the estimate: readings still high at a block's edge say the top of
-    the plume may lie beyond it."""
+    ``home``, the recovery point; None: not timed). FAILURE asks for a final survey re-centred on
+    the estimate: readings still high at a block's edge say the top of the plume may lie beyond it."""
     st = _steps()
     p = s.params
     if "recentre" in s.robust:
