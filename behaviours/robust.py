@@ -89,7 +89,7 @@ class RobustSearchFinished(_Step):
         s.report_strongest = True
         status: MissionStatus = self.read("status")
         return robust.robust_finished(s, self.read("state").time_s, status.timeout_s,
-                                      float(self.read("fraction")), status.recovery)
+                                      float(self.read("fraction")), status.recovery, status.return_speed)
 
 
 @node
@@ -105,7 +105,8 @@ class PickRobustMaximum(Node):
         s: SearchState = self.read("search")
         status: MissionStatus = self.read("status")
         result = robust.pick_robust_maximum(s, float(self.read("noise_sd")), self.read("state").time_s,
-                                            status.timeout_s, float(self.read("fraction")), status.recovery)
+                                            status.timeout_s, float(self.read("fraction")), status.recovery,
+                                            status.return_speed)
         self.feedback_message = result.feedback
         if result.status == "success":
             self._set_output("maximum", s.selected)
@@ -144,7 +145,8 @@ class EstimateInsideFinalSurvey(_Step):
         st: VehicleState = self.read("state")
         status: MissionStatus = self.read("status")
         return robust.estimate_inside(s, st.time_s, status.timeout_s, status.recovery,
-                                      float(self.read("edge_bins")), int(self.read("max_recentres")))
+                                      float(self.read("edge_bins")), int(self.read("max_recentres")),
+                                      status.return_speed)
 
 
 @node

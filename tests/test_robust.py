@@ -66,6 +66,7 @@ def test_a_survey_is_planned_only_when_it_and_the_way_home_fit():
     assert t == pytest.approx((100 + 130 + 13 + 130) / 1.3 + 60)
     assert plan_fits(1000.0, 1000.0 + t * 1.3 + 130, t, 100.0, 1.3)
     assert not plan_fits(1000.0, 1000.0 + t, t, 100.0, 1.3)
+    assert not plan_fits(1000.0, 1000.0 + t * 1.3 + 130, t, 100.0, 1.3, home_speed=0.5)   # 200 s home
 
 
 def test_a_coarse_survey_shrinks_when_time_runs_short():
@@ -151,8 +152,8 @@ def test_a_committed_final_survey_gives_up_the_refinement_it_interrupts():
     assert robust.robust_finished(s, 12600.0 - need * 0.2, 12600.0).status == "success"
 
 
-def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
-    from autonomy.search import robust
+def _localized_with_an_unexplained_maximum() -> SearchState:
+    """Localized near (820, 920), with an unexplained maximum nearly as strong at (375, 1275)."""
     from autonomy.search.plans import NestedLawnmower
 
     s = _state()
@@ -164,6 +165,13 @@ def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
     s.bins.add_sample(820.0, 920.0, 60.0)
     s.bins.add_sample(820.0, 920.0, 61.0)
     s.final_plans.append(plan)
+    return s
+
+
+def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
+    from autonomy.search import robust
+
+    s = _localized_with_an_unexplained_maximum()
     assert s.sources and robust.robust_finished(s, 3000.0, 12600.0).status == "failure"
     step = robust.pick_robust_maximum(s, 0.3, 3000.0, 12600.0)
     assert step.status == "success" and s.bins.centre(s.selected) == (375.0, 1275.0)
@@ -177,6 +185,40 @@ def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
     assert robust.unexplained_key(s, now, 12600.0, home=(1200.0, 1275.0)) is None       # 100 s left, 825 m home
     assert robust.unexplained_key(s, now, 12600.0, home=(375.0, 1275.0 - 120.0)) is not None   # 92 s home
     assert robust.robust_finished(s, now, 12600.0, home=s.start).status == "success"    # 1,050 m home: no time
+    # the way home is flown at the return speed, not the survey speed: 120 m at 0.5 m/s is 240 s
+    assert robust.unexplained_key(s, now, 12600.0, home=(375.0, 1155.0), home_speed=0.5) is None
+    assert robust.pick_robust_maximum(s, 0.3, now, 12600.0, home=(375.0, 1155.0), home_speed=0.5).status == "failure"
+
+
+@pytest.mark.parametrize("return_speed, expect", [(1.3, "SUCCESS"), (0.5, "FAILURE")])
+def test_the_tree_times_the_way_home_at_the_missions_return_speed(tmp_path, return_speed, expect):
+    # the check is begun only if the way home fits after it, flown as ReturnToRecovery flies it
+    import py_trees
+
+    from autonomy.safety import GpsSurfacing, MissionStatus, RegionMonitor
+    from autonomy.search import robust
+    from autonomy.tree import load_tree
+    from autonomy.vehicles.base import VehicleState
+
+    s = _localized_with_an_unexplained_maximum()
+    home = (375.0, 1155.0)                        # 120 m from the maximum: 92 s at 1.3 m/s, 240 s at 0.5
+    far = robust.time_needed_s(robust.chain_length_m(s.bins.spacing(0), 25.0) + math.dist(s.xy, (375.0, 1275.0)), 1.3)
+    xml = tmp_path / "pick.xml"
+    xml.write_text('<root BTCPP_format="4" main_tree_to_execute="T"><BehaviorTree ID="T">'
+                   '<PickRobustMaximum search="{search}" state="{vehicle_state}" status="{status}" '
+                   'maximum="{maximum}"/></BehaviorTree></root>')
+    py_trees.blackboard.Blackboard.clear()
+    root = load_tree(xml)
+    bb = py_trees.blackboard.Client(name="test")
+    for key in ("vehicle_state", "search", "status"):
+        bb.register_key(key=f"/{key}", access=py_trees.common.Access.WRITE)
+    bb.set("/search", s)
+    bb.set("/status", MissionStatus(gps=GpsSurfacing(1e9, 60.0), region=RegionMonitor(None, 0, 0, 0),
+                                    timeout_s=12600.0, recovery=home, reserve_wh=0.0,
+                                    return_speed=return_speed, link_stale_s=1e9))
+    bb.set("/vehicle_state", VehicleState(time_s=12600.0 - far - 200.0, x=s.xy[0], y=s.xy[1], depth=3.0))
+    root.tick_once()
+    assert root.status.name == expect
 
 
 def test_the_robust_tree_and_its_ablations_check_and_differ_by_one_ingredient():
@@ -268,6 +310,8 @@ def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     assert robust.estimate_inside(s, 10000.0, 12600.0, HOME).status == "failure"
     assert robust.estimate_inside(s, 11000.0, 12600.0, HOME).status == "success"
     assert robust.estimate_inside(s, 10000.0, 12600.0, (900.0, -500.0)).status == "success"  # 1.5 km home
+    # ... and timed at the return speed: about 450 m at 0.3 m/s no longer fit in 2,600 s
+    assert robust.estimate_inside(s, 10000.0, 12600.0, HOME, home_speed=0.3).status == "success"
     est = s.best_in(plan)
     step = robust.recentre_final_survey(s, Observation(6000.0, 800.0, 900.0, 3.0, 40.0))
     again = s.robust["recentre"]

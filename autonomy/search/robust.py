@@ -102,6 +102,10 @@ def line_should_end_relative(means: Sequence[float], plume_t: float, seen_max: f
     return all(m < threshold for m in last) and all(b < a for a, b in itertools.pairwise(last))
 
 
+#: share of a survey's time spent surfacing for GPS fixes: up to 2 min every 10 min
+GPS_FRACTION = 0.2
+
+
 def survey_time_s(legs: Sequence[tuple[Point, Point]], start: Point, speed: float, turn_s: float = 30.0) -> float:
     """Seconds to fly ``legs`` in order from ``start`` at ``speed`` m/s, ``turn_s`` per line."""
     if speed <= 0:
@@ -114,11 +118,11 @@ def survey_time_s(legs: Sequence[tuple[Point, Point]], start: Point, speed: floa
 
 
 def plan_fits(now_s: float, timeout_s: float, survey_s: float, home_m: float, speed: float,
-              margin: float = 1.15, surface_fraction: float = 0.1) -> bool:
-    """Whether a survey of ``survey_s`` seconds, then the way home (``home_m`` at ``speed``), fit
-    before ``timeout_s``, with a ``margin`` factor on the survey and ``surface_fraction`` of the
-    time spent at GPS surfacings."""
-    need = survey_s * margin * (1 + surface_fraction) + home_m / speed
+              margin: float = 1.15, surface_fraction: float = GPS_FRACTION, home_speed: float | None = None) -> bool:
+    """Whether a survey of ``survey_s`` seconds, then the way home (``home_m`` at ``home_speed``
+    m/s; None: ``speed``), fit before ``timeout_s``, with a ``margin`` factor on the survey and
+    ``surface_fraction`` of the time spent at GPS surfacings."""
+    need = survey_s * margin * (1 + surface_fraction) + home_m / (home_speed or speed)
     return now_s + need <= timeout_s
 
 
@@ -239,10 +243,6 @@ def chain_length_m(spacing_m: float, final_spacing_m: float) -> float:
     return total
 
 
-#: share of a survey's time spent surfacing for GPS fixes: up to 2 min every 10 min
-GPS_FRACTION = 0.2
-
-
 def time_needed_s(length_m: float, speed: float, gps_overhead: float = 0.35) -> float:
     """Seconds to fly ``length_m`` at ``speed`` m/s with ``gps_overhead`` of it spent surfacing and
     turning (a 2 min GPS fix every 10 min is 20 %)."""
@@ -289,27 +289,30 @@ def _best_maximum(s) -> tuple[float, float] | None:
     return None
 
 
-def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None):
+def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None,
+                    home_speed: float | None = None):
     """SUCCESS when the search may end: exhausted, or localized and no unexplained maximum nearly
     as strong as the localized source is left that could be refined to the final survey, and the
-    vehicle brought back to ``home`` (the recovery point; None: not timed), before the timeout.
+    vehicle brought back to ``home`` (the recovery point; None: not timed) at ``home_speed`` m/s
+    (None: the survey speed), before the timeout.
     FAILURE keeps searching (the tree then checks that maximum)."""
     st = _steps()
     if s.exhausted:
         return st.Step(st.SUCCESS, "search exhausted")
     if not s.localized:
         return st.Step(st.FAILURE, "not localized")
-    key = unexplained_key(s, now_s, timeout_s, fraction, home)
+    key = unexplained_key(s, now_s, timeout_s, fraction, home, home_speed)
     if key is None:
         return st.Step(st.SUCCESS, f"localized; no unexplained maximum to check ({len(s.final_plans)} localized)")
     return st.Step(st.FAILURE, f"localized; checking the unexplained maximum {key} first")
 
 
-def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None):
+def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None,
+                    home_speed: float | None = None):
     """The strongest unvisited maximum (any level) that no localized source explains, reading at
     least ``fraction`` of the strongest localized source's max, whose refinement and then the way
-    from it to ``home`` (the recovery point; None: not timed) fit in the time left; None when
-    there is none. While a check is under way, the maximum being refined."""
+    from it to ``home`` (the recovery point; None: not timed, flown at ``home_speed`` m/s; None:
+    the survey speed) fit in the time left; None when there is none. While a check is under way, the maximum being refined."""
     p = s.params
     if s.selected is not None or s.nested is not None:  # a check under way
         return s.selected or s.nested.maximum
@@ -324,25 +327,25 @@ def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
             centre = s.bins.centre(key)
             if key in s.visited or s.explained(*centre, sep) or s.bins.stats[key].max < fraction * strongest:
                 continue
-            back_s = 0.0 if home is None else math.dist(centre, home) / p.speed
+            back_s = 0.0 if home is None else math.dist(centre, home) / (home_speed or p.speed)
             if time_needed_s(chain_length_m(spacing, p.final_spacing) + math.dist(s.xy, centre), p.speed) + back_s <= left:
                 return key
     return None
 
 
 def pick_robust_maximum(s: SearchState, noise_sd: float, now_s: float, timeout_s: float, fraction: float = 0.8,
-                        home: Point | None = None):
+                        home: Point | None = None, home_speed: float | None = None):
     """Choose the maximum to refine. Before localizing: the strongest unvisited local maximum with
     maxima within the noise ranked by their mean (:func:`rank_maxima`). After: the unexplained
     maximum :func:`unexplained_key` names (``home``: the recovery point its time counts the way
-    back to). SUCCESS with ``s.selected`` set, else FAILURE."""
+    back to, at ``home_speed`` m/s). SUCCESS with ``s.selected`` set, else FAILURE."""
     st = _steps()
     from autonomy.search.bins import bin_label
 
     if s.selected is not None:
         return st.Step(st.SUCCESS, f"refining {bin_label(s.selected, s.bins.spacing(s.selected[0]))}")
     if s.localized:
-        key = unexplained_key(s, now_s, timeout_s, fraction, home)
+        key = unexplained_key(s, now_s, timeout_s, fraction, home, home_speed)
         if key is None:
             return st.Step(st.FAILURE, "no unexplained maximum to check")
         s.selected = key
@@ -388,11 +391,12 @@ def _estimate_and_margin(s: SearchState) -> tuple[dict, float] | None:
 
 
 def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home: Point | None,
-                    edge_bins: float = 1.5, max_recentres: int = 2):
+                    edge_bins: float = 1.5, max_recentres: int = 2, home_speed: float | None = None):
     """SUCCESS when the final survey is centred enough on the source estimate: the estimate lies at
     least ``edge_bins`` final bins inside its block, or re-centring is spent (``max_recentres``
     done) or no longer fits before the timeout with the way home (from the survey's last line to
-    ``home``, the recovery point; None: not timed). FAILURE asks for a final survey re-centred on
+    ``home``, the recovery point; None: not timed; at ``home_speed`` m/s, None: the survey speed).
+    FAILURE asks for a final survey re-centred on
     the estimate: readings still high at a block's edge say the top of the plume may lie beyond it."""
     st = _steps()
     p = s.params
@@ -419,7 +423,8 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home: Point 
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; its block is all surveyed")
     survey_s = survey_time_s([(a, b) for a, b, _ in legs], s.xy, p.speed)
     home_m = 0.0 if home is None else math.dist(legs[-1][1], home)
-    if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed, surface_fraction=GPS_FRACTION):
+    if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed, surface_fraction=GPS_FRACTION,
+                     home_speed=home_speed):
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; no time to re-centre "
                                    f"({len(legs)} lines, {survey_s:.0f} s)")
     return st.Step(st.FAILURE, f"estimate {margin:.0f} m from the block edge (< {need:.0f} m): re-centre "
