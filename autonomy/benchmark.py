@@ -191,6 +191,7 @@ def score_row(s: dict, m: Any, success_radius_m: float, decoys: list[tuple[float
         "true_sources": n_true,
         "detection_t": next((d["t"] for d in s["decisions"] if d["kind"] == "detection"), None),
         "candidate": [s["candidates"][0]["x"], s["candidates"][0]["y"]] if s["candidates"] else None,
+        "time_by_survey_s": s.get("time_by_survey_s"),
     }
 
 
@@ -389,6 +390,12 @@ def _pct(values: list[float | None], q: float) -> float | None:
     return round(float(np.percentile(vals, q)), 2) if vals else None
 
 
+#: the kinds of survey a mission's time is split into (the summary's ``time_by_survey_s``), in
+#: the order a search flies them
+SURVEY_KINDS = ("spiral", "profile", "dynamic_lawnmower", "contour_closing", "nested", "final_survey",
+                "transit", "lawnmower", "return")
+
+
 def aggregate(rows: list[dict], strategies: list[str]) -> dict:
     """Figures per strategy and the ratios against the baselines."""
     out: dict = {}
@@ -406,6 +413,11 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
         for key in ("false_refined", "sources_found"):
             vals = [r.get(key) for r in ok if r.get(key) is not None]
             fig[f"mean_{key}"] = round(float(np.mean(cast("list[float]", vals))), 3) if vals else None  # Nones dropped
+        timed = [r["time_by_survey_s"] for r in ok if r.get("time_by_survey_s")]
+        kinds = [k for k in SURVEY_KINDS if any(k in tb for tb in timed)] + sorted(
+            {k for tb in timed for k in tb} - set(SURVEY_KINDS))
+        fig["mean_time_by_survey_h"] = {k: round(sum(tb.get(k, 0.0) for tb in timed) / len(timed) / 3600, 3)
+                                        for k in kinds} if timed else {}
         at_top = [r for r in rs if r.get("source_at_top") is True]
         elsewhere = [r for r in rs if r.get("source_at_top") is False]
         if at_top or elsewhere:  # a family: how the strategy does where a maximum search can succeed
@@ -625,6 +637,25 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def format_time_by_survey(result: dict) -> str:
+    """Mean hours per mission spent in each kind of survey, per strategy (Markdown), with each
+    kind's share of the mission."""
+    figs = {n: f.get("mean_time_by_survey_h") or {} for n, f in result["strategies"].items()}
+    kinds = [k for k in SURVEY_KINDS if any(k in v for v in figs.values())]
+    kinds += sorted({k for v in figs.values() for k in v} - set(kinds))
+    if not kinds:
+        return ""
+    lines = ["| mean h per mission | " + " | ".join(figs) + " |", "|---|" + "---|" * len(figs)]
+    for k in kinds + ["total"]:
+        cells = []
+        for v in figs.values():
+            total = sum(v.values())
+            h = total if k == "total" else v.get(k, 0.0)
+            cells.append(f"{h:.2f}" if k == "total" else f"{h:.2f} ({h / total:.0%})" if total > 0 else "-")
+        lines.append(f"| {k.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def format_failures(result: dict) -> str:
     """Missions per failure class and strategy, as a Markdown table (classes that occurred)."""
     fc = result.get("failure_classes") or {}
@@ -720,6 +751,10 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
         print(format_table(result))
         print()
         print(format_failures(result))
+        if by_survey := format_time_by_survey(result):
+            print()
+            print("where the time goes (mean hours per mission, by survey flown; the way home is `return`):")
+            print(by_survey)
         if result.get("success_by_parameter"):
             print()
             print("success by drawn parameter (the worlds split into equal thirds of each value):")

@@ -453,6 +453,9 @@ def format_summary(s: dict, quiet: bool = False) -> str:
              f"({s.get('speedup') or 0:.0f}x real time)"),
              (f"  tree tick median {s['tick_ms']['median']:.3f} ms, p99 {s['tick_ms']['p99']:.3f} ms; "
              f"surfacings {s['surfacings']}; energy {s.get('energy_used_wh')} Wh")]
+    if s.get("time_by_survey_s"):
+        lines.append("  time: " + ", ".join(f"{k.replace('_', ' ')} {v / 60:.0f} min"
+                                            for k, v in s["time_by_survey_s"].items()))
     if s.get("vent"):
         lines.append(f"  true source ({s['vent']['x']:.0f}, {s['vent']['y']:.0f})")
     for i, c in enumerate(s["candidates"][:3]):

@@ -393,6 +393,9 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
     sw, side = getattr(fp, "block_sw", None), getattr(fp, "block_side", None)
     if sw is not None and side is not None:  # a nested survey's block (the lawnmower's is the region)
         block = {"x0": round(sw[0], 3), "y0": round(sw[1], 3), "side": round(side, 3)}
+    last_search_t = search.observations[-1][0] if search.observations else 0.0
+    by_survey = {k: round(v, 1) for k, v in search.time_by_survey.items()}
+    by_survey["return"] = round(max(0.0, sim_time - last_search_t), 1)
     false_refined = None
     if truths:
         false_refined = 0
@@ -409,6 +412,7 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "error_m": error,
         "sim_time_s": round(sim_time, 2),
         "search_time_s": search_time,
+        "time_by_survey_s": by_survey,
         "distance_m": round(run.distance_m, 1),
         "ticks": run.ticks,
         "wall_time_s": round(wall_s, 3),

@@ -134,3 +134,20 @@ def test_bad_benchmark_input_fails_before_any_mission(kwargs, expected, monkeypa
         bench(**args)
     assert expected in str(e.value)
     assert not flown
+
+
+def test_the_bench_says_where_each_strategys_time_goes():
+    from autonomy.benchmark import format_time_by_survey
+
+    def row(strategy, **by):
+        return {"strategy": strategy, "success": True, "outcome": "localized", "time_by_survey_s": by}
+    rows = [row("a", spiral=3600.0, nested=3600.0, **{"return": 0.0}), row("a", spiral=1800.0, final_survey=3600.0),
+            row("b", spiral=720.0), {"strategy": "b", "success": False, "outcome": "crashed"}]
+    figs = aggregate(rows, ["a", "b"])["strategies"]
+    # a mean over the missions that flew, a kind a mission never flew counting as 0 h in it
+    assert figs["a"]["mean_time_by_survey_h"] == {"spiral": 0.75, "nested": 0.5, "final_survey": 0.5, "return": 0.0}
+    assert figs["b"]["mean_time_by_survey_h"] == {"spiral": 0.2}
+    table = format_time_by_survey({"strategies": figs}).splitlines()
+    assert table[0] == "| mean h per mission | a | b |"
+    assert [ln.split(" | ")[0] for ln in table[2:]] == ["| spiral", "| nested", "| final survey", "| return", "| total"]
+    assert table[2] == "| spiral | 0.75 (43%) | 0.20 (100%) |" and table[-1] == "| total | 1.75 | 0.20 |"

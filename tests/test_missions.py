@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 from conftest import analytic_mission
 
 from autonomy.config import load_mission
@@ -20,6 +21,12 @@ def test_default_mission_localizes_the_source():
     assert {"x", "y", "lat", "lon", "depth", "value", "spacing"} <= set(c)
     assert c["spacing"] <= 25.0
     assert 38.6 < c["lat"] < 38.8 and -76.6 < c["lon"] < -76.4
+    # where the time went: every second of the mission counted once, to what was flown
+    by = s["time_by_survey_s"]
+    assert sum(by.values()) == pytest.approx(s["sim_time_s"], abs=1.5)
+    assert {"dynamic_lawnmower", "nested", "final_survey", "return"} <= set(by)
+    assert all(v > 0 for v in by.values()) and "contour_closing" not in by    # the paper's tree closes none
+    assert by["return"] == pytest.approx(s["sim_time_s"] - s["search_time_s"], abs=1.5)
 
 
 def test_same_inputs_give_the_same_mission():

@@ -52,6 +52,8 @@ def test_a_torn_log_survives_two_crashes_and_keeps_every_sample(full_log, tmp_pa
     s = json.loads(out.read_text())
     assert s["outcome"] == "localized"
     assert s["ticks_this_run"] == s["ticks"] - first.ticks > 0
+    # the replay rebuilds where the time went before the crash too: all of the mission is counted
+    assert sum(s["time_by_survey_s"].values()) == pytest.approx(s["sim_time_s"], abs=1.5)
     with netCDF4.Dataset(nc) as d:
         t = np.asarray(d["time"][:])
     assert len(t) == s["ticks"] and t[0] == pytest.approx(1.0) and np.all(np.diff(t) > 0)

@@ -216,3 +216,23 @@ def test_nonsensical_parameters_are_refused_naming_the_key(key, kw):
 def test_survey_levels_run_from_spacing0_to_final_spacing():
     assert SearchParams().levels() == pytest.approx([150.0, 50.0, 150 / 9])
     assert SearchParams(spacing0=150, final_spacing=50).levels() == pytest.approx([150.0, 50.0])
+
+
+def test_the_search_counts_its_time_to_the_survey_it_flies():
+    from autonomy.search.plans import NestedLawnmower
+
+    s = SearchState(params(final_spacing=25.0), (750, 300), REGION)
+    def nested(closing=False, spacing=50.0):
+        return NestedLawnmower((0, 5, 6), [], (750.0, 900.0), 3 * spacing, [], 3.0, 1.3, (750.0, 300.0),
+                               closing=closing, spacing=spacing)
+    assert s.survey_kind(s.spiral) == SPIRAL
+    assert s.survey_kind(nested()) == "nested"
+    assert s.survey_kind(nested(spacing=16.7)) == "final_survey"
+    assert s.survey_kind(nested(closing=True, spacing=150.0)) == "contour_closing"
+    s.clock("spiral", 0.0)                 # the first tick starts the clock
+    s.clock("spiral", 1.0)
+    s.clock("dynamic_lawnmower", 2.0)
+    s.clock("dynamic_lawnmower", 2.0)      # a second plan flown in the same tick adds nothing
+    s.clock("dynamic_lawnmower", 122.0)    # after a 2 min GPS fix: counted to the survey taken up again
+    s.clock("spiral", 100.0)               # a stale time never runs the clock back
+    assert s.time_by_survey == {"spiral": 1.0, "dynamic_lawnmower": 121.0}

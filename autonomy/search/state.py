@@ -127,6 +127,10 @@ class SearchState:
     up_current: float = 0.0
     #: final surveys replaced by one re-centred on their estimate (their bins still count)
     superseded: list[NestedLawnmower | ExhaustiveLawnmower] = field(default_factory=list)
+    #: seconds of search time per kind of survey (:meth:`survey_kind`): from one search tick to
+    #: the next, GPS surfacings in between included, counted to the survey flown
+    time_by_survey: dict[str, float] = field(default_factory=dict)
+    _clocked_t: float | None = None
     _ignored_logged: set[tuple[int, int]] = field(default_factory=set)
     _estimates: dict = field(default_factory=dict)  # top estimates of completed final surveys
 
@@ -229,6 +233,7 @@ class SearchState:
         undulating, depth-adaptive survey).
         """
         self.observe(obs)
+        self.clock(self.survey_kind(plan), obs.t)
         if plan is not self.last_flown:
             if self.last_flown is not None:  # taken up again (or first flown) after another plan
                 plan.resume(obs)
@@ -248,6 +253,21 @@ class SearchState:
         if depth is not None and not math.isnan(depth):
             target = dataclasses.replace(target, depth=depth)
         return target
+
+    def survey_kind(self, plan: Plan) -> str:
+        """What ``plan`` is, for the time accounting: its kind, with a nested lawnmower told apart
+        as ``contour_closing``, ``nested`` (coarser than the final spacing) or ``final_survey``."""
+        if isinstance(plan, NestedLawnmower):
+            if plan.closing:
+                return "contour_closing"
+            return "final_survey" if plan.spacing <= self.params.final_spacing * (1 + 1e-9) else "nested"
+        return plan.kind
+
+    def clock(self, kind: str, t: float) -> None:
+        """Count the time since the last search tick (s) to ``kind``, the survey flown at ``t``."""
+        if self._clocked_t is not None and t > self._clocked_t:
+            self.time_by_survey[kind] = self.time_by_survey.get(kind, 0.0) + t - self._clocked_t
+        self._clocked_t = t if self._clocked_t is None else max(self._clocked_t, t)
 
     def finish(self, plan: Plan) -> None:
         """A plan completed: keep it, and mark the rows a leg survey flew as surveyed."""

@@ -154,6 +154,7 @@ def fly_profile(s: SearchState, obs: Observation, tag: str, at: Point | None = N
     if tag in s.profiled:
         return Step(SUCCESS, f"profile for {tag} already flown")
     s.observe(obs)
+    s.clock("profile", obs.t)
     p = s.params
     prof = s.profiles_in_progress.setdefault(tag, ProfileInProgress())
     if at is not None and not prof.arrived:
