@@ -18,7 +18,6 @@ from autonomy.search.robust import (
     quadrant_direction,
     quadrant_order,
     rank_maxima,
-    spacing_for_time_left,
     survey_time_s,
     unexplained_maxima,
 )
@@ -67,13 +66,6 @@ def test_a_survey_is_planned_only_when_it_and_the_way_home_fit():
     assert plan_fits(1000.0, 1000.0 + t * 1.3 + 130, t, 100.0, 1.3)
     assert not plan_fits(1000.0, 1000.0 + t, t, 100.0, 1.3)
     assert not plan_fits(1000.0, 1000.0 + t * 1.3 + 130, t, 100.0, 1.3, home_speed=0.5)   # 200 s home
-
-
-def test_a_coarse_survey_shrinks_when_time_runs_short():
-    # a 450 m block at 50 m: 9 lines of 450 m = 3115 s + turns at 1.3 m/s
-    assert spacing_for_time_left(50.0, 450.0, 4000.0, 1.3, 16.7) == 50.0
-    assert spacing_for_time_left(50.0, 450.0, 1500.0, 1.3, 16.7) == 150.0
-    assert spacing_for_time_left(50.0, 450.0, 100.0, 1.3, 16.7) is None
 
 
 def test_unexplained_maxima_are_those_far_away_and_nearly_as_strong():

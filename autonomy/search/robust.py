@@ -9,9 +9,10 @@ Each answers one question the paper's rules answer badly on worlds they were not
 * :func:`line_should_end_relative` -- a section rule for a plume above ``plume_t`` everywhere: a
   line also ends once its sections fall below a fraction of the strongest section seen and keep
   falling, i.e. it has passed the plume's core.
-* :func:`survey_time_s`, :func:`plan_fits` and :func:`spacing_for_time_left` -- planning to the
-  time left: a survey is only started when it and the way home fit before the timeout, and a coarse
-  survey shrinks (coarser bins) when they would not.
+* :func:`survey_time_s`, :func:`plan_fits`, :func:`time_needed_s` -- planning to the time left:
+  a re-centring or an unexplained maximum's check is only begun when it and the way home fit
+  before the timeout, and :func:`final_survey_due` commits a final survey around the best maximum
+  when only that still fits.
 * :func:`unexplained_maxima` -- before committing to a candidate, the maxima seen that it does not
   explain (far from it, and nearly as strong), strongest first, to check with the time left.
 * :func:`rank_maxima` -- an order of maxima robust to sensor noise: maxima whose difference is
@@ -124,24 +125,6 @@ def plan_fits(now_s: float, timeout_s: float, survey_s: float, home_m: float, sp
     ``surface_fraction`` of the time spent at GPS surfacings."""
     need = survey_s * margin * (1 + surface_fraction) + home_m / (home_speed or speed)
     return now_s + need <= timeout_s
-
-
-def spacing_for_time_left(spacing: float, block_side: float, time_left_s: float, speed: float,
-                          min_spacing: float, turn_s: float = 30.0) -> float | None:
-    """The finest lawnmower spacing, from ``spacing`` up to (never below) ``min_spacing`` steps of x3,
-    whose survey of a ``block_side`` square fits in ``time_left_s``; None when none does.
-
-    A square of side L at spacing s takes about L / s lines of length L: L^2 / (s v) + turns.
-    Coarser (x3) spacings are tried when the given one does not fit; the result is never finer
-    than ``spacing``.
-    """
-    s = spacing
-    while s <= block_side:
-        lines = max(1, math.ceil(block_side / s))
-        if lines * block_side / speed + lines * turn_s <= time_left_s and s >= min_spacing:
-            return s
-        s *= 3.0
-    return None
 
 
 @dataclass(frozen=True)
