@@ -19,7 +19,6 @@ from autonomy.search.robust import (
     quadrant_order,
     rank_maxima,
     survey_time_s,
-    unexplained_maxima,
 )
 from autonomy.search.state import QUADRANTS, SearchState
 
@@ -66,13 +65,6 @@ def test_a_survey_is_planned_only_when_it_and_the_way_home_fit():
     assert plan_fits(1000.0, 1000.0 + t * 1.3 + 130, t, 100.0, 1.3)
     assert not plan_fits(1000.0, 1000.0 + t, t, 100.0, 1.3)
     assert not plan_fits(1000.0, 1000.0 + t * 1.3 + 130, t, 100.0, 1.3, home_speed=0.5)   # 200 s home
-
-
-def test_unexplained_maxima_are_those_far_away_and_nearly_as_strong():
-    ms = [Maximum(100, 100, 50, 30, 20), Maximum(130, 100, 70, 40, 20), Maximum(600, 700, 45, 20, 9),
-          Maximum(900, 200, 20, 10, 9), Maximum(800, 800, 58, 35, 12)]
-    out = unexplained_maxima(ms, (120.0, 100.0), 60.0, separation_m=150.0, fraction=0.7)
-    assert [(m.x, m.y) for m in out] == [(800, 800), (600, 700)]
 
 
 def test_maxima_within_the_noise_are_ranked_by_their_mean():
@@ -164,6 +156,7 @@ def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
     from autonomy.search import robust
 
     s = _localized_with_an_unexplained_maximum()
+    s.bins.add_sample(980.0, 920.0, 62.0)        # stronger still, but 160 m from the source: explained
     assert s.sources and robust.robust_finished(s, 3000.0, 12600.0).status == "failure"
     step = robust.pick_robust_maximum(s, 0.3, 3000.0, 12600.0)
     assert step.status == "success" and s.bins.centre(s.selected) == (375.0, 1275.0)

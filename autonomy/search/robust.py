@@ -13,8 +13,8 @@ Each answers one question the paper's rules answer badly on worlds they were not
   a re-centring or an unexplained maximum's check is only begun when it and the way home fit
   before the timeout, and :func:`final_survey_due` commits a final survey around the best maximum
   when only that still fits.
-* :func:`unexplained_maxima` -- before committing to a candidate, the maxima seen that it does not
-  explain (far from it, and nearly as strong), strongest first, to check with the time left.
+* :func:`unexplained_key` -- after localizing, the strongest maximum seen that no localized
+  source explains (far from them, and nearly as strong), to check with the time left.
 * :func:`rank_maxima` -- an order of maxima robust to sensor noise: maxima whose difference is
   within the noise of a bin maximum are a tie, broken by the bins' means (many samples, not one).
 
@@ -136,17 +136,6 @@ class Maximum:
     max: float
     mean: float
     count: int
-
-
-def unexplained_maxima(maxima: Sequence[Maximum], candidate: Point, candidate_value: float,
-                       separation_m: float, fraction: float = 0.8) -> list[Maximum]:
-    """The maxima a candidate does not explain, strongest first: farther than ``separation_m``
-    from it and reading at least ``fraction`` of ``candidate_value``. A plume's detached patch
-    reads less than its source, so a maximum that strong elsewhere is worth a look before the
-    candidate is called the source."""
-    out = [m for m in maxima if math.dist((m.x, m.y), candidate) > separation_m
-           and m.max >= fraction * candidate_value]
-    return sorted(out, key=lambda m: (-m.max, -m.mean, m.x, m.y))
 
 
 def rank_maxima(maxima: Sequence[Maximum], noise_sd: float, k: float = 2.0) -> list[Maximum]:
