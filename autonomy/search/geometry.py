@@ -109,12 +109,3 @@ def spiral_waypoints(centre: Point, arm_spacing: float, max_radius: float,
         # arc length per d(theta) is ~ sqrt(r^2 + b^2)
         theta += step / max(math.hypot(r, b), step / (2 * math.pi) * 4)
     return pts
-
-
-def block_rows(x0: float, y0: float, side: float, rows: int) -> list[tuple[Point, Point, int]]:
-    """Track lines along the centre of each row of a square block (SW corner x0, y0).
-
-    Returns (west end, east end, row index) for ``rows`` rows of height ``side / rows``.
-    """
-    h = side / rows
-    return [((x0, y0 + (r + 0.5) * h), (x0 + side, y0 + (r + 0.5) * h), r) for r in range(rows)]

@@ -74,11 +74,6 @@ class _Sink:
         self.frames.append(bytes(data))
 
 
-def yaw_quaternion(yaw: float) -> list[float]:
-    """Quaternion [w, x, y, z] for level attitude at NED yaw (rad, = compass heading)."""
-    return [math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)]
-
-
 def quaternion_yaw(q: Any) -> float:
     """NED yaw (rad) of a quaternion [w, x, y, z]."""
     w, x, y, z = (float(v) for v in q)
