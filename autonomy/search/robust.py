@@ -284,7 +284,8 @@ def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
     """The strongest unvisited maximum (any level) that no localized source explains, reading at
     least ``fraction`` of the strongest localized source's max, whose refinement and then the way
     from it to ``home`` (the recovery point; None: not timed, flown at ``home_speed`` m/s; None:
-    the survey speed) fit in the time left; None when there is none. While a check is under way, the maximum being refined."""
+    the survey speed) fit in the time left; None when there is none. While a check is under way,
+    the maximum being refined."""
     p = s.params
     if s.selected is not None or s.nested is not None:  # a check under way
         return s.selected or s.nested.maximum
