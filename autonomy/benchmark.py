@@ -396,6 +396,13 @@ SURVEY_KINDS = ("spiral", "profile", "dynamic_lawnmower", "contour_closing", "ne
                 "transit", "lawnmower", "return")
 
 
+def _survey_kinds(by_kind: list[dict]) -> list[str]:
+    """The survey kinds named in ``by_kind`` (dicts keyed by kind): known ones in
+    :data:`SURVEY_KINDS` order, then any others sorted."""
+    named = {k for d in by_kind for k in d}
+    return [k for k in SURVEY_KINDS if k in named] + sorted(named - set(SURVEY_KINDS))
+
+
 def aggregate(rows: list[dict], strategies: list[str]) -> dict:
     """Figures per strategy and the ratios against the baselines."""
     out: dict = {}
@@ -414,8 +421,7 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
             vals = [r.get(key) for r in ok if r.get(key) is not None]
             fig[f"mean_{key}"] = round(float(np.mean(cast("list[float]", vals))), 3) if vals else None  # Nones dropped
         timed = [r["time_by_survey_s"] for r in ok if r.get("time_by_survey_s")]
-        kinds = [k for k in SURVEY_KINDS if any(k in tb for tb in timed)] + sorted(
-            {k for tb in timed for k in tb} - set(SURVEY_KINDS))
+        kinds = _survey_kinds(timed)
         fig["mean_time_by_survey_h"] = {k: round(sum(tb.get(k, 0.0) for tb in timed) / len(timed) / 3600, 3)
                                         for k in kinds} if timed else {}
         at_top = [r for r in rs if r.get("source_at_top") is True]
@@ -641,18 +647,16 @@ def format_time_by_survey(result: dict) -> str:
     """Mean hours per mission spent in each kind of survey, per strategy (Markdown), with each
     kind's share of the mission."""
     figs = {n: f.get("mean_time_by_survey_h") or {} for n, f in result["strategies"].items()}
-    kinds = [k for k in SURVEY_KINDS if any(k in v for v in figs.values())]
-    kinds += sorted({k for v in figs.values() for k in v} - set(kinds))
+    kinds = _survey_kinds(list(figs.values()))
     if not kinds:
         return ""
     lines = ["| mean h per mission | " + " | ".join(figs) + " |", "|---|" + "---|" * len(figs)]
-    for k in kinds + ["total"]:
-        cells = []
-        for v in figs.values():
-            total = sum(v.values())
-            h = total if k == "total" else v.get(k, 0.0)
-            cells.append(f"{h:.2f}" if k == "total" else f"{h:.2f} ({h / total:.0%})" if total > 0 else "-")
+    totals = [sum(v.values()) for v in figs.values()]
+    for k in kinds:
+        cells = [f"{v.get(k, 0.0):.2f} ({v.get(k, 0.0) / total:.0%})" if total > 0 else "-"
+                 for v, total in zip(figs.values(), totals, strict=True)]
         lines.append(f"| {k.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    lines.append("| total | " + " | ".join(f"{total:.2f}" for total in totals) + " |")
     return "\n".join(lines)
 
 

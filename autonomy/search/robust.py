@@ -266,8 +266,8 @@ def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
     """SUCCESS when the search may end: exhausted, or localized and no unexplained maximum nearly
     as strong as the localized source is left that could be refined to the final survey, and the
     vehicle brought back to ``home`` (the recovery point; None: not timed) at ``home_speed`` m/s
-    (None: the survey speed), before the timeout.
-    FAILURE keeps searching (the tree then checks that maximum)."""
+    (None: the survey speed), before the timeout. FAILURE keeps searching (the tree then checks
+    that maximum)."""
     st = _steps()
     if s.exhausted:
         return st.Step(st.SUCCESS, "search exhausted")
@@ -369,8 +369,8 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home: Point 
     least ``edge_bins`` final bins inside its block, or re-centring is spent (``max_recentres``
     done) or no longer fits before the timeout with the way home (from the survey's last line to
     ``home``, the recovery point; None: not timed; at ``home_speed`` m/s, None: the survey speed).
-    FAILURE asks for a final survey re-centred on
-    the estimate: readings still high at a block's edge say the top of the plume may lie beyond it."""
+    FAILURE asks for a final survey re-centred on the estimate: readings still high at a block's
+    edge say the top of the plume may lie beyond it."""
     st = _steps()
     p = s.params
     if "recentre" in s.robust:
@@ -396,8 +396,7 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home: Point 
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; its block is all surveyed")
     survey_s = survey_time_s([(a, b) for a, b, _ in legs], s.xy, p.speed)
     home_m = 0.0 if home is None else math.dist(legs[-1][1], home)
-    if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed, surface_fraction=GPS_FRACTION,
-                     home_speed=home_speed):
+    if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed, home_speed=home_speed):
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; no time to re-centre "
                                    f"({len(legs)} lines, {survey_s:.0f} s)")
     return st.Step(st.FAILURE, f"estimate {margin:.0f} m from the block edge (< {need:.0f} m): re-centre "
