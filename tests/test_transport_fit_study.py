@@ -3,19 +3,12 @@ study's figures (docs/benchmark.md, "Tried and dropped") say nothing about the m
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
+from bench_scripts import load_bench_script
 
-_spec = importlib.util.spec_from_file_location(
-    "study_transport_fit", Path(__file__).resolve().parent.parent / "bench" / "study_transport_fit.py")
-assert _spec is not None and _spec.loader is not None
-study = importlib.util.module_from_spec(_spec)
-sys.modules.setdefault("study_transport_fit", study)  # its dataclass looks itself up there
-_spec.loader.exec_module(study)
+study = load_bench_script("study_transport_fit")
 fit_plume, puff_stream = study.fit_plume, study.puff_stream
 
 
