@@ -1,19 +1,20 @@
 """A second, independent family of plume worlds: Lagrangian particles, written as FVCOM output.
 
     python bench/particle_worlds.py [--worlds 40] [--seed 1] [--strategies robust,nested]
-                                    [--out DIR] [--json PATH.json] [--workers 2]
+                                    [--out DIR] [--json PATH.json] [--workers 2] [--mission M.toml]
 
 The world family of ``nestsearch bench --family`` is drawn from ``synth``'s puff model, the model
 the robust tree was built on. This script checks how the trees generalise to worlds built another
 way: each world releases particles from its vent (and 0-2 weaker decoys) and carries them with a
 mean current, an M2 tidal ellipse and a slowly wandering current (an Ornstein-Uhlenbeck velocity,
-not travelling modes), with a random walk for horizontal and vertical diffusion, toward a neutral
-layer that may tilt. The dye is a kernel density of the particles on a 20 m triangular mesh,
-7 m deep with 9 sigma layers (the depth the issue's twelve outside worlds had), every 10 min, and
-is written with FVCOM's own layout (``nv``, ``siglay``, ``h``, ``zeta``, ``Itime``/``Itime2``,
-``DYE``). A mission per world (trees/chesapeake_2019.toml's settings, the world's start, the vent as
-``[plume] sources``) is flown by each strategy through the ordinary ``kind = "fvcom"`` reader, and
-scored as the bench scores a row. Progress on stderr; the table on stdout.
+not travelling modes), spread by a random walk at a fixed horizontal diffusivity; each particle
+keeps its own offset from a neutral layer that may tilt. The dye is a kernel density of the
+particles on a 20 m triangular mesh, 7 m deep with 9 sigma layers (the depth the issue's twelve
+outside worlds had), every 10 min, and is written with FVCOM's own layout (``nv``, ``siglay``,
+``h``, ``zeta``, ``Itime``/``Itime2``, the current as ``u``/``v`` and ``ua``/``va``, ``DYE``). A
+mission per world (trees/chesapeake_2019.toml's settings, the world's start, the vent as ``[plume]
+sources``) is flown by each strategy through the ordinary ``kind = "fvcom"`` reader, and scored as
+the bench scores a row. Progress on stderr; the table on stdout.
 
 What is drawn (uniform unless said): the vent in the region's middle half; the start 300-1000 m
 from it on any bearing; mean current 0-0.05 m/s, tide 0-0.1 m/s (minor/major 0-0.5, any phase),
@@ -147,12 +148,13 @@ def mesh() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return gx.ravel(), gy.ravel(), tris
 
 
-def simulate(w: ParticleWorld, progress: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def simulate(w: ParticleWorld) -> tuple[np.ndarray, np.ndarray]:
     """The dye on the mesh, (time, siglay, node), scaled so the vent reads ``VENT_READING`` on
     average over the records at its layer, and the current at each record, (time, 2) m/s."""
+    from scipy.ndimage import gaussian_filter
+
     rng = np.random.default_rng(w.seed)
     sources = [(w.vent[0], w.vent[1], 1.0)] + list(w.decoys)
-    x_nodes, y_nodes, _ = mesh()
     ax = np.arange(-MESH_PAD_M, REGION_M + MESH_PAD_M + 0.1, MESH_STEP_M)
     edges = np.concatenate([ax - MESH_STEP_M / 2, [ax[-1] + MESH_STEP_M / 2]])
     layer_z = DEPTH_M * (np.arange(LAYERS) + 0.5) / LAYERS
@@ -166,7 +168,6 @@ def simulate(w: ParticleWorld, progress: bool = False) -> tuple[np.ndarray, np.n
     burst = 0.0
     steps = int((SPIN_UP_S + DURATION_S) / STEP_S)
     per_step = STEP_S / RELEASE_S
-    from scipy.ndimage import gaussian_filter
     for k in range(steps + 1):
         t = k * STEP_S - SPIN_UP_S
         # bursts: a log-normal release rate with a 1 h memory
@@ -198,15 +199,10 @@ def simulate(w: ParticleWorld, progress: bool = False) -> tuple[np.ndarray, np.n
                 wz = weight * np.exp(-0.5 * ((z - zc) / KERNEL_Z_M) ** 2)
                 h, _, _ = np.histogram2d(pos[:, 1], pos[:, 0], bins=(edges, edges), weights=wz)
                 dye[r, j] = gaussian_filter(h, KERNEL_M / MESH_STEP_M, mode="constant")
-            if progress:
-                print(f"\r  world {w.index}: record {r + 1}/{n_rec}", end="", file=sys.stderr, flush=True)
-    if progress:
-        print(file=sys.stderr)
     i = int(np.argmin(np.abs(ax - w.vent[1]))) * len(ax) + int(np.argmin(np.abs(ax - w.vent[0])))
     j = int(np.argmin(np.abs(layer_z - w.layer_depth_m)))
     flat = dye.reshape(n_rec, LAYERS, -1)
     scale = VENT_READING / max(float(flat[:, j, i].mean()), 1e-12)
-    del x_nodes, y_nodes
     return (flat * scale).astype(np.float32), currents
 
 
