@@ -348,15 +348,23 @@ def main() -> int:
     a = ap.parse_args()
     from autonomy.benchmark import strategy_tree
     from autonomy.config import load_mission
+    from autonomy.errors import UserError
 
-    base = Path(a.mission).resolve()
-    settings = load_mission(str(base))
+    if a.worlds < 1 or a.workers < 1:
+        ap.error("--worlds and --workers must be at least 1")
+    strategies = [s for s in a.strategies.split(",") if s]
+    try:
+        trees = {s: str(strategy_tree(s)) for s in strategies}
+        base = Path(a.mission).resolve()
+        settings = load_mission(str(base))
+    except UserError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     radius = 2 * settings.search.final_spacing
     depths = (settings.search.profile_min_depth, settings.search.profile_max_depth)
     out = Path(a.out) / f"seed{a.seed}"
     out.mkdir(parents=True, exist_ok=True)
     worlds = [draw_world(i, a.seed) for i in range(a.worlds)]
-    strategies = [s for s in a.strategies.split(",") if s]
     jobs, offsets = [], {}
     t0 = time.perf_counter()
     with mp.Pool(a.workers) as pool:
@@ -365,7 +373,7 @@ def main() -> int:
             offsets[str(toml)] = time_mean_top_offset(nc, worlds[k], settings.safety.timeout_s, depths)
             print(f"world {k + 1}/{len(worlds)} ready ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
             decoys = [(x, y) for x, y, _ in worlds[k].decoys]
-            jobs += [(str(toml), s, str(strategy_tree(s)), decoys) for s in strategies]
+            jobs += [(str(toml), s, trees[s], decoys) for s in strategies]
         rows = []
         for k, row in enumerate(pool.imap(fly, jobs)):
             row["world"] = int(Path(row["mission"]).name[3:6])

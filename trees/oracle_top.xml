@@ -4,8 +4,8 @@
   {true_source}, which only the simulator provides, one survey at the final spacing around it, and
   the source estimated from that survey's top (EstimateSourceFromTop, as in robust_search.xml)
   rather than its best bin: how far the robust tree's reading of a final survey can go when the
-  survey is placed right. Flown with the mission's own timeout (a path, not the `oracle` name,
-  whose limits `nestsearch bench` lifts). See docs/benchmark.md.
+  survey is placed right (bench strategy `oracle_top`). Unlike `oracle`, whose timeout and energy
+  limit `nestsearch bench` lifts, it flies with the mission's own. See docs/benchmark.md.
   Blackboard keys and the safety subtree as in nested_search.xml.
 -->
 <root BTCPP_format="4" main_tree_to_execute="OracleReadByTop">
