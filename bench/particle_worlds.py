@@ -55,6 +55,10 @@ KERNEL_M = 14.0          #: horizontal kernel of the density (sd, m)
 KERNEL_Z_M = 0.35        #: vertical kernel of the density (sd, m)
 VENT_READING = 100.0     #: the vent's time-mean reading at its layer, after scaling
 M2_S = 44714.16          #: M2 tidal period (s)
+#: node coordinates (m) along each axis of the square mesh
+AXIS_M = np.arange(-MESH_PAD_M, REGION_M + MESH_PAD_M + 0.1, MESH_STEP_M)
+#: depth (m) of each sigma layer's centre (the seabed is flat and the surface still)
+LAYER_DEPTH_M = DEPTH_M * (np.arange(LAYERS) + 0.5) / LAYERS
 MODEL_VERSION = "2"      #: part of a world's cache name: a changed model regenerates its worlds
 
 
@@ -139,9 +143,8 @@ def _neutral_depth(w: ParticleWorld, xy: np.ndarray) -> np.ndarray:
 
 def mesh() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Node x, y (m) of the square mesh and its triangles (0-based node indices, (n, 3))."""
-    ax = np.arange(-MESH_PAD_M, REGION_M + MESH_PAD_M + 0.1, MESH_STEP_M)
-    n = len(ax)
-    gx, gy = np.meshgrid(ax, ax)
+    n = len(AXIS_M)
+    gx, gy = np.meshgrid(AXIS_M, AXIS_M)
     idx = np.arange(n * n).reshape(n, n)
     a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
     tris = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
@@ -155,11 +158,9 @@ def simulate(w: ParticleWorld) -> tuple[np.ndarray, np.ndarray]:
 
     rng = np.random.default_rng(w.seed)
     sources = [(w.vent[0], w.vent[1], 1.0)] + list(w.decoys)
-    ax = np.arange(-MESH_PAD_M, REGION_M + MESH_PAD_M + 0.1, MESH_STEP_M)
-    edges = np.concatenate([ax - MESH_STEP_M / 2, [ax[-1] + MESH_STEP_M / 2]])
-    layer_z = DEPTH_M * (np.arange(LAYERS) + 0.5) / LAYERS
+    edges = np.concatenate([AXIS_M - MESH_STEP_M / 2, [AXIS_M[-1] + MESH_STEP_M / 2]])
     n_rec = int(DURATION_S / RECORD_S) + 1
-    dye = np.zeros((n_rec, LAYERS, len(ax), len(ax)))
+    dye = np.zeros((n_rec, LAYERS, len(AXIS_M), len(AXIS_M)))
     currents = np.zeros((n_rec, 2))
     pos = np.zeros((0, 2))
     dz = np.zeros(0)          # each particle's offset from the neutral depth (m)
@@ -195,12 +196,12 @@ def simulate(w: ParticleWorld) -> tuple[np.ndarray, np.ndarray]:
             r = int(round(t / RECORD_S))
             currents[r] = flow
             z = _neutral_depth(w, pos) + dz
-            for j, zc in enumerate(layer_z):
+            for j, zc in enumerate(LAYER_DEPTH_M):
                 wz = weight * np.exp(-0.5 * ((z - zc) / KERNEL_Z_M) ** 2)
                 h, _, _ = np.histogram2d(pos[:, 1], pos[:, 0], bins=(edges, edges), weights=wz)
                 dye[r, j] = gaussian_filter(h, KERNEL_M / MESH_STEP_M, mode="constant")
-    i = int(np.argmin(np.abs(ax - w.vent[1]))) * len(ax) + int(np.argmin(np.abs(ax - w.vent[0])))
-    j = int(np.argmin(np.abs(layer_z - w.layer_depth_m)))
+    i = int(np.argmin(np.abs(AXIS_M - w.vent[1]))) * len(AXIS_M) + int(np.argmin(np.abs(AXIS_M - w.vent[0])))
+    j = int(np.argmin(np.abs(LAYER_DEPTH_M - w.layer_depth_m)))
     flat = dye.reshape(n_rec, LAYERS, -1)
     scale = VENT_READING / max(float(flat[:, j, i].mean()), 1e-12)
     return (flat * scale).astype(np.float32), currents
@@ -229,7 +230,7 @@ def write_fvcom(path: Path, dye: np.ndarray, currents: np.ndarray) -> None:
         ds.createVariable("lat", "f4", ("node",))[:] = np.zeros_like(x)
         ds.createVariable("nv", "i4", ("three", "nele"))[:] = (tris + 1).T
         ds.createVariable("h", "f4", ("node",))[:] = np.full(len(x), DEPTH_M)
-        sig = -(np.arange(LAYERS) + 0.5) / LAYERS
+        sig = -LAYER_DEPTH_M / DEPTH_M
         ds.createVariable("siglay", "f4", ("siglay", "node"))[:] = np.repeat(sig[:, None], len(x), 1)
         t_days = np.arange(n_rec) * RECORD_S / 86400.0
         mjd0 = 58640.5   # 2019-06-04T12:00Z
@@ -263,8 +264,9 @@ def write_mission(path: Path, w: ParticleWorld, plume_file: Path, base: Path = B
     path.write_text("\n".join(lines))
 
 
-def build(w: ParticleWorld, out: Path, base: Path = BASE_MISSION, tag_suffix: str = "") -> Path:
-    """Generate world ``w`` under ``out`` (kept: a second run reuses it) and return its mission."""
+def build(w: ParticleWorld, out: Path, base: Path = BASE_MISSION, tag_suffix: str = "") -> tuple[Path, Path]:
+    """Generate world ``w`` under ``out`` (kept: a second run reuses it); its mission and its
+    FVCOM file."""
     digest = hashlib.sha1((MODEL_VERSION + json.dumps(asdict(w))).encode()).hexdigest()[:10]
     tag = f"pw-{w.index:03d}-{digest}"
     nc, toml = out / f"{tag}.nc", out / f"{tag}{tag_suffix}.toml"
@@ -273,7 +275,7 @@ def build(w: ParticleWorld, out: Path, base: Path = BASE_MISSION, tag_suffix: st
         write_fvcom(tmp, *simulate(w))
         tmp.rename(nc)
     write_mission(toml, w, nc, base)
-    return toml
+    return toml, nc
 
 
 def fly(job: tuple[str, str, str, list[tuple[float, float]]]) -> dict:
@@ -306,8 +308,7 @@ def time_mean_top_offset(nc: Path, w: ParticleWorld, until_s: float, depths: tup
         x, y = np.asarray(ds["x"][:]), np.asarray(ds["y"][:])
         n = int(until_s // RECORD_S) + 1
         mean = np.asarray(ds["DYE"][:n]).mean(axis=0)
-    z = DEPTH_M * (np.arange(LAYERS) + 0.5) / LAYERS
-    keep_z = (z >= depths[0]) & (z <= depths[1])
+    keep_z = (LAYER_DEPTH_M >= depths[0]) & (LAYER_DEPTH_M <= depths[1])
     inside = (x >= 0) & (x <= REGION_M) & (y >= 0) & (y <= REGION_M)
     mean = np.where(keep_z[:, None] & inside[None, :], mean, -np.inf)
     node = int(np.unravel_index(int(np.argmax(mean)), mean.shape)[1])
@@ -368,8 +369,7 @@ def main() -> int:
     jobs, offsets = [], {}
     t0 = time.perf_counter()
     with mp.Pool(a.workers) as pool:
-        for k, toml in enumerate(pool.imap(_build_job, [(w, out, base) for w in worlds])):
-            nc = Path(str(toml).split(".toml")[0].removesuffix(f"-{base.stem}") + ".nc")
+        for k, (toml, nc) in enumerate(pool.imap(_build_job, [(w, out, base) for w in worlds])):
             offsets[str(toml)] = time_mean_top_offset(nc, worlds[k], settings.safety.timeout_s, depths)
             print(f"world {k + 1}/{len(worlds)} ready ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
             decoys = [(x, y) for x, y, _ in worlds[k].decoys]
@@ -388,7 +388,7 @@ def main() -> int:
     return 0
 
 
-def _build_job(job: tuple[ParticleWorld, Path, Path]) -> Path:
+def _build_job(job: tuple[ParticleWorld, Path, Path]) -> tuple[Path, Path]:
     w, out, base = job
     return build(w, out, base, "" if base == BASE_MISSION.resolve() else f"-{base.stem}")
 

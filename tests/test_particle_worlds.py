@@ -33,7 +33,7 @@ def test_a_world_reads_back_through_the_fvcom_reader(tmp_path):
     from sim.worlds import attach_world
 
     w = pw.draw_world(2, 1)
-    mission = pw.build(w, tmp_path)
+    mission, _ = pw.build(w, tmp_path)
     m = load_mission(str(mission))
     field = attach_world(m)
     assert field is not None
@@ -61,8 +61,7 @@ def test_a_world_reads_back_through_the_fvcom_reader(tmp_path):
 
 def test_the_time_mean_top_is_found_where_the_dye_peaks(tmp_path):
     w = pw.draw_world(2, 1)
-    pw.build(w, tmp_path)
-    nc = next(tmp_path.glob("*.nc"))
+    _, nc = pw.build(w, tmp_path)
     offset = pw.time_mean_top_offset(nc, w, 12600.0, (0.7, 5.6))
     # a compact vent in a steady current: its top lies just down-current, within two mesh steps
     assert offset < 2.5 * pw.MESH_STEP_M
