@@ -136,6 +136,26 @@ def test_a_committed_final_survey_gives_up_the_refinement_it_interrupts():
     assert robust.robust_finished(s, 12600.0 - need * 0.2, 12600.0).status == "success"
 
 
+def test_a_final_survey_committed_while_its_bins_contour_is_closed_is_not_that_closing():
+    # Seed 2, world 105, with two quadrants flown first: the final survey was committed while the
+    # contour of its own 50 m bin was being closed; the closing survey (at 50 m) then completed
+    # and was taken for the final survey: "localized" with no candidate.
+    from autonomy.search import steps
+    from autonomy.search.plans import Observation
+
+    s = _state()
+    for x, y, v in ((700.0, 700.0, 20.0), (860.0, 700.0, 40.0), (1000.0, 700.0, 10.0)):
+        s.bins.add_sample(x, y, v)
+    s.bins.partition((0, 5, 4))
+    key = s.final_survey_key(825.0, 675.0)
+    closing = s.nested = s.closing_survey(key, [(key[0], key[1] + 1, key[2] + dj) for dj in (-1, 0, 1)])
+    assert closing.maximum == key and closing.closing
+    step = steps.fly_final_survey(s, Observation(0.0, 825.0, 675.0, 3.0, 40.0), s.bins.centre(key))
+    assert step.status == "running"
+    assert s.nested is not closing and not s.nested.closing
+    assert s.nested.spacing <= s.params.final_spacing and s.decisions[-1].kind == "refine"
+
+
 def _localized_with_an_unexplained_maximum() -> SearchState:
     """Localized near (820, 920), with an unexplained maximum nearly as strong at (375, 1275)."""
     from autonomy.search.plans import NestedLawnmower
@@ -323,3 +343,4 @@ def test_a_nested_survey_with_nothing_left_to_fly_completes_at_once():
     s.bins.add_sample(810.0, 910.0, 50.0)
     step = steps.fly_nested_lawnmower(s, Observation(100.0, 800.0, 900.0, 3.0, 10.0), key)
     assert step.status == "success" and s.localized
+

@@ -359,7 +359,9 @@ def fly_final_survey(s: SearchState, obs: Observation, around: tuple[float, ...]
     key = s.final_survey_key(float(around[0]), float(around[1]))
     if s.localized:
         return Step(SUCCESS, "final survey complete")
-    if s.nested is None or s.nested.maximum != key:
+    # a survey under way over the same bin may be its contour's closing (interrupted by a committed
+    # final survey), at that bin's own spacing: it is not the final survey, so it is replaced
+    if s.nested is None or s.nested.maximum != key or s.nested.closing:
         s.visited.add(key)
         s.nested = s.nested_survey(key)
         s.log("refine", f"final survey around ({around[0]:.0f}, {around[1]:.0f}): nested {s.nested.spacing:.1f} m "
