@@ -191,11 +191,6 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         """Simulation time (s)."""
         return self.vehicle.time_s
 
-    @property
-    def mode_name(self) -> str:
-        """ArduSub name of the current mode."""
-        return ARDUSUB_MODES.get(self.mode, str(self.mode))
-
     thread_name = "mavlink-sub"
 
     def _close(self) -> None:
