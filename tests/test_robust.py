@@ -343,4 +343,3 @@ def test_a_nested_survey_with_nothing_left_to_fly_completes_at_once():
     s.bins.add_sample(810.0, 910.0, 50.0)
     step = steps.fly_nested_lawnmower(s, Observation(100.0, 800.0, 900.0, 3.0, 10.0), key)
     assert step.status == "success" and s.localized
-
