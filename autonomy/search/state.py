@@ -336,6 +336,14 @@ class SearchState:
             rows.append(((xw, ys), (xe, ys), keys))
         return rows
 
+    def survey_under_way(self, key: BinKey, closing: bool = False) -> NestedLawnmower | None:
+        """The nested survey under way over ``key``: its refinement, or with ``closing`` its
+        contour's closing (the two share a bin, not a spacing); None when it is not the one flying."""
+        nested = self.nested
+        if nested is None or nested.maximum != key or nested.closing != closing:
+            return None
+        return nested
+
     def closing_survey(self, key: BinKey, keys: list[BinKey]) -> NestedLawnmower:
         """A survey of ``keys`` (unsampled neighbours of ``key``, same level): one line per row."""
         level = key[0]

@@ -238,8 +238,8 @@ def close_contour(s: SearchState, obs: Observation, maximum: BinKey, depth: floa
     the maximum is dropped if it no longer is one, and the step holds RUNNING for a tick so that
     the tree chooses again among the maxima, the new readings included.
     """
-    nested = s.nested
-    if nested is None or not nested.closing or nested.maximum != maximum:
+    nested = s.survey_under_way(maximum, closing=True)
+    if nested is None:
         if maximum in s.closing_tried:
             return Step(SUCCESS, f"contour of {s.label(maximum)} closed")
         open_side = [nb for nb in s.bins.unsampled_neighbours(maximum)
@@ -270,8 +270,8 @@ def close_contour(s: SearchState, obs: Observation, maximum: BinKey, depth: floa
 def fly_nested_lawnmower(s: SearchState, obs: Observation, maximum: BinKey, depth: float | None = None) -> Step:
     """Refine ``maximum``: a lawnmower over it and its 8 neighbours split into bins a third the
     size (Fig. 5), until it completes (SUCCESS). At the final spacing it localizes the source."""
-    nested = s.nested
-    if nested is None or nested.closing or nested.maximum != maximum:
+    nested = s.survey_under_way(maximum)
+    if nested is None:
         nested = s.nested_survey(maximum)
         s.visited.add(maximum)
         st = s.bins.stats[maximum]
@@ -359,14 +359,14 @@ def fly_final_survey(s: SearchState, obs: Observation, around: tuple[float, ...]
     key = s.final_survey_key(float(around[0]), float(around[1]))
     if s.localized:
         return Step(SUCCESS, "final survey complete")
-    # a survey under way over the same bin may be its contour's closing (interrupted by a committed
-    # final survey), at that bin's own spacing: it is not the final survey, so it is replaced
-    if s.nested is None or s.nested.maximum != key or s.nested.closing:
+    # a closing of the same bin's contour under way (a committed final survey interrupts it) is
+    # not the final survey: it is replaced
+    nested = s.survey_under_way(key)
+    if nested is None:
         s.visited.add(key)
-        s.nested = s.nested_survey(key)
-        s.log("refine", f"final survey around ({around[0]:.0f}, {around[1]:.0f}): nested {s.nested.spacing:.1f} m "
+        nested = s.nested = s.nested_survey(key)
+        s.log("refine", f"final survey around ({around[0]:.0f}, {around[1]:.0f}): nested {nested.spacing:.1f} m "
               f"over {s.label(key)}", {"key": key})
-    nested = s.nested
     target = s.fly(nested, obs)
     if not nested.done:
         return Step(RUNNING, f"final {nested.spacing:.1f} m survey: line {nested.leg + 1} of {len(nested.legs)}",
