@@ -2,8 +2,8 @@
 
 Reading (:func:`read_fvcom`) accepts what FVCOM writes: unstructured triangles (``nv``, 1-based),
 sigma layers (``siglay``), bathymetry ``h`` and free surface ``zeta``, horizontal coordinates as
-``x``/``y`` metres or, when those are absent, ``lon``/``lat`` degrees (0-360 allowed), projected
-to the mission's local frame about its origin. Time comes from ``Itime``/``Itime2`` when present,
+``x``/``y`` metres or ``lon``/``lat`` degrees (0-360 allowed), projected to the mission's local
+frame about its origin. Time comes from ``Itime``/``Itime2`` when present,
 else ``Times``, else ``time`` with its units. Any node variable can be read by name.
 
 Placement (:class:`Placement`) applies the paper's transforms to the model: keep N layers of the
@@ -95,13 +95,35 @@ def _array(ds, name: str) -> np.ndarray:
     return np.asarray(data, dtype=np.float64)
 
 
+#: record intervals (s) a model's output is written at, for rebuilding float32 times
+_OUTPUT_STEPS_S = (1.0, 60.0, 300.0, 600.0, 900.0, 1200.0, 1800.0, 3600.0, 7200.0, 10800.0, 21600.0, 43200.0, 86400.0)
+
+
+def _snap_float32_times(rel: np.ndarray, quantum_s: float) -> np.ndarray:
+    """Record times (s since the first) read from float32 ``time``, rebuilt on their regular grid.
+
+    float32 keeps about 7 digits, so MJD days come in steps of about 337 s. When the records lie on
+    a regular grid of a usual output interval to within that step, the grid is returned; otherwise
+    the times as read."""
+    step_est = (rel[-1] - rel[0]) / (len(rel) - 1)
+    for step in sorted(_OUTPUT_STEPS_S, key=lambda s: abs(s - step_est)):
+        grid = rel[0] + step * np.arange(len(rel))
+        if np.all(np.abs(grid - rel) <= quantum_s):
+            return grid
+    return rel
+
+
 def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
     """Seconds since the first record, and the first record's date: Itime/Itime2, Times, or time."""
     v = ds.variables
     n = len(ds.dimensions["time"])
     if "Itime" in v and "Itime2" in v:
-        days = np.asarray(v["Itime"][:], dtype=np.int64).ravel()
-        msec = np.asarray(v["Itime2"][:], dtype=np.int64).ravel()
+        raw_d, raw_ms = v["Itime"][:], v["Itime2"][:]
+        bad = np.flatnonzero(np.ma.getmaskarray(raw_d).ravel() | np.ma.getmaskarray(raw_ms).ravel())
+        if len(bad):
+            raise UserError(f"{path}: variables Itime/Itime2 have no value at record(s) {bad.tolist()}")
+        days = np.asarray(raw_d, dtype=np.int64).ravel()
+        msec = np.asarray(raw_ms, dtype=np.int64).ravel()
         rel = (days - days[0]) * 86400.0 + (msec - msec[0]) / 1000.0
         epoch = MJD_EPOCH
         units = getattr(v["Itime"], "units", "")
@@ -121,15 +143,21 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
         return rel, stamps[0]
     if "time" in v:
         units = getattr(v["time"], "units", "")
-        m = re.match(r"\s*(days|day|hours|hour|minutes|minute|seconds|second|s)\s+since\s+(.+)", units)
+        m = re.match(r"\s*(days|day|d|hours|hour|hrs|hr|h|minutes|minute|mins|min|seconds|second|secs|sec|s"
+                     r"|milliseconds|millisecond|msecs|msec|ms)\s+since\s+(.+)", units.lower())
         if not m:
             raise UserError(f"{path}: variable time: expected units like 'days since 1858-11-17 00:00:00', "
                             f"got {units!r}")
-        factor = {"d": 86400.0, "h": 3600.0, "m": 60.0, "s": 1.0}[m.group(1)[0]]
-        t = np.asarray(v["time"][:], dtype=np.float64).ravel()
+        unit = m.group(1)
+        factor = 0.001 if unit.startswith("ms") or unit.startswith("milli") else {"d": 86400.0, "h": 3600.0, "m": 60.0, "s": 1.0}[unit[0]]
+        t = _array(ds, "time").ravel()
+        if not np.all(np.isfinite(t)):
+            raise UserError(f"{path}: variable time has no value at record(s) {np.flatnonzero(~np.isfinite(t)).tolist()}")
         rel = np.round((t - t[0]) * factor, 3)
+        if v["time"].dtype == np.float32 and len(rel) > 2:
+            rel = _snap_float32_times(rel, float(np.spacing(np.float32(np.abs(t).max()))) * factor)
         try:
-            ref = datetime.fromisoformat(m.group(2).strip().replace(" ", "T")[:19])
+            ref = datetime.fromisoformat(units[m.start(2):].strip().replace(" ", "T")[:19])
             start = ref + timedelta(seconds=float(t[0] * factor))
         except ValueError:
             start = None
@@ -142,8 +170,9 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
 def read_fvcom(path: Path, variable: str = "DYE", coordinates: str = "auto") -> FvcomData:
     """Read ``variable`` and the grid from FVCOM output at ``path``; UserError on anything amiss.
 
-    ``coordinates``: "xy" (use x/y metres), "lonlat" (use lon/lat degrees), or "auto" (x/y when
-    present and not all zero, else lon/lat).
+    ``coordinates``: "xy" (use x/y metres), "lonlat" (use lon/lat degrees), or "auto"
+    (:func:`_auto_coordinates`: x/y when present and not all zero, unless they are a map
+    projection's and lon/lat are present).
     """
     import netCDF4
 
@@ -154,6 +183,16 @@ def read_fvcom(path: Path, variable: str = "DYE", coordinates: str = "auto") -> 
         ds = netCDF4.Dataset(path, "r")
     except (OSError, RuntimeError, ValueError) as err:
         raise UserError(f"{path}: not a readable netCDF file ({err}); expected FVCOM output") from None
+    if ds.data_model in ("NETCDF3_CLASSIC", "NETCDF3_64BIT_OFFSET"):
+        # netCDF-3 reads past the end of a cut file as zeros/fill: check the data are all there
+        from scipy.io import netcdf_file
+        try:
+            with netcdf_file(path, "r", mmap=True):
+                pass
+        except (ValueError, TypeError, OSError):
+            ds.close()
+            raise UserError(f"{path}: the netCDF file is truncated (it ends before its data do); "
+                            "expected FVCOM output") from None
     try:
         ds.set_auto_mask(True)
         return _read_open(ds, path, variable, coordinates)
@@ -166,16 +205,47 @@ def read_fvcom(path: Path, variable: str = "DYE", coordinates: str = "auto") -> 
         ds.close()
 
 
+#: x/y this far (m) from the mission frame's origin are a map projection's, not mission metres
+PROJECTED_XY_M = 100_000.0
+
+
+def _auto_coordinates(ds, has_xy: bool, has_ll: bool) -> str:
+    """``coordinates = "auto"``: x/y metres when the file has them (non-zero), unless they are a
+    map projection's (UTM and the like: more than 100 km from the origin, or a projection named in
+    ``CoordinateProjection``) and the file also has usable lon/lat; else lon/lat."""
+    v = ds.variables
+
+    def usable(name: str) -> np.ndarray | None:
+        a: np.ndarray = np.ma.filled(np.ma.asarray(v[name][:], dtype=float), np.nan).ravel()
+        a = a[np.isfinite(a)]
+        return a if len(a) and np.any(a != 0) else None
+
+    x = usable("x") if has_xy else None
+    y = usable("y") if has_xy else None
+    lon = usable("lon") if has_ll else None
+    if x is None:
+        return "lonlat" if has_ll else "xy"
+    if lon is None:
+        return "xy"
+    projection = str(getattr(ds, "CoordinateProjection", "")).lower()
+    named = bool(projection) and not any(w in projection for w in ("none", "lonlat", "latlon", "longlat"))
+    far = float(np.median(np.abs(x))) > PROJECTED_XY_M or (y is not None and float(np.median(np.abs(y))) > PROJECTED_XY_M)
+    return "lonlat" if far or named else "xy"
+
+
 def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     dims, v = ds.dimensions, ds.variables
-    missing = [d for d in ("node", "nele", "siglay", "time") if d not in dims]
-    missing += [name for name in ("nv", "siglay", "h") if name not in v]
+    # a (time, node) variable (a surface or depth-mean field) needs no sigma layers
+    two_d = variable in v and tuple(v[variable].dimensions) == ("time", "node")
+    layered = () if two_d else ("siglay",)
+    missing = [f"dimension {d}" for d in ("node", "nele", *layered, "time") if d not in dims]
+    missing += [f"variable {name}" for name in ("nv", *layered, "h") if name not in v]
     if missing:
         raise UserError(f"{path}: not FVCOM output: missing {', '.join(missing)}; {_inventory(ds)}")
     has_xy = "x" in v and "y" in v
     has_ll = "lon" in v and "lat" in v
     if coordinates == "auto":
-        coordinates = "xy" if has_xy and np.any(np.asarray(v["x"][:]) != 0) else "lonlat" if has_ll else "xy"
+        coordinates = _auto_coordinates(ds, has_xy, has_ll)
     if coordinates == "xy" and not has_xy or coordinates == "lonlat" and not has_ll:
         want = "x and y" if coordinates == "xy" else "lon and lat"
         raise UserError(f"{path}: not FVCOM output: no node coordinates ({want}); {_inventory(ds)}")
@@ -185,43 +255,68 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
                         f"{', '.join(node_vars) or 'none'}; {_inventory(ds)}")
     var = v[variable]
     vdims = tuple(var.dimensions)
-    if vdims not in (("time", "siglay", "node"), ("time", "node")):
+    if vdims not in (("time", "siglay", "node"), ("time", "node"), ("time", "node", "siglay")):
         node_vars = sorted(k for k, x in v.items() if x.dimensions[-1:] == ("node",) and "time" in x.dimensions)
         raise UserError(f"{path}: variable {variable!r} has dimensions {vdims}; expected (time, siglay, node) "
                         f"or (time, node); node variables in this file: {', '.join(node_vars) or 'none'}")
 
-    n_node, n_layer, n_time = len(dims["node"]), len(dims["siglay"]), len(dims["time"])
+    n_node, n_time = len(dims["node"]), len(dims["time"])
+    n_layer = len(dims["siglay"]) if "siglay" in dims else 1
     if n_time == 0:
         raise UserError(f"{path}: no time records")
     if coordinates == "xy":
         node_model = np.column_stack([_array(ds, "x"), _array(ds, "y")])
     else:
         node_model = np.column_stack([wrap_longitude(_array(ds, "lon")), _array(ds, "lat")])
-    if node_model.shape != (n_node, 2) or not np.all(np.isfinite(node_model)):
-        raise UserError(f"{path}: node coordinates ({coordinates}) are missing values or have the wrong shape")
+    if node_model.shape != (n_node, 2):
+        raise UserError(f"{path}: node coordinates ({coordinates}) have shape {node_model.shape}; expected ({n_node}, 2)")
 
     nv = np.asarray(v["nv"][:], dtype=np.int64)
     if nv.ndim != 2 or 3 not in nv.shape:
         raise UserError(f"{path}: nv has shape {nv.shape}; expected (three, nele)")
-    triangles = (nv if nv.shape[1] == 3 and nv.shape[0] != 3 else nv.T) - 1
+    nv_dims = tuple(v["nv"].dimensions)
+    if nv_dims[-1:] == ("three",) or nv_dims[:1] == ("nele",) or (nv.shape[1] == 3 and nv.shape[0] != 3):
+        triangles = nv - 1          # (nele, three): some writers store it transposed
+    else:
+        triangles = nv.T - 1        # FVCOM's (three, nele)
     if triangles.min() < 0 or triangles.max() >= n_node:
         raise UserError(f"{path}: nv holds node numbers outside 1..{n_node} (FVCOM's nv is 1-based)")
+    used = np.zeros(n_node, dtype=bool)
+    used[triangles.ravel()] = True          # nodes no triangle references may hold anything (fill, NaN)
+    if not np.all(np.isfinite(node_model[used])):
+        raise UserError(f"{path}: node coordinates ({coordinates}) are missing at nodes the triangles use")
+    if coordinates == "xy" and not np.any(node_model[used] != 0):
+        raise UserError(f"{path}: x and y are all zero: no usable node coordinates"
+                        + (" (the file has lon/lat: coordinates = \"lonlat\")" if has_ll else ""))
+    node_model[~used] = node_model[used][0]  # park unused nodes on a used one (keeps extents, grids sane)
 
-    siglay = _array(ds, "siglay")
-    if siglay.ndim == 1:
-        siglay = np.repeat(siglay[:, None], n_node, axis=1)
-    if siglay.shape != (n_layer, n_node) or not np.all(np.isfinite(siglay)):
-        raise UserError(f"{path}: siglay has shape {siglay.shape} or missing values; expected (siglay, node) in [-1, 0]")
-    sigma_down = -siglay
-    if np.any(np.diff(sigma_down, axis=0) <= 0):
-        raise UserError(f"{path}: siglay must decrease from the surface layer (index 0) to the bottom")
+    if "siglay" in v:
+        siglay = _array(ds, "siglay")
+        if siglay.ndim == 1:
+            siglay = np.repeat(siglay[:, None], n_node, axis=1)
+        if siglay.shape == (n_node, n_layer) and n_node != n_layer and tuple(v["siglay"].dimensions) == ("node", "siglay"):
+            siglay = siglay.T
+        if siglay.shape == (n_layer, n_node):
+            siglay[:, ~used] = siglay[:, used][:, :1]
+        if siglay.shape != (n_layer, n_node) or not np.all(np.isfinite(siglay)):
+            raise UserError(f"{path}: siglay has shape {siglay.shape} or missing values; expected (siglay, node) in [-1, 0]")
+        sigma_down = -siglay
+        if np.any(np.diff(sigma_down, axis=0) <= 0):
+            raise UserError(f"{path}: siglay must decrease from the surface layer (index 0) to the bottom")
+    else:  # a (time, node) variable: one layer, any depth
+        sigma_down = np.full((1, n_node), 0.5)
     h = _array(ds, "h").ravel()
-    if h.shape != (n_node,) or not np.all(np.isfinite(h)):
+    if h.shape != (n_node,) or not np.all(np.isfinite(h[used])):
         raise UserError(f"{path}: h (bathymetry) is missing values or has the wrong shape")
+    h = np.where(used, h, h[used][0])
+    if "zeta" in v and tuple(v["zeta"].dimensions) != ("time", "node"):
+        raise UserError(f"{path}: zeta has dimensions {tuple(v['zeta'].dimensions)}; expected (time, node)")
     zeta = _array(ds, "zeta") if "zeta" in v else np.zeros((n_time, n_node))
     zeta = np.where(np.isfinite(zeta), zeta, 0.0).reshape(n_time, n_node)
 
     values = _array(ds, variable)
+    if vdims == ("time", "node", "siglay"):  # a writer that kept Fortran's order of the last two
+        values = values.transpose(0, 2, 1)
     if not np.any(np.isfinite(values)):
         raise UserError(f"{path}: variable {variable!r} holds no data (all NaN or _FillValue)")
     if values.ndim == 2:

@@ -28,8 +28,19 @@ def raw_value(t: int, k: int, n: int) -> float:
 
 
 def write_tiny(path: Path, *, coords: str = "xy", time_style: str = "itime", n_layer: int = 4,
-               values=None, drop: tuple[str, ...] = (), lon_360: bool = False) -> dict:
-    """A 4 x 4-node FVCOM file (100 m spacing, 18 triangles), 3 hourly records; returns its arrays."""
+               values=None, drop: tuple[str, ...] = (), lon_360: bool = False, fmt: str = "NETCDF4",
+               nv_dims: tuple[str, str] = ("three", "nele"), keep_tris: int | None = None,
+               siglay_dims: tuple[str, ...] = ("siglay", "node"), var_dims: tuple[str, ...] = ("time", "siglay", "node"),
+               zeta_dims: tuple[str, str] = ("time", "node"), unused_node: bool = False) -> dict:
+    """A 4 x 4-node FVCOM file (100 m spacing, 18 triangles), 3 hourly records; returns its arrays.
+
+    The layouts other writers use: ``coords`` "xy", "lonlat", "utm+lonlat" (x/y UTM-like metres
+    with lon/lat) or "xy+lonlat" (local x/y with lon/lat about another origin); ``time_style``
+    "itime", "times", "time" (float64 hours) or "time32" (float32 MJD days); ``fmt`` a netCDF
+    format; ``nv_dims``, ``siglay_dims``, ``var_dims``, ``zeta_dims`` the dimension order (a
+    ``var_dims`` of ("time", "node") writes the variable's surface layer, with no siglay);
+    ``keep_tris`` only the first triangles; ``unused_node`` one more node, in no triangle, whose
+    coordinates and depth are missing."""
     xs, ys = np.meshgrid(np.arange(4) * 100.0, np.arange(4) * 100.0)
     x, y = xs.ravel(), ys.ravel()
     tris = []
@@ -37,7 +48,7 @@ def write_tiny(path: Path, *, coords: str = "xy", time_style: str = "itime", n_l
         for i in range(3):
             a = j * 4 + i
             tris += [(a, a + 1, a + 5), (a, a + 5, a + 4)]
-    tris = np.array(tris)
+    tris = np.array(tris)[:keep_tris]
     n_node, n_time = len(x), 3
     h = 10.0 + 0.5 * np.arange(n_node)
     zeta = np.array([[0.2 * t + 0.01 * n for n in range(n_node)] for t in range(n_time)])
@@ -46,23 +57,35 @@ def write_tiny(path: Path, *, coords: str = "xy", time_style: str = "itime", n_l
         values = np.array([[[raw_value(t, k, n) for n in range(n_node)] for k in range(n_layer)]
                            for t in range(n_time)])
     lay = "siglay" if "siglay" not in drop else "k"       # a file without FVCOM's layer dimension
-    with netCDF4.Dataset(path, "w") as ds:
-        for name, size in (("node", n_node), ("nele", len(tris)), (lay, n_layer), ("siglev", n_layer + 1),
-                           ("three", 3), ("time", None), ("DateStrLen", 26)):
+    extra = 1 if unused_node else 0
+    pad = (lambda a, fill=np.nan: np.concatenate([a, np.full(a.shape[:-1] + (extra,), fill)], axis=-1)) if extra else (lambda a, fill=0: a)
+    rename = {"siglay": lay}
+    with netCDF4.Dataset(path, "w", format=fmt) as ds:
+        sizes = (("node", n_node + extra), ("nele", len(tris)), (lay, n_layer), ("siglev", n_layer + 1),
+                 ("three", 3), ("time", None), ("DateStrLen", 26))
+        for name, size in sizes:
             ds.createDimension(name, size)
-        if coords == "xy":
-            ds.createVariable("x", "f8", ("node",))[:] = x
-            ds.createVariable("y", "f8", ("node",))[:] = y
-            lat = lon = None
-        else:
-            lat, lon, _ = pymap3d.enu2geodetic(x, y, 0.0, ORIGIN[0], ORIGIN[1], 0.0)
-            ds.createVariable("lon", "f8", ("node",))[:] = lon % 360.0 if lon_360 else lon
-            ds.createVariable("lat", "f8", ("node",))[:] = lat
+        if coords in ("xy", "utm+lonlat", "xy+lonlat"):
+            east, north = (500_000.0, 4_200_000.0) if coords == "utm+lonlat" else (0.0, 0.0)
+            ds.createVariable("x", "f8", ("node",))[:] = pad(x + east)
+            ds.createVariable("y", "f8", ("node",))[:] = pad(y + north)
+        if coords != "xy":
+            shift = 2000.0 if coords == "xy+lonlat" else 0.0     # lon/lat about an origin 2 km west
+            lat, lon, _ = pymap3d.enu2geodetic(x + shift, y, 0.0, ORIGIN[0], ORIGIN[1], 0.0)
+            ds.createVariable("lon", "f8", ("node",))[:] = pad(lon % 360.0 if lon_360 else lon)
+            ds.createVariable("lat", "f8", ("node",))[:] = pad(lat)
         if "nv" not in drop:
-            ds.createVariable("nv", "i4", ("three", "nele"))[:] = tris.T + 1
-        ds.createVariable("siglay", "f4", (lay, "node"))[:] = np.repeat(siglay[:, None], n_node, 1)
-        ds.createVariable("h", "f8", ("node",))[:] = h
-        ds.createVariable("zeta", "f8", ("time", "node"))[:] = zeta
+            ds.createVariable("nv", "i4", nv_dims)[:] = (tris.T if nv_dims == ("three", "nele") else tris) + 1
+        sig = np.repeat(siglay[:, None], n_node, 1)
+        if siglay_dims == ("siglay",):
+            ds.createVariable("siglay", "f4", (lay,))[:] = siglay
+        elif "siglay" in siglay_dims:
+            sig = pad(sig, siglay[0])
+            ds.createVariable("siglay", "f4", tuple(rename.get(d, d) for d in siglay_dims))[:] = (
+                sig if siglay_dims == ("siglay", "node") else sig.T)
+        ds.createVariable("h", "f8", ("node",))[:] = pad(h)
+        z = pad(zeta, 0.0)
+        ds.createVariable("zeta", "f8", zeta_dims)[:] = z if zeta_dims == ("time", "node") else z.T
         stamps = [START + timedelta(seconds=STEP_S * i) for i in range(n_time)]
         mjd = np.array([(s - datetime(1858, 11, 17)).total_seconds() / 86400 for s in stamps])
         if time_style == "itime":
@@ -71,13 +94,24 @@ def write_tiny(path: Path, *, coords: str = "xy", time_style: str = "itime", n_l
         elif time_style == "times":
             ds.createVariable("Times", "S1", ("time", "DateStrLen"))[:] = np.array(
                 [list(s.strftime("%Y-%m-%dT%H:%M:%S.%f")) for s in stamps], dtype="S1")
+        elif time_style == "time32":
+            v = ds.createVariable("time", "f4", ("time",))
+            v.units = "days since 1858-11-17 00:00:00"
+            v[:] = mjd
         else:
             v = ds.createVariable("time", "f8", ("time",))
             v.units = "hours since 2020-01-01 00:00:00"
             v[:] = np.array([(s - datetime(2020, 1, 1)).total_seconds() / 3600 for s in stamps])
-        dye = ds.createVariable("DYE", "f8", ("time", lay, "node"), fill_value=-999.0)
-        dye[:] = values
-        ds.createVariable("temp", "f4", ("time", lay, "node"))[:] = values * 0 + 12.0
+        dims = tuple(rename.get(d, d) for d in var_dims)
+        data = {("time", "siglay", "node"): values, ("time", "node", "siglay"): np.transpose(values, (0, 2, 1)),
+                ("time", "node"): values[:, 0, :]}[var_dims]
+        if extra:
+            data = np.concatenate([data, np.full(data.shape[:dims.index("node")] + (1,) + data.shape[dims.index("node") + 1:],
+                                                 np.nan)], axis=dims.index("node"))
+        dye = ds.createVariable("DYE", "f8", dims, fill_value=-999.0)
+        dye[:] = data
+        temp_dims = (("time", lay, "node") if lay in ds.dimensions and var_dims != ("time", "node") else ("time", "node"))
+        ds.createVariable("temp", "f4", temp_dims)[:] = 12.0
         ds.createVariable("u", "f4", ("time", lay, "nele"))[:] = 0.1
     return {"x": x, "y": y, "tris": tris, "h": h, "zeta": zeta, "siglay": siglay, "values": values}
 
@@ -245,6 +279,107 @@ def test_keep_plume_bearing_layers_and_flatten(tmp_path):
         open_tiny(path, keep_layers=11)
 
 
+# -- the layouts other writers use ---------------------------------------------------------
+
+
+def test_float32_mjd_time_is_rebuilt_on_its_hourly_grid(tmp_path):
+    """float32 holds MJD days to about 337 s: read as is, hourly records land minutes off."""
+    path = tmp_path / "t32.nc"
+    write_tiny(path, time_style="time32")
+    data = read_fvcom(path)
+    np.testing.assert_allclose(data.record_s, [0.0, STEP_S, 2 * STEP_S], atol=1e-6)
+
+
+def test_a_record_time_missing_is_named(tmp_path):
+    path = tmp_path / "cut_time.nc"
+    write_tiny(path, time_style="time")
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["time"][2] = np.nan
+    with pytest.raises(UserError, match=r"time has no value at record\(s\) \[2\]"):
+        read_fvcom(path)
+
+
+@pytest.mark.parametrize("units", ["Days since 1858-11-17 00:00:00", "msec since 2020-01-01T06:00:00Z"])
+def test_time_units_in_other_spellings(tmp_path, units):
+    path = tmp_path / "units.nc"
+    write_tiny(path, time_style="time")
+    factor = 1 / 86400.0 if units.startswith("Days") else 1000.0
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["time"].units = units
+        base = (START - datetime(1858, 11, 17)).total_seconds() if units.startswith("Days") else 0.0
+        ds["time"][:] = (base + STEP_S * np.arange(3)) * factor
+    data = read_fvcom(path)
+    np.testing.assert_allclose(data.record_s, [0.0, STEP_S, 2 * STEP_S], atol=1e-3)
+    assert data.start == START
+
+
+def test_nv_stored_nele_by_three_even_with_three_triangles(tmp_path):
+    """Which axis is which comes from nv's dimension names: with nele == 3 its shape cannot tell."""
+    path = tmp_path / "nv_t.nc"
+    g = write_tiny(path, nv_dims=("nele", "three"), keep_tris=3)
+    data = read_fvcom(path)
+    np.testing.assert_array_equal(data.triangles, g["tris"])
+    plume = open_tiny(path)
+    n = 5                                       # a node of the first triangles
+    assert plume.sample(0.0, g["x"][n], g["y"][n], layer_depth(g, 0, 1, n)) == pytest.approx(g["values"][0, 1, n])
+
+
+def test_projected_xy_with_lonlat_places_the_mesh_by_lonlat(tmp_path):
+    """A Cartesian FVCOM run writes x/y in its projection (UTM here) beside lon/lat: the mission
+    frame is placed by lon/lat, not by metres half a world away."""
+    path = tmp_path / "utm.nc"
+    g = write_tiny(path, coords="utm+lonlat")
+    assert read_fvcom(path).coordinates == "lonlat"
+    plume = open_tiny(path)
+    np.testing.assert_allclose(plume.node_xy[:, 0], g["x"], atol=1e-3)
+    n = 6
+    assert plume.sample(0.0, g["x"][n], g["y"][n], layer_depth(g, 0, 2, n)) == pytest.approx(g["values"][0, 2, n])
+
+
+def test_local_xy_with_lonlat_keeps_the_metres(tmp_path):
+    path = tmp_path / "local.nc"
+    g = write_tiny(path, coords="xy+lonlat")
+    assert read_fvcom(path).coordinates == "xy"
+    np.testing.assert_allclose(open_tiny(path).node_xy[:, 0], g["x"])
+    np.testing.assert_allclose(open_tiny(path, coordinates="lonlat").node_xy[:, 0], g["x"] + 2000.0, atol=1e-3)
+
+
+def test_a_node_no_triangle_uses_may_hold_no_coordinates(tmp_path):
+    path = tmp_path / "unused.nc"
+    g = write_tiny(path, unused_node=True)
+    plume = open_tiny(path)
+    n = 10
+    assert plume.sample(0.0, g["x"][n], g["y"][n], layer_depth(g, 0, 2, n)) == pytest.approx(g["values"][0, 2, n])
+
+
+@pytest.mark.parametrize("layout", ["node_siglay", "siglay_1d"])
+def test_siglay_transposed_or_one_dimensional(tmp_path, layout):
+    path = tmp_path / f"{layout}.nc"
+    g = write_tiny(path, siglay_dims=("node", "siglay") if layout == "node_siglay" else ("siglay",))
+    plume = open_tiny(path)
+    n = 9
+    for k in range(4):
+        assert plume.sample(0.0, g["x"][n], g["y"][n], layer_depth(g, 0, k, n)) == pytest.approx(g["values"][0, k, n])
+
+
+def test_a_variable_stored_time_node_siglay(tmp_path):
+    path = tmp_path / "tns.nc"
+    g = write_tiny(path, var_dims=("time", "node", "siglay"))
+    plume = open_tiny(path)
+    n = 9
+    for k in range(4):
+        assert plume.sample(STEP_S, g["x"][n], g["y"][n], layer_depth(g, 1, k, n)) == pytest.approx(g["values"][1, k, n])
+
+
+def test_a_two_dimensional_file_needs_no_sigma_layers(tmp_path):
+    path = tmp_path / "surface.nc"
+    g = write_tiny(path, var_dims=("time", "node"), siglay_dims=())
+    plume = open_tiny(path)
+    n = 9
+    for depth in (0.5, 3.0, 8.0):
+        assert plume.sample(0.0, g["x"][n], g["y"][n], depth) == pytest.approx(g["values"][0, 0, n])
+
+
 # -- bad input ------------------------------------------------------------------------------
 
 
@@ -290,7 +425,7 @@ def test_not_fvcom_lists_what_the_file_has(tmp_path):
 def test_missing_dimension(tmp_path):
     path = tmp_path / "nosig.nc"
     write_tiny(path, drop=("siglay",))
-    with pytest.raises(UserError, match="missing siglay"):
+    with pytest.raises(UserError, match="missing dimension siglay"):
         read_fvcom(path)
 
 
@@ -304,6 +439,31 @@ def test_truncated_and_non_netcdf_files(tiny, tmp_path):
     text.write_text("this is not netCDF\n")
     with pytest.raises(UserError, match="not a readable netCDF"):
         read_fvcom(text)
+
+
+def test_truncated_netcdf3_file_is_not_read_as_zeros(tmp_path):
+    """netCDF-3 reads past the end of a cut file as fill: the cut must be an error."""
+    path = tmp_path / "classic.nc"
+    write_tiny(path, fmt="NETCDF3_64BIT_OFFSET")
+    cut = tmp_path / "classic_cut.nc"
+    cut.write_bytes(path.read_bytes()[: int(path.stat().st_size * 0.9)])
+    with pytest.raises(UserError, match="classic_cut.nc: the netCDF file is truncated"):
+        read_fvcom(cut)
+    assert np.isfinite(read_fvcom(path).values).all()
+
+
+def test_zeta_in_another_order_or_all_zero_coordinates_are_named(tmp_path):
+    path = tmp_path / "zeta_t.nc"
+    write_tiny(path, zeta_dims=("node", "time"))
+    with pytest.raises(UserError, match="zeta has dimensions"):
+        read_fvcom(path)
+    flat = tmp_path / "flat.nc"
+    write_tiny(flat)
+    with netCDF4.Dataset(flat, "a") as ds:
+        ds["x"][:] = 0.0
+        ds["y"][:] = 0.0
+    with pytest.raises(UserError, match="x and y are all zero"):
+        read_fvcom(flat)
 
 
 def test_nan_filled_variable(tmp_path):
