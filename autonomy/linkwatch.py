@@ -15,8 +15,10 @@ from autonomy.vehicles.base import DesiredCourse, VehicleState
 
 #: ticks further apart than this (s) are a pause (a guard above held the tree), not a window
 MAX_GAP_S = 5.0
-#: faults that mean the vehicle cannot be steered right now (the link itself is alive)
-HOLD_FAULTS = ("heartbeat_lost", "link_down")
+#: faults that mean the vehicle cannot be steered right now (the link itself is alive): no
+#: heartbeat, the link closed (being redialled), or no position to steer by (a MAVLink vehicle
+#: whose estimator has no origin reports lat = lon = 0)
+HOLD_FAULTS = ("heartbeat_lost", "link_down", "no_position")
 
 
 def hold_reason(state: VehicleState) -> str | None:

@@ -2,7 +2,10 @@
 
 It streams HEARTBEAT (MAV_TYPE_SUBMARINE, mode, armed), GLOBAL_POSITION_INT and ATTITUDE at
 2 Hz and SYS_STATUS, BATTERY_STATUS, GPS_RAW_INT, SYSTEM_TIME and VFR_HUD at 1 Hz of simulated
-time (NAMED_VALUE_FLOAT "PLUME" too in vehicle-sensor mode). It moves the way ArduSub 4.x moves
+time (NAMED_VALUE_FLOAT "PLUME" too in vehicle-sensor mode). With ``streams_on_request`` it
+sends, beside HEARTBEAT, only what a client asked for with MAV_CMD_SET_MESSAGE_INTERVAL (an
+interval of -1 stops a message) or REQUEST_DATA_STREAM, as ArduPilot does on a link whose SRn_
+rates are zero. It moves the way ArduSub 4.x moves
 (see ``../shared/reference/ardusub-control.md``):
 
 * it boots disarmed in MANUAL; arming can be refused by a pre-arm check (``prearm_failure``:
@@ -58,6 +61,14 @@ ARDUSUB_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED
                  9: "SURFACE", 16: "POSHOLD", 19: "MANUAL"}
 #: modes ArduSub refuses without a position estimate
 NEEDS_POSITION = frozenset({3, 4, 16})
+#: REQUEST_DATA_STREAM groups -> the messages of each this emulator sends (ArduPilot's grouping)
+STREAM_GROUPS = {
+    mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink2.MAVLINK_MSG_ID_SYS_STATUS, mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT),
+    mavlink2.MAV_DATA_STREAM_POSITION: (mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,),
+    mavlink2.MAV_DATA_STREAM_EXTRA1: (mavlink2.MAVLINK_MSG_ID_ATTITUDE,),
+    mavlink2.MAV_DATA_STREAM_EXTRA2: (mavlink2.MAVLINK_MSG_ID_VFR_HUD,),
+    mavlink2.MAV_DATA_STREAM_EXTRA3: (mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS, mavlink2.MAVLINK_MSG_ID_SYSTEM_TIME),
+}
 #: SYS_STATUS sensor bits claimed present, enabled and healthy (gyro, accel, mag, pressure, GPS, battery)
 SENSOR_BITS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -109,7 +120,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                  rules: SubRules = SubRules(), step_s: float = 0.5, plume: PlumeField | None = None,
                  sensor_name: str = "PLUME", battery_voltage: float = 16.0,
                  position_source: bool = True, prearm_failure: str | None = None,
-                 battery_status: bool = True) -> None:
+                 battery_status: bool = True, streams_on_request: bool = False) -> None:
         if not time_warp > 0 or not math.isfinite(time_warp):
             raise UserError(f"--time-warp must be a positive number, got {time_warp}")
         self.vehicle = vehicle
@@ -127,10 +138,12 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         self.position_source = position_source
         self.prearm_failure = prearm_failure
         self.battery_status = battery_status
+        self.streams_on_request = streams_on_request
+        self.requested: set[int] = set()  # message ids a client asked for
         self.mode = MODE_MANUAL  # ArduSub boots disarmed in MANUAL
         self.armed = False
         self.silent = False
-        self.stats: dict[str, int] = {"targets": 0, "commands": 0, "refused": 0, "manual_control": 0,
+        self.stats: dict[str, int] = {"targets": 0, "commands": 0, "telemetry_requests": 0, "refused": 0, "manual_control": 0,
                                       "arm_refused": 0, "foreign": 0, "bad": 0, "sent": 0,
                                       "speed_commands": 0, "mode_changes": 0}
         self.statustext: list[str] = []
@@ -349,11 +362,13 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         lat, lon = self.frame.to_geodetic(s.x, s.y)
         north, east = b.speed * math.cos(b.heading), b.speed * math.sin(b.heading)
         depth_mm = int(round(b.depth * 1000.0))
-        self._emit(m.global_position_int_encode(
-            boot_ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)), -depth_mm, -depth_mm,
-            int(round(north * 100)), int(round(east * 100)), 0, units.rad_to_cdeg(b.heading)))
+        if self._wanted(mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT):
+            self._emit(m.global_position_int_encode(
+                boot_ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)), -depth_mm, -depth_mm,
+                int(round(north * 100)), int(round(east * 100)), 0, units.rad_to_cdeg(b.heading)))
         yaw = math.atan2(math.sin(b.heading), math.cos(b.heading))
-        self._emit(m.attitude_encode(boot_ms, 0.0, 0.0, yaw, 0.0, 0.0, 0.0))
+        if self._wanted(mavlink2.MAVLINK_MSG_ID_ATTITUDE):
+            self._emit(m.attitude_encode(boot_ms, 0.0, 0.0, yaw, 0.0, 0.0, 0.0))
         if self.report_plume:
             value = v.read_sensor()
             if math.isfinite(value):
@@ -370,23 +385,31 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         watts = p.hotel_w + p.propulsion_w_per_m3s3 * b.speed ** 3
         millivolts = int(self.battery_voltage * 1000)
         centiamps = int(round(100.0 * watts / self.battery_voltage))
-        self._emit(m.sys_status_encode(SENSOR_BITS, SENSOR_BITS, SENSOR_BITS, 200, millivolts, centiamps,
-                                       int(pct), 0, 0, 0, 0, 0, 0))
+        if self._wanted(mavlink2.MAVLINK_MSG_ID_SYS_STATUS):
+            self._emit(m.sys_status_encode(SENSOR_BITS, SENSOR_BITS, SENSOR_BITS, 200, millivolts, centiamps,
+                                           int(pct), 0, 0, 0, 0, 0, 0))
         used_wh = v.body.energy_used_wh
         cells = [millivolts] + [65535] * 9
-        if self.battery_status:
+        if self.battery_status and self._wanted(mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS):
             self._emit(m.battery_status_encode(0, mavlink2.MAV_BATTERY_FUNCTION_ALL, mavlink2.MAV_BATTERY_TYPE_LION,
                                                2000, cells, centiamps, int(used_wh / self.battery_voltage * 1000),
                                                units.wh_to_hectojoules(used_wh), int(pct)))
         fixed = b.depth < v.nav.gps_depth_m and s.gps_fix_age_s <= 1.0
         tlat, tlon = self.frame.to_geodetic(b.x, b.y)
         fix_type = mavlink2.GPS_FIX_TYPE_3D_FIX if fixed else mavlink2.GPS_FIX_TYPE_NO_FIX
-        self._emit(m.gps_raw_int_encode(int(v.time_s * 1e6), fix_type, units.deg_to_degE7(float(tlat)),
-                                        units.deg_to_degE7(float(tlon)), 0, 120 if fixed else 65535,
-                                        65535, int(b.speed * 100), units.rad_to_cdeg(b.heading),
-                                        9 if fixed else 0))
-        self._emit(m.system_time_encode(int(time.time() * 1e6), boot_ms))
-        self._emit(m.vfr_hud_encode(0.0, b.speed, int(units.heading_rad_to_deg(b.heading)), 0, -b.depth, 0.0))
+        if self._wanted(mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT):
+            self._emit(m.gps_raw_int_encode(int(v.time_s * 1e6), fix_type, units.deg_to_degE7(float(tlat)),
+                                            units.deg_to_degE7(float(tlon)), 0, 120 if fixed else 65535,
+                                            65535, int(b.speed * 100), units.rad_to_cdeg(b.heading),
+                                            9 if fixed else 0))
+        if self._wanted(mavlink2.MAVLINK_MSG_ID_SYSTEM_TIME):
+            self._emit(m.system_time_encode(int(time.time() * 1e6), boot_ms))
+        if self._wanted(mavlink2.MAVLINK_MSG_ID_VFR_HUD):
+            self._emit(m.vfr_hud_encode(0.0, b.speed, int(units.heading_rad_to_deg(b.heading)), 0, -b.depth, 0.0))
+
+    def _wanted(self, msg_id: int) -> bool:
+        """Whether a telemetry message goes out: always, or only once asked for."""
+        return not self.streams_on_request or msg_id in self.requested
 
     # -- commands --------------------------------------------------------------------------------------
     def _for_me(self, msg: Any) -> bool:
@@ -426,6 +449,14 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                 yaw = quaternion_yaw(msg.q)
                 if math.isfinite(yaw):
                     self._attitude_yaw, self._attitude_t = units.wrap_heading(yaw), self.vehicle.time_s
+        elif kind == "REQUEST_DATA_STREAM":
+            ids = STREAM_GROUPS.get(msg.req_stream_id, ())
+            if msg.req_stream_id == mavlink2.MAV_DATA_STREAM_ALL:
+                ids = tuple(i for group in STREAM_GROUPS.values() for i in group)
+            if msg.start_stop and msg.req_message_rate > 0:
+                self.requested.update(ids)
+            else:
+                self.requested.difference_update(ids)
         elif kind == "PARAM_REQUEST_LIST" or kind == "PARAM_REQUEST_READ":
             self._emit(self.mav.param_value_encode(b"SYSID_THISMAV", float(self.system_id),
                                                    mavlink2.MAV_PARAM_TYPE_INT8, 1, 0))
@@ -502,8 +533,10 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         return True
 
     def _command(self, msg: Any) -> None:
-        self.stats["commands"] += 1
         c = msg.command
+        # "commands" counts what acts on the vehicle; asking for telemetry does not
+        telemetry = c in (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAV_CMD_REQUEST_MESSAGE)
+        self.stats["telemetry_requests" if telemetry else "commands"] += 1
         if c == mavlink2.MAV_CMD_DO_SET_MODE:
             ok = self._set_mode(int(msg.param2))
             self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED if ok else mavlink2.MAV_RESULT_FAILED)
@@ -521,7 +554,11 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                 return
             self._wp_speed = min(speed, self.rules.max_speed_mps)  # waypoint speed only
             self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED)
-        elif c in (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAV_CMD_REQUEST_MESSAGE):
+        elif c == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msg_id = int(msg.param1)
+            (self.requested.discard if msg.param2 < 0 else self.requested.add)(msg_id)
+            self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED)
+        elif c == mavlink2.MAV_CMD_REQUEST_MESSAGE:
             self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED)
         else:
             self._ack(msg, mavlink2.MAV_RESULT_UNSUPPORTED)
@@ -540,6 +577,9 @@ def cli_main(argv: list[str]) -> int:
                         help="no DVL or USBL: GUIDED, AUTO and POSHOLD are refused")
     parser.add_argument("--prearm-failure", metavar="TEXT",
                         help="refuse arming with this pre-arm check failure (\"PreArm: TEXT\")")
+    parser.add_argument("--streams-on-request", action="store_true",
+                        help="send telemetry only once asked for (SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM), "
+                             "as ArduPilot on a link whose SRn_ rates are zero")
     parser.add_argument("--start-armed", metavar="MODE", choices=("ALT_HOLD", "GUIDED"),
                         help="start armed in MODE, as if the operator had armed it (else disarmed in MANUAL)")
     args = parser.parse_args(argv)
@@ -557,7 +597,8 @@ def cli_main(argv: list[str]) -> int:
                                       system_id=args.system_id, component_id=args.component_id,
                                       signing_key=key, rules=rules, plume=plume, sensor_name=args.sensor_name,
                                       position_source=not args.no_position_source,
-                                      prearm_failure=args.prearm_failure)
+                                      prearm_failure=args.prearm_failure,
+                                      streams_on_request=args.streams_on_request)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_status

@@ -23,6 +23,7 @@ from autonomy.errors import ControlYielded, UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import units
 from autonomy.vehicles.base import DesiredCourse, link_counters
+from autonomy.vehicles.clock import wall_clock as wall_now
 from autonomy.vehicles.links import open_vehicle
 from autonomy.vehicles.mavlink import (
     MODE_ALT_HOLD,
@@ -480,6 +481,125 @@ def test_plausibility_no_origin_jumps_a_fix_at_depth_battery_percent_and_warning
         assert s.x == pytest.approx(START[0] + 3000.0, abs=1.0) and "position reset" in s.messages[0]
     finally:
         drv.close()
+
+
+def test_telemetry_is_asked_for_from_a_vehicle_that_streams_nothing_unasked():
+    """ArduPilot sends on a link only what was asked for (its SRn_ rates may all be zero): the
+    driver must ask, as a ground station does, or it sees heartbeats and nothing else."""
+    em = emulator(streams_on_request=True)
+    drv = open_vehicle(em.url + "?arm=1&battery_wh=580&connect_timeout=5", frame=FRAME, plume=None,
+                       sensor="vehicle", say=lambda text: None)
+    try:
+        s = tick_until(drv, lambda s: math.isfinite(s.x), max_ticks=10)
+        assert math.hypot(s.x - START[0], s.y - START[1]) < 1.0 and "no_position" not in s.faults
+        assert {mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink2.MAVLINK_MSG_ID_ATTITUDE,
+                mavlink2.MAVLINK_MSG_ID_SYS_STATUS} <= em.requested
+        assert tick_until(drv, lambda s: s.battery_pct > 0, max_ticks=10).battery_pct <= 100.0
+        assert drv.link_status.extra["telemetry_requests"] >= 1
+    finally:
+        drv.close()
+        em.stop()
+
+
+def test_no_position_from_the_vehicle_is_a_hold_fault_and_depth_still_reads():
+    """lat = lon = 0 is an estimator without an origin: not a position. The driver must not fly on
+    the last one it had, and must still read the depth and heading the frame carries."""
+    from autonomy.linkwatch import hold_reason
+
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    lat, lon = FRAME.to_geodetic(*START)
+    good = m.global_position_int_encode(1000, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                        -2000, -2000, 100, 0, 0, 9000)
+    try:
+        drv.handle_bytes(bytes(m.heartbeat_encode(12, 3, 129, 2, 4).pack(m)) + bytes(good.pack(m)), wall=0.0)
+        assert "no_position" not in drv._state(drv.clock.now(0.0), -math.inf).faults
+        for k in range(1, 13):  # 12 s of positions without an origin, the depth going down
+            drv.handle_bytes(bytes(m.heartbeat_encode(12, 3, 129, 2, 4).pack(m))
+                             + bytes(m.global_position_int_encode(1000 + 1000 * k, 0, 0, -2000 - 100 * k,
+                                                                  -2000 - 100 * k, 100, 0, 0, 18000).pack(m)),
+                             wall=float(k))
+        s = drv._state(drv.clock.now(12.0), -math.inf)
+        assert "no_position" in s.faults and hold_reason(s) == "no position"
+        assert s.depth == pytest.approx(3.2) and s.heading == pytest.approx(math.pi)
+        assert math.hypot(s.x - START[0], s.y - START[1]) < 1.0  # the last real one, kept for the log
+        # a vehicle that has never sent a position cannot be steered either
+        fresh = _offline_driver()
+        fresh.handle_bytes(bytes(m.heartbeat_encode(12, 3, 129, 2, 4).pack(m)), wall=0.0)
+        assert "no_position" in fresh._state(fresh.clock.now(0.0), -math.inf).faults
+        fresh.close()
+    finally:
+        drv.close()
+
+
+def test_impossible_depths_and_speeds_are_garbage_not_state():
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    lat, lon = FRAME.to_geodetic(*START)
+    e7 = units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon))
+    try:
+        drv.handle_bytes(bytes(m.global_position_int_encode(1000, *e7, -2000, -2000, 100, 0, 0, 0).pack(m)), wall=0.0)
+        before = drv.link_status.garbled
+        drv.handle_bytes(bytes(m.global_position_int_encode(2000, *e7, -2**31, -2**31, 100, 0, 0, 0).pack(m)), wall=1.0)
+        drv.handle_bytes(bytes(m.global_position_int_encode(3000, *e7, -2000, -2000, 32767, 0, 0, 0).pack(m)), wall=2.0)
+        s = drv._state(drv.clock.now(2.0), -math.inf)
+        assert drv.link_status.garbled == before + 2
+        assert s.depth == pytest.approx(2.0) and s.speed == pytest.approx(1.0)
+    finally:
+        drv.close()
+
+
+def test_a_cut_udp_datagram_does_not_swallow_the_frames_after_it():
+    """Each UDP datagram holds whole frames: what a bad one leaves in the parser must not eat the
+    next good ones (a trailing 0xFD makes pymavlink wait for a frame's worth of bytes)."""
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    beat = bytes(m.heartbeat_encode(12, 3, 129, 2, 4).pack(m))
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for bad in (beat[:7], b"\x00\x01\xfd"):
+            n = drv._heartbeats
+            out.sendto(bad, ("127.0.0.1", drv.local_port))
+            out.sendto(beat, ("127.0.0.1", drv.local_port))
+            out.sendto(beat, ("127.0.0.1", drv.local_port))
+            wait_wall(lambda n=n: (drv._pump(0.05), drv._heartbeats >= n + 2)[1], timeout_s=2.0)
+    finally:
+        out.close()
+        drv.close()
+
+
+def test_a_tcp_link_the_vehicle_closes_is_a_hold_fault_and_is_redialled():
+    from autonomy.linkwatch import hold_reason
+
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.bind(("127.0.0.1", 0))
+    server.listen(2)
+    port = server.getsockname()[1]
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    beat = bytes(m.heartbeat_encode(12, 3, 129, 2, 4).pack(m))
+    drv = MavlinkVehicle(f"mavlink+tcp://127.0.0.1:{port}", "tcp", "127.0.0.1", port, frame=FRAME,
+                         say=lambda text: None)
+    try:
+        first, _ = server.accept()
+        first.sendall(beat)
+        wait_wall(lambda: (drv._pump(0.05), drv._heartbeats >= 1)[1], timeout_s=2.0)
+        first.close()  # the vehicle side goes away
+        start = time.process_time()
+        wait_wall(lambda: (drv._pump(0.05), drv.socket.down)[1], timeout_s=2.0)
+        s = drv._state(drv.clock.now(wall_now()), -math.inf)
+        assert "link_down" in s.faults and hold_reason(s) is not None
+        for _ in range(10):
+            drv._pump(0.05)  # down: waits, does not spin
+        assert time.process_time() - start < 0.3
+        server.settimeout(3.0)
+        second, _ = server.accept()  # redialled within RECONNECT_EVERY_S of a pump
+        second.sendall(beat)
+        wait_wall(lambda: (drv._pump(0.05), drv._heartbeats >= 2)[1], timeout_s=3.0)
+        assert not drv.socket.down and drv.link_status.extra["link_drops"] == 1
+        second.close()
+    finally:
+        drv.close()
+        server.close()
 
 
 def test_late_positions_never_replace_newer_ones_and_sends_are_rate_limited():

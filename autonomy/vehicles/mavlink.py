@@ -62,6 +62,24 @@ ARMED_FLAG = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED  # 128
 #: SET_POSITION_TARGET_* type_mask using only z (everything else ignored)
 DEPTH_ONLY_MASK = 0b1101_1111_1011
 COMPANION_COMPONENT = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+#: reported depths (m) or speeds (m/s) beyond these are garbage, not the vehicle
+MAX_PLAUSIBLE_DEPTH_M = 1000.0
+MAX_REPORTED_SPEED_MPS = 10.0
+#: the telemetry the driver asks for (MAV_CMD_SET_MESSAGE_INTERVAL): message id -> interval (us)
+TELEMETRY_INTERVALS_US = {
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 200_000,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE: 200_000,
+    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1_000_000,
+    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: 1_000_000,
+    mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT: 1_000_000,
+}
+#: ... and the same through the older REQUEST_DATA_STREAM groups: stream id -> rate (Hz)
+TELEMETRY_STREAMS_HZ = {mavlink2.MAV_DATA_STREAM_POSITION: 5, mavlink2.MAV_DATA_STREAM_EXTRA1: 5,
+                        mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: 1}
+#: telemetry silent this long (wall s) while heartbeats arrive: ask for it again
+TELEMETRY_ASK_AGAIN_S = 3.0
+#: a dropped TCP link is redialled this often (wall s)
+RECONNECT_EVERY_S = 1.0
 
 
 class _Sink:
@@ -92,10 +110,11 @@ class MavlinkSocket:
         self.url, self.mode, self.host, self.port = url, mode, host, port
         self.peer: tuple[str, int] | None = None
         self.locked = mode != "udpin"  # udpout and tcp know their peer from the start
+        self.down = False  # a TCP link the vehicle closed, until it is redialled
+        self._dialled_wall = -math.inf
         try:
             if mode == "tcp":
-                self.sock = socket.create_connection((host, port), timeout=3.0)
-                self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self.sock = self._dial(3.0)
             else:
                 self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                 if mode == "udpin":
@@ -107,6 +126,25 @@ class MavlinkSocket:
             action = "listen on" if mode == "udpin" else "reach"
             raise UserError(f"vehicle URL {url}: cannot {action} {host}:{port}: {reason}") from None
         self.sock.setblocking(False)
+
+    def _dial(self, timeout_s: float) -> socket.socket:
+        sock = socket.create_connection((self.host, self.port), timeout=timeout_s)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        return sock
+
+    def redial(self, now_wall: float) -> bool:
+        """A TCP link the vehicle closed: dial again, at most every ``RECONNECT_EVERY_S``. True
+        when it is up again."""
+        if not self.down or now_wall - self._dialled_wall < RECONNECT_EVERY_S:
+            return not self.down
+        self._dialled_wall = now_wall
+        try:
+            sock = self._dial(0.2)
+        except OSError:
+            return False
+        sock.setblocking(False)
+        self.sock, self.down = sock, False
+        return True
 
     @property
     def local_port(self) -> int:
@@ -120,6 +158,8 @@ class MavlinkSocket:
         """Bytes waiting (one datagram or a TCP chunk) and their sender; b"" if none."""
         try:
             if self.mode == "tcp":
+                if self.down:
+                    return b"", None
                 data = self.sock.recv(65536)
                 if not data:
                     raise ConnectionError("peer closed")
@@ -141,6 +181,8 @@ class MavlinkSocket:
         """Send one frame; False when it could not go (no peer yet, buffer full, refused)."""
         try:
             if self.mode == "tcp":
+                if self.down:
+                    return False
                 self.sock.send(data)
             elif self.peer is not None:
                 self.sock.sendto(data, self.peer)
@@ -149,6 +191,11 @@ class MavlinkSocket:
             return True
         except OSError:
             return False
+
+    def drop(self) -> None:
+        """The vehicle closed a TCP link (or it broke): close our end, redial later."""
+        self.sock.close()
+        self.down = True
 
     def close(self) -> None:
         self.sock.close()
@@ -228,6 +275,9 @@ class MavlinkVehicle:
         self._last_heard_t = -math.inf
         self._have_position = False
         self._position_stamp = -math.inf
+        self._position_t = -math.inf  # vehicle time (s) of the last real position
+        self._telemetry_wall = -math.inf  # wall time of the last telemetry frame
+        self._asked_wall = -math.inf  # wall time telemetry was last asked for
         self._jumps = 0
         self._acks: dict[int, int] = {}
         self._command_errors: dict[int, int] = {}
@@ -263,6 +313,7 @@ class MavlinkVehicle:
                 return False
             self._send_heartbeat(now, force=now - self._hb_sent_wall >= 0.5)
             self._pump(min(0.1, end - now))
+        self._ask_for_telemetry(wall_clock())
         return True
 
     def take_control(self, ready_timeout_s: float = 600.0, ack_timeout_s: float = 3.0) -> None:
@@ -475,6 +526,10 @@ class MavlinkVehicle:
             return
         elif kind == "COMMAND_ACK":
             self._acks[m.command] = m.result
+            if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
+                if m.result != mavlink2.MAV_RESULT_ACCEPTED:
+                    self._count("interval_refused")  # a message it cannot send: the rest still come
+                return
             if m.result in (mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_IN_PROGRESS):
                 self._command_errors.pop(m.command, None)
             else:
@@ -491,6 +546,7 @@ class MavlinkVehicle:
         else:
             return
         self._last_heard_t = max(self._last_heard_t, t)
+        self._telemetry_wall = wall
 
     def _heartbeat(self, armed: bool, mode: int, system_status: int, t: float) -> None:
         """A vehicle heartbeat: an uncommanded disarm or mode change while steering is the pilot."""
@@ -508,8 +564,16 @@ class MavlinkVehicle:
         self._armed, self._custom_mode, self._system_status = armed, mode, system_status
 
     def _position(self, m: Any, t: float) -> None:
+        depth = -units.mm_to_m(m.relative_alt)
+        speed = math.hypot(units.cms_to_mps(m.vx), units.cms_to_mps(m.vy))
+        if not (depth <= MAX_PLAUSIBLE_DEPTH_M and speed <= MAX_REPORTED_SPEED_MPS):
+            raise ValueError("depth or speed out of range")
         if m.lat == 0 and m.lon == 0:
-            self._count("no_origin_positions")  # an EKF without an origin: not a position
+            # an EKF without an origin: not a position, but depth and heading are still measured
+            self._count("no_origin_positions")
+            self._depth = max(0.0, depth)
+            if m.hdg != 65535:
+                self._heading = units.cdeg_to_rad(m.hdg)
             return
         lat, lon = units.degE7_to_deg(m.lat), units.degE7_to_deg(m.lon)
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
@@ -526,15 +590,18 @@ class MavlinkVehicle:
                 self._messages.append(f"position reset by the vehicle: {math.hypot(x - self._x, y - self._y):.0f} m "
                                       f"jump held for {self._jumps} reports")
         self._jumps = 0
-        self._x, self._y, self._position_stamp = x, y, stamp
-        self._depth = max(0.0, -units.mm_to_m(m.relative_alt))
-        self._speed = math.hypot(units.cms_to_mps(m.vx), units.cms_to_mps(m.vy))
+        self._x, self._y, self._position_stamp, self._position_t = x, y, stamp, t
+        self._depth = max(0.0, depth)
+        self._speed = speed
         if m.hdg != 65535:
             self._heading = units.cdeg_to_rad(m.hdg)
         self._have_position = True
 
     # -- bytes out and timing -------------------------------------------------------------------
     def _pump(self, timeout: float) -> None:
+        if self.socket.down and not self.socket.redial(wall_clock()):
+            _pause(timeout)  # a closed TCP link: nothing to read until it is redialled
+            return
         try:
             readable, _, _ = select.select([self.socket.fileno()], [], [], timeout)
         except (OSError, ValueError):
@@ -544,11 +611,23 @@ class MavlinkVehicle:
         for _ in range(64):  # drain what is there, bounded
             try:
                 data, addr = self.socket.receive()
+            except ConnectionError:
+                if self.socket.mode == "tcp":
+                    self.socket.drop()
+                    self._count("link_drops")
+                    self._messages.append(f"vehicle link {self.url} closed by the vehicle: redialling")
+                else:
+                    self._count("receive_errors")
+                return
             except OSError:
                 self._count("receive_errors")
                 return
             if not data:
                 return
+            if self.socket.mode != "tcp":
+                # a datagram holds whole frames: what a bad one left in the parser is not a frame start
+                self.mav.buf = bytearray()
+                self.mav.buf_index = 0
             if not self.signed and not self.socket.from_peer(addr):
                 self._count("foreign_address")  # the vehicle's ids from another address: not believed
                 continue
@@ -559,6 +638,9 @@ class MavlinkVehicle:
 
     def _service(self, now: float) -> None:
         self._send_heartbeat(now)
+        if (self._heartbeats and now - self._telemetry_wall >= TELEMETRY_ASK_AGAIN_S
+                and now - self._asked_wall >= TELEMETRY_ASK_AGAIN_S):
+            self._ask_for_telemetry(now)
         if self._course is None or not self._in_control:
             return
         vehicle_now = self.clock.now(now)
@@ -571,6 +653,16 @@ class MavlinkVehicle:
             self._emit(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
                                                  mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
                                                  mavlink2.MAV_STATE_ACTIVE))
+
+    def _ask_for_telemetry(self, now: float) -> None:
+        """Ask the vehicle for what the driver reads, as a ground station does: ArduPilot sends
+        on a link only the streams asked for (or its SRn_ defaults, which may be none)."""
+        self._asked_wall = now
+        self._count("telemetry_requests")
+        for msg_id, interval_us in TELEMETRY_INTERVALS_US.items():
+            self._command_long(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us)
+        for stream, hz in TELEMETRY_STREAMS_HZ.items():
+            self._emit(self.mav.request_data_stream_encode(self.system_id, self.component_id, stream, hz, 1))
 
     def manual_inputs(self, course: DesiredCourse) -> tuple[int, int, int, int]:
         """MANUAL_CONTROL x, y, z, r for a course: x from the speed, r from the heading error
@@ -667,6 +759,11 @@ class MavlinkVehicle:
             faults.append("link_stale")
         if self._system_status in (mavlink2.MAV_STATE_CRITICAL, mavlink2.MAV_STATE_EMERGENCY):
             faults.append("vehicle_critical")
+        if self.socket.down:
+            faults.append("link_down")
+        position_age = t - self._position_t
+        if self._heartbeats and not position_age <= self.stale_after_s:
+            faults.append("no_position")  # none yet, or lat = lon = 0 / silence since: cannot navigate
         capacity = self.battery_capacity_wh
         if capacity is None and math.isfinite(self._energy_used_wh) and self._energy_used_wh > 0 \
                 and self._battery_pct <= 95.0:
@@ -694,6 +791,13 @@ class MavlinkVehicle:
 def _result_name(result: int) -> str:
     entry = mavlink2.enums["MAV_RESULT"].get(result)
     return entry.name if entry is not None else f"result {result}"
+
+
+def _pause(seconds: float) -> None:
+    """Wait while a real link is down (vehicle links run on the wall clock, never in simulation)."""
+    import time
+
+    time.sleep(max(0.0, seconds))
 
 
 def _unix_time() -> float:
