@@ -445,7 +445,9 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
             self._position_target(kind, msg)
         elif kind == "SET_ATTITUDE_TARGET":
             self.stats["targets"] += 1
-            if self.mode == MODE_ALT_HOLD and not msg.type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            # ALT_HOLD takes an attitude target only with the thrust ignored (it holds the depth itself)
+            if (self.mode == MODE_ALT_HOLD and not msg.type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+                    and msg.type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE):
                 yaw = quaternion_yaw(msg.q)
                 if math.isfinite(yaw):
                     self._attitude_yaw, self._attitude_t = units.wrap_heading(yaw), self.vehicle.time_s
@@ -465,10 +467,12 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                                                      getattr(msg, "mission_type", 0)))
 
     def _position_target(self, kind: str, msg: Any) -> None:
-        """ALT_HOLD: a z-only target is the depth target. GUIDED: velocity and/or position."""
+        """ALT_HOLD: a z-only target is the depth target. GUIDED: velocity and/or position, each
+        group used only when none of its three axes is ignored (ArduSub's rule)."""
         self.stats["targets"] += 1
         m = msg.type_mask
         pos_ok = not m & (mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE)
+        pos_all = pos_ok and not m & mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
         z_ok = not m & mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
         vel_ok = not m & (mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE
                           | mavlink2.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
@@ -487,14 +491,14 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         if self.mode != MODE_GUIDED or not self.armed:
             return
         t = self.vehicle.time_s
-        if depth is not None:
+        if depth is not None and pos_all:
             self._depth_target = depth
         self._guided_yaw = None if m & mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE else units.wrap_heading(msg.yaw)
         if vel_ok:
             vals = (float(msg.vx), float(msg.vy), float(msg.vz))
             if all(math.isfinite(x) for x in vals):
-                self._velocity, self._velocity_t = (vals[0], vals[1], 0.0 if z_ok else vals[2]), t
-        if pos_ok:
+                self._velocity, self._velocity_t = (vals[0], vals[1], 0.0 if pos_all else vals[2]), t
+        if pos_all:
             if global_frame:
                 east, north = self.frame.to_local(units.degE7_to_deg(msg.lat_int), units.degE7_to_deg(msg.lon_int))
                 self._position = (float(east), float(north))

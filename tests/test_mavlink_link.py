@@ -483,6 +483,36 @@ def test_plausibility_no_origin_jumps_a_fix_at_depth_battery_percent_and_warning
         drv.close()
 
 
+def test_the_emulator_uses_a_target_group_only_when_all_its_axes_are_given():
+    """ArduSub's rules (ardusub-control.md): in GUIDED a position group counts only with x, y and z
+    all given; in ALT_HOLD an attitude target counts only with the thrust ignored."""
+    em = MavlinkSubEmulator(SimVehicle(None, START, seed=4), frame=FRAME)
+    gcs = mavlink2.MAVLink(None, srcSystem=255, srcComponent=191)
+
+    def handle(enc) -> None:
+        em._handle(gcs.decode(bytearray(enc.pack(gcs))))
+    try:
+        em.mode, em.armed = MODE_GUIDED, True
+        ignore_xy_only = 0b0000_1111_1111_1100  # x, y used; z, velocities, accelerations, yaw ignored
+        handle(gcs.set_position_target_local_ned_encode(0, 1, 1, mavlink2.MAV_FRAME_LOCAL_NED, ignore_xy_only,
+                                                        100.0, 50.0, 4.0, 0, 0, 0, 0, 0, 0, 0, 0))
+        assert em._position is None
+        xyz = ignore_xy_only & ~mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
+        handle(gcs.set_position_target_local_ned_encode(0, 1, 1, mavlink2.MAV_FRAME_LOCAL_NED, xyz,
+                                                        100.0, 50.0, 4.0, 0, 0, 0, 0, 0, 0, 0, 0))
+        assert em._position == (50.0, 100.0) and em._depth_target == 4.0
+        em.mode = MODE_ALT_HOLD
+        yaw_q = [math.cos(0.5), 0.0, 0.0, math.sin(0.5)]  # yaw 1 rad
+        no_thrust_ignore = mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+        handle(gcs.set_attitude_target_encode(0, 1, 1, no_thrust_ignore, yaw_q, 0, 0, 0, 0.5))
+        assert em._attitude_yaw is None
+        handle(gcs.set_attitude_target_encode(0, 1, 1, no_thrust_ignore | mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE,
+                                              yaw_q, 0, 0, 0, 0.5))
+        assert em._attitude_yaw == pytest.approx(1.0)
+    finally:
+        em.sock.close()
+
+
 def test_telemetry_is_asked_for_from_a_vehicle_that_streams_nothing_unasked():
     """ArduPilot sends on a link only what was asked for (its SRn_ rates may all be zero): the
     driver must ask, as a ground station does, or it sees heartbeats and nothing else."""
