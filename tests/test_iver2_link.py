@@ -322,6 +322,19 @@ def test_byte_by_byte_delivery_gives_the_same_state_as_whole_sentences():
     assert sa.battery_wh == 520.0 and sa.battery_capacity_wh == pytest.approx(577.78, abs=0.01)
 
 
+def test_cr_only_endings_and_blanks_after_the_checksum_read_as_crlf():
+    stream = _frontseat_stream()
+    # the same sentences ended by CR alone, every other one with blanks after its checksum
+    odd = b"".join(line + (b"  \r" if k % 2 else b"\r") for k, line in enumerate(stream.split(b"\r\n")[:-1]))
+    a, b = Iver2Vehicle(_NullLink(), frame=FRAME), Iver2Vehicle(_NullLink(), frame=FRAME)
+    a.handle_bytes(stream, wall=0.0)
+    for i in range(0, len(odd), 7):
+        b.handle_bytes(odd[i:i + 7], wall=0.0)
+    assert b.link_status.sentences_ok == a.link_status.sentences_ok == 30
+    assert b.link_status.checksum_errors == b.link_status.garbled == 0
+    assert _offline_state(a) == _offline_state(b)
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.binary(max_size=400), st.lists(st.tuples(st.integers(0, 5000), st.integers(0, 255)), max_size=30),
        st.integers(1, 64))

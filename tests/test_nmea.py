@@ -88,17 +88,37 @@ def test_framer_joins_partial_lines_and_drops_noise_fragments_and_runs():
     assert f.feed(b"$OMSTOP,0*06\n") == [b"$OMSTOP,0*06"]
 
 
+def test_trailing_blanks_after_the_checksum_are_not_a_checksum_error():
+    assert nmea.parse_sentence(b"$ACK,8,0,0*5D ") == nmea.Ack(8, 0, 0)
+    assert nmea.parse_sentence(b"$ACK,8,0,0*5D \t\r\n") == nmea.Ack(8, 0, 0)
+    with pytest.raises(nmea.ChecksumError):
+        nmea.parse_sentence(b"$ACK,8,0,0*5D x")  # anything but blanks is still wrong
+
+
+def test_framer_ends_lines_at_cr_alone_as_at_cr_lf_and_lf():
+    ack, stop = nmea.build_ack(8, 0, 0).rstrip(b"\r\n"), nmea.build_omstop().rstrip(b"\r\n")
+    f = nmea.LineFramer()
+    assert f.feed(ack + b"\r" + stop + b"\r") == [ack, stop]  # nothing is left waiting for a LF
+    assert f.feed(ack + b" \r\n" + stop + b"\n") == [ack + b" ", stop]
+    assert (f.truncated, f.overlong, f.noise_bytes) == (0, 0, 0)
+    # a CR LF split between two reads: the LF is the end of the line, not noise
+    assert f.feed(ack + b"\r") == [ack] and f.feed(b"\n" + stop + b"\r\n") == [stop]
+    assert f.noise_bytes == 0
+
+
 @given(st.lists(st.integers(min_value=1, max_value=40), min_size=1, max_size=60))
 def test_framer_output_does_not_depend_on_how_the_stream_is_chunked(cuts):
     stream = b"".join([nmea.build_ack(8, 0, 0), b"junk", nmea.build_omstop(),
-                       nmea.build_osd("GCSP"), b"$trunc", nmea.build_oms(1.0, 2.0, 45.0, 2.5, 5)])
+                       nmea.build_osd("GCSP"), b"$trunc", nmea.build_oms(1.0, 2.0, 45.0, 2.5, 5),
+                       nmea.build_ack(9, 0, 0).replace(b"\r\n", b"\r"), nmea.build_ack(1, 0, 0)])
     whole = nmea.LineFramer().feed(stream)
     f, out, pos = nmea.LineFramer(), [], 0
     for n in cuts:
         out += f.feed(stream[pos:pos + n])
         pos += n
     out += f.feed(stream[pos:])
-    assert out == whole and len(whole) == 4
+    assert out == whole and len(whole) == 6
+    assert (f.noise_bytes, f.truncated) == (4, 1)
 
 
 # -- records -----------------------------------------------------------------------------------

@@ -25,6 +25,8 @@ MAX_LINE_BYTES = 256
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)")
 _COMPASS = re.compile(r"C([^PRTD]*)P([^RTD]*)R([^TD]*)T([^D]*)D(.*)")
 _PRINTABLE = re.compile(r"[\x20-\x7e]*")
+_LINE_END = re.compile(rb"[\r\n]")
+_CR, _LF = 0x0D, 0x0A
 
 
 class NmeaError(ValueError):
@@ -56,14 +58,17 @@ def frame(body: str) -> bytes:
 class LineFramer:
     """Cuts a byte stream into candidate sentence lines (``$...`` without the line ending).
 
-    Bytes before a ``$`` are noise. A ``$`` that arrives before the line ended means the
-    previous line was cut short: the fragment is dropped (``truncated``). A run longer than
-    ``max_line`` bytes without an end is dropped (``overlong``). Work per byte is bounded.
+    A line ends at CR LF (the protocol's ending), at LF, or at CR alone (some frontseats); a CR LF
+    split between two reads is still one ending. Bytes before a ``$`` are noise. A ``$`` that
+    arrives before the line ended means the previous line was cut short: the fragment is
+    dropped (``truncated``). A run longer than ``max_line`` bytes without an end is dropped
+    (``overlong``). Work per byte is bounded.
     """
 
     def __init__(self, max_line: int = MAX_LINE_BYTES) -> None:
         self.max_line = max_line
         self._pending = b""
+        self._after_cr = False  # the last line ended at a CR that ended the data: skip one LF
         self.noise_bytes = 0
         self.truncated = 0
         self.overlong = 0
@@ -74,6 +79,10 @@ class LineFramer:
         self._pending = b""
         lines: list[bytes] = []
         pos, n, limit = 0, len(buf), self.max_line
+        if self._after_cr and n:
+            self._after_cr = False
+            if buf[0] == _LF:
+                pos = 1
         while pos < n:
             start = buf.find(b"$", pos)
             if start < 0:
@@ -81,20 +90,23 @@ class LineFramer:
                 break
             self.noise_bytes += start - pos
             window_end = min(n, start + limit + 2)
-            newline = buf.find(b"\n", start + 1, window_end)
+            end_match = _LINE_END.search(buf, start + 1, window_end)
+            end = end_match.start() if end_match else -1
             dollar = buf.find(b"$", start + 1, window_end)
-            if dollar >= 0 and (newline < 0 or dollar < newline):
+            if dollar >= 0 and (end < 0 or dollar < end):
                 self.truncated += 1
                 pos = dollar
-            elif newline >= 0:
-                line = buf[start:newline]
-                if line.endswith(b"\r"):
-                    line = line[:-1]
-                if len(line) > limit:
+            elif end >= 0:
+                if end - start > limit:
                     self.overlong += 1
                 else:
-                    lines.append(line)
-                pos = newline + 1
+                    lines.append(buf[start:end])
+                pos = end + 1
+                if buf[end] == _CR:
+                    if pos < n and buf[pos] == _LF:
+                        pos += 1
+                    elif pos == n:
+                        self._after_cr = True
             elif n - start > limit:
                 self.overlong += 1
                 pos = start + limit + 1
@@ -116,7 +128,7 @@ def split_sentence(line: bytes | str) -> list[str]:
             raise SentenceError("non-ASCII bytes in sentence") from None
     else:
         text = line
-    text = text.rstrip("\r\n")
+    text = text.rstrip(" \t\r\n")  # blanks after the checksum are not part of it
     if not text.startswith("$"):
         raise SentenceError("sentence does not start with '$'")
     star = text.rfind("*")
