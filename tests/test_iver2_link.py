@@ -197,6 +197,19 @@ def test_iver_points_mp_osi_corrected_depth_srp_field_and_dvl_requested():
     assert any(b"$OSD,G,C,S,P,,D,,*" in data for data in sent)  # D: the $DVL it parses
 
 
+def test_negative_speed_and_headings_out_of_range_never_reach_the_state():
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    good = dict(mode="A", lat=38.701, lon=-76.539, speed_kn=2.0, true_heading_deg=90.0, depth_ft=10.0)
+    drv.handle_bytes(nmea.build_osi(**good), wall=0.0)
+    before = _offline_state(drv)
+    for bad in ({"speed_kn": -1.0}, {"true_heading_deg": 400.0}, {"true_heading_deg": -90.0}):
+        drv.handle_bytes(nmea.build_osi(**{**good, "mode": "P", "lat": 38.71, **bad}), wall=0.0)
+    drv.handle_bytes(nmea.build_compass(400.0, 0.0, 0.0, 20.0, 10.0), wall=0.0)
+    assert drv.link_status.garbled == 4 and drv.link_status.sentences_ok == 1
+    assert _offline_state(drv) == before  # not the speed, heading, mode nor position of those sentences
+    assert before.speed == pytest.approx(units.knots_to_mps(2.0)) and before.accepts_commands
+
+
 # -- link faults ----------------------------------------------------------------------------------
 def test_a_silent_frontseat_goes_stale_without_blocking_the_tick(link):
     em, drv = link

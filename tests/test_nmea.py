@@ -71,6 +71,25 @@ def test_out_of_range_positions_are_rejected():
         nmea.parse_sentence(nmea.frame("GPRMC,120000.00,A,3861.0000,N,07632.4000,W,0.0,0.0,050619,,,A"))
 
 
+OSI_BODY = "OSI,8080808080,W,1,38.695000,-76.527000,1.94,10.0,N,12.0,,-11.0,m1,100,90.0,6.56,0"
+
+
+@pytest.mark.parametrize("old, new", [(",1.94,", ",-1.94,"),   # negative speed
+                                      (",90.0,", ",400.0,"),  # heading beyond [0, 360)
+                                      (",90.0,", ",-90.0,"), (",90.0,", ",360.5,")])
+def test_osi_speed_and_heading_out_of_range_are_rejected(old, new):
+    assert nmea.parse_sentence(nmea.frame(OSI_BODY)).speed_kn == 1.94
+    with pytest.raises(nmea.SentenceError, match="out of range"):
+        nmea.parse_sentence(nmea.frame(OSI_BODY.replace(old, new)))
+
+
+def test_heading_360_is_north_and_a_compass_heading_out_of_range_is_rejected():
+    assert nmea.parse_sentence(nmea.frame(OSI_BODY.replace(",90.0,", ",360.0,"))).true_heading_deg == 0.0
+    assert nmea.parse_sentence(nmea.frame("C360.0P0.0R0.0T20.0D3.2")).heading_deg == 0.0
+    with pytest.raises(nmea.SentenceError, match="out of range"):
+        nmea.parse_sentence(nmea.frame("C400.0P0.0R0.0T20.0D3.2"))
+
+
 def test_framer_joins_partial_lines_and_drops_noise_fragments_and_runs():
     f = nmea.LineFramer(max_line=64)
     ack = nmea.build_ack(8, 0, 0)

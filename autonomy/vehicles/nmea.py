@@ -180,12 +180,25 @@ def _lon(value: float | None) -> float | None:
     return value
 
 
+def _heading(value: float | None, what: str) -> float | None:
+    """A heading (deg) in [0, 360); 360 itself (a rounding of 359.95 and up) is north."""
+    if value is not None and not 0.0 <= value <= 360.0:
+        raise SentenceError(f"{what}: out of range: {value}")
+    return 0.0 if value == 360.0 else value
+
+
+def _not_negative(value: float | None, what: str) -> float | None:
+    if value is not None and value < 0.0:
+        raise SentenceError(f"{what}: out of range: {value}")
+    return value
+
+
 # -- records: frontseat -> backseat --------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
 class Osi:
-    """``$OSI`` state: mode letter(s), navigated lat/lon (deg), speed (kn), error code, altimeter
-    (ft), park time (s), declination (deg), mission name, remaining time, true heading (deg),
-    corrected depth (ft). Fields 16+ are model dependent and kept raw in ``extra``."""
+    """``$OSI`` state: mode letter(s), navigated lat/lon (deg), speed (kn, not negative), error
+    code, altimeter (ft), park time (s), declination (deg), mission name, remaining time, true
+    heading (deg, [0, 360)), corrected depth (ft). Fields 16+ are model dependent and kept raw in ``extra``."""
 
     servo: str
     mode: str
@@ -344,11 +357,11 @@ def _parse_osi(a: list[str]) -> Osi:
     return Osi(
         servo=a[0], mode=a[1].strip(), next_waypoint=_int(_field(a, 2), "OSI next waypoint"),
         lat=_lat(_num(_field(a, 3), "OSI lat")), lon=_lon(_num(_field(a, 4), "OSI lon")),
-        speed_kn=_num(_field(a, 5), "OSI speed"), dist_to_next_m=_num(_field(a, 6), "OSI distance"),
+        speed_kn=_not_negative(_num(_field(a, 5), "OSI speed"), "OSI speed"), dist_to_next_m=_num(_field(a, 6), "OSI distance"),
         error=_field(a, 7).strip(), altimeter_ft=_num(_field(a, 8), "OSI altimeter"),
         park_time_s=park_s, declination_deg=_num(_field(a, 10), "OSI declination"),
         mission=_field(a, 11), remaining_time=_num(_field(a, 12), "OSI remaining time"),
-        true_heading_deg=_num(_field(a, 13), "OSI true heading"),
+        true_heading_deg=_heading(_num(_field(a, 13), "OSI true heading"), "OSI true heading"),
         depth_ft=_num(_field(a, 14), "OSI depth"), extra=tuple(a[15:]),
     )
 
@@ -357,7 +370,7 @@ def _parse_compass(talker: str) -> Compass:
     m = _COMPASS.fullmatch(talker)
     assert m is not None
     h, p, r, t, d = (_num(g, "C field") for g in m.groups())
-    return Compass(heading_deg=h, pitch_deg=p, roll_deg=r, temp_c=t, depth_ft=d)
+    return Compass(heading_deg=_heading(h, "C heading"), pitch_deg=p, roll_deg=r, temp_c=t, depth_ft=d)
 
 
 def _parse_opi(a: list[str]) -> Opi:
