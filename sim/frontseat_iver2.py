@@ -3,14 +3,17 @@
 It plays the OceanServer side: answers ``$OSD`` with ``$ACK,8`` and the requested ``$GPRMC``,
 ``$C``, ``$OSI`` (field 16: safety return path active, 0, as goby3 reads it), ``$OPI`` and ``$DVL`` (plus ``$PNEST`` plume values in vehicle-sensor mode), obeys
 ``$OMS`` while they keep arriving inside their timeout (OSI mode ``A``), and enforces its own
-safety rules, which refuse commands with ``$ACK,9,1,26``:
+safety rules, which refuse commands with ``$ACK,9,1,26`` ("safety rule engaged"):
 
 * a commanded depth beyond ``max_depth_m`` is refused; exceeding it aborts (error ``Sed``);
-* after ``time_limit_s`` of mission the vehicle aborts (error ``Stl``): it surfaces and stops.
+* after ``time_limit_s`` of mission the vehicle aborts (error ``Stl``): it surfaces and stops,
+  and every later command is refused.
 
 When ``$OMS`` stop arriving, control goes back to the frontseat: it parks at the surface for
-``park_time_s`` (mode ``P``, refusing commands) and then runs its own mission (mode ``W``:
-return to the launch point at the surface), or goes straight to its mission.
+``park_time_s`` (mode ``P``) and then runs its own mission (mode ``W``: return to the launch
+point at the surface), or goes straight to its mission. In ``P``, and in ``S`` without a safety
+error, the frontseat is in control: an ``$OMS`` is not acted on and not answered (the notes give
+no answer for it; error 26 is for safety rules only).
 
 Simulated time runs ``time_warp`` times faster than wall time; GPRMC carries that clock (with
 status V while there is no fix), which is the clock the backseat follows.
@@ -116,7 +119,8 @@ class Iver2Frontseat(TimeWarpedEmulator):
         self.mode = start_mode
         self.error = "N"
         self.silent = False
-        self.stats: dict[str, int] = {"osd": 0, "oms": 0, "oms_refused": 0, "oms_too_deep": 0, "bad_checksum": 0,
+        self.stats: dict[str, int] = {"osd": 0, "oms": 0, "oms_refused": 0, "oms_too_deep": 0, "oms_ignored": 0,
+                                      "bad_checksum": 0,
                                       "handovers": 0, "clients": 0, "dropped_out_bytes": 0}
         self._mission_start_s = vehicle.time_s
         self._oms_course: DesiredCourse | None = None
@@ -324,6 +328,9 @@ class Iver2Frontseat(TimeWarpedEmulator):
 
     def _handle_oms(self, rec: nmea.Oms) -> None:
         self.stats["oms"] += 1
+        if self.mode not in ("W", "A", "N") and self.error == "N":  # parked or stopped: in control
+            self.stats["oms_ignored"] += 1
+            return
         valid = (0.0 <= rec.heading_deg <= 360.0 and rec.depth_ft >= 0.0 and 0.0 <= rec.speed_kn
                  <= self.rules.max_speed_kn and 0.0 < rec.max_pitch_deg <= 90.0 and rec.timeout_s > 0)
         if not valid:
@@ -331,7 +338,7 @@ class Iver2Frontseat(TimeWarpedEmulator):
             self._queue(nmea.build_ack(9, 1, 20))
             return
         depth_m = units.feet_to_metres(rec.depth_ft)
-        if self.mode not in ("W", "A", "N") or self.error != "N" or depth_m > self.rules.max_depth_m:
+        if self.error != "N" or depth_m > self.rules.max_depth_m:
             self.stats["oms_refused"] += 1
             if depth_m > self.rules.max_depth_m:
                 self.stats["oms_too_deep"] += 1

@@ -96,7 +96,7 @@ def test_a_course_reaches_the_frontseat_as_oms_in_its_units_and_is_kept_alive(li
     assert not state.gps_fix and state.gps_fix_age_s > 60.0
 
 
-def test_when_oms_stop_the_frontseat_parks_then_resumes_its_own_mission(link):
+def test_when_oms_stop_the_frontseat_parks_and_the_backseat_sends_nothing_until_it_takes_commands(link):
     em, drv = link
     drv.wait_for_tick(1.0)
     drv.command(DesiredCourse(math.radians(90.0), 2.0, 1.3))
@@ -106,16 +106,75 @@ def test_when_oms_stop_the_frontseat_parks_then_resumes_its_own_mission(link):
     assert em.stats["handovers"] == 1
     parked = drv.wait_for_tick(1.0)
     assert not parked.accepts_commands
-    drv.command(DesiredCourse(math.radians(90.0), 2.5, 1.3))
-    refused = tick_until(drv, lambda s: "ack_error_26" in s.faults, max_ticks=10)
-    assert drv.link_status.rejected_commands >= 1 and not refused.accepts_commands
-    # after the park the frontseat runs its own mission (W), which takes backseat commands again
-    # (the driver's refreshed OMS is then accepted at once: W -> A)
-    resumed = tick_until(drv, lambda s: s.accepts_commands, max_ticks=60)
-    assert resumed.time_s - parked.time_s >= 15.0 and em.mode in ("W", "A")
-    drv.command(DesiredCourse(math.radians(180.0), 2.0, 1.0))
-    ok = tick_until(drv, lambda s: em.mode == "A" and "ack_error_26" not in s.faults, max_ticks=10)
-    assert ok.accepts_commands
+    oms = em.stats["oms"]
+    messages = list(parked.messages)
+    drv.command(DesiredCourse(math.radians(90.0), 2.5, 1.3))  # P: the frontseat is in control
+    held = tick_until(drv, lambda s: messages.extend(s.messages) or s.time_s > parked.time_s + 10.0)
+    assert em.mode == "P" and em.stats["oms"] == oms  # no $OMS sent, nor refreshed, while parked
+    assert not held.accepts_commands and drv.link_status.rejected_commands == 0
+    # after the park the frontseat runs its own mission (W): the course waiting goes out at once
+    resumed = tick_until(drv, lambda s: messages.extend(s.messages) or em.mode == "A", max_ticks=60)
+    assert resumed.time_s - parked.time_s >= 15.0 and resumed.accepts_commands
+    assert em._oms_course.depth == pytest.approx(2.5, abs=0.05)
+    assert em.stats["oms_ignored"] <= 1  # at most a refresh sent before the driver heard of the park
+    assert any("frontseat in control (mode P): $OMS withheld" in m for m in messages)
+    assert any("$OMS resumed" in m for m in messages)
+
+
+def test_no_oms_goes_out_in_park_stopped_unknown_modes_or_on_the_safety_return_path():
+    sent: list[bytes] = []
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    drv.link.write = lambda data: sent.append(bytes(data)) or len(data)  # type: ignore[method-assign]
+    base = dict(lat=38.701, lon=-76.539, speed_kn=2.0, true_heading_deg=90.0, depth_ft=10.0)
+
+    def oms_sent(osi: bytes, depth: float | None = None) -> list[float]:
+        """Depths (ft) of the $OMS sent after ``osi``: for a new course, then for a due refresh."""
+        drv.handle_bytes(osi, wall=0.0)
+        sent.clear()
+        if depth is not None:
+            drv.command(DesiredCourse(0.0, depth, 1.0))
+        drv._oms_t = drv._oms_wall = -math.inf  # the refresh is due
+        drv._service(time.monotonic(), None)
+        lines = b"".join(sent).split(b"\r\n")
+        return [nmea.parse_sentence(ln).depth_ft for ln in lines if ln.startswith(b"$OMS,")]
+
+    assert oms_sent(nmea.build_osi(mode="A", **base), 1.0) == [3.3, 3.3]  # sent, then refreshed
+    assert oms_sent(nmea.build_osi(mode="A", srp_active=True, **base), 2.0) == []
+    for mode, depth in (("P", 3.0), ("S", 3.5), ("X", 4.5), ("", 4.0)):
+        assert oms_sent(nmea.build_osi(mode=mode, **base), depth) == [], mode
+    assert oms_sent(nmea.build_osi(mode="W", **base)) == [13.1]  # the last course (4 m), at once
+    drv.handle_bytes(nmea.build_osi(mode="P", **base), wall=0.0)
+    sent.clear()
+    drv.safe_stop("test")  # the frontseat is in control already: nothing to send
+    assert not any(b"$OMS" in data for data in sent)
+
+
+def test_the_emulator_ignores_an_oms_while_in_control_and_refuses_one_after_a_safety_abort():
+    em = emulator(rules=FrontseatRules(park_time_s=1e6))
+    sock = socket.create_connection(("127.0.0.1", em.port))
+    sock.settimeout(2.0)
+
+    def answers(*lines: bytes) -> list[bytes]:
+        """What the frontseat answers to ``lines`` and an $OSD after them, up to its $ACK,8."""
+        sock.sendall(b"".join(lines) + nmea.build_osd(""))
+        got = b""
+        while b"$ACK,8," not in got:
+            got += sock.recv(4096)
+        return [ln for ln in got.split(b"\r\n") if ln.startswith(b"$ACK")]
+
+    oms = nmea.build_oms(90.0, 6.0, 45.0, 2.0, 5)
+    try:
+        wait_wall(lambda: em.stats["clients"] == 1, 2.0)
+        em.mode, em._park_until_s = "P", math.inf
+        assert answers(oms) == [nmea.build_ack(8, 0, 0).strip()]  # not acted on, not answered
+        assert em.mode == "P" and em._oms_course is None and em.stats["oms_ignored"] == 1
+        em.mode = "W"
+        assert answers(oms)[0] == nmea.build_ack(9, 0, 0).strip() and em.mode == "A"
+        em._abort("Stl")  # a safety rule stopped the mission: commands are refused with error 26
+        assert answers(oms)[0] == nmea.build_ack(9, 1, 26).strip() and em.mode == "S"
+    finally:
+        sock.close()
+        em.stop()
 
 
 def test_frontseat_safety_rules_refuse_with_ack_26_and_report_their_error():

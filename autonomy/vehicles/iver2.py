@@ -5,7 +5,9 @@ The driver asks the frontseat for data with ``$OSD`` about once a second of vehi
 ``$OPI`` (battery), ``$GPRMC`` (GPS fix and the vehicle clock), ``$ACK`` and ``$DVL``, and steers
 with ``$OMS`` (true heading deg, depth ft, max pitch deg, speed kn, timeout s), re-sent well inside
 its timeout so control never lapses while the autonomy is alive. When the autonomy stops, the
-frontseat's own timeout hands control back to the frontseat mission.
+frontseat's own timeout hands control back to the frontseat mission. While the frontseat is in
+control (an OSI mode not in :data:`ACCEPTING_MODES`, or its safety return path active) no
+``$OMS`` is sent; the last course goes out again as soon as it takes commands.
 
 The vehicle clock is the frontseat's GPRMC time (sent with status V when there is no fix); without
 it the driver falls back to wall time. A frontseat that goes quiet shows as a growing
@@ -257,6 +259,7 @@ class Iver2Vehicle:
         self._ack_errors: dict[int, int] = {}
         self._osi_depth = False
         self._srp_active = False
+        self._paused = False  # $OMS withheld: the frontseat is in control
         self._oms_depths: deque[float] = deque(maxlen=64)  # depths of $OMS awaiting their ACK
         self._max_accepted_depth = 0.0
         self._refusals: dict[float, int] = {}  # refused depth (m, to 0.1) -> times refused
@@ -333,10 +336,13 @@ class Iver2Vehicle:
 
     def safe_stop(self, reason: str = "") -> None:
         """Send one surfacing ``$OMS`` (depth 0, speed 0, current heading) and stop refreshing
-        it: when its timeout passes the frontseat takes control back (its own mission or park)."""
+        it: when its timeout passes the frontseat takes control back (its own mission or park).
+        A frontseat already in control is sent nothing."""
         if self._stopped or not self._connected:
             return
         self._stopped = True
+        if not self._may_command():
+            return
         heading = self._heading if math.isfinite(self._heading) else 0.0
         self._oms = oms_for_course(DesiredCourse(heading, 0.0, 0.0), self.max_pitch_deg, self.oms_timeout_s)
         self._send_oms(wall_clock())
@@ -407,6 +413,7 @@ class Iver2Vehicle:
                 self._depth = units.feet_to_metres(rec.depth_ft)
                 self._osi_depth = True
             self._srp_active = bool(rec.extra) and rec.extra[0].strip().upper() in ("1", "Y", "T", "TRUE")
+            self._note_control()
             if rec.altimeter_ft is not None and rec.altimeter_ft > 0:
                 self._altitude = units.feet_to_metres(rec.altimeter_ft)
             self._poll_outstanding = False
@@ -468,6 +475,23 @@ class Iver2Vehicle:
                 self._oms = oms_for_course(self._course, self.max_pitch_deg, self.oms_timeout_s)
         self._oms_t = self._oms_wall = -math.inf  # ask again at once
 
+    def _may_command(self) -> bool:
+        """True while the frontseat takes ``$OMS``: an accepting OSI mode, no safety return path."""
+        return self._mode in ACCEPTING_MODES and not self._srp_active
+
+    def _note_control(self) -> None:
+        """After an OSI: pause ``$OMS`` when the frontseat took control, resume when it hands back."""
+        if self._may_command() == (not self._paused):
+            return
+        self._paused = not self._paused
+        why = f"mode {self._mode or '(none)'}" + (", safety return path" if self._srp_active else "")
+        if self._paused:
+            self._count("oms_paused")
+            self._messages.append(f"frontseat in control ({why}): $OMS withheld")
+        else:
+            self._oms_t = self._oms_wall = -math.inf  # the last course goes out at once
+            self._messages.append(f"frontseat takes commands again ({why}): $OMS resumed")
+
     def _heard(self, t: float) -> None:
         self._last_heard_t = max(self._last_heard_t, t)
 
@@ -505,7 +529,7 @@ class Iver2Vehicle:
             self._poll_wall = now
             self._send(nmea.build_osd("GCSPD"))  # D: the $DVL this driver reads
             self._count("osd_sent")
-        if self._oms is not None:
+        if self._oms is not None and self._may_command():
             refresh = self.oms_timeout_s / 3.0
             if (self.clock.now(now) - self._oms_t >= refresh
                     or now - self._oms_wall >= self.clock.wall_seconds(refresh)):
@@ -528,12 +552,12 @@ class Iver2Vehicle:
         due_t = self._last_reply_t + self.poll_interval_s
         if target is not None:
             due_t = min(due_t, target)
-        if self._oms is not None:
+        if self._oms is not None and self._may_command():
             due_t = min(due_t, self._oms_t + self.oms_timeout_s / 3.0)
         return max(0.0005, self.clock.wall_seconds(due_t - self.clock.now(now)))
 
     def _send_oms(self, now: float) -> None:
-        if self._oms is None or not self._connected:
+        if self._oms is None or not self._connected or not self._may_command():
             return
         if self._send(self._oms):
             fields = self._oms.split(b"*")[0].split(b",")
