@@ -269,6 +269,76 @@ def test_negative_speed_and_headings_out_of_range_never_reach_the_state():
     assert before.speed == pytest.approx(units.knots_to_mps(2.0)) and before.accepts_commands
 
 
+class _InOrderFrontseat:
+    """Answers what a driver sent, in order, as the notes say a frontseat does: ``$ACK,8`` for
+    each ``$OSD``, ``$ACK,9`` for each ``$OMS`` (status 1 with ``error`` deeper than
+    ``max_depth_m``). ``lose`` names ACKs to corrupt on the way back (type, n-th of that type,
+    from 1)."""
+
+    def __init__(self, drv: Iver2Vehicle, max_depth_m: float, lose: tuple[tuple[int, int], ...] = (),
+                 error: int = 26) -> None:
+        self.drv, self.max_depth_m, self.lose, self.error = drv, max_depth_m, set(lose), error
+        self.sent: list[bytes] = []
+        self.counts = {8: 0, 9: 0}
+        drv.link.write = lambda data: self.sent.append(bytes(data)) or len(data)  # type: ignore[method-assign]
+
+    def answer(self) -> None:
+        out = b""
+        for line in b"".join(self.sent).split(b"\r\n"):
+            if line.startswith(b"$OSD,"):
+                kind, ack = 8, nmea.build_ack(8, 0, 0)
+            elif line.startswith(b"$OMS,"):
+                deep = units.feet_to_metres(nmea.parse_sentence(line).depth_ft) > self.max_depth_m
+                kind, ack = 9, nmea.build_ack(9, 1, self.error) if deep else nmea.build_ack(9, 0, 0)
+            else:
+                continue
+            self.counts[kind] += 1
+            out += ack.replace(b"*", b"X*") if (kind, self.counts[kind]) in self.lose else ack
+        self.sent.clear()
+        self.drv.handle_bytes(out, wall=0.0)
+
+
+def _learn_depth_limit(lose: tuple[tuple[int, int], ...], polls: bool) -> Iver2Vehicle:
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    drv.handle_bytes(nmea.build_osi(mode="A", lat=38.701, lon=-76.539, speed_kn=2.0), wall=0.0)
+    fs = _InOrderFrontseat(drv, max_depth_m=5.0, lose=lose)
+    for depth in (2.0, 8.0, 3.0, 8.0, 3.0, 8.0, 3.0, 8.0, 3.0, 8.0):
+        if polls:
+            drv._send_osd(0.0)  # the driver's poll, about once a second
+        drv.command(DesiredCourse(0.0, depth, 1.0))
+        fs.answer()
+    return drv
+
+
+@pytest.mark.parametrize("lose, polls", [(((9, 1),), False), (((9, 4),), False), (((9, 3),), True),
+                                         (((8, 2),), True), (((8, 2), (9, 6)), True)],
+                         ids=["first-oms-ack", "an-accept", "a-refusal", "an-osd-ack", "both"])
+def test_a_lost_ack_does_not_shift_the_pairing_of_acks_with_oms_depths(lose, polls):
+    reference, drv = _learn_depth_limit((), polls), _learn_depth_limit(lose, polls)
+    # what the driver learned of the frontseat's limit is what it learns with no ACK lost
+    assert reference._max_accepted_depth == pytest.approx(3.0, abs=0.05)
+    assert reference.banned_depth == pytest.approx(8.0, abs=0.05)
+    assert (drv._max_accepted_depth, drv.banned_depth) == (reference._max_accepted_depth, reference.banned_depth)
+    assert drv.link_status.checksum_errors == len(lose)
+    extra = drv.link_status.extra
+    assert extra.get("oms_ack_lost", 0) == sum(k == 9 for k, _ in lose)
+    assert extra.get("osd_ack_lost", 0) == sum(k == 8 for k, _ in lose)
+    assert not drv._awaiting  # every command answered or known lost
+
+
+def test_an_ack_with_an_error_that_refuses_nothing_is_neither_an_accept_nor_a_depth_refusal():
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    drv.handle_bytes(nmea.build_osi(mode="A", lat=38.701, lon=-76.539, speed_kn=2.0), wall=0.0)
+    fs = _InOrderFrontseat(drv, max_depth_m=5.0, error=99)  # status 1, an error outside 20 and 26
+    for depth in (8.0, 2.0, 8.0, 2.0, 8.0, 2.0, 8.0):
+        drv.command(DesiredCourse(0.0, depth, 1.0))
+        fs.answer()
+    assert drv.link_status.extra["oms_sent"] == 7 and drv.link_status.rejected_commands == 4
+    assert drv._max_accepted_depth == pytest.approx(2.0, abs=0.05)  # the accepts (status 0) count
+    assert drv.banned_depth == math.inf and not drv._refusals  # 8 m was never refused for its depth
+    assert drv._state(0.0, -1.0).faults[0] == "ack_error_99"
+
+
 # -- link faults ----------------------------------------------------------------------------------
 def test_a_silent_frontseat_goes_stale_without_blocking_the_tick(link):
     em, drv = link

@@ -34,13 +34,16 @@ from autonomy.vehicles.clock import VehicleClock, wall_clock
 #: override, manual park (written ``mP`` and ``Mp`` by different frontseats), servo, mission.
 #: P (park) means the frontseat is in control; S stopped.
 ACCEPTING_MODES = frozenset({"N", "M", "mP", "Mp", "A", "W"})
-#: ACK errors that mean "not these values" (20 bad OMS values, 26 a safety rule refused it)
+#: ACK errors that refuse the values sent (20 bad OMS values, 26 a safety rule refused it): only
+#: these count as a refused depth
 REFUSED_ERRORS = frozenset({20, 26})
 #: how often a refused depth is asked for before the driver stops asking (clamps below it)
 MAX_REFUSALS = 3
 #: a GPS fix counts only this close to the surface (m)
 GPS_SURFACE_DEPTH_M = 0.5
 ACK_OSD, ACK_OMS = 8, 9
+#: most commands remembered while their ACK is awaited
+MAX_AWAITING = 64
 READ_CHUNK = 65536
 TX_BUFFER_LIMIT = 8192
 PRIME_REPLIES = 3
@@ -260,7 +263,8 @@ class Iver2Vehicle:
         self._osi_depth = False
         self._srp_active = False
         self._paused = False  # $OMS withheld: the frontseat is in control
-        self._oms_depths: deque[float] = deque(maxlen=64)  # depths of $OMS awaiting their ACK
+        # what was sent and awaits its ACK, oldest first: (ACK type, $OMS depth m or NaN for $OSD)
+        self._awaiting: deque[tuple[int, float]] = deque()
         self._max_accepted_depth = 0.0
         self._refusals: dict[float, int] = {}  # refused depth (m, to 0.1) -> times refused
         self.banned_depth = math.inf  # a depth refused MAX_REFUSALS times: this deep or deeper is not asked
@@ -436,8 +440,9 @@ class Iver2Vehicle:
             if rec.altitude is not None and rec.altitude > 0:
                 self._altitude = units.feet_to_metres(rec.altitude)
         elif isinstance(rec, nmea.Ack):
-            if rec.msg_type == ACK_OMS and self._oms_depths:
-                self._oms_answered(self._oms_depths.popleft(), rec.status == 0 or rec.error not in REFUSED_ERRORS)
+            answered = self._answered(rec.msg_type)
+            if rec.msg_type == ACK_OMS and answered is not None:
+                self._oms_answered(answered, rec.status, rec.error)
             if rec.status == 0:
                 self._ack_errors.pop(rec.msg_type, None)
             else:
@@ -447,18 +452,43 @@ class Iver2Vehicle:
             if self.sensor_name is None or rec.name == self.sensor_name:
                 self._reading, self._reading_t = rec.value, t
 
-    def _oms_answered(self, depth: float, accepted: bool) -> None:
+    def _answered(self, msg_type: int) -> float | None:
+        """Which command an ACK of ``msg_type`` answers: the oldest one of that type awaiting its
+        ACK (its depth, m; NaN for an ``$OSD``), None when there is none. The frontseat answers
+        in order, so the commands sent before it that are still waiting lost their ACK: they
+        are forgotten and counted (``oms_ack_lost``, ``osd_ack_lost``)."""
+        if msg_type not in (ACK_OSD, ACK_OMS):
+            return None
+        if not any(kind == msg_type for kind, _ in self._awaiting):
+            self._count("acks_unmatched")
+            return None
+        while True:
+            kind, depth = self._awaiting.popleft()
+            if kind == msg_type:
+                return depth
+            self._count("oms_ack_lost" if kind == ACK_OMS else "osd_ack_lost")
+
+    def _await(self, kind: int, depth: float = math.nan) -> None:
+        if len(self._awaiting) >= MAX_AWAITING:
+            lost, _ = self._awaiting.popleft()
+            self._count("oms_ack_lost" if lost == ACK_OMS else "osd_ack_lost")
+        self._awaiting.append((kind, depth))
+
+    def _oms_answered(self, depth: float, status: int, error: int) -> None:
         """Learn the frontseat's depth limit from its answers. A depth deeper than any it accepted
         and refused :data:`MAX_REFUSALS` times is not asked again: commands that deep or deeper
         are clamped to the deepest depth it accepted (shallower ones are still tried, and may
         be refused three times in their turn). A refused depth is asked again at once, so this
-        is settled in a few round trips, before the last accepted ``$OMS`` times out."""
-        if accepted:
+        is settled in a few round trips, before the last accepted ``$OMS`` times out. Only
+        status 0 is an accept, and only errors in :data:`REFUSED_ERRORS` a refusal."""
+        if status == 0:
             if depth < self.banned_depth - 0.05:
                 self._max_accepted_depth = max(self._max_accepted_depth, depth)
                 if self.banned_depth < math.inf:
                     self.depth_ceiling = self._max_accepted_depth
             return
+        if error not in REFUSED_ERRORS:
+            return  # refused, but not for its values
         if depth <= self._max_accepted_depth + 0.05 or depth >= self.banned_depth - 0.05:
             return  # refused for another reason (mode, a safety stop), or sent before the clamp
         key = round(depth, 1)
@@ -518,17 +548,14 @@ class Iver2Vehicle:
                 if self.link.reopen():
                     self._connected = True
                     self._tx.clear()
-                    self._oms_depths.clear()
+                    self._awaiting.clear()
                     self._poll_outstanding = False
                     self._count("reconnects")
             if not self._connected:
                 return
         self._flush()
         if self._poll_due(now, target):
-            self._poll_outstanding = True
-            self._poll_wall = now
-            self._send(nmea.build_osd("GCSPD"))  # D: the $DVL this driver reads
-            self._count("osd_sent")
+            self._send_osd(now)
         if self._oms is not None and self._may_command():
             refresh = self.oms_timeout_s / 3.0
             if (self.clock.now(now) - self._oms_t >= refresh
@@ -556,12 +583,23 @@ class Iver2Vehicle:
             due_t = min(due_t, self._oms_t + self.oms_timeout_s / 3.0)
         return max(0.0005, self.clock.wall_seconds(due_t - self.clock.now(now)))
 
+    def _send_osd(self, now: float) -> None:
+        self._poll_outstanding = True
+        self._poll_wall = now
+        if self._send(nmea.build_osd("GCSPD")):  # D: the $DVL this driver reads
+            self._await(ACK_OSD)
+        self._count("osd_sent")
+
     def _send_oms(self, now: float) -> None:
+        """Send the current ``$OMS``. If an earlier one still awaits its ACK, an ``$OSD`` goes
+        first: its ``$ACK,8`` tells which of the two a lost ACK belonged to."""
         if self._oms is None or not self._connected or not self._may_command():
             return
+        if any(kind == ACK_OMS for kind, _ in self._awaiting):
+            self._send_osd(now)
         if self._send(self._oms):
             fields = self._oms.split(b"*")[0].split(b",")
-            self._oms_depths.append(units.feet_to_metres(float(fields[2])))
+            self._await(ACK_OMS, units.feet_to_metres(float(fields[2])))
         self._oms_t, self._oms_wall = self.clock.now(now), now
         self._count("oms_sent")
 
