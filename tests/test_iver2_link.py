@@ -183,9 +183,15 @@ def test_frontseat_safety_rules_refuse_with_ack_26_and_report_their_error():
     try:
         drv.wait_for_tick(1.0)
         drv.command(DesiredCourse(0.0, depth=8.0, speed=1.0))  # deeper than the frontseat allows
-        s = tick_until(drv, lambda s: "depth_clamped" in s.faults, max_ticks=10)
-        # refused (ACK 26) three times, then clamped to the only depth it has accepted: the surface
-        assert em.stats["oms_too_deep"] == 3 and drv.link_status.rejected_commands == 3 and s.accepts_commands
+        messages: list[str] = []
+        s = tick_until(drv, lambda s: messages.extend(s.messages) or any("clamped to" in m for m in messages),
+                       max_ticks=20, course=DesiredCourse(0.0, depth=8.0, speed=1.0))
+        # refused (ACK 26) three times; nothing deeper than the surface was accepted, so the depths
+        # in between were probed: the clamp is within half a metre of the frontseat's 5 m
+        assert 4.5 <= drv.depth_ceiling <= 5.0 and "depth_clamped" in s.faults and s.accepts_commands
+        assert em._oms_course.depth == pytest.approx(drv.depth_ceiling, abs=0.02)
+        bans = drv.link_status.extra["depth_clamped"]  # each refused depth asked three times
+        assert em.stats["oms_too_deep"] == drv.link_status.rejected_commands == 3 * bans
         drv.command(DesiredCourse(0.0, depth=3.0, speed=1.0))  # shallower than the refused 8 m: tried
         tick_until(drv, lambda s: "ack_error_26" not in s.faults and em.mode == "A"
                    and em._oms_course.depth == pytest.approx(3.0, abs=0.05), max_ticks=10)
@@ -198,7 +204,7 @@ def test_frontseat_safety_rules_refuse_with_ack_26_and_report_their_error():
         em.stop()
 
 
-def test_a_refused_depth_is_asked_for_at_most_3_times_then_clamped_and_logged():
+def test_a_refused_depth_is_asked_for_at_most_3_times_then_probed_clamped_and_logged():
     em = emulator(rules=FrontseatRules(max_depth_m=5.0))
     drv = open_vehicle(em.url + "?oms_timeout=15", frame=FRAME, plume=None, sensor="vehicle")
     try:
@@ -209,14 +215,43 @@ def test_a_refused_depth_is_asked_for_at_most_3_times_then_clamped_and_logged():
         messages: list[str] = []
         s = tick_until(drv, lambda s: messages.extend(s.messages) or s.time_s > t0 + 120.0,
                        course=DesiredCourse(0.0, depth=8.0, speed=1.0))  # the tree keeps asking for 8 m
-        assert em.stats["oms_too_deep"] == 3  # asked three times, then never again
-        assert drv.depth_ceiling == pytest.approx(3.0, abs=0.05) and "depth_clamped" in s.faults
-        assert any("refused depth 8.0 m 3 times: depths from 8.0 m clamped to 3.0 m" in m for m in messages)
-        assert em._oms_course.depth == pytest.approx(3.0, abs=0.05)  # flying the clamp
+        # 8 m refused three times, then 5.5 m; 4.2 and 4.9 m accepted, 5.2 m refused three times
+        assert any("refused depth 8.0 m 3 times: probing between 3.0 m, the deepest it accepted, and 8.0 m" in m
+                   for m in messages)
+        settled = [m for m in messages if "clamped to" in m]
+        assert settled == ["frontseat refused depth 5.2 m 3 times: depths from 5.2 m clamped to 4.9 m, "
+                           "the deepest it accepted"]
+        assert em.stats["oms_too_deep"] == 3 * drv.link_status.extra["depth_clamped"] == 9  # never again
+        assert drv.depth_ceiling == pytest.approx(4.875, abs=0.05) and "depth_clamped" in s.faults
+        assert em._oms_course.depth == pytest.approx(4.875, abs=0.05)  # flying the clamp
         assert drv.link_status.extra["depth_commands_clamped"] > 10
     finally:
         drv.close()
         em.stop()
+
+
+def test_a_first_deep_depth_refused_is_probed_down_to_the_limit_not_flown_at_the_surface():
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    drv.handle_bytes(nmea.build_osi(mode="A", lat=38.701, lon=-76.539, speed_kn=2.0), wall=0.0)
+    fs = _InOrderFrontseat(drv, max_depth_m=4.0)  # nothing deeper than the surface accepted yet
+    asked: dict[float, int] = {}
+    messages: list[str] = []
+    for _ in range(60):  # the tree asks for 8 m every tick; the driver re-asks and probes at once
+        drv.command(DesiredCourse(0.0, 8.0, 1.0))
+        drv._service(time.monotonic(), None)
+        for line in b"".join(fs.sent).split(b"\r\n"):
+            if line.startswith(b"$OMS,"):
+                depth = round(units.feet_to_metres(nmea.parse_sentence(line).depth_ft), 2)
+                asked[depth] = asked.get(depth, 0) + 1
+        fs.answer()
+        messages += drv._state(0.0, -1.0).messages
+    refused = {d: n for d, n in asked.items() if d > 4.0}
+    assert len(refused) >= 3 and all(n == 3 for n in refused.values())  # each refused depth: 3 times
+    assert 3.5 <= drv.depth_ceiling <= 4.0 and drv._course.depth == drv.depth_ceiling
+    assert min(refused) - drv.depth_ceiling < 0.5
+    assert messages[0] == ("frontseat refused depth 8.0 m 3 times: probing between 0.0 m, the deepest it "
+                           "accepted, and 8.0 m")
+    assert messages[-1].endswith(f"clamped to {drv.depth_ceiling:.1f} m, the deepest it accepted")
 
 
 def test_safe_stop_sends_a_surfacing_oms_then_lets_the_frontseat_take_over():

@@ -39,6 +39,9 @@ ACCEPTING_MODES = frozenset({"N", "M", "mP", "Mp", "A", "W"})
 REFUSED_ERRORS = frozenset({20, 26})
 #: how often a refused depth is asked for before the driver stops asking (clamps below it)
 MAX_REFUSALS = 3
+#: after a refusal, depths between the deepest accepted and the refused are probed (bisection)
+#: until the two are closer than this (m)
+PROBE_GAP_M = 0.5
 #: a GPS fix counts only this close to the surface (m)
 GPS_SURFACE_DEPTH_M = 0.5
 ACK_OSD, ACK_OMS = 8, 9
@@ -268,7 +271,8 @@ class Iver2Vehicle:
         self._max_accepted_depth = 0.0
         self._refusals: dict[float, int] = {}  # refused depth (m, to 0.1) -> times refused
         self.banned_depth = math.inf  # a depth refused MAX_REFUSALS times: this deep or deeper is not asked
-        self.depth_ceiling = math.inf  # what such commands are clamped to: the deepest accepted
+        self.depth_ceiling = math.inf  # what such commands are clamped to: a probe, then the deepest accepted
+        self._wanted: DesiredCourse | None = None  # the course asked for, before any clamp
         self._messages: list[str] = []
         self._stopped = False
         self._last_heard_t = -math.inf
@@ -326,6 +330,7 @@ class Iver2Vehicle:
             return
         if self._stopped:
             return
+        self._wanted = course
         if course.depth >= self.banned_depth - 0.05:
             self._count("depth_commands_clamped")
             course = DesiredCourse(course.heading, self.depth_ceiling, course.speed)
@@ -475,17 +480,20 @@ class Iver2Vehicle:
         self._awaiting.append((kind, depth))
 
     def _oms_answered(self, depth: float, status: int, error: int) -> None:
-        """Learn the frontseat's depth limit from its answers. A depth deeper than any it accepted
-        and refused :data:`MAX_REFUSALS` times is not asked again: commands that deep or deeper
-        are clamped to the deepest depth it accepted (shallower ones are still tried, and may
-        be refused three times in their turn). A refused depth is asked again at once, so this
-        is settled in a few round trips, before the last accepted ``$OMS`` times out. Only
-        status 0 is an accept, and only errors in :data:`REFUSED_ERRORS` a refusal."""
+        """Learn the frontseat's depth limit from its answers (only status 0 accepts, and only
+        errors in :data:`REFUSED_ERRORS` refuse). A depth deeper than any it accepted and
+        refused :data:`MAX_REFUSALS` times is not asked again: commands that deep or deeper are
+        clamped. The depths between the deepest accepted (0 m if none) and the refused one are
+        then probed by bisection, each probe accepted once or refused three times, until the two
+        are within :data:`PROBE_GAP_M`; from then on the clamp is the deepest accepted.
+        Shallower commands are still tried, and may be refused three times in their turn. A
+        refused depth, and each new probe, is asked at once, so the limit is found in a few
+        round trips, before the last accepted ``$OMS`` times out."""
         if status == 0:
-            if depth < self.banned_depth - 0.05:
-                self._max_accepted_depth = max(self._max_accepted_depth, depth)
+            if self._max_accepted_depth < depth < self.banned_depth - 0.05:
+                self._max_accepted_depth = depth
                 if self.banned_depth < math.inf:
-                    self.depth_ceiling = self._max_accepted_depth
+                    self._clamp_again(f"frontseat accepted {depth:.1f} m")
             return
         if error not in REFUSED_ERRORS:
             return  # refused, but not for its values
@@ -494,16 +502,30 @@ class Iver2Vehicle:
         key = round(depth, 1)
         self._refusals[key] = times = self._refusals.get(key, 0) + 1
         if times >= MAX_REFUSALS:
-            self.banned_depth, self.depth_ceiling = depth, self._max_accepted_depth
+            self.banned_depth = depth
             self._count("depth_clamped")
-            self._messages.append(f"frontseat refused depth {depth:.1f} m {times} times: depths from "
-                                  f"{depth:.1f} m clamped to {self.depth_ceiling:.1f} m, the deepest it accepted")
-            if self._course is not None and self._oms is not None and not self._stopped \
-                    and self._course.depth >= depth - 0.05:
-                c = self._course
-                self._course = DesiredCourse(c.heading, self.depth_ceiling, c.speed)
-                self._oms = oms_for_course(self._course, self.max_pitch_deg, self.oms_timeout_s)
+            self._clamp_again(f"frontseat refused depth {depth:.1f} m {times} times")
         self._oms_t = self._oms_wall = -math.inf  # ask again at once
+
+    def _clamp_again(self, why: str) -> None:
+        """The limit moved: the next probe (half way between the deepest accepted and the banned
+        depth) or, once they are close, the deepest accepted; say which, and fly it at once."""
+        low, high = self._max_accepted_depth, self.banned_depth
+        if high - low >= PROBE_GAP_M:
+            self.depth_ceiling = 0.5 * (low + high)
+            self._count("depth_probes")
+            if why.startswith("frontseat refused"):
+                self._messages.append(f"{why}: probing between {low:.1f} m, the deepest it accepted, "
+                                      f"and {high:.1f} m")
+        else:
+            self.depth_ceiling = low
+            self._messages.append(f"{why}: depths from {high:.1f} m clamped to {low:.1f} m, the deepest it accepted")
+        wanted = self._wanted
+        if wanted is not None and self._oms is not None and not self._stopped \
+                and wanted.depth >= high - 0.05:
+            self._course = DesiredCourse(wanted.heading, self.depth_ceiling, wanted.speed)
+            self._oms = oms_for_course(self._course, self.max_pitch_deg, self.oms_timeout_s)
+            self._oms_t = self._oms_wall = -math.inf
 
     def _may_command(self) -> bool:
         """True while the frontseat takes ``$OMS``: an accepting OSI mode, no safety return path."""
