@@ -271,7 +271,7 @@ def test_safe_stop_sends_a_surfacing_oms_then_lets_the_frontseat_take_over():
         em.stop()
 
 
-def test_iver_points_mp_osi_corrected_depth_srp_field_and_dvl_requested():
+def test_iver_points_mp_osi_corrected_depth_srp_in_both_layouts_and_dvl_requested():
     drv = Iver2Vehicle(_NullLink(), frame=FRAME)
     base = dict(lat=38.701, lon=-76.539, speed_kn=2.0, true_heading_deg=90.0, depth_ft=10.0)
     for line in (nmea.build_osi(mode="Mp", **base), nmea.build_compass(80.0, 0.0, 0.0, 20.0, 13.0)):
@@ -284,6 +284,12 @@ def test_iver_points_mp_osi_corrected_depth_srp_field_and_dvl_requested():
     drv.handle_bytes(nmea.build_osi(mode="A", srp_active=True, **base), wall=0.1)
     s = _offline_state(drv)
     assert "frontseat_safety_return" in s.faults and not s.accepts_commands
+    # the Iver3 layout: battery % at field 16, the flag at 17 ("1,0": 1 % left, no safety return)
+    goby_body = nmea.build_osi(mode="A", **base)[1:-5].decode()  # ends in ",0", field 16
+    drv.handle_bytes(nmea.frame(goby_body[:-2] + ",1,0"), wall=0.15)
+    assert "frontseat_safety_return" not in _offline_state(drv).faults and _offline_state(drv).accepts_commands
+    drv.handle_bytes(nmea.frame(goby_body[:-2] + ",85,1"), wall=0.2)
+    assert "frontseat_safety_return" in _offline_state(drv).faults and not _offline_state(drv).accepts_commands
     sent: list[bytes] = []
     drv = Iver2Vehicle(_NullLink(), frame=FRAME)
     drv.link.write = lambda data: sent.append(data) or len(data)  # type: ignore[method-assign]
@@ -372,6 +378,18 @@ def test_an_ack_with_an_error_that_refuses_nothing_is_neither_an_accept_nor_a_de
     assert drv._max_accepted_depth == pytest.approx(2.0, abs=0.05)  # the accepts (status 0) count
     assert drv.banned_depth == math.inf and not drv._refusals  # 8 m was never refused for its depth
     assert drv._state(0.0, -1.0).faults[0] == "ack_error_99"
+
+
+def test_a_leak_the_frontseat_reports_is_the_frontseat_leak_fault():
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    base = dict(mode="A", lat=38.701, lon=-76.539, speed_kn=2.0)
+    drv.handle_bytes(nmea.build_osi(**base) + nmea.build_opi(80, 464.0, 50.0, 15.8, 3.2, 540, leak="0"), wall=0.0)
+    assert "frontseat_leak" not in _offline_state(drv).faults
+    drv.handle_bytes(nmea.build_opi(80, 464.0, 50.0, 15.8, 3.2, 540, leak="1"), wall=0.0)
+    assert "frontseat_leak" in _offline_state(drv).faults
+    drv.handle_bytes(nmea.build_opi(80, 464.0, 50.0, 15.8, 3.2, 540, leak="0"), wall=0.0)
+    drv.handle_bytes(nmea.build_osi(**{**base, "mode": "S", "error": "Sle"}), wall=0.0)  # its leak rule tripped
+    assert {"frontseat_leak", "frontseat_error_Sle"} <= set(_offline_state(drv).faults)
 
 
 # -- link faults ----------------------------------------------------------------------------------

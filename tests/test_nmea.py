@@ -155,6 +155,28 @@ def test_osi_round_trip_in_goby_field_order():
     assert rec.extra == ("1",)
 
 
+@pytest.mark.parametrize("tail, active", [
+    ((), False), (("0",), False), (("1",), True), (("Y",), True), (("85",), False),  # goby3: SRP at 16
+    (("85", "1"), True), (("1", "0"), False), (("0", "1"), True), (("85", "0"), False),  # Iver3: % at 16, SRP at 17
+    (("1", "x"), True)])  # field 17 not a flag: not the Iver3 layout, so 16 is the flag
+def test_the_safety_return_flag_is_read_from_field_16_or_the_iver3_field_17(tail, active):
+    rec = nmea.parse_sentence(nmea.frame(",".join(["OSI", "8080808080", "W", *[""] * 13, *tail])))
+    assert rec.extra == tail and rec.safety_return_active is active
+
+
+def test_the_builder_writes_either_osi_layout():
+    goby = nmea.parse_sentence(nmea.build_osi(mode="W", lat=38.7, lon=-76.5, speed_kn=0.0, srp_active=True))
+    iver3 = nmea.parse_sentence(nmea.build_osi(mode="W", lat=38.7, lon=-76.5, speed_kn=0.0, battery_pct=1))
+    assert (goby.extra, goby.safety_return_active) == (("1",), True)
+    assert (iver3.extra, iver3.safety_return_active) == (("1", "0"), False)
+
+
+@pytest.mark.parametrize("leak, leaking", [("0", False), ("", False), ("N", False), ("x", False),
+                                           ("1", True), ("Y", True), ("2", True)])
+def test_the_opi_leak_field(leak, leaking):
+    assert nmea.parse_sentence(nmea.build_opi(80, 464.0, 50.0, 15.8, 3.2, 540, leak=leak)).leaking is leaking
+
+
 def test_osi_with_missing_optional_fields_parses():
     rec = nmea.parse_sentence(nmea.frame("OSI,8080808080,S,,,,,,N"))
     assert isinstance(rec, nmea.Osi) and rec.mode == "S" and rec.lat is None and rec.depth_ft is None

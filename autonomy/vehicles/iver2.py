@@ -1,13 +1,15 @@
 """The Iver2 backseat driver: Remote Helm sentences over TCP or RS-232.
 
 The driver asks the frontseat for data with ``$OSD`` about once a second of vehicle time, reads
-``$OSI`` (mode, navigated position, speed, error code, heading, depth), ``$C`` (compass, depth),
-``$OPI`` (battery), ``$GPRMC`` (GPS fix and the vehicle clock), ``$ACK`` and ``$DVL``, and steers
-with ``$OMS`` (true heading deg, depth ft, max pitch deg, speed kn, timeout s), re-sent well inside
-its timeout so control never lapses while the autonomy is alive. When the autonomy stops, the
-frontseat's own timeout hands control back to the frontseat mission. While the frontseat is in
-control (an OSI mode not in :data:`ACCEPTING_MODES`, or its safety return path active) no
-``$OMS`` is sent; the last course goes out again as soon as it takes commands.
+``$OSI`` (mode, navigated position, speed, error code, heading, depth, safety return path in
+goby3's or the Iver3's layout), ``$C`` (compass, depth), ``$OPI`` (battery; a leak is the
+``frontseat_leak`` fault, as is OSI error ``Sle``), ``$GPRMC`` (GPS fix and the vehicle clock),
+``$ACK`` and ``$DVL``, and steers with ``$OMS`` (true heading deg, depth ft, max pitch deg,
+speed kn, timeout s), re-sent well inside its timeout so control never lapses while the autonomy
+is alive. When the autonomy stops, the frontseat's own timeout hands control back to the
+frontseat mission. While the frontseat is in control (an OSI mode not in
+:data:`ACCEPTING_MODES`, or its safety return path active) no ``$OMS`` is sent; the last course
+goes out again as soon as it takes commands.
 
 The vehicle clock is the frontseat's GPRMC time (sent with status V when there is no fix); without
 it the driver falls back to wall time. A frontseat that goes quiet shows as a growing
@@ -265,6 +267,7 @@ class Iver2Vehicle:
         self._ack_errors: dict[int, int] = {}
         self._osi_depth = False
         self._srp_active = False
+        self._leak = False  # the last $OPI reported a leak
         self._paused = False  # $OMS withheld: the frontseat is in control
         # what was sent and awaits its ACK, oldest first: (ACK type, $OMS depth m or NaN for $OSD)
         self._awaiting: deque[tuple[int, float]] = deque()
@@ -421,7 +424,7 @@ class Iver2Vehicle:
             if rec.depth_ft is not None:  # corrected depth from surface, as goby3 reads it
                 self._depth = units.feet_to_metres(rec.depth_ft)
                 self._osi_depth = True
-            self._srp_active = bool(rec.extra) and rec.extra[0].strip().upper() in ("1", "Y", "T", "TRUE")
+            self._srp_active = rec.safety_return_active  # field 16 (goby3) or 17 (Iver3)
             self._note_control()
             if rec.altimeter_ft is not None and rec.altimeter_ft > 0:
                 self._altitude = units.feet_to_metres(rec.altimeter_ft)
@@ -436,6 +439,7 @@ class Iver2Vehicle:
                 self._heading = units.heading_deg_to_rad(rec.heading_deg + self._declination)
             self._heard(t)
         elif isinstance(rec, nmea.Opi):
+            self._leak = rec.leaking
             if rec.wh_remaining is not None:
                 self._battery_wh = rec.wh_remaining
                 if rec.percent is not None and rec.percent > 0:
@@ -666,6 +670,8 @@ class Iver2Vehicle:
             faults.append("link_down")
         if self._srp_active:
             faults.append("frontseat_safety_return")
+        if self._leak or self._frontseat_error == "Sle":
+            faults.append("frontseat_leak")
         if self.depth_ceiling < math.inf:
             faults.append("depth_clamped")
         messages, self._messages = tuple(self._messages), []

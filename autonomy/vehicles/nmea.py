@@ -180,6 +180,16 @@ def _lon(value: float | None) -> float | None:
     return value
 
 
+def _flag(text: str) -> bool | None:
+    """A yes/no field (1/0, Y/N, T/F, TRUE/FALSE); None when it is anything else."""
+    text = text.strip().upper()
+    if text in ("1", "Y", "T", "TRUE"):
+        return True
+    if text in ("0", "N", "F", "FALSE"):
+        return False
+    return None
+
+
 def _heading(value: float | None, what: str) -> float | None:
     """A heading (deg) in [0, 360); 360 itself (a rounding of 359.95 and up) is north."""
     if value is not None and not 0.0 <= value <= 360.0:
@@ -198,7 +208,8 @@ def _not_negative(value: float | None, what: str) -> float | None:
 class Osi:
     """``$OSI`` state: mode letter(s), navigated lat/lon (deg), speed (kn, not negative), error
     code, altimeter (ft), park time (s), declination (deg), mission name, remaining time, true
-    heading (deg, [0, 360)), corrected depth (ft). Fields 16+ are model dependent and kept raw in ``extra``."""
+    heading (deg, [0, 360)), corrected depth (ft). Fields 16+ are model dependent and kept raw in ``extra``
+    (see :attr:`safety_return_active`)."""
 
     servo: str
     mode: str
@@ -216,6 +227,17 @@ class Osi:
     true_heading_deg: float | None
     depth_ft: float | None
     extra: tuple[str, ...] = ()
+
+    @property
+    def safety_return_active(self) -> bool:
+        """Whether the safety return path is active. goby3 reads it at field 16; an Iver3 puts
+        its battery % there and the flag at 17. So a flag at field 17 is the Iver3's (``1,0``:
+        1 % battery, no safety return), else a flag at field 16 (a number there that is not
+        0 or 1, with no field 17, is an Iver3 battery %: no flag)."""
+        later = _flag(self.extra[1]) if len(self.extra) > 1 else None
+        if later is not None:
+            return later
+        return bool(self.extra) and _flag(self.extra[0]) is True
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,6 +263,14 @@ class Opi:
     minutes: float | None
     charge_state: str
     leak: str
+
+    @property
+    def leaking(self) -> bool:
+        """The leak field reports a leak: a yes flag (1, Y, T) or any number other than 0."""
+        flag = _flag(self.leak)
+        if flag is not None:
+            return flag
+        return bool(_NUMBER.fullmatch(self.leak)) and float(self.leak) != 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -496,14 +526,16 @@ def build_osi(*, mode: str, lat: float, lon: float, speed_kn: float, error: str 
               declination_deg: float = 0.0, mission: str = "", remaining_time: float | None = None,
               true_heading_deg: float | None = None, depth_ft: float | None = None,
               next_waypoint: int = 1, dist_to_next_m: float | None = None, servo: str = "8080808080",
-              srp_active: bool = False) -> bytes:
+              srp_active: bool = False, battery_pct: float | None = None) -> bytes:
     """``$OSI`` in goby3's field order; field 16 is "safety return path active" (0/1) as goby3
-    reads it (Iver3 scripts read battery there instead: the field is model dependent)."""
+    reads it. With ``battery_pct`` it is the Iver3's layout: battery % at 16, the flag at 17."""
     park = f"P{int(park_time_s)}" if park_time_s is not None else ""
     fields = [servo, mode, str(next_waypoint), _fmt(lat, 6), _fmt(lon, 6), _fmt(speed_kn, 2),
               _fmt(dist_to_next_m), error, _fmt(altimeter_ft), park, _fmt(declination_deg),
               mission, _fmt(remaining_time, 0), _fmt(true_heading_deg), _fmt(depth_ft, 2),
               "1" if srp_active else "0"]
+    if battery_pct is not None:
+        fields.insert(15, _fmt(battery_pct, 0))
     return frame("OSI," + ",".join(fields))
 
 
