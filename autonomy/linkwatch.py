@@ -37,6 +37,15 @@ def refusal_faults(state: VehicleState) -> tuple[str, ...]:
     return tuple(f for f in state.faults if f.startswith(("ack_error_", "command_")))
 
 
+#: faults that end the mission at once: the vehicle itself is in danger (an Iver2 frontseat's leak)
+EMERGENCY_FAULTS = ("frontseat_leak",)
+
+
+def emergency_faults(state: VehicleState) -> tuple[str, ...]:
+    """The faults in the state that mean surface and end the mission now."""
+    return tuple(f for f in state.faults if f in EMERGENCY_FAULTS)
+
+
 class Persistence:
     """How long (s of vehicle time) a condition has held without a break."""
 

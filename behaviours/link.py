@@ -7,7 +7,7 @@ sit with the safety guards (selectors without memory, checked every tick, top fi
 # ruff: noqa: RUF012  (ports are class-level tables, as in every behaviours module)
 from __future__ import annotations
 
-from autonomy.linkwatch import FollowWatchdog, Persistence, hold_reason, refusal_faults
+from autonomy.linkwatch import FollowWatchdog, Persistence, emergency_faults, hold_reason, refusal_faults
 from autonomy.safety import MissionStatus
 from autonomy.vehicles.base import DesiredCourse, VehicleState
 from behaviours.base import Node, S, node, port
@@ -16,6 +16,29 @@ STATE = port(VehicleState, "navigated vehicle state")
 STATUS = port(MissionStatus, "shared safety status")
 COURSE_IN = port(DesiredCourse, "the course sent after the previous tick")
 COURSE = {"course": port(DesiredCourse, "desired heading, depth, speed")}
+
+
+@node
+class VehicleEmergency(Node):
+    """SUCCESS once the vehicle reports a fault that puts it in danger (a leak): the mission
+    ends at once (the reason in ``status.abort_reason``)."""
+
+    NODE_KIND = "Condition"
+
+    INPUT_PORTS = {"state": STATE, "status": STATUS}
+    OUTPUT_PORTS = {}
+
+    def update(self) -> S:
+        state: VehicleState = self.read("state")
+        status: MissionStatus = self.read("status")
+        faults = emergency_faults(state)
+        self.feedback_message = f"vehicle reports {', '.join(faults)}" if faults else "no vehicle emergency"
+        if not faults:
+            return S.FAILURE
+        if status.abort_reason is None:
+            status.abort_reason = f"the vehicle reports {', '.join(faults)}"
+            status.note(state.time_s, "vehicle_emergency", status.abort_reason + ": surfacing, ending the mission")
+        return S.SUCCESS
 
 
 @node

@@ -90,6 +90,14 @@ def test_refusals_that_never_stop_end_the_mission_with_the_reason(mission):
     assert "commands_refused" in _kinds(summary) and vehicle.courses[-1][1].depth == 0.0
 
 
+def test_a_leak_the_vehicle_reports_surfaces_and_ends_the_mission_at_once(mission):
+    vehicle = Faulty(mission, 1500.0, math.inf, lambda s: dataclasses.replace(s, faults=("frontseat_leak",)))
+    summary = run_mission(mission, vehicle)
+    assert summary["outcome"] == "aborted" and summary["abort_reason"] == "the vehicle reports frontseat_leak"
+    assert 1500.0 <= summary["sim_time_s"] < 1503.0 and "vehicle_emergency" in _kinds(summary)
+    assert vehicle.courses[-1][1].depth == 0.0 and vehicle.courses[-1][1].speed == 0.0  # surfacing
+
+
 def test_a_vehicle_that_stops_moving_is_caught_by_the_watchdog(mission):
     frozen: dict = {}
 

@@ -12,7 +12,7 @@ from autonomy.mission import run_mission
 from autonomy.tree import lint_tree, load_tree
 
 TREES = ROOT / "trees"
-GUARDS = {"LinkLost", "VehicleNotAccepting", "CommandsRefused", "VehicleNotFollowing", "DepthEnvelopeViolated",
+GUARDS = {"VehicleEmergency", "LinkLost", "VehicleNotAccepting", "CommandsRefused", "VehicleNotFollowing", "DepthEnvelopeViolated",
           "BatteryBelowReserve", "OutsideRegion", "MissionTimedOut", "GpsFixDue"}
 ALL = sorted(TREES.glob("*.xml")) + sorted((TREES / "examples").glob("*.xml"))
 

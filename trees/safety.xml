@@ -14,6 +14,10 @@
 <root BTCPP_format="4">
   <BehaviorTree ID="Safety">
     <Selector name="SafetyGuards" memory="false">
+      <Sequence name="VehicleEmergency" memory="false">
+        <VehicleEmergency state="{state}" status="{status}"/>
+        <SurfaceAndAbort state="{state}" status="{status}" course="{course}"/>
+      </Sequence>
       <Sequence name="LinkLoss" memory="false">
         <LinkLost state="{state}" status="{status}"/>
         <SurfaceAndHold state="{state}" status="{status}" course="{course}"/>
