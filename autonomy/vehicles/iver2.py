@@ -497,7 +497,7 @@ class Iver2Vehicle:
             if self._max_accepted_depth < depth < self.banned_depth - 0.05:
                 self._max_accepted_depth = depth
                 if self.banned_depth < math.inf:
-                    self._clamp_again(f"frontseat accepted {depth:.1f} m")
+                    self._clamp_again(f"frontseat accepted {depth:.1f} m", refused=False)
             return
         if error not in REFUSED_ERRORS:
             return  # refused, but not for its values
@@ -508,17 +508,18 @@ class Iver2Vehicle:
         if times >= MAX_REFUSALS:
             self.banned_depth = depth
             self._count("depth_clamped")
-            self._clamp_again(f"frontseat refused depth {depth:.1f} m {times} times")
+            self._clamp_again(f"frontseat refused depth {depth:.1f} m {times} times", refused=True)
         self._oms_t = self._oms_wall = -math.inf  # ask again at once
 
-    def _clamp_again(self, why: str) -> None:
-        """The limit moved: the next probe (half way between the deepest accepted and the banned
-        depth) or, once they are close, the deepest accepted; say which, and fly it at once."""
+    def _clamp_again(self, why: str, refused: bool) -> None:
+        """The limit moved (``why``; ``refused``: a new banned depth, else a deeper accept): the
+        next probe, half way between the deepest accepted and the banned depth, or once they are
+        close the deepest accepted. Say so (not for every accepted probe) and fly it at once."""
         low, high = self._max_accepted_depth, self.banned_depth
         if high - low >= PROBE_GAP_M:
             self.depth_ceiling = 0.5 * (low + high)
             self._count("depth_probes")
-            if why.startswith("frontseat refused"):
+            if refused:
                 self._messages.append(f"{why}: probing between {low:.1f} m, the deepest it accepted, "
                                       f"and {high:.1f} m")
         else:
