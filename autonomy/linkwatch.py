@@ -37,8 +37,10 @@ def refusal_faults(state: VehicleState) -> tuple[str, ...]:
     return tuple(f for f in state.faults if f.startswith(("ack_error_", "command_")))
 
 
-#: faults that end the mission at once: the vehicle itself is in danger (an Iver2 frontseat's leak)
-EMERGENCY_FAULTS = ("frontseat_leak",)
+#: faults that end the mission at once: the vehicle itself is in danger (an Iver2 frontseat's
+#: leak; a MAVLink system status CRITICAL or EMERGENCY, which ArduSub reports while a failsafe of
+#: its own, such as its leak detector, is active)
+EMERGENCY_FAULTS = ("frontseat_leak", "vehicle_critical")
 
 
 def emergency_faults(state: VehicleState) -> tuple[str, ...]:

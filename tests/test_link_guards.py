@@ -90,10 +90,11 @@ def test_refusals_that_never_stop_end_the_mission_with_the_reason(mission):
     assert "commands_refused" in _kinds(summary) and vehicle.courses[-1][1].depth == 0.0
 
 
-def test_a_leak_the_vehicle_reports_surfaces_and_ends_the_mission_at_once(mission):
-    vehicle = Faulty(mission, 1500.0, math.inf, lambda s: dataclasses.replace(s, faults=("frontseat_leak",)))
+@pytest.mark.parametrize("fault", ["frontseat_leak", "vehicle_critical"])
+def test_a_leak_the_vehicle_reports_surfaces_and_ends_the_mission_at_once(mission, fault):
+    vehicle = Faulty(mission, 1500.0, math.inf, lambda s: dataclasses.replace(s, faults=(fault,)))
     summary = run_mission(mission, vehicle)
-    assert summary["outcome"] == "aborted" and summary["abort_reason"] == "the vehicle reports frontseat_leak"
+    assert summary["outcome"] == "aborted" and summary["abort_reason"] == f"the vehicle reports {fault}"
     assert 1500.0 <= summary["sim_time_s"] < 1503.0 and "vehicle_emergency" in _kinds(summary)
     assert vehicle.courses[-1][1].depth == 0.0 and vehicle.courses[-1][1].speed == 0.0  # surfacing
 
