@@ -76,7 +76,9 @@ OSI_BODY = "OSI,8080808080,W,1,38.695000,-76.527000,1.94,10.0,N,12.0,,-11.0,m1,1
 
 @pytest.mark.parametrize("old, new", [(",1.94,", ",-1.94,"),   # negative speed
                                       (",90.0,", ",400.0,"),  # heading beyond [0, 360)
-                                      (",90.0,", ",-90.0,"), (",90.0,", ",360.5,")])
+                                      (",90.0,", ",-90.0,"), (",90.0,", ",360.5,"),
+                                      (",1.94,", ",463.0,"),  # a speed no frontseat makes
+                                      (",6.56,", ",-50.00,"), (",6.56,", ",7000000.00,")])  # depths
 def test_osi_speed_and_heading_out_of_range_are_rejected(old, new):
     assert nmea.parse_sentence(nmea.frame(OSI_BODY)).speed_kn == 1.94
     with pytest.raises(nmea.SentenceError, match="out of range"):
@@ -88,6 +90,9 @@ def test_heading_360_is_north_and_a_compass_heading_out_of_range_is_rejected():
     assert nmea.parse_sentence(nmea.frame("C360.0P0.0R0.0T20.0D3.2")).heading_deg == 0.0
     with pytest.raises(nmea.SentenceError, match="out of range"):
         nmea.parse_sentence(nmea.frame("C400.0P0.0R0.0T20.0D3.2"))
+    with pytest.raises(nmea.SentenceError, match="C depth: out of range"):
+        nmea.parse_sentence(nmea.frame("C10.0P0.0R0.0T20.0D99999.0"))
+    assert nmea.parse_sentence(nmea.frame("C10.0P0.0R0.0T20.0D-0.4")).depth_ft == -0.4  # a sensor offset
 
 
 def test_framer_joins_partial_lines_and_drops_noise_fragments_and_runs():

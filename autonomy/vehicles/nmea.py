@@ -203,6 +203,18 @@ def _not_negative(value: float | None, what: str) -> float | None:
     return value
 
 
+#: what a frontseat can truly report: speeds (kn; an Iver2 makes about 4) and depths (ft; a
+#: pressure sensor offset reads a little above the surface, and no Iver dives near 1,000 m)
+MAX_SPEED_KN = 20.0
+DEPTH_RANGE_FT = (-10.0, 3300.0)
+
+
+def _within(value: float | None, lo: float, hi: float, what: str) -> float | None:
+    if value is not None and not lo <= value <= hi:
+        raise SentenceError(f"{what}: out of range: {value}")
+    return value
+
+
 # -- records: frontseat -> backseat --------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
 class Osi:
@@ -387,12 +399,12 @@ def _parse_osi(a: list[str]) -> Osi:
     return Osi(
         servo=a[0], mode=a[1].strip(), next_waypoint=_int(_field(a, 2), "OSI next waypoint"),
         lat=_lat(_num(_field(a, 3), "OSI lat")), lon=_lon(_num(_field(a, 4), "OSI lon")),
-        speed_kn=_not_negative(_num(_field(a, 5), "OSI speed"), "OSI speed"), dist_to_next_m=_num(_field(a, 6), "OSI distance"),
+        speed_kn=_within(_num(_field(a, 5), "OSI speed"), 0.0, MAX_SPEED_KN, "OSI speed"), dist_to_next_m=_num(_field(a, 6), "OSI distance"),
         error=_field(a, 7).strip(), altimeter_ft=_num(_field(a, 8), "OSI altimeter"),
         park_time_s=park_s, declination_deg=_num(_field(a, 10), "OSI declination"),
         mission=_field(a, 11), remaining_time=_num(_field(a, 12), "OSI remaining time"),
         true_heading_deg=_heading(_num(_field(a, 13), "OSI true heading"), "OSI true heading"),
-        depth_ft=_num(_field(a, 14), "OSI depth"), extra=tuple(a[15:]),
+        depth_ft=_within(_num(_field(a, 14), "OSI depth"), *DEPTH_RANGE_FT, "OSI depth"), extra=tuple(a[15:]),
     )
 
 
@@ -400,7 +412,8 @@ def _parse_compass(talker: str) -> Compass:
     m = _COMPASS.fullmatch(talker)
     assert m is not None
     h, p, r, t, d = (_num(g, "C field") for g in m.groups())
-    return Compass(heading_deg=_heading(h, "C heading"), pitch_deg=p, roll_deg=r, temp_c=t, depth_ft=d)
+    return Compass(heading_deg=_heading(h, "C heading"), pitch_deg=p, roll_deg=r, temp_c=t,
+                   depth_ft=_within(d, *DEPTH_RANGE_FT, "C depth"))
 
 
 def _parse_opi(a: list[str]) -> Opi:
