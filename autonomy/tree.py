@@ -23,6 +23,10 @@ from autonomy.errors import UserError
 COMPOSITES = {"Sequence": {"name", "memory"}, "Selector": {"name", "memory"},
               "Fallback": {"name", "memory"}, "Parallel": {"name", "policy", "synchronise"}}
 STRUCTURE = {"root", "BehaviorTree", "SubTree", "TreeNodesModel", "include"}
+#: attributes BT.CPP v4 and Groot2 write for editors and logs only: accepted anywhere, ignored
+METADATA = {"_description", "_uid", "_fullpath"}
+#: BT.CPP v4's pre- and post-conditions: scripts in BT.CPP's own language, which is not run here
+SCRIPTED = {"_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure", "_onHalted", "_post"}
 
 #: BehaviorTree.CPP's name for "SUCCESS becomes RUNNING, FAILURE passes": py_trees' SuccessIsRunning
 btxml.DECORATOR_NODES.setdefault("keeprunninguntilfailure", py_trees.decorators.SuccessIsRunning)
@@ -60,6 +64,10 @@ def _read_xml(path: Path) -> tuple[ET.Element, list[int]]:
         raise UserError(f"{path}: not well-formed XML: {e}") from None
     if root.tag != "root":
         raise UserError(f"{path}:1: the top element must be <root BTCPP_format=\"4\">, got <{root.tag}>")
+    fmt = root.attrib.get("BTCPP_format", "4")
+    if fmt.strip() != "4":
+        raise UserError(f"{path}:{lines[0]}: BTCPP_format=\"{fmt}\": only BehaviorTree.CPP v4 trees are read; "
+                        "Groot2 converts older files (File > Open, then save) to BTCPP_format=\"4\"")
     return root, lines
 
 
@@ -128,12 +136,20 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                             "it takes one (wrap them in a <Sequence> or <Fallback>)")
     decorators = decorator_tags()
     known = sorted(set(behaviours.NODES) | set(COMPOSITES) | set(decorators))
+    model = {id(e) for m in root.iter("TreeNodesModel") for e in m.iter() if e is not m}  # Groot2's palette
     for elem, line in zip(root.iter(), lines):
+        if id(elem) in model:
+            continue
         tag = elem.tag
         where = f"{path}:{line}: <{tag}"
         if "name" in elem.attrib:
             where += f" name=\"{elem.attrib['name']}\""
         where += ">"
+        scripted = sorted(SCRIPTED & set(elem.attrib))
+        if scripted:
+            raise UserError(f"{where}: {scripted[0]}=\"{elem.attrib[scripted[0]]}\": BT.CPP's pre- and post-condition "
+                            "scripts are not supported; put a condition node before it in a Sequence (or a Fallback "
+                            "to skip it), see docs/editing-trees.md")
         if tag in STRUCTURE:
             if tag == "SubTree" and elem.attrib.get("ID") not in all_ids:
                 raise UserError(f"{where}: SubTree ID {elem.attrib.get('ID')!r} names no <BehaviorTree>; "
@@ -192,7 +208,7 @@ def _type_name(t: object) -> str:
 
 def _check_attrs(where: str, elem: ET.Element, allowed: set[str]) -> None:
     for attr in elem.attrib:
-        if attr not in allowed:
+        if attr not in allowed and attr not in METADATA:
             raise UserError(f"{where}: unknown attribute {attr!r}; this node takes {', '.join(sorted(allowed))}")
 
 
@@ -200,6 +216,11 @@ def load_tree(path: str | Path) -> py_trees.behaviour.Behaviour:
     """Check and build the tree in ``path`` (its main BehaviorTree, includes resolved). Raises UserError."""
     path = Path(path)
     root = check_tree(path)
+    for model in root.findall("TreeNodesModel"):
+        root.remove(model)
+    for elem in root.iter():
+        for attr in METADATA & set(elem.attrib):
+            del elem.attrib[attr]
     try:
         index = btxml.build_bt_index(root)
         main = index[root.attrib["main_tree_to_execute"]]

@@ -1,0 +1,92 @@
+"""Trees as Groot2 saves them and BehaviorTree.CPP v4 defines them: accepted and flown as BT.CPP
+means them, or refused with one message naming the file, the line and what to write instead."""
+
+from pathlib import Path
+
+import py_trees
+import pytest
+from conftest import ROOT
+
+from autonomy.cli import main
+from autonomy.tree import load_tree, short_name
+
+TREES = ROOT / "trees"
+GUARD = '<GpsFixDue state="{state}" status="{status}"/>'
+UPDATE = '<UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>'
+
+
+def write(tmp_path: Path, body: str, name: str = "t.xml", main: str = "M") -> Path:
+    """A tree file: ``body`` (BehaviorTrees and the like) under a BT.CPP v4 <root>."""
+    head = f'<root BTCPP_format="4" main_tree_to_execute="{main}">' if main else '<root BTCPP_format="4">'
+    p = tmp_path / name
+    p.write_text(f'<?xml version="1.0" encoding="UTF-8"?>\n{head}\n{body}\n</root>\n')
+    return p
+
+
+def refused(path: Path, capsys) -> str:
+    """The one line ``tree check`` prints for a refused tree (exit status 2)."""
+    rc = main(["tree", "check", str(path)])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1, err
+    return lines[0]
+
+
+def kinds(root: py_trees.behaviour.Behaviour) -> list[tuple[str, str]]:
+    """(name, class) of every node, parents before their children."""
+    out = [(short_name(root), type(root).__name__)]
+    for child in root.children:
+        out += kinds(child)
+    return out
+
+
+GROOT2 = f'''
+  <BehaviorTree ID="M" _description="saved by Groot2">
+    <!-- a comment Groot2 keeps -->
+    <Sequence name="Mission" memory="false" _description="every tick">
+      {UPDATE}
+      <GpsFixDue state="{{state}}" status="{{status}}" _description="a fix every 10 min"/>
+    </Sequence>
+  </BehaviorTree>
+  <!-- the palette Groot2 writes after the trees -->
+  <TreeNodesModel>
+    <Condition ID="GpsFixDue">
+      <input_port name="state" type="VehicleState"/>
+      <input_port name="status" type="MissionStatus"/>
+    </Condition>
+    <Action ID="UpdateState" editable="true">
+      <input_port name="vehicle_state"/>
+      <input_port name="status"/>
+      <output_port name="state"/>
+    </Action>
+    <SubTree ID="Safety"><input_port name="state"/></SubTree>
+  </TreeNodesModel>'''
+
+
+def test_a_tree_saved_by_groot2_with_its_palette_and_descriptions_loads(tmp_path, capsys):
+    p = write(tmp_path, GROOT2)
+    assert main(["tree", "check", str(p)]) == 0, capsys.readouterr().err
+    assert kinds(load_tree(p)) == [("Mission", "Sequence"), ("UpdateState", "UpdateState"),
+                                   ("GpsFixDue", "GpsFixDue")]
+
+
+@pytest.mark.parametrize("attr", ["_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure",
+                                  "_onHalted", "_post"])
+@pytest.mark.parametrize("where", ["leaf", "composite", "subtree"])
+def test_pre_and_post_condition_scripts_are_refused_by_name(tmp_path, capsys, attr, where):
+    script = f'{attr}="battery &lt; 20"'
+    body = {"leaf": f'<Sequence>{UPDATE}<GpsFixDue state="{{state}}" status="{{status}}" {script}/></Sequence>',
+            "composite": f'<Sequence {script}>{UPDATE}{GUARD}</Sequence>',
+            "subtree": f'<Sequence>{UPDATE}<SubTree ID="S" state="{{state}}" status="{{status}}" {script}/></Sequence>'}
+    p = write(tmp_path, f'<BehaviorTree ID="M">\n{body[where]}\n</BehaviorTree>'
+                        f'<BehaviorTree ID="S"><Sequence>{GUARD}</Sequence></BehaviorTree>')
+    line = refused(p, capsys)
+    assert line.startswith(f"nestsearch: error: {p}:4: <") and f'{attr}="battery < 20"' in line
+    assert "pre- and post-condition scripts are not supported" in line and "condition node" in line
+
+
+def test_only_version_4_files_are_read(tmp_path, capsys):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}{GUARD}</Sequence></BehaviorTree>')
+    p.write_text(p.read_text().replace('BTCPP_format="4"', 'BTCPP_format="3"'))
+    assert "BTCPP_format=\"3\": only BehaviorTree.CPP v4 trees are read" in refused(p, capsys)
