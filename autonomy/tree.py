@@ -19,18 +19,71 @@ from py_trees.ports_utils import convert_str_to_type
 
 import behaviours
 from autonomy.errors import UserError
+from behaviours import builtin
 
 COMPOSITES = {"Sequence": {"name", "memory"}, "Selector": {"name", "memory"},
-              "Fallback": {"name", "memory"}, "Parallel": {"name", "policy", "synchronise"}}
+              "Fallback": {"name", "memory"}, "Parallel": {"name", "policy", "synchronise"},
+              "ReactiveSequence": {"name"}, "ReactiveFallback": {"name"}}
+#: BT.CPP's explicit form of a node: <Action ID="X" .../> for <X .../>
+EXPLICIT = {"Action", "Condition", "Control", "Decorator"}
+#: BT.CPP's reactive composites tick every child from the first, every tick: py_trees' without memory
+REACTIVE = {"ReactiveSequence": "Sequence", "ReactiveFallback": "Fallback"}
 STRUCTURE = {"root", "BehaviorTree", "SubTree", "TreeNodesModel", "include"}
 #: attributes BT.CPP v4 and Groot2 write for editors and logs only: accepted anywhere, ignored
 METADATA = {"_description", "_uid", "_fullpath"}
 #: BT.CPP v4's pre- and post-conditions: scripts in BT.CPP's own language, which is not run here
 SCRIPTED = {"_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure", "_onHalted", "_post"}
 
-#: BehaviorTree.CPP's name for "SUCCESS becomes RUNNING, FAILURE passes": py_trees' SuccessIsRunning
-btxml.DECORATOR_NODES.setdefault("keeprunninguntilfailure", py_trees.decorators.SuccessIsRunning)
-btxml.PARENT_NODES_TAGS.add("keeprunninguntilfailure")
+_D = py_trees.decorators
+#: the decorators a tree may use: tag -> (class, its count attribute or None). BT.CPP's names
+#: first (ForceSuccess is py_trees' FailureIsSuccess, KeepRunningUntilFailure its
+#: SuccessIsRunning), then py_trees' names for the same status rules
+DECORATORS: dict[str, tuple[type, str | None]] = {
+    "Inverter": (_D.Inverter, None), "ForceSuccess": (_D.FailureIsSuccess, None),
+    "ForceFailure": (_D.SuccessIsFailure, None), "KeepRunningUntilFailure": (_D.SuccessIsRunning, None),
+    "RetryUntilSuccessful": (builtin.RetryUntilSuccessful, "num_attempts"), "Repeat": (builtin.Repeat, "num_cycles"),
+    "Retry": (_D.Retry, "num_failures"), "SuccessIsFailure": (_D.SuccessIsFailure, None),
+    "SuccessIsRunning": (_D.SuccessIsRunning, None), "FailureIsSuccess": (_D.FailureIsSuccess, None),
+    "FailureIsRunning": (_D.FailureIsRunning, None), "RunningIsFailure": (_D.RunningIsFailure, None),
+    "RunningIsSuccess": (_D.RunningIsSuccess, None), "PassThrough": (_D.PassThrough, None),
+}
+for _tag, (_cls, _) in DECORATORS.items():  # py_trees' parser matches decorator tags in lower case
+    btxml.DECORATOR_NODES[_tag.lower()] = _cls
+    btxml.PARENT_NODES_TAGS.add(_tag.lower())
+#: BT.CPP's leaves that mean the same here
+BUILTIN_LEAVES: dict[str, type] = {"AlwaysSuccess": builtin.AlwaysSuccess, "AlwaysFailure": builtin.AlwaysFailure}
+
+_CLOCK = ("counts wall-clock time, but a mission runs on the vehicle's clock (in simulation many times faster "
+          "than real time): bound the mission with [safety] timeout_s (the MissionTimedOut guard), or a step "
+          "with a condition on mission time")
+_SCRIPT = "runs BT.CPP scripts, which are not supported"
+_BRANCH = "write a Fallback of Sequences, each a condition then its branch"
+_BLACKBOARD = "nodes exchange data through their ports only: wire an output port to the key instead"
+#: BT.CPP v4 built-ins (and py_trees decorators) a tree may not use, with what to write instead
+UNSUPPORTED = {
+    "Timeout": _CLOCK, "Delay": _CLOCK, "Sleep": _CLOCK,
+    "Script": f"{_SCRIPT}; {_BLACKBOARD}", "ScriptCondition": f"{_SCRIPT}; use a condition node",
+    "Precondition": f"{_SCRIPT}; put a condition node before the child in a Sequence",
+    "SetBlackboard": _BLACKBOARD, "UnsetBlackboard": _BLACKBOARD,
+    "SkipUnlessUpdated": _BLACKBOARD, "WaitValueUpdate": _BLACKBOARD, "WasEntryUpdated": _BLACKBOARD,
+    "LoopInt": _BLACKBOARD, "LoopDouble": _BLACKBOARD, "LoopString": _BLACKBOARD, "LoopBool": _BLACKBOARD,
+    "IfThenElse": _BRANCH, "WhileDoElse": _BRANCH, "ManualSelector": _BRANCH,
+    **{f"Switch{n}": f"{_SCRIPT}; {_BRANCH}" for n in range(2, 7)},
+    "SequenceWithMemory": "it ticks a failed child again on the next tick, which py_trees cannot do; use Sequence "
+                          "(it resumes at the running child) or ReactiveSequence",
+    "SequenceStar": "BT.CPP v3's SequenceWithMemory; use Sequence or ReactiveSequence",
+    "AsyncSequence": "use Sequence (it only differs for threaded nodes)",
+    "AsyncFallback": "use Fallback (it only differs for threaded nodes)",
+    "ParallelAll": "use Parallel",
+    "RunOnce": "a step done once is written postcondition first: a Fallback of its 'done?' condition and the step",
+    "SubTreePlus": "BT.CPP v3; write <SubTree ID=\"...\" _autoremap=\"true\"/> or remap its ports",
+    "EternalGuard": "py_trees' EternalGuard takes a Python function; write a Sequence without memory of the "
+                    "condition, then the child",
+    "Condition": "py_trees' Condition decorator takes a py_trees status; write <Inverter> or a Fallback",
+    "OneShot": "py_trees' OneShot takes a py_trees policy; write the step postcondition first: a Fallback of its "
+               "'done?' condition and the step",
+    "ForEach": _BLACKBOARD, "StatusToBlackboard": _BLACKBOARD, "Count": "py_trees' Count is for its own tests",
+}
 
 
 def _element_lines(text: str) -> list[int]:
@@ -40,13 +93,6 @@ def _element_lines(text: str) -> list[int]:
     p.StartElementHandler = lambda name, attrs: lines.append(p.CurrentLineNumber)
     p.Parse(text, True)
     return lines
-
-
-def decorator_tags() -> dict[str, type]:
-    """py_trees decorators usable as XML tags (the parser matches them case-insensitively)."""
-    tags: dict[str, type] = {cls.__name__: cls for cls in btxml.DECORATOR_NODES.values()}
-    tags["KeepRunningUntilFailure"] = py_trees.decorators.SuccessIsRunning
-    return tags
 
 
 def _read_xml(path: Path) -> tuple[ET.Element, list[int]]:
@@ -134,12 +180,13 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
         if len(bt) > 1:
             raise UserError(f"{path}: <BehaviorTree ID=\"{bt.attrib.get('ID')}\"> has {len(bt)} top nodes; "
                             "it takes one (wrap them in a <Sequence> or <Fallback>)")
-    decorators = decorator_tags()
-    known = sorted(set(behaviours.NODES) | set(COMPOSITES) | set(decorators))
+    known = sorted(set(behaviours.NODES) | set(COMPOSITES) | set(DECORATORS) | set(BUILTIN_LEAVES))
     model = {id(e) for m in root.iter("TreeNodesModel") for e in m.iter() if e is not m}  # Groot2's palette
     for elem, line in zip(root.iter(), lines):
         if id(elem) in model:
             continue
+        if elem.tag in EXPLICIT and "ID" in elem.attrib:  # BT.CPP's <Action ID="X" .../> is <X .../>
+            elem.tag = elem.attrib.pop("ID")
         tag = elem.tag
         where = f"{path}:{line}: <{tag}"
         if "name" in elem.attrib:
@@ -162,9 +209,17 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
             if len(elem) == 0:
                 raise UserError(f"{where}: a {tag} needs at least one child")
             continue
-        if tag in decorators:
+        if tag in DECORATORS:
             if len(elem) != 1:
                 raise UserError(f"{where}: a decorator takes exactly one child, found {len(elem)}")
+            _check_decorator(where, elem, DECORATORS[tag][1])
+            continue
+        if tag in UNSUPPORTED:
+            raise UserError(f"{where}: {tag} is not supported here: {UNSUPPORTED[tag]} (docs/editing-trees.md)")
+        if tag in BUILTIN_LEAVES:
+            _check_attrs(where, elem, {"name"})
+            if len(elem):
+                raise UserError(f"{where}: {tag} is a leaf node and takes no children")
             continue
         cls = behaviours.NODES.get(tag)
         if cls is None and tag == "ChooseStrategy":
@@ -198,6 +253,24 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                 raise UserError(f"{where}: port {name}={value!r} is not a {_type_name(info.data_type)}")
 
 
+def _check_decorator(where: str, elem: ET.Element, count: str | None) -> None:
+    """A decorator's attributes: its count, if it takes one, a whole number >= 1 (or -1, for ever,
+    for BT.CPP's RetryUntilSuccessful and Repeat)."""
+    _check_attrs(where, elem, {"name"} | ({count} if count else set()))
+    if count is None:
+        return
+    value = elem.attrib.get(count)
+    forever = count != "num_failures"
+    if value is None:
+        raise UserError(f"{where}: {count} is not set; e.g. {count}=\"3\"" + (" (-1: for ever)" if forever else ""))
+    try:
+        n = int(value)
+    except ValueError:
+        n = 0
+    if not (n >= 1 or (forever and n == -1)):
+        raise UserError(f"{where}: {count}={value!r} must be a whole number >= 1" + (" or -1 (for ever)" if forever else ""))
+
+
 def _simple(t: object) -> bool:
     return t in (int, float, str, bool)
 
@@ -221,11 +294,16 @@ def load_tree(path: str | Path) -> py_trees.behaviour.Behaviour:
     for elem in root.iter():
         for attr in METADATA & set(elem.attrib):
             del elem.attrib[attr]
+        if elem.tag in EXPLICIT and "ID" in elem.attrib:
+            elem.tag = elem.attrib.pop("ID")
+        if elem.tag in REACTIVE:
+            elem.tag = REACTIVE[elem.tag]
+            elem.attrib["memory"] = "false"
     try:
         index = btxml.build_bt_index(root)
         main = index[root.attrib["main_tree_to_execute"]]
         table = btxml.build_subtree_remapping(main, index, {}, "/", btxml.NOOP_LOGGER)
-        tree = btxml.build_tree_from_xml(main, remapping_table=table, node_registry=dict(behaviours.NODES),
+        tree = btxml.build_tree_from_xml(main, remapping_table=table, node_registry={**behaviours.NODES, **BUILTIN_LEAVES},
                                          bt_index=index, logger=btxml.NOOP_LOGGER, subtree_namespace="/",
                                          parent_names_str="")
     except Exception as e:  # noqa: BLE001 -- the parser's own complaints, after our checks: still the user's file

@@ -90,3 +90,71 @@ def test_only_version_4_files_are_read(tmp_path, capsys):
     p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}{GUARD}</Sequence></BehaviorTree>')
     p.write_text(p.read_text().replace('BTCPP_format="4"', 'BTCPP_format="3"'))
     assert "BTCPP_format=\"3\": only BehaviorTree.CPP v4 trees are read" in refused(p, capsys)
+
+
+def statuses(path: Path, ticks: int) -> list[str]:
+    """The root's status after each of ``ticks`` ticks (the mission loop's way of ticking)."""
+    from behaviours.direct_tick import tick_tree
+
+    root = load_tree(path)
+    return [tick_tree(root).name for _ in range(ticks)]
+
+
+@pytest.mark.parametrize("body, expected", [
+    ('<RetryUntilSuccessful num_attempts="3"><AlwaysFailure/></RetryUntilSuccessful>',
+     ["RUNNING", "RUNNING", "FAILURE", "RUNNING"]),
+    ('<RetryUntilSuccessful num_attempts="-1"><AlwaysFailure/></RetryUntilSuccessful>', ["RUNNING"] * 4),
+    ('<RetryUntilSuccessful num_attempts="3"><AlwaysSuccess/></RetryUntilSuccessful>', ["SUCCESS"] * 2),
+    ('<Repeat num_cycles="2"><AlwaysSuccess/></Repeat>', ["RUNNING", "SUCCESS", "RUNNING", "SUCCESS"]),
+    ('<Repeat num_cycles="-1"><AlwaysSuccess/></Repeat>', ["RUNNING"] * 4),
+    ('<Repeat num_cycles="5"><AlwaysFailure/></Repeat>', ["FAILURE"]),
+    ('<ForceSuccess><AlwaysFailure/></ForceSuccess>', ["SUCCESS"]),
+    ('<ForceFailure><AlwaysSuccess/></ForceFailure>', ["FAILURE"]),
+    ('<Inverter><AlwaysSuccess/></Inverter>', ["FAILURE"]),
+    ('<KeepRunningUntilFailure><AlwaysSuccess/></KeepRunningUntilFailure>', ["RUNNING"] * 2),
+    ('<ReactiveFallback><AlwaysFailure/><AlwaysSuccess/></ReactiveFallback>', ["SUCCESS"]),
+    ('<ReactiveSequence><AlwaysSuccess/><AlwaysFailure/></ReactiveSequence>', ["FAILURE"]),
+])
+def test_bt_cpp_built_in_nodes_behave_as_bt_cpp_counts_them(tmp_path, body, expected):
+    p = write(tmp_path, f'<BehaviorTree ID="M">{body}</BehaviorTree>')
+    assert statuses(p, len(expected)) == expected
+
+
+def test_reactive_composites_have_no_memory_and_plain_ones_resume_at_the_running_child(tmp_path):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><ReactiveSequence name="R">{UPDATE}<Sequence name="S">{GUARD}'
+                        f'</Sequence><ReactiveFallback name="F">{GUARD}</ReactiveFallback></ReactiveSequence>'
+                        '</BehaviorTree>')
+    root = load_tree(p)
+    memory = {short_name(n): n.memory for n in root.iterate() if isinstance(n, py_trees.composites.Composite)}
+    assert memory == {"R": False, "S": True, "F": False}  # BT.CPP's Sequence is py_trees' with memory
+
+
+def test_bt_cpp_explicit_node_form_is_the_node(tmp_path, capsys):
+    p = write(tmp_path, '<BehaviorTree ID="M"><Sequence><Action ID="UpdateState" vehicle_state="{vehicle_state}" '
+                        'status="{status}" state="{state}"/><Condition ID="GpsFixDue" state="{state}" '
+                        'status="{status}"/></Sequence></BehaviorTree>')
+    assert [k for _, k in kinds(load_tree(p))] == ["Sequence", "UpdateState", "GpsFixDue"]
+
+
+@pytest.mark.parametrize("body, expected", [
+    ('<Timeout msec="5000">{g}</Timeout>', "Timeout is not supported here: counts wall-clock time"),
+    ('<Timeout duration="5">{g}</Timeout>', "Timeout is not supported here: counts wall-clock time"),
+    ('<Delay delay_msec="100">{g}</Delay>', "Delay is not supported here: counts wall-clock time"),
+    ('<Sequence><Sleep msec="100"/>{g}</Sequence>', "Sleep is not supported here: counts wall-clock time"),
+    ('<Sequence><Script code="x:=1"/>{g}</Sequence>', "Script is not supported here: runs BT.CPP scripts"),
+    ('<SequenceWithMemory>{g}</SequenceWithMemory>', "use Sequence (it resumes at the running child)"),
+    ('<IfThenElse>{g}{g}</IfThenElse>', "write a Fallback of Sequences"),
+    ('<EternalGuard condition="x">{g}</EternalGuard>', "EternalGuard takes a Python function"),
+    ('<Condition status="SUCCESS">{g}</Condition>', "Condition decorator takes a py_trees status"),
+    ('<RetryUntilSuccessful>{g}</RetryUntilSuccessful>', 'num_attempts is not set; e.g. num_attempts="3"'),
+    ('<RetryUntilSuccessful num_attempts="0">{g}</RetryUntilSuccessful>', "'0' must be a whole number >= 1 or -1"),
+    ('<Repeat num_cycles="two">{g}</Repeat>', "num_cycles='two' must be a whole number >= 1 or -1 (for ever)"),
+    ('<Repeat num_success="2">{g}</Repeat>', "unknown attribute 'num_success'; this node takes name, num_cycles"),
+    ('<Retry num_failures="-1">{g}</Retry>', "num_failures='-1' must be a whole number >= 1"),
+    ('<Inverter _while="x">{g}</Inverter>', "pre- and post-condition scripts are not supported"),
+    ('<Inverter msec="3">{g}</Inverter>', "<Inverter>: unknown attribute 'msec'; this node takes name"),
+])
+def test_built_ins_that_cannot_mean_here_what_they_mean_in_bt_cpp_are_refused(tmp_path, capsys, body, expected):
+    p = write(tmp_path, f'<BehaviorTree ID="M">\n{body.format(g=GUARD)}\n</BehaviorTree>')
+    line = refused(p, capsys)
+    assert line.startswith(f"nestsearch: error: {p}:4: <") and expected in line, line
