@@ -22,8 +22,9 @@ from autonomy.errors import UserError
 from behaviours import builtin
 
 COMPOSITES = {"Sequence": {"name", "memory"}, "Selector": {"name", "memory"},
-              "Fallback": {"name", "memory"}, "Parallel": {"name", "policy", "synchronise"},
+              "Fallback": {"name", "memory"}, "Parallel": {"name", "policy", "success_count", "failure_count"},
               "ReactiveSequence": {"name"}, "ReactiveFallback": {"name"}}
+PARALLEL_POLICIES = ("success_on_all", "success_on_one")
 #: BT.CPP's explicit form of a node: <Action ID="X" .../> for <X .../>
 EXPLICIT = {"Action", "Condition", "Control", "Decorator"}
 #: BT.CPP's reactive composites tick every child from the first, every tick: py_trees' without memory
@@ -208,6 +209,8 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                 raise UserError(f"{where}: memory must be \"true\" or \"false\", got {elem.attrib['memory']!r}")
             if len(elem) == 0:
                 raise UserError(f"{where}: a {tag} needs at least one child")
+            if tag == "Parallel":
+                parallel_policy(where, elem)
             continue
         if tag in DECORATORS:
             if len(elem) != 1:
@@ -251,6 +254,39 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                 ok = False
             if not ok or not _simple(info.data_type):
                 raise UserError(f"{where}: port {name}={value!r} is not a {_type_name(info.data_type)}")
+
+
+def parallel_policy(where: str, elem: ET.Element) -> str:
+    """The py_trees policy of a <Parallel>: BT.CPP's ``success_count`` (default -1: every child)
+    and ``failure_count`` (default 1), or py_trees' ``policy``. py_trees' Parallel fails as soon
+    as a child fails and succeeds when one or every child has, so only those counts are read."""
+    n = len(elem)
+    if "policy" in elem.attrib:
+        if {"success_count", "failure_count"} & set(elem.attrib):
+            raise UserError(f"{where}: give BT.CPP's success_count/failure_count or py_trees' policy, not both")
+        policy = elem.attrib["policy"]
+        if policy not in PARALLEL_POLICIES:
+            raise UserError(f"{where}: policy={policy!r}: expected {' or '.join(PARALLEL_POLICIES)} "
+                            "(or BT.CPP's success_count=\"-1\" / \"1\")")
+        return policy
+    counts = {}
+    for key, default in (("success_count", "-1"), ("failure_count", "1")):
+        value = elem.attrib.get(key, default)
+        try:
+            counts[key] = int(value)
+        except ValueError:
+            raise UserError(f"{where}: {key}={value!r} is not a whole number") from None
+        if counts[key] < 0:  # BT.CPP: -1 is every child, -2 all but one, ...
+            counts[key] += n + 1
+    if counts["failure_count"] != 1:
+        raise UserError(f"{where}: failure_count={elem.attrib['failure_count']!r}: a Parallel here fails as soon as "
+                        "one child fails; write failure_count=\"1\" (or leave it out)")
+    if counts["success_count"] == n:
+        return "success_on_all"
+    if counts["success_count"] == 1:
+        return "success_on_one"
+    raise UserError(f"{where}: success_count={elem.attrib['success_count']!r} of {n} children: a Parallel here "
+                    "succeeds when one child has (success_count=\"1\") or every child has (\"-1\")")
 
 
 def _check_decorator(where: str, elem: ET.Element, count: str | None) -> None:
@@ -299,6 +335,10 @@ def load_tree(path: str | Path) -> py_trees.behaviour.Behaviour:
         if elem.tag in REACTIVE:
             elem.tag = REACTIVE[elem.tag]
             elem.attrib["memory"] = "false"
+        if elem.tag == "Parallel":  # checked: this cannot fail
+            elem.attrib["policy"] = parallel_policy(elem.tag, elem)
+            elem.attrib.pop("success_count", None)
+            elem.attrib.pop("failure_count", None)
     try:
         index = btxml.build_bt_index(root)
         main = index[root.attrib["main_tree_to_execute"]]

@@ -158,3 +158,36 @@ def test_built_ins_that_cannot_mean_here_what_they_mean_in_bt_cpp_are_refused(tm
     p = write(tmp_path, f'<BehaviorTree ID="M">\n{body.format(g=GUARD)}\n</BehaviorTree>')
     line = refused(p, capsys)
     assert line.startswith(f"nestsearch: error: {p}:4: <") and expected in line, line
+
+
+@pytest.mark.parametrize("attrs, policy", [
+    ("", "SuccessOnAll"),                                   # BT.CPP: success_count -1, every child
+    ('success_count="-1" failure_count="1"', "SuccessOnAll"),
+    ('success_count="2"', "SuccessOnAll"),                  # both children
+    ('success_count="1"', "SuccessOnOne"),
+    ('policy="success_on_one"', "SuccessOnOne"),
+])
+def test_a_parallel_succeeds_as_bt_cpp_counts(tmp_path, attrs, policy):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Parallel name="P" {attrs}>{UPDATE}{GUARD}</Parallel></BehaviorTree>')
+    root = load_tree(p)
+    assert type(root.policy).__name__ == policy and short_name(root) == "P"
+
+
+def test_a_parallel_of_a_success_and_a_running_child_runs_until_every_child_succeeded(tmp_path):
+    p = write(tmp_path, '<BehaviorTree ID="M"><Parallel><AlwaysSuccess/><KeepRunningUntilFailure><AlwaysSuccess/>'
+                        '</KeepRunningUntilFailure></Parallel></BehaviorTree>')
+    assert statuses(p, 3) == ["RUNNING"] * 3  # py_trees' default would have been SUCCESS at once
+
+
+@pytest.mark.parametrize("attrs, expected", [
+    ('failure_count="2"', "failure_count='2': a Parallel here fails as soon as one child fails"),
+    ('success_count="2"', "success_count='2' of 3 children"),
+    ('success_count="many"', "success_count='many' is not a whole number"),
+    ('policy="success_on_selected"', "policy='success_on_selected': expected success_on_all or success_on_one"),
+    ('policy="success_on_all" success_count="1"', "not both"),
+    ('synchronise="false"', "unknown attribute 'synchronise'"),
+])
+def test_a_parallel_it_cannot_count_is_refused(tmp_path, capsys, attrs, expected):
+    p = write(tmp_path, f'<BehaviorTree ID="M">\n<Parallel {attrs}>{UPDATE}{GUARD}{GUARD}</Parallel></BehaviorTree>')
+    line = refused(p, capsys)
+    assert line.startswith(f"nestsearch: error: {p}:4: <Parallel>") and expected in line, line
