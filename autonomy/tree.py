@@ -7,6 +7,7 @@ a required port left unwired) ends in one message naming the file, the line and 
 
 from __future__ import annotations
 
+import difflib
 import inspect
 import re
 import xml.etree.ElementTree as ET
@@ -118,11 +119,26 @@ def _read_xml(path: Path) -> tuple[ET.Element, list[int]]:
     return root, lines
 
 
-def resolve_includes(path: Path, seen: tuple[Path, ...] = ()) -> tuple[ET.Element, dict[str, Path]]:
+Origin = dict[int, tuple[Path, int]]  # id(element) -> (file, line), for the messages
+
+
+def resolve_includes(path: Path, seen: tuple[Path, ...] = (),
+                     origin: Origin | None = None) -> tuple[ET.Element, dict[str, Path]]:
     """The tree file with every ``<include path="..."/>`` (BT.CPP v4, relative to the including
-    file) replaced by the included file's BehaviorTrees; also which file defines each tree ID."""
+    file) replaced by the included file's BehaviorTrees; also which file defines each tree ID.
+    ``origin``, when given, is filled with the file and line of every element."""
     root, lines = _read_xml(path)
-    where = {bt.attrib.get("ID", ""): path for bt in root.findall("BehaviorTree")}
+    if origin is not None:
+        origin.update((id(e), (path, line)) for e, line in zip(root.iter(), lines))
+    where: dict[str, Path] = {}
+    for bt, line in ((e, n) for e, n in zip(root.iter(), lines) if e.tag == "BehaviorTree"):
+        bt_id = bt.attrib.get("ID", "").strip()
+        if not bt_id:
+            raise UserError(f"{path}:{line}: <BehaviorTree> has no ID; write <BehaviorTree ID=\"...\">")
+        if bt_id in where:
+            raise UserError(f"{path}:{line}: <BehaviorTree ID=\"{bt_id}\"> is defined twice in this file; "
+                            "give each tree its own ID")
+        where[bt_id] = path
     for elem, line in zip(list(root.iter()), lines):
         if elem.tag in ("Include", "Import"):
             raise UserError(f"{path}:{line}: <{elem.tag}>: write BehaviorTree.CPP's <include path=\"...\"/>")
@@ -135,7 +151,7 @@ def resolve_includes(path: Path, seen: tuple[Path, ...] = ()) -> tuple[ET.Elemen
             raise UserError(f"{path}: <include path=\"{rel}\"> includes itself (a cycle)")
         if not target.exists():
             raise UserError(f"{path}: <include path=\"{rel}\">: no such file {target}")
-        sub, sub_where = resolve_includes(target, (*seen, path.resolve()))
+        sub, sub_where = resolve_includes(target, (*seen, path.resolve()), origin)
         for bt in sub.findall("BehaviorTree"):
             bt_id = bt.attrib.get("ID", "")
             if bt_id in where:
@@ -149,8 +165,10 @@ def resolve_includes(path: Path, seen: tuple[Path, ...] = ()) -> tuple[ET.Elemen
 
 def check_tree(path: Path) -> ET.Element:
     """Parse and check a tree file and the files it includes; return its root element with the
-    includes resolved. Raises UserError naming the file, line and node."""
-    root, where = resolve_includes(path)
+    includes resolved and BT.CPP's forms written as py_trees' parser reads them. Raises UserError
+    naming the file, line and node."""
+    origin: Origin = {}
+    root, where = resolve_includes(path, origin=origin)
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
     own = [bt.attrib.get("ID") for bt in ET.parse(path).getroot().findall("BehaviorTree")]
     main = root.attrib.get("main_tree_to_execute") or (own[0] if len(own) == 1 else None)
@@ -163,14 +181,117 @@ def check_tree(path: Path) -> ET.Element:
     for other in sorted(set(where.values()) - {path}):
         _check_file(other, set(where))
     root.attrib["main_tree_to_execute"] = str(main)
+    index = {bt.attrib["ID"]: bt for bt in root.findall("BehaviorTree")}
+    _check_recursion(index, origin)
+    _normalise(root)
+    _expand_autoremap(index)
+    _check_remaps(index, origin)
     return root
+
+
+def _at(elem: ET.Element, origin: Origin) -> str:
+    """``file:line: <Tag ID/name>`` for a message about an element of the resolved tree."""
+    path, line = origin.get(id(elem), (Path("?"), 0))
+    label = "".join(f' {a}="{elem.attrib[a]}"' for a in ("ID", "name") if a in elem.attrib)
+    return f"{path}:{line}: <{elem.tag}{label}>"
+
+
+def _subtrees(bt: ET.Element) -> list[ET.Element]:
+    return [e for e in bt.iter("SubTree")]
+
+
+def _check_recursion(index: dict[str, ET.Element], origin: Origin) -> None:
+    """A tree that contains itself, directly or through others, would never stop unfolding."""
+    done: set[str] = set()
+
+    def visit(tree_id: str, chain: tuple[str, ...]) -> None:
+        for sub in _subtrees(index[tree_id]):
+            target = sub.attrib["ID"]
+            if target in chain or target == tree_id:
+                loop = " -> ".join((*chain, tree_id, target)[list((*chain, tree_id)).index(target):])
+                raise UserError(f"{_at(sub, origin)}: the trees contain each other without end ({loop}); "
+                                "a SubTree cannot hold its own tree")
+            if target not in done:
+                visit(target, (*chain, tree_id))
+        done.add(tree_id)
+
+    for tree_id in index:
+        if tree_id not in done:
+            visit(tree_id, ())
+
+
+def _keys(bt: ET.Element) -> set[str]:
+    """The blackboard keys (``{key}``) a tree's own elements name."""
+    return {m.group(1) for e in bt.iter() if e is not bt for v in e.attrib.values()
+            if (m := _KEY.match(v)) is not None}
+
+
+def _expand_autoremap(index: dict[str, ET.Element]) -> None:
+    """``<SubTree ID="X" _autoremap="true"/>``: every key the subtree uses (and any subtree it
+    autoremaps in turn) is the parent's key of the same name, written out as ``key="{key}"``."""
+    memo: dict[str, set[str]] = {}
+
+    def used(tree_id: str) -> set[str]:
+        if tree_id not in memo:
+            keys = _keys(index[tree_id])
+            for sub in _subtrees(index[tree_id]):
+                if _autoremapped(sub):
+                    keys |= used(sub.attrib["ID"]) - set(sub.attrib)
+            memo[tree_id] = keys
+        return memo[tree_id]
+
+    expand = [(sub, used(sub.attrib["ID"])) for bt in index.values() for sub in _subtrees(bt) if _autoremapped(sub)]
+    for bt in index.values():
+        for sub in _subtrees(bt):
+            sub.attrib.pop("_autoremap", None)
+    for sub, keys in expand:
+        for key in sorted(keys - set(sub.attrib)):
+            sub.attrib[key] = f"{{{key}}}"
+
+
+def _autoremapped(sub: ET.Element) -> bool:
+    return sub.attrib.get("_autoremap", "false").strip().lower() in ("true", "1")
+
+
+def _check_remaps(index: dict[str, ET.Element], origin: Origin) -> None:
+    """Every port a ``<SubTree>`` remaps must be a key its tree uses: else it is a typo and the
+    subtree's own key stays unset."""
+    for bt in index.values():
+        for sub in _subtrees(bt):
+            keys = _keys(index[sub.attrib["ID"]])
+            for attr in sorted(set(sub.attrib) - {"ID", "name"} - keys):
+                hint = difflib.get_close_matches(attr, keys, n=1)
+                raise UserError(f"{_at(sub, origin)}: remaps {attr}, which BehaviorTree {sub.attrib['ID']!r} does not "
+                                f"use" + (f" (did you mean {hint[0]}?)" if hint else "")
+                                + f"; its keys: {', '.join(sorted(keys)) or 'none'}")
+
+
+def _normalise(root: ET.Element) -> None:
+    """BT.CPP's forms, written as py_trees' parser reads them; what only editors read, dropped."""
+    for model in root.findall("TreeNodesModel"):
+        root.remove(model)
+    for elem in root.iter():
+        for attr in METADATA & set(elem.attrib):
+            del elem.attrib[attr]
+        for attr, value in elem.attrib.items():
+            if value.strip() == "{=}":  # BT.CPP v4: the key of the port's own name
+                elem.attrib[attr] = f"{{{attr}}}"
+        if elem.tag in EXPLICIT and "ID" in elem.attrib:
+            elem.tag = elem.attrib.pop("ID")
+        if elem.tag in REACTIVE:
+            elem.tag = REACTIVE[elem.tag]
+            elem.attrib["memory"] = "false"
+        if elem.tag == "Parallel":  # checked: this cannot fail
+            elem.attrib["policy"] = parallel_policy(elem.tag, elem)
+            elem.attrib.pop("success_count", None)
+            elem.attrib.pop("failure_count", None)
 
 
 def _check_file(path: Path, known_ids: set[str]) -> None:
     """Check every element of one tree file (its nodes, attributes and ports); ``known_ids`` are
     the BehaviorTree IDs of the whole tree, includes resolved."""
     root, lines = _read_xml(path)
-    ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
+    ids = [bt.attrib.get("ID", "") for bt in root.findall("BehaviorTree")]
     if not ids:
         raise UserError(f"{path}: no <BehaviorTree ID=\"...\"> in the file")
     all_ids = set(ids) | known_ids
@@ -199,9 +320,10 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                             "scripts are not supported; put a condition node before it in a Sequence (or a Fallback "
                             "to skip it), see docs/editing-trees.md")
         if tag in STRUCTURE:
-            if tag == "SubTree" and elem.attrib.get("ID") not in all_ids:
-                raise UserError(f"{where}: SubTree ID {elem.attrib.get('ID')!r} names no <BehaviorTree>; "
-                                f"trees: {sorted(i for i in all_ids if i)}")
+            if tag == "SubTree":
+                _check_subtree(where, elem, all_ids)
+            if tag == "BehaviorTree":
+                _check_attrs(where, elem, {"ID"})
             continue
         if tag in COMPOSITES:
             _check_attrs(where, elem, COMPOSITES[tag])
@@ -254,6 +376,24 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                 ok = False
             if not ok or not _simple(info.data_type):
                 raise UserError(f"{where}: port {name}={value!r} is not a {_type_name(info.data_type)}")
+
+
+def _check_subtree(where: str, elem: ET.Element, all_ids: set[str]) -> None:
+    """A ``<SubTree>``: the tree it names, no children, ``_autoremap`` true or false, every
+    remapping a literal or one ``{key}``."""
+    sub_id = elem.attrib.get("ID")
+    if not sub_id:
+        raise UserError(f"{where}: a SubTree needs the ID of the <BehaviorTree> it inserts; trees: {sorted(all_ids)}")
+    if sub_id not in all_ids:
+        raise UserError(f"{where}: SubTree ID {sub_id!r} names no <BehaviorTree>; trees: {sorted(all_ids)}")
+    if len(elem):
+        raise UserError(f"{where}: a SubTree takes no children (its nodes are in <BehaviorTree ID=\"{sub_id}\">)")
+    auto = elem.attrib.get("_autoremap", "false").strip().lower()
+    if auto not in ("true", "false", "1", "0"):
+        raise UserError(f"{where}: _autoremap must be \"true\" or \"false\", got {elem.attrib['_autoremap']!r}")
+    for attr, value in elem.attrib.items():
+        if ("{" in value or "}" in value) and not _KEY.match(value):
+            raise UserError(f"{where}: {attr}={value!r} is neither a value nor one blackboard key like \"{{{attr}}}\"")
 
 
 def parallel_policy(where: str, elem: ET.Element) -> str:
@@ -325,20 +465,6 @@ def load_tree(path: str | Path) -> py_trees.behaviour.Behaviour:
     """Check and build the tree in ``path`` (its main BehaviorTree, includes resolved). Raises UserError."""
     path = Path(path)
     root = check_tree(path)
-    for model in root.findall("TreeNodesModel"):
-        root.remove(model)
-    for elem in root.iter():
-        for attr in METADATA & set(elem.attrib):
-            del elem.attrib[attr]
-        if elem.tag in EXPLICIT and "ID" in elem.attrib:
-            elem.tag = elem.attrib.pop("ID")
-        if elem.tag in REACTIVE:
-            elem.tag = REACTIVE[elem.tag]
-            elem.attrib["memory"] = "false"
-        if elem.tag == "Parallel":  # checked: this cannot fail
-            elem.attrib["policy"] = parallel_policy(elem.tag, elem)
-            elem.attrib.pop("success_count", None)
-            elem.attrib.pop("failure_count", None)
     try:
         index = btxml.build_bt_index(root)
         main = index[root.attrib["main_tree_to_execute"]]
@@ -398,6 +524,7 @@ def describe_nodes() -> str:
     return "\n".join(out)
 
 
+_KEY = re.compile(r"^\{([^{}]+)\}$")
 _UUID = re.compile(r"_[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$")
 
 

@@ -191,3 +191,64 @@ def test_a_parallel_it_cannot_count_is_refused(tmp_path, capsys, attrs, expected
     p = write(tmp_path, f'<BehaviorTree ID="M">\n<Parallel {attrs}>{UPDATE}{GUARD}{GUARD}</Parallel></BehaviorTree>')
     line = refused(p, capsys)
     assert line.startswith(f"nestsearch: error: {p}:4: <Parallel>") and expected in line, line
+
+
+def _with_safety(tmp_path: Path, subtree: str) -> Path:
+    """The paper's tree with its <SubTree ID="Safety" .../> written as ``subtree``."""
+    text = (TREES / "nested_search.xml").read_text().replace('<include path="safety.xml"/>',
+                                                            f'<include path="{TREES / "safety.xml"}"/>')
+    old = '<SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>'
+    assert old in text
+    p = tmp_path / "autoremap.xml"
+    p.write_text(text.replace(old, subtree))
+    return p
+
+
+def _wiring(root: py_trees.behaviour.Behaviour) -> dict[str, str]:
+    """Every port of every node and the blackboard key it resolves to, by node name."""
+    return {f"{short_name(n)}.{port}": n._get_blackboard_key(port)
+            for n in root.iterate() if hasattr(n, "INPUT_PORTS") for port in (*n.INPUT_PORTS, *n.OUTPUT_PORTS)}
+
+
+def test_a_subtree_with_autoremap_shares_the_parents_keys(tmp_path, capsys):
+    explicit = load_tree(TREES / "nested_search.xml")
+    auto = load_tree(_with_safety(tmp_path, '<SubTree ID="Safety" _autoremap="true"/>'))
+    guards = {k: v for k, v in _wiring(auto).items()
+              if k.split(".")[0] in {"GpsFixDue", "SurfaceForFix", "LinkLost"} and k.split(".")[1] != "speed"}
+    assert guards == {k: v for k, v in _wiring(explicit).items() if k in guards}
+    assert guards["GpsFixDue.state"] == "/state" and guards["SurfaceForFix.course"] == "/course"
+
+
+def test_a_subtree_with_autoremap_flies_as_the_one_remapped_by_hand(tmp_path, capsys):
+    from conftest import analytic_mission
+
+    from autonomy.mission import run_mission
+
+    m = analytic_mission([{"x": 800, "y": 900, "depth": 3, "peak": 80, "sigma_xy": 150, "sigma_z": 2}],
+                         safety={"timeout_s": 1800.0})
+    auto = _with_safety(tmp_path, '<SubTree ID="Safety" _autoremap="true"/>')
+    a, b = run_mission(m, tree_path=auto), run_mission(m, tree_path=TREES / "nested_search.xml")
+    assert (a["outcome"], a["distance_m"], a["surfacings"]) == (b["outcome"], b["distance_m"], b["surfacings"])
+
+
+@pytest.mark.parametrize("body, expected", [
+    ('<Sequence>{u}<SubTree ID="M"/></Sequence>', 'the trees contain each other without end (M -> M)'),
+    ('<Sequence>{u}<SubTree ID="S"/></Sequence></BehaviorTree><BehaviorTree ID="S"><SubTree ID="M"/>',
+     "(M -> S -> M)"),
+    ('<Sequence>{u}<SubTree/></Sequence>', "a SubTree needs the ID of the <BehaviorTree> it inserts"),
+    ('<Sequence>{u}<SubTree ID="S">{g}</SubTree></Sequence></BehaviorTree><BehaviorTree ID="S">{g}',
+     "a SubTree takes no children"),
+    ('<Sequence>{u}<SubTree ID="S" _autoremap="yes"/></Sequence></BehaviorTree><BehaviorTree ID="S">{g}',
+     "_autoremap must be \"true\" or \"false\""),
+    ('<Sequence>{u}<SubTree ID="S" stat="{{state}}" status="{{status}}"/></Sequence></BehaviorTree>'
+     '<BehaviorTree ID="S">{g}', "remaps stat, which BehaviorTree 'S' does not use (did you mean state?); "
+                                 "its keys: state, status"),
+    ('<Sequence>{u}<SubTree ID="S" state="{{state"/></Sequence></BehaviorTree><BehaviorTree ID="S">{g}',
+     "state='{{state' is neither a value nor one blackboard key"),
+    ('{g}</BehaviorTree><BehaviorTree>{g}', '<BehaviorTree> has no ID'),
+    ('{g}</BehaviorTree><BehaviorTree ID="M">{g}', '<BehaviorTree ID="M"> is defined twice in this file'),
+])
+def test_subtrees_that_cannot_be_inserted_are_refused(tmp_path, capsys, body, expected):
+    p = write(tmp_path, f'<BehaviorTree ID="M">\n{body.format(u=UPDATE, g=GUARD)}\n</BehaviorTree>')
+    line = refused(p, capsys)
+    assert line.startswith(f"nestsearch: error: {p}:") and expected.replace("{{", "{") in line, line
