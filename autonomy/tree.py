@@ -16,11 +16,13 @@ from pathlib import Path
 
 import py_trees
 from py_trees.parsers import behaviour_tree_xml as btxml
+from py_trees.ports import PortInformation
 from py_trees.ports_utils import convert_str_to_type
 
 import behaviours
 from autonomy.errors import UserError
 from behaviours import builtin
+from behaviours.base import BoundedPort
 
 COMPOSITES = {"Sequence": {"name", "memory"}, "Selector": {"name", "memory"},
               "Fallback": {"name", "memory"}, "Parallel": {"name", "policy", "success_count", "failure_count"},
@@ -370,12 +372,22 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                 continue
             if name in cls.OUTPUT_PORTS:
                 raise UserError(f"{where}: output port {name} must name a blackboard key like \"{{{name}}}\", got {value!r}")
-            try:
-                ok, _ = convert_str_to_type(value, info.data_type)
-            except (ValueError, TypeError):
-                ok = False
-            if not ok or not _simple(info.data_type):
-                raise UserError(f"{where}: port {name}={value!r} is not a {_type_name(info.data_type)}")
+            problem = literal_problem(value, info)
+            if problem:
+                raise UserError(f"{where}: port {name}={value!r} {problem}")
+
+
+def literal_problem(value: str, info: PortInformation) -> str | None:
+    """Why ``value``, written in the XML, cannot be the port's value ("is not a float", "must be
+    > 0"), or None."""
+    try:
+        ok, converted = convert_str_to_type(value, info.data_type)
+    except (ValueError, TypeError):
+        ok = False
+    if not ok or not _simple(info.data_type):
+        return f"is not a {_type_name(info.data_type)}"
+    why = info.refuses(converted) if isinstance(info, BoundedPort) else None
+    return f"{why} ({info.description})" if why else None
 
 
 def _check_subtree(where: str, elem: ET.Element, all_ids: set[str]) -> None:
@@ -520,7 +532,9 @@ def describe_nodes() -> str:
         for kind, ports in (("in", cls.INPUT_PORTS), ("out", cls.OUTPUT_PORTS)):
             for name, info in ports.items():
                 dflt = f" = {info.default_value!r}" if info.has_default else ""
-                out.append(f"    {kind:3s} {name}: {_type_name(info.data_type)}{dflt}  {info.description}")
+                bounds = info.range_text() if isinstance(info, BoundedPort) else ""
+                bounds = f" ({bounds})" if bounds else ""
+                out.append(f"    {kind:3s} {name}: {_type_name(info.data_type)}{dflt}{bounds}  {info.description}")
     return "\n".join(out)
 
 

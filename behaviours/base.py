@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import py_trees
@@ -27,11 +29,45 @@ def node(cls: type[BehaviourWithPorts]) -> type[BehaviourWithPorts]:
     return cls
 
 
-def port(data_type: Any, doc: str, default: Any = None) -> PortInformation:
-    """A required port of ``data_type`` (optional with a default)."""
-    if default is None:
-        return PortInformation(data_type=data_type, required=True, description=doc)
-    return PortInformation(data_type=data_type, default_value=default, required=False, description=doc)
+@dataclass(frozen=True)
+class BoundedPort(PortInformation):
+    """A port with the range its value must lie in: checked when a tree is loaded, for a value
+    written in the XML (``limit_s="-5"``) or handed down by a ``<SubTree>``. A number must be
+    finite; NaN only where ``nan_ok`` (it means "unset" there)."""
+
+    at_least: float | None = None
+    above: float | None = None
+    at_most: float | None = None
+    nan_ok: bool = False
+
+    def range_text(self) -> str:
+        """The range in words, e.g. ">= 0, <= 1" (empty when any finite value will do)."""
+        parts = [f"{op} {v:g}" for op, v in ((">=", self.at_least), (">", self.above), ("<=", self.at_most))
+                 if v is not None]
+        return ", ".join(parts + (["or NaN"] if self.nan_ok else []))
+
+    def refuses(self, value: Any) -> str | None:
+        """Why ``value`` is out of range (e.g. "must be > 0"), or None when it is in range."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return None
+        if math.isnan(value):
+            return None if self.nan_ok else "must be a number, not NaN"
+        if math.isinf(value):
+            return "must be finite"
+        if self.at_least is not None and value < self.at_least:
+            return f"must be >= {self.at_least:g}"
+        if self.above is not None and not value > self.above:
+            return f"must be > {self.above:g}"
+        if self.at_most is not None and value > self.at_most:
+            return f"must be <= {self.at_most:g}"
+        return None
+
+
+def port(data_type: Any, doc: str, default: Any = None, *, at_least: float | None = None,
+         above: float | None = None, at_most: float | None = None, nan_ok: bool = False) -> PortInformation:
+    """A required port of ``data_type`` (optional with a default); numbers within the bounds."""
+    return BoundedPort(data_type=data_type, required=default is None, description=doc, default_value=default,
+                       at_least=at_least, above=above, at_most=at_most, nan_ok=nan_ok)
 
 
 _MISSING = object()

@@ -49,7 +49,7 @@ class VehicleNotAccepting(Node):
     NODE_KIND = "Condition"
 
     INPUT_PORTS = {"state": STATE, "status": STATUS,
-                   "limit_s": port(float, "how long to hold before giving up, s", 600.0)}
+                   "limit_s": port(float, "how long to hold before giving up, s", 600.0, above=0)}
     OUTPUT_PORTS = {}
 
     def update(self) -> S:
@@ -92,7 +92,7 @@ class CommandsRefused(Node):
     NODE_KIND = "Condition"
 
     INPUT_PORTS = {"state": STATE, "status": STATUS,
-                   "limit_s": port(float, "how long refusals may last, s", 120.0)}
+                   "limit_s": port(float, "how long refusals may last, s", 120.0, above=0)}
     OUTPUT_PORTS = {}
 
     def update(self) -> S:
@@ -119,8 +119,9 @@ class VehicleNotFollowing(Node):
     NODE_KIND = "Condition"
 
     INPUT_PORTS = {"state": STATE, "status": STATUS, "course": COURSE_IN,
-                   "window_s": port(float, "watchdog window, s of vehicle time", 120.0),
-                   "min_fraction": port(float, "least fraction of the asked distance to make good", 0.25)}
+                   "window_s": port(float, "watchdog window, s of vehicle time", 120.0, above=0),
+                   "min_fraction": port(float, "least fraction of the asked distance to make good", 0.25,
+                                       at_least=0, at_most=1)}
     OUTPUT_PORTS = {}
 
     def update(self) -> S:

@@ -18,7 +18,7 @@ from behaviours.search import MAXIMUM, SEARCH, STATUS, SearchStep
 STATE = port(VehicleState, "navigated vehicle state")
 MSTATUS = port(MissionStatus, "shared safety status (its timeout)")
 FRACTION = port(float, "an unexplained maximum is checked when it reads at least this fraction of the "
-                       "strongest localized source's max", 0.8)
+                       "strongest localized source's max", 0.8, at_least=0, at_most=1)
 
 
 class _Step(Node):
@@ -39,7 +39,8 @@ class OrderQuadrantsByEvidence(_Step):
     points to (strong readings around the corner, up-current of the detection). SUCCESS always."""
 
     INPUT_PORTS: dict = {"search": SEARCH,
-                   "current_weight": port(float, "weight of the up-current pull against the readings' pull", 0.5)}
+                   "current_weight": port(float, "weight of the up-current pull against the readings' pull", 0.5,
+                                         at_least=0)}
     OUTPUT_PORTS: dict = {}
 
     def run(self, s: SearchState) -> object:
@@ -51,7 +52,8 @@ class EndLinesRelative(_Step):
     """Pending dynamic lawnmowers also end a line once its sections fall below ``fraction`` of the
     strongest section seen and keep falling (for plumes above plume_t everywhere). SUCCESS always."""
 
-    INPUT_PORTS: dict = {"search": SEARCH, "fraction": port(float, "fraction of the strongest section mean seen", 0.5)}
+    INPUT_PORTS: dict = {"search": SEARCH, "fraction": port(float, "fraction of the strongest section mean seen", 0.5,
+                                                                at_least=0, at_most=1)}
     OUTPUT_PORTS: dict = {}
 
     def run(self, s: SearchState) -> object:
@@ -98,7 +100,8 @@ class PickRobustMaximum(Node):
     first localization, the strongest unexplained maximum. Writes ``maximum``; FAILURE when none."""
 
     INPUT_PORTS: dict = {"search": SEARCH, "state": STATE, "status": MSTATUS, "fraction": FRACTION,
-                   "noise_sd": port(float, "sensor noise standard deviation (0: no tie-break)", 0.3)}
+                   "noise_sd": port(float, "sensor noise standard deviation (0: no tie-break)", 0.3,
+                                                at_least=0)}
     OUTPUT_PORTS: dict = {"maximum": MAXIMUM}
 
     def update(self) -> S:
@@ -120,8 +123,10 @@ class EstimateSourceFromTop(_Step):
     whichever bin read highest. SUCCESS always."""
 
     INPUT_PORTS: dict = {"search": SEARCH,
-                         "fraction": port(float, "readings within this fraction of the strongest are the top", 0.1),
-                         "up_current": port(float, "how far (0..1) toward the top's up-current edge", 0.5)}
+                         "fraction": port(float, "readings within this fraction of the strongest are the top", 0.1,
+                                                   at_least=0, at_most=1),
+                         "up_current": port(float, "how far (0..1) toward the top's up-current edge", 0.5,
+                                                     at_least=0, at_most=1)}
     OUTPUT_PORTS: dict = {}
 
     def run(self, s: SearchState) -> object:
@@ -137,8 +142,9 @@ class EstimateInsideFinalSurvey(_Step):
     survey's block, or re-centring is spent or no longer fits in the time; FAILURE: re-centre."""
 
     INPUT_PORTS: dict = {"search": SEARCH, "state": STATE, "status": MSTATUS,
-                         "edge_bins": port(float, "final bins the estimate must lie inside the block", 1.5),
-                         "max_recentres": port(int, "re-centred final surveys at most", 2)}
+                         "edge_bins": port(float, "final bins the estimate must lie inside the block", 1.5,
+                                                    at_least=0),
+                         "max_recentres": port(int, "re-centred final surveys at most", 2, at_least=0)}
     OUTPUT_PORTS: dict = {}
 
     def run(self, s: SearchState) -> object:

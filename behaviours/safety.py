@@ -110,7 +110,7 @@ class GpsFixDue(Guard):
 class SensorSilent(Guard):
     """SUCCESS while the plume sensor has given no valid reading for ``for_s`` seconds."""
 
-    INPUT_PORTS = {**Guard.INPUT_PORTS, "for_s": port(float, "how long without a reading, s", 120.0)}
+    INPUT_PORTS = {**Guard.INPUT_PORTS, "for_s": port(float, "how long without a reading, s", 120.0, above=0)}
 
     def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
         silent = status.sensor_silent_s(state)
@@ -127,8 +127,8 @@ class ReturnToRecovery(Node):
 
     INPUT_PORTS = {"state": STATE, "status": STATUS,
                    "reason": port(str, "why the vehicle goes home: battery, timeout, or empty", ""),
-                   "depth": port(float, "transit depth, m (0 = surface)", 0.0),
-                   "arrive_m": port(float, "arrival radius, m", 25.0)}
+                   "depth": port(float, "transit depth, m (0 = surface)", 0.0, at_least=0),
+                   "arrive_m": port(float, "arrival radius, m", 25.0, above=0)}
     OUTPUT_PORTS = COURSE
     DETAIL = {"battery": "energy near the way home plus the reserve: returning to recovery",
               "timeout": "mission timeout reached: returning to recovery"}
@@ -198,7 +198,7 @@ class ReenterRegion(Node):
 class RiseToSafeDepth(Node):
     """Climb: hold heading, command a depth ``rise_m`` shallower than now; notes the event."""
 
-    INPUT_PORTS = {"state": STATE, "status": STATUS, "rise_m": port(float, "how far to rise, m", 2.0)}
+    INPUT_PORTS = {"state": STATE, "status": STATUS, "rise_m": port(float, "how far to rise, m", 2.0, above=0)}
     OUTPUT_PORTS = COURSE
 
     def initialise(self) -> None:
@@ -221,7 +221,7 @@ class SurfaceForFix(Node):
     the fix is in (or the wait gives up), GpsFixDue stops holding and the survey resumes."""
 
     INPUT_PORTS = {"state": STATE, "status": STATUS,
-                   "speed": port(float, "speed while ascending and at the surface, m/s", 0.6)}
+                   "speed": port(float, "speed while ascending and at the surface, m/s", 0.6, above=0)}
     OUTPUT_PORTS = COURSE
 
     def update(self) -> S:

@@ -26,7 +26,7 @@ STATE = port(VehicleState, "navigated vehicle state")
 COURSE = {"course": port(DesiredCourse, "desired heading, depth, speed")}
 MAXIMUM = port(tuple, "the local maximum (level, i, j) being refined")
 DEPTH = port(float, "survey depth override, m, e.g. {undulation_depth} (NaN or unset: the survey's own)",
-             math.nan)
+             math.nan, at_least=0, nan_ok=True)
 
 
 class SearchCondition(Node):
@@ -202,7 +202,7 @@ class PickRecentLocalMaximum(PickLocalMaximum):
     """Beyond the paper: like PickLocalMaximum, but a bin's max counts half for every
     ``half_life_s`` since it was seen, so an old maximum does not outrank a live one."""
 
-    INPUT_PORTS = {"search": SEARCH, "half_life_s": port(float, "half-life of a bin's max, s", 3600.0)}
+    INPUT_PORTS = {"search": SEARCH, "half_life_s": port(float, "half-life of a bin's max, s", 3600.0, above=0)}
 
     def pick(self, s: SearchState) -> steps.Step:
         return steps.pick_local_maximum(s, half_life_s=float(self.read("half_life_s")))
@@ -214,7 +214,8 @@ class PickUnexplainedMaximum(PickLocalMaximum):
     ``separation_m`` of a source already localized (0: 1.5 x spacing0)."""
 
     INPUT_PORTS = {"search": SEARCH, "separation_m": port(float, "maxima this near a localized source are "
-                                                                  "explained by it, m (0: 1.5 x spacing0)", 0.0)}
+                                                                  "explained by it, m (0: 1.5 x spacing0)", 0.0,
+                                                          at_least=0)}
 
     def pick(self, s: SearchState) -> steps.Step:
         sep = float(self.read("separation_m")) or 1.5 * s.params.spacing0
@@ -254,7 +255,8 @@ class FollowPlumeDepth(SearchStep):
     depth and move the survey depth toward the plume's core; writes ``undulation_depth``."""
 
     INPUT_PORTS = {**SearchStep.INPUT_PORTS,
-                   "band_m": port(float, "half the band's height, m (0: three profile bins)", 0.0)}
+                   "band_m": port(float, "half the band's height, m (0: three profile bins)", 0.0,
+                                   at_least=0)}
     OUTPUT_PORTS = {"undulation_depth": port(float, "depth the lawnmower should fly now, m (NaN: its own)")}
 
     def update(self) -> S:

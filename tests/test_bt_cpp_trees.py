@@ -252,3 +252,28 @@ def test_subtrees_that_cannot_be_inserted_are_refused(tmp_path, capsys, body, ex
     p = write(tmp_path, f'<BehaviorTree ID="M">\n{body.format(u=UPDATE, g=GUARD)}\n</BehaviorTree>')
     line = refused(p, capsys)
     assert line.startswith(f"nestsearch: error: {p}:") and expected.replace("{{", "{") in line, line
+
+
+@pytest.mark.parametrize("leaf, expected", [
+    ('<CommandsRefused state="{state}" status="{status}" limit_s="-5"/>', "limit_s='-5' must be > 0"),
+    ('<CommandsRefused state="{state}" status="{status}" limit_s="nan"/>', "limit_s='nan' must be a number, not NaN"),
+    ('<CommandsRefused state="{state}" status="{status}" limit_s="inf"/>', "limit_s='inf' must be finite"),
+    ('<EndLinesRelative search="{search}" fraction="7"/>', "fraction='7' must be <= 1"),
+    ('<EndLinesRelative search="{search}" fraction="abc"/>', "fraction='abc' is not a float"),
+    ('<PickRecentLocalMaximum search="{search}" maximum="{maximum}" half_life_s="0"/>', "half_life_s='0' must be > 0"),
+    ('<ReturnToRecovery state="{state}" status="{status}" course="{course}" depth="-2"/>', "depth='-2' must be >= 0"),
+    ('<EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}" max_recentres="-1"/>',
+     "max_recentres='-1' must be >= 0"),
+    ('<FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}" depth="-3"/>',
+     "depth='-3' must be >= 0"),
+])
+def test_a_port_value_out_of_its_range_is_refused(tmp_path, capsys, leaf, expected):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}\n{leaf}</Sequence></BehaviorTree>')
+    line = refused(p, capsys)
+    assert line.startswith(f"nestsearch: error: {p}:4: <") and expected in line, line
+
+
+def test_nan_is_a_value_where_the_port_says_it_means_unset(tmp_path, capsys):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}<FlyNextDynamicLawnmower search="{{search}}" '
+                        'state="{state}" course="{course}" depth="nan"/></Sequence></BehaviorTree>')
+    load_tree(p)
