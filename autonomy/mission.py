@@ -127,7 +127,7 @@ def prepare(mission: Mission, vehicle: VehicleInterface | None = None,
     None). In simulation the blackboard also holds ``{true_source}`` (x, y, depth), for trees that
     are allowed to know it (the oracle baseline)."""
     py_trees.blackboard.Blackboard.clear()
-    root = load_tree(tree_path or mission.tree)
+    root = load_tree(tree_path or mission.tree, mission_tree=True)
     simulated = vehicle is None
     if vehicle is None:
         from sim.worlds import attach_world

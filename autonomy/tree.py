@@ -13,6 +13,7 @@ import re
 import xml.etree.ElementTree as ET
 import xml.parsers.expat
 from pathlib import Path
+from typing import NamedTuple
 
 import py_trees
 from py_trees.parsers import behaviour_tree_xml as btxml
@@ -165,10 +166,11 @@ def resolve_includes(path: Path, seen: tuple[Path, ...] = (),
     return root, where
 
 
-def check_tree(path: Path) -> ET.Element:
+def check_tree(path: Path, mission_tree: bool | None = None) -> ET.Element:
     """Parse and check a tree file and the files it includes; return its root element with the
     includes resolved and BT.CPP's forms written as py_trees' parser reads them. Raises UserError
-    naming the file, line and node."""
+    naming the file, line and node. ``mission_tree``: the tree is flown, so its top-level keys
+    must be written by its nodes or the mission loop (None: when it has main_tree_to_execute)."""
     origin: Origin = {}
     root, where = resolve_includes(path, origin=origin)
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
@@ -188,7 +190,92 @@ def check_tree(path: Path) -> ET.Element:
     _normalise(root)
     _expand_autoremap(index)
     _check_remaps(index, origin)
+    _check_keys(index, str(main), origin, mission_tree="main_tree_to_execute" in ET.parse(path).getroot().attrib
+                if mission_tree is None else mission_tree)
     return root
+
+
+class _Ref(NamedTuple):
+    """What a ``{key}`` stands for in a subtree: a blackboard key, or a value a SubTree tag gave."""
+
+    key: str | None
+    value: str = ""
+    given_by: ET.Element | None = None
+    attr: str = ""
+
+
+#: the keys the mission loop writes before every tick ({true_source} in simulation only)
+PROVIDED = ("vehicle_state", "search", "status", "course", "true_source")
+
+
+def _check_keys(index: dict[str, ET.Element], main: str, origin: Origin, mission_tree: bool) -> None:
+    """Every key a node reads must be written by a node of the tree or, for a mission tree, by
+    the mission loop: a key nothing writes is a typo (or a subtree's key left unremapped), and
+    reading it would fail in flight, or silently give the port's default.
+
+    Keys are resolved as py_trees' parser resolves them: a key a ``<SubTree>`` tag does not remap
+    is the subtree's own. A value a ``<SubTree>`` hands down is checked against the port it
+    reaches. A tree without ``main_tree_to_execute`` may be a library of subtrees whose top-level
+    keys their includer provides, so its top-level keys are checked only when it is flown."""
+    writes: set[str] = set()
+    reads: list[tuple[str, str, ET.Element, str, ET.Element | None, set[str]]] = []  # key, as written, node,
+    # port, its subtree, the keys that subtree's tag remaps
+    serial = iter(range(1 << 30))
+
+    def resolve(value: str, ns: str, mapping: dict[str, _Ref], tag: ET.Element | None = None,
+                attr: str = "") -> _Ref:
+        m = _KEY.match(value)
+        if m is None:
+            return _Ref(None, value, tag, attr)
+        return mapping.get(m.group(1), _Ref(ns + m.group(1)))
+
+    def walk(elem: ET.Element, ns: str, mapping: dict[str, _Ref], sub: ET.Element | None) -> None:
+        if elem.tag == "SubTree":
+            inner = {a: resolve(v, ns, mapping, elem, a) for a, v in elem.attrib.items() if a not in ("ID", "name")}
+            walk(index[elem.attrib["ID"]], f"{ns}{elem.attrib['ID']}#{next(serial)}/", inner, elem)
+            return
+        cls = behaviours.NODES.get(elem.tag)
+        if cls is not None:
+            for port, value in elem.attrib.items():
+                info = cls.INPUT_PORTS.get(port) or cls.OUTPUT_PORTS.get(port)
+                if info is None or not _KEY.match(value):
+                    continue  # the name, or a value written here: checked with its file
+                ref = resolve(value, ns, mapping)
+                if ref.key is None:  # a value handed down by a SubTree
+                    assert ref.given_by is not None
+                    given = f"{_at(ref.given_by, origin)}: {ref.attr}={ref.value!r} reaches port {port} of " \
+                            f"{_at(elem, origin)}"
+                    if port in cls.OUTPUT_PORTS:
+                        raise UserError(f"{given}, an output port: give it a key like \"{{{ref.attr}}}\"")
+                    problem = literal_problem(ref.value, info)
+                    if problem:
+                        raise UserError(f"{given}, which {problem}")
+                elif port in cls.OUTPUT_PORTS:
+                    writes.add(ref.key)
+                else:
+                    reads.append((ref.key, value, elem, port, sub, set(mapping)))
+        for child in elem:
+            walk(child, ns, mapping, sub)
+
+    walk(index[main], "/", {}, None)
+    provided = {f"/{k}" for k in PROVIDED}
+    for key, written, elem, port, sub, remapped in reads:
+        top = key.count("/") == 1
+        if key in writes or (top and (key in provided or not mission_tree)):
+            continue
+        ns, name = key.rsplit("/", 1)
+        near = {w.rsplit("/", 1)[1] for w in writes if w.rsplit("/", 1)[0] == ns} | (set(PROVIDED) if top else remapped)
+        hint = difflib.get_close_matches(name, near, n=1)
+        said = f"{_at(elem, origin)}: port {port}=\"{written}\" reads the key {name}, which "
+        if top:
+            said += ("no node of the tree writes and the mission loop does not provide (it provides "
+                     + ", ".join(f"{{{k}}}" for k in PROVIDED[:-1]) + ", and {true_source} in simulation)")
+        else:
+            assert sub is not None
+            said += (f"is the subtree's own in <SubTree ID=\"{sub.attrib['ID']}\"> ({_at(sub, origin).split(': <')[0]}) "
+                     f"and nothing there writes it: remap it on that tag ({name}=\"{{{name}}}\") or write "
+                     "_autoremap=\"true\"")
+        raise UserError(said + (f"; did you mean {{{hint[0]}}}?" if hint and hint[0] != name else ""))
 
 
 def _at(elem: ET.Element, origin: Origin) -> str:
@@ -473,10 +560,11 @@ def _check_attrs(where: str, elem: ET.Element, allowed: set[str]) -> None:
             raise UserError(f"{where}: unknown attribute {attr!r}; this node takes {', '.join(sorted(allowed))}")
 
 
-def load_tree(path: str | Path) -> py_trees.behaviour.Behaviour:
-    """Check and build the tree in ``path`` (its main BehaviorTree, includes resolved). Raises UserError."""
+def load_tree(path: str | Path, mission_tree: bool | None = None) -> py_trees.behaviour.Behaviour:
+    """Check and build the tree in ``path`` (its main BehaviorTree, includes resolved). Raises
+    UserError. ``mission_tree``: see :func:`check_tree`."""
     path = Path(path)
-    root = check_tree(path)
+    root = check_tree(path, mission_tree)
     try:
         index = btxml.build_bt_index(root)
         main = index[root.attrib["main_tree_to_execute"]]

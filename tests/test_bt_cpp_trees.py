@@ -277,3 +277,46 @@ def test_nan_is_a_value_where_the_port_says_it_means_unset(tmp_path, capsys):
     p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}<FlyNextDynamicLawnmower search="{{search}}" '
                         'state="{state}" course="{course}" depth="nan"/></Sequence></BehaviorTree>')
     load_tree(p)
+
+
+def test_a_key_nothing_writes_is_refused_before_the_mission_flies(tmp_path, capsys):
+    safety = (TREES / "safety.xml").read_text().replace('<GpsFixDue state="{state}"', '<GpsFixDue state="{stat}"')
+    (tmp_path / "safety.xml").write_text(safety)
+    p = tmp_path / "typo.xml"
+    p.write_text((TREES / "nested_search.xml").read_text())
+    line = refused(p, capsys)
+    assert f"{tmp_path / 'safety.xml'}:" in line and '<GpsFixDue>: port state="{stat}" reads the key stat' in line
+    assert 'subtree\'s own in <SubTree ID="Safety">' in line and "did you mean {state}?" in line
+    assert main(["run", "--tree", str(p), "--quiet"]) == 2  # it flew into a NoDataAvailable traceback
+    assert capsys.readouterr().err.strip() == line
+
+
+def test_a_misspelt_key_on_a_port_with_a_default_is_refused_not_defaulted(tmp_path, capsys):
+    text = (TREES / "nested_adaptive.xml").read_text().replace('<include path="safety.xml"/>',
+                                                              f'<include path="{TREES / "safety.xml"}"/>')
+    assert text.count(' depth="{undulation_depth}"') == 2
+    p = tmp_path / "adaptive.xml"
+    p.write_text(text.replace(' depth="{undulation_depth}"', ' depth="{undulaton_depth}"', 1))
+    line = refused(p, capsys)
+    assert 'port depth="{undulaton_depth}" reads the key undulaton_depth, which no node of the tree writes' in line
+    assert "did you mean {undulation_depth}?" in line
+
+
+def test_a_subtree_library_may_read_keys_its_includer_writes(tmp_path, capsys):
+    assert main(["tree", "check", str(TREES / "safety.xml")]) == 0  # {state} is UpdateState's, in the mission
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{GUARD}</Sequence></BehaviorTree>', main="")
+    assert main(["tree", "check", str(p)]) == 0
+    with pytest.raises(Exception, match="reads the key state, which no node of the tree writes"):
+        load_tree(p, mission_tree=True)  # as the mission loop loads it
+
+
+def test_a_value_a_subtree_hands_down_is_checked_at_the_port_it_reaches(tmp_path, capsys):
+    inner = ('<BehaviorTree ID="S"><CommandsRefused state="{state}" status="{status}" limit_s="{limit}"/>'
+             '</BehaviorTree>')
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}\n<SubTree ID="S" state="{{state}}" '
+                        f'status="{{status}}" limit="-30"/></Sequence></BehaviorTree>{inner}')
+    line = refused(p, capsys)
+    assert line.startswith(f"nestsearch: error: {p}:4: <SubTree ID=\"S\">: limit='-30' reaches port limit_s of "
+                           f"{p}:4: <CommandsRefused>, which must be > 0")
+    p.write_text(p.read_text().replace('limit="-30"', 'limit="30"'))
+    load_tree(p)
