@@ -108,6 +108,9 @@ def _read_xml(path: Path) -> tuple[ET.Element, list[int]]:
         text = path.read_text(encoding="utf-8")
     except (UnicodeDecodeError, IsADirectoryError) as e:
         raise UserError(f"{path}: cannot read the tree as UTF-8 XML text ({e.__class__.__name__})") from None
+    if not text.strip():
+        raise UserError(f"{path}: the file is empty; a tree file is <root BTCPP_format=\"4\"> with a "
+                        "<BehaviorTree ID=\"...\"> in it")
     try:
         root = ET.fromstring(text)
         lines = _element_lines(text)
@@ -142,24 +145,35 @@ def resolve_includes(path: Path, seen: tuple[Path, ...] = (),
             raise UserError(f"{path}:{line}: <BehaviorTree ID=\"{bt_id}\"> is defined twice in this file; "
                             "give each tree its own ID")
         where[bt_id] = path
+    top = set(map(id, root))
     for elem, line in zip(list(root.iter()), lines):
         if elem.tag in ("Include", "Import"):
             raise UserError(f"{path}:{line}: <{elem.tag}>: write BehaviorTree.CPP's <include path=\"...\"/>")
+        if elem.tag == "include" and id(elem) not in top:
+            raise UserError(f"{path}:{line}: <include> goes at the top of the file, directly inside <root>, "
+                            "not inside a tree")
+    line_of = {id(e): n for e, n in zip(root.iter(), lines)}
     for inc in root.findall("include"):
+        at = f"{path}:{line_of[id(inc)]}: <include"
+        if "ros_pkg" in inc.attrib:
+            raise UserError(f"{at} ros_pkg=\"{inc.attrib['ros_pkg']}\">: ROS packages are not searched; give the "
+                            "path relative to this file (or an absolute one)")
         rel = inc.attrib.get("path")
         if not rel:
-            raise UserError(f"{path}: <include> needs a path=\"...\" attribute")
+            raise UserError(f"{at}>: needs a path=\"...\" attribute (relative to this file)")
         target = (path.parent / rel).resolve()
+        at += f" path=\"{rel}\">"
         if target in seen or target == path.resolve():
-            raise UserError(f"{path}: <include path=\"{rel}\"> includes itself (a cycle)")
+            raise UserError(f"{at}: includes itself (a cycle)")
         if not target.exists():
-            raise UserError(f"{path}: <include path=\"{rel}\">: no such file {target}")
+            raise UserError(f"{at}: no such file {target}")
+        if target.is_dir():
+            raise UserError(f"{at}: {target} is a folder, not a tree file")
         sub, sub_where = resolve_includes(target, (*seen, path.resolve()), origin)
         for bt in sub.findall("BehaviorTree"):
             bt_id = bt.attrib.get("ID", "")
             if bt_id in where:
-                raise UserError(f"{path}: <include path=\"{rel}\"> defines BehaviorTree {bt_id!r} again "
-                                f"(already in {where[bt_id]})")
+                raise UserError(f"{at}: defines BehaviorTree {bt_id!r} again (already in {where[bt_id]})")
             where[bt_id] = sub_where.get(bt_id, target)
             root.append(bt)
         root.remove(inc)

@@ -320,3 +320,22 @@ def test_a_value_a_subtree_hands_down_is_checked_at_the_port_it_reaches(tmp_path
                            f"{p}:4: <CommandsRefused>, which must be > 0")
     p.write_text(p.read_text().replace('limit="-30"', 'limit="30"'))
     load_tree(p)
+
+
+@pytest.mark.parametrize("include, expected", [
+    ('<include ros_pkg="nestsearch" path="trees/safety.xml"/>', ':3: <include ros_pkg="nestsearch">: ROS packages'),
+    ('<include path="."/>', ':3: <include path=".">: {d} is a folder, not a tree file'),
+    ('<include path="nope.xml"/>', ':3: <include path="nope.xml">: no such file {d}/nope.xml'),
+    ('<include/>', ':3: <include>: needs a path="..." attribute'),
+    ('<include path="empty.xml"/>', '{d}/empty.xml: the file is empty'),
+])
+def test_an_include_that_cannot_be_read_names_the_line(tmp_path, capsys, include, expected):
+    (tmp_path / "empty.xml").write_text("\n")
+    p = write(tmp_path, f'{include}\n<BehaviorTree ID="M"><AlwaysSuccess/></BehaviorTree>')
+    assert expected.format(d=tmp_path) in refused(p, capsys)
+
+
+def test_an_include_inside_a_tree_is_refused(tmp_path, capsys):
+    p = write(tmp_path, '<BehaviorTree ID="M">\n<Sequence><include path="x.xml"/><AlwaysSuccess/></Sequence>'
+                        '</BehaviorTree>')
+    assert f"{p}:4: <include> goes at the top of the file, directly inside <root>" in refused(p, capsys)
