@@ -190,6 +190,8 @@ def check_tree(path: Path, mission_tree: bool | None = None) -> ET.Element:
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
     own = [bt.attrib.get("ID") for bt in ET.parse(path).getroot().findall("BehaviorTree")]
     main = root.attrib.get("main_tree_to_execute") or (own[0] if len(own) == 1 else None)
+    if main is None and not own:
+        raise UserError(f"{path}: no <BehaviorTree ID=\"...\"> in the file")
     if main is None:
         raise UserError(f"{path}: {len(own)} <BehaviorTree> elements and no main_tree_to_execute; say which to "
                         f"run, e.g. <root BTCPP_format=\"4\" main_tree_to_execute=\"{own[0]}\">")
@@ -455,7 +457,9 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                             "nested_adaptive.xml, nested_timeaware.xml, nested_multi.xml, lawnmower.xml, oracle.xml, "
                             "moth.xml); see docs/editing-trees.md")
         if cls is None:
-            raise UserError(f"{where}: unknown node; known nodes: {', '.join(known)}")
+            hint = difflib.get_close_matches(tag, known, n=1) or [k for k in known if k.lower() == tag.lower()]
+            raise UserError(f"{where}: unknown node" + (f" (did you mean {hint[0]}?)" if hint else "")
+                            + f"; known nodes: {', '.join(known)}")
         if len(elem):
             raise UserError(f"{where}: {tag} is a leaf node and takes no children")
         ports = {**cls.INPUT_PORTS, **cls.OUTPUT_PORTS}

@@ -339,3 +339,16 @@ def test_an_include_inside_a_tree_is_refused(tmp_path, capsys):
     p = write(tmp_path, '<BehaviorTree ID="M">\n<Sequence><include path="x.xml"/><AlwaysSuccess/></Sequence>'
                         '</BehaviorTree>')
     assert f"{p}:4: <include> goes at the top of the file, directly inside <root>" in refused(p, capsys)
+
+
+@pytest.mark.parametrize("body", ["", "<TreeNodesModel/>"])
+def test_a_file_with_no_tree_says_so(tmp_path, capsys, body):
+    p = write(tmp_path, body, main="")
+    assert refused(p, capsys) == f'nestsearch: error: {p}: no <BehaviorTree ID="..."> in the file'
+
+
+def test_an_unknown_node_gets_the_nearest_name(tmp_path, capsys):
+    p = write(tmp_path, '<BehaviorTree ID="M"><sequence><GpsFixDu state="{state}"/></sequence></BehaviorTree>')
+    assert "<sequence>: unknown node (did you mean Sequence?); known nodes: " in refused(p, capsys)
+    p.write_text(p.read_text().replace("sequence", "Sequence"))
+    assert "<GpsFixDu>: unknown node (did you mean GpsFixDue?)" in refused(p, capsys)
