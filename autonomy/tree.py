@@ -193,8 +193,9 @@ def check_tree(path: Path, mission_tree: bool | None = None) -> ET.Element:
     if main is None and not own:
         raise UserError(f"{path}: no <BehaviorTree ID=\"...\"> in the file")
     if main is None:
-        raise UserError(f"{path}: {len(own)} <BehaviorTree> elements and no main_tree_to_execute; say which to "
-                        f"run, e.g. <root BTCPP_format=\"4\" main_tree_to_execute=\"{own[0]}\">")
+        raise UserError(f"{path}: {len(own)} <BehaviorTree> elements ({', '.join(own)}) and no "
+                        "main_tree_to_execute; say which to run, e.g. <root BTCPP_format=\"4\" "
+                        f"main_tree_to_execute=\"{own[0]}\"> (Groot2 leaves it out when it saves: add it back)")
     if main not in ids:
         raise UserError(f"{path}: main_tree_to_execute={main!r} names no <BehaviorTree>; trees here: {ids}")
     _check_file(path, set(where))

@@ -214,7 +214,9 @@ def test_a_single_tree_needs_no_main_tree_to_execute(tmp_path, capsys):
     body = ONE_TREE[ONE_TREE.index("<BehaviorTree"):ONE_TREE.index("</root>")]
     p.write_text(ONE_TREE.replace("</root>", body.replace('ID="only"', 'ID="two"') + "</root>"))
     rc, _, err = run_cli(capsys, "tree", "check", p)
-    assert rc == 2 and "2 <BehaviorTree> elements and no main_tree_to_execute" in one_message(err)
+    line = one_message(err)
+    assert rc == 2 and "2 <BehaviorTree> elements (only, two) and no main_tree_to_execute" in line
+    assert "Groot2 leaves it out when it saves" in line
 
 
 def test_an_empty_behavior_tree_says_so(tmp_path, capsys):
