@@ -188,7 +188,7 @@ def check_tree(path: Path, mission_tree: bool | None = None) -> ET.Element:
     origin: Origin = {}
     root, where = resolve_includes(path, origin=origin)
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
-    own = [bt.attrib.get("ID") for bt in ET.parse(path).getroot().findall("BehaviorTree")]
+    own = [bt.attrib.get("ID", "") for bt in ET.parse(path).getroot().findall("BehaviorTree")]
     main = root.attrib.get("main_tree_to_execute") or (own[0] if len(own) == 1 else None)
     if main is None and not own:
         raise UserError(f"{path}: no <BehaviorTree ID=\"...\"> in the file")
