@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn, cast
 
-from autonomy.errors import UserError, read_toml
+from autonomy.errors import UserError, did_you_mean, read_toml
 from autonomy.geo import LocalFrame
 from autonomy.search.geometry import Point, Region
 from autonomy.search.params import ParamError, SearchParams
@@ -161,7 +161,8 @@ class _Reader:
         self.table = table
         unknown = sorted(set(table) - known)
         if unknown:
-            self.fail(unknown[0], f"unknown key; known keys of [{section}]: {', '.join(sorted(known))}")
+            self.fail(unknown[0], f"unknown key{did_you_mean(unknown[0], known)}; known keys of [{section}]: "
+                      f"{', '.join(sorted(known))}")
 
     def fail(self, key: str | None, msg: str) -> NoReturn:
         where = f"[{self.section}]" + (f" {key}" if key else "")
@@ -226,7 +227,8 @@ def load_mission(path: str | Path | None = None) -> Mission:
     data = read_toml(path, "mission")
     unknown = sorted(set(data) - SECTIONS)
     if unknown:
-        raise UserError(f"{path}: unknown table [{unknown[0]}]; a mission has {', '.join(sorted(SECTIONS))}")
+        raise UserError(f"{path}: unknown table [{unknown[0]}]{did_you_mean(unknown[0], SECTIONS)}; a mission has "
+                        f"{', '.join(sorted(SECTIONS))}")
     m = _Reader(path, "mission", data.get("mission", {}), MISSION_KEYS)
     origin = m.table.get("origin")
     if (not isinstance(origin, dict) or set(origin) != {"lat", "lon"}

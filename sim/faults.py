@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autonomy.errors import UserError
+from autonomy.errors import UserError, did_you_mean
 
 KINDS = ("battery_drop", "gps_denied", "current_push", "sensor_dropout", "state_silence")
 #: values after the colon each kind takes on the command line
@@ -46,7 +46,7 @@ def parse_fault_table(entry: object, where: str) -> Fault:
     known = {"kind", "t", "duration_s", "wh", "current"}
     bad = sorted(set(entry) - known)
     if bad:
-        raise UserError(f"{where}.{bad[0]}: unknown key; a fault has {', '.join(sorted(known))}")
+        raise UserError(f"{where}.{bad[0]}: unknown key{did_you_mean(bad[0], known)}; a fault has {', '.join(sorted(known))}")
     kind = entry.get("kind")
     if kind not in KINDS:
         raise UserError(f"{where}.kind: expected one of {', '.join(KINDS)}, got {kind!r}")
@@ -79,7 +79,7 @@ def parse_fault_arg(text: str) -> Fault:
         raise UserError(f"{where}: {usage}")
     kind, rest = text.split("@", 1)
     if kind not in KINDS:
-        raise UserError(f"{where}: unknown fault {kind!r}; one of {', '.join(KINDS)}")
+        raise UserError(f"{where}: unknown fault {kind!r}{did_you_mean(kind, KINDS)}; one of {', '.join(KINDS)}")
     value = None
     if ":" in rest:
         rest, value = rest.split(":", 1)

@@ -34,7 +34,7 @@ from typing import SupportsFloat, cast, overload
 import numpy as np
 from numpy.typing import ArrayLike
 
-from autonomy.errors import UserError
+from autonomy.errors import UserError, did_you_mean
 from autonomy.geo import LocalFrame, wrap_longitude
 from sim.mesh import TriangleLocator, bisect_interval
 
@@ -682,7 +682,8 @@ def check_keys(section: dict, allowed: frozenset, where: str) -> None:
     """UserError naming any key of ``section`` not in ``allowed``."""
     unknown = sorted(set(section) - allowed)
     if unknown:
-        raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; expected some of: {', '.join(sorted(allowed))}")
+        raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}{did_you_mean(unknown[0], allowed)}; expected some "
+                        f"of: {', '.join(sorted(allowed))}")
 
 
 def resolve_file(section: dict, key: str, base_dir: Path, where: str) -> Path:

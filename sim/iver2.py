@@ -45,12 +45,12 @@ _MAY_BE_ZERO = {"depth_noise_std", "hotel_w", "propulsion_w_per_m3s3"}
 
 def params_from_table(table: dict, where: str) -> Iver2Params:
     """Iver2Params from a mission's ``[vehicle] iver2`` table; UserError naming ``where`` and the key."""
-    from autonomy.errors import UserError
+    from autonomy.errors import UserError, did_you_mean
 
     known = Iver2Params.__dataclass_fields__
     for k, v in table.items():
         if k not in known:
-            raise UserError(f"{where}.{k}: unknown Iver2 parameter; known: {', '.join(known)}")
+            raise UserError(f"{where}.{k}: unknown Iver2 parameter{did_you_mean(k, known)}; known: {', '.join(known)}")
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise UserError(f"{where}.{k}: expected a number, got {v!r}")
         if v < 0 or (v == 0 and k not in _MAY_BE_ZERO):

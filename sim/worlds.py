@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from autonomy.errors import UserError
+from autonomy.errors import UserError, did_you_mean
 from sim.plume import AnalyticPlume, Blob, DeclaredSources, PlumeField
 
 KINDS = ("analytic", "fvcom", "synthetic", "none")
@@ -130,7 +130,7 @@ def analytic_plume(section: dict, where: str = "[plume]") -> AnalyticPlume:
     the true source."""
     unknown = sorted(set(section) - ANALYTIC_KEYS)
     if unknown:
-        raise UserError(f"{where} {unknown[0]}: unknown key for an analytic plume; "
+        raise UserError(f"{where} {unknown[0]}: unknown key for an analytic plume{did_you_mean(unknown[0], ANALYTIC_KEYS)}; "
                         f"known: {', '.join(sorted(ANALYTIC_KEYS))}")
     raw = section.get("blobs")
     if not isinstance(raw, list) or not raw or not all(isinstance(b, dict) for b in raw):
@@ -139,7 +139,8 @@ def analytic_plume(section: dict, where: str = "[plume]") -> AnalyticPlume:
     for n, b in enumerate(raw):
         bad = sorted(set(b) - BLOB_KEYS)
         if bad:
-            raise UserError(f"{where} blobs[{n}].{bad[0]}: unknown key; known: {', '.join(sorted(BLOB_KEYS))}")
+            raise UserError(f"{where} blobs[{n}].{bad[0]}: unknown key{did_you_mean(bad[0], BLOB_KEYS)}; "
+                            f"known: {', '.join(sorted(BLOB_KEYS))}")
         missing = sorted({"x", "y", "depth", "peak", "sigma_xy", "sigma_z"} - set(b))
         if missing:
             raise UserError(f"{where} blobs[{n}]: missing {', '.join(missing)}")

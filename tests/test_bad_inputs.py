@@ -56,6 +56,11 @@ BAD_MISSIONS = {
     "spacing_huge": (("spacing0 = 150.0", "spacing0 = 1e300"), "takes more than 8 nested levels (limit MAX_LEVELS"),
     "drift": (("drift_fraction = 0.01", "drift_fraction = 1e12"), "[vehicle] drift_fraction: 1e+12 of the distance"),
     "tree": (("tick_s = 1.0", 'tick_s = 1.0\ntree = "nope.xml"'), "[mission] tree: 'nope.xml': no such tree file"),
+    "typo_key": (("final_spacing = 25.0", "final_spacng = 25.0"),
+                 "[search] final_spacng: unknown key (did you mean final_spacing?); known keys of [search]: "),
+    "typo_table": (("[safety]", "[saftey]"), "unknown table [saftey] (did you mean safety?); a mission has "),
+    "typo_iver2": (("[vehicle]", "[vehicle]\niver2 = { cruise_sped = 1.0 }"),
+                   "[vehicle] iver2.cruise_sped: unknown Iver2 parameter (did you mean cruise_speed?)"),
 }
 
 
