@@ -6,6 +6,7 @@ silently ignored), and every error names the file, the key and what was expected
 
 from __future__ import annotations
 
+import datetime
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -143,6 +144,7 @@ MAX_REGION_VERTICES = 256         # the self-intersection check is quadratic in 
 MAX_DRIFT_FRACTION = 0.5       # dead-reckoning drift: half the distance travelled is already absurd
 MAX_RANDOM_WALK = 10.0         # m/sqrt(s)
 MAX_CURRENT = 5.0              # m/s: well beyond any tidal current an Iver2 could fly in
+MAX_SPEED = 5.0                # m/s: survey or return speed, well beyond any AUV of this class
 
 SECTIONS = {"mission", "search", "safety", "vehicle", "plume", "faults"}
 MISSION_KEYS = {"name", "origin", "start", "recovery", "region", "region_latlon", "tick_s", "seed",
@@ -246,6 +248,10 @@ def load_mission(path: str | Path | None = None) -> Mission:
         region = Region(tuple(m.polygon("region")))
     elif "region_latlon" in m.table:
         ll = m.polygon("region_latlon")
+        for vertex, (lat, lon) in enumerate(ll):
+            if not (-90 <= lat <= 90 and -180 <= lon <= 360):
+                m.fail("region_latlon", f"vertex {vertex} [{lat:g}, {lon:g}] is not [lat, lon] with lat in -90..90 and "
+                       "lon in -180..360 degrees")
         xs, ys = frame.to_local([p[0] for p in ll], [p[1] for p in ll])
         region = Region(tuple((float(x), float(y)) for x, y in zip(xs, ys)))
     if region is not None:
@@ -267,11 +273,11 @@ def load_mission(path: str | Path | None = None) -> Mission:
     if sensor not in ("model", "vehicle"):
         m.fail("sensor", f"expected \"model\" or \"vehicle\", got {sensor!r}")
     vent = m.point("vent") if "vent" in m.table else None
+    if isinstance(m.table.get("start_time"), (datetime.datetime, datetime.date)):  # a TOML date-time, unquoted
+        m.table["start_time"] = m.table["start_time"].isoformat().replace("+00:00", "Z")
     start_time = m.string("start_time", "2000-01-01T00:00:00Z")
     try:
-        from datetime import datetime
-
-        datetime.fromisoformat(start_time)
+        datetime.datetime.fromisoformat(start_time)
     except ValueError:
         m.fail("start_time", f"expected an ISO 8601 time like 2019-06-07T13:00:00Z, got {start_time!r}")
 
@@ -301,11 +307,24 @@ def load_mission(path: str | Path | None = None) -> Mission:
     timeout = m.number("timeout_s", None, positive=True) if "timeout_s" in m.table else None
     skw = {k: sa.number(k, getattr(SafetyConfig, k), nonneg=True) for k in SAFETY_KEYS if k in sa.table}
     if timeout is not None:
+        if "timeout_s" in skw and skw["timeout_s"] != timeout:
+            sa.fail("timeout_s", f"{skw['timeout_s']:g} s, but [mission] timeout_s says {timeout:g} s; give the "
+                    "timeout in one place")
         skw.setdefault("timeout_s", timeout)
-    for k in ("timeout_s", "gps_period_s", "link_stale_s", "return_speed"):
+    for k in ("timeout_s", "gps_period_s", "gps_max_surface_s", "link_stale_s", "return_speed"):
         if k in skw and not skw[k] > 0:
             sa.fail(k, f"must be positive, got {skw[k]!r}")
     safety = SafetyConfig(**skw)
+    if 0 < safety.max_mission_s <= safety.timeout_s:
+        sa.fail("max_mission_s", f"{safety.max_mission_s:g} s is not after timeout_s ({safety.timeout_s:g} s): the hard "
+                "stop would abort the mission before the timeout sends the vehicle home; make it later, or 0 "
+                "(timeout_s + 1 h)")
+    if safety.return_speed > MAX_SPEED:
+        sa.fail("return_speed", f"{safety.return_speed:g} m/s; at most {MAX_SPEED:g} m/s (limit MAX_SPEED)")
+    if search.speed > MAX_SPEED:
+        sr.fail("speed", f"{search.speed:g} m/s; at most {MAX_SPEED:g} m/s (limit MAX_SPEED; an Iver2 cruises at "
+                "1.3 m/s)")
+    _check_depths(sr, safety, search)
 
     ve = _Reader(path, "vehicle", data.get("vehicle", {}), SIM_KEYS)
     sim = SimConfig(
@@ -339,6 +358,18 @@ def load_mission(path: str | Path | None = None) -> Mission:
                       start_time=start_time)
     _check_bounds(m, sr, mission)
     return mission
+
+
+def _check_depths(sr: _Reader, safety: SafetyConfig, search: SearchParams) -> None:
+    """The search's depths inside the depth envelope (``[safety] max_depth``, when set): a
+    profile or survey below it would be cut short by the guard on every pass."""
+    if not safety.max_depth > 0:
+        return
+    for key in ("profile_max_depth", "survey_depth"):
+        v = getattr(search, key)
+        if v > safety.max_depth:
+            sr.fail(key, f"{v:g} m is below the depth envelope, [safety] max_depth = {safety.max_depth:g} m; the "
+                    "guard would turn the vehicle back on every pass")
 
 
 def _check_region(m: _Reader, key: str, region: Region) -> None:

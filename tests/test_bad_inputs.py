@@ -56,6 +56,24 @@ BAD_MISSIONS = {
     "spacing_huge": (("spacing0 = 150.0", "spacing0 = 1e300"), "takes more than 8 nested levels (limit MAX_LEVELS"),
     "drift": (("drift_fraction = 0.01", "drift_fraction = 1e12"), "[vehicle] drift_fraction: 1e+12 of the distance"),
     "tree": (("tick_s = 1.0", 'tick_s = 1.0\ntree = "nope.xml"'), "[mission] tree: 'nope.xml': no such tree file"),
+    "latlon_region": ((REGION, "region_latlon = [[95, -76.53], [38.70, -76.51], [38.71, -76.51]]"),
+                      "[mission] region_latlon: vertex 0 [95, -76.53] is not [lat, lon] with lat in -90..90"),
+    "spiral_radius": (("speed = 1.3", "speed = 1.3\nspiral_max_radius = -5"),
+                      "[search] spiral_max_radius: must be >= 0 m (0: out to the region's far corner), got -5.0"),
+    "survey_depth_negative": (("speed = 1.3", "speed = 1.3\nsurvey_depth = -3"),
+                              "[search] survey_depth: must be >= 0 m (depth is positive down), or -1"),
+    "survey_below_envelope": (("speed = 1.3", "speed = 1.3\nsurvey_depth = 50"),
+                              "[search] survey_depth: 50 m is below the depth envelope, [safety] max_depth = 6.8 m"),
+    "profile_below_envelope": (("max_depth = 6.8", "max_depth = 2.0"),
+                               "[search] profile_max_depth: 5.6 m is below the depth envelope, [safety] max_depth = 2 m"),
+    "speed_huge": (("speed = 1.3", "speed = 1000"), "[search] speed: 1000 m/s; at most 5 m/s (limit MAX_SPEED"),
+    "return_speed_huge": (("[safety]", "[safety]\nreturn_speed = 100"), "[safety] return_speed: 100 m/s; at most 5"),
+    "gps_wait_zero": (("gps_max_surface_s = 120", "gps_max_surface_s = 0"),
+                      "[safety] gps_max_surface_s: must be positive, got 0.0"),
+    "two_timeouts": (("[safety]", "[safety]\ntimeout_s = 5000"),
+                     "[safety] timeout_s: 5000 s, but [mission] timeout_s says 12600 s; give the timeout in one place"),
+    "hard_stop_first": (("[safety]", "[safety]\nmax_mission_s = 3600"),
+                        "[safety] max_mission_s: 3600 s is not after timeout_s (12600 s): the hard stop would abort"),
     "typo_key": (("final_spacing = 25.0", "final_spacng = 25.0"),
                  "[search] final_spacng: unknown key (did you mean final_spacing?); known keys of [search]: "),
     "typo_table": (("[safety]", "[saftey]"), "unknown table [saftey] (did you mean safety?); a mission has "),
@@ -74,6 +92,16 @@ def test_bad_missions_are_refused_naming_file_and_key(tmp_path, capsys, name):
     line = one_message(err)
     assert rc == 2 and str(p) in line and expected in line, line
     assert not log.exists()  # refused before the log was opened
+
+
+def test_a_toml_date_time_is_a_start_time(tmp_path):
+    from autonomy.config import load_mission
+
+    p = tmp_path / "m.toml"
+    p.write_text(mission_text(('start_time = "2019-06-07T13:00:00Z"', "start_time = 2019-06-07T13:00:00Z")))
+    assert load_mission(p).start_time == "2019-06-07T13:00:00Z"  # was: expected a string, got datetime(...)
+    p.write_text(mission_text(('start_time = "2019-06-07T13:00:00Z"', "start_time = 2019-06-07T13:00:00")))
+    assert load_mission(p).start_time == "2019-06-07T13:00:00"
 
 
 def test_bins_per_level_and_region_reach_are_bounded(tmp_path, capsys):

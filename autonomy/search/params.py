@@ -68,6 +68,12 @@ class SearchParams:
             raise ParamError("maxima_check", f"must be one of {', '.join(MAXIMA_CHECKS)}, got {self.maxima_check!r}")
         if self.bin_depth_tolerance < 0:
             raise ParamError("bin_depth_tolerance", "must be >= 0")
+        if self.spiral_max_radius < 0:
+            raise ParamError("spiral_max_radius", f"must be >= 0 m (0: out to the region's far corner), "
+                                                  f"got {self.spiral_max_radius!r}")
+        if self.survey_depth < 0 and self.survey_depth != -1:
+            raise ParamError("survey_depth", f"must be >= 0 m (depth is positive down), or -1 to take it from the "
+                                             f"profile, got {self.survey_depth!r}")
 
     @property
     def depth_tolerance(self) -> float:
