@@ -233,6 +233,8 @@ def load_mission(path: str | Path | None = None) -> Mission:
                         f"{', '.join(sorted(SECTIONS))}")
     m = _Reader(path, "mission", data.get("mission", {}), MISSION_KEYS)
     origin = m.table.get("origin")
+    if origin is None:
+        m.fail("origin", "is required: the local frame's (0, 0), origin = { lat = <deg>, lon = <deg> }")
     if (not isinstance(origin, dict) or set(origin) != {"lat", "lon"}
             or not all(isinstance(origin[k], (int, float)) and not isinstance(origin[k], bool) for k in ("lat", "lon"))):
         m.fail("origin", f"expected {{ lat = <deg>, lon = <deg> }}, got {origin!r}")
@@ -338,6 +340,9 @@ def load_mission(path: str | Path | None = None) -> Mission:
     )
     _check_vehicle(ve, sim)
 
+    if "plume" not in data and sensor == "model":  # the sensor samples it: there must be one
+        raise UserError(f"{path}: no [plume] table: say what the sensor reads, kind = \"analytic\" (with blobs), "
+                        "\"fvcom\", \"synthetic\" or \"none\" (docs/mission-file.md)")
     plume = data.get("plume", {"kind": "analytic"})
     if not isinstance(plume, dict):
         raise UserError(f"{path}: [plume]: must be a table")

@@ -94,6 +94,18 @@ def test_bad_missions_are_refused_naming_file_and_key(tmp_path, capsys, name):
     assert not log.exists()  # refused before the log was opened
 
 
+def test_a_mission_without_its_plume_or_origin_says_what_is_missing(tmp_path, capsys):
+    p = tmp_path / "m.toml"
+    p.write_text(mission_text(plume=""))
+    rc, _, err = run_cli(capsys, "run", p)
+    assert rc == 2 and one_message(err) == (f'nestsearch: error: {p}: no [plume] table: say what the sensor reads, '
+                                            'kind = "analytic" (with blobs), "fvcom", "synthetic" or "none" '
+                                            '(docs/mission-file.md)')  # was: "[plume] blobs: expected a list"
+    p.write_text(mission_text(("origin = { lat = 38.6950, lon = -76.5270 }", "")))
+    rc, _, err = run_cli(capsys, "run", p)
+    assert rc == 2 and f"{p}: [mission] origin: is required: the local frame's (0, 0)" in one_message(err)
+
+
 def test_a_toml_date_time_is_a_start_time(tmp_path):
     from autonomy.config import load_mission
 
