@@ -297,10 +297,9 @@ def _run_mission(args: argparse.Namespace) -> int:
         mission = dataclasses.replace(mission, seed=seed, _plume=None)
     if faults:
         mission = dataclasses.replace(mission, faults=list(mission.faults) + faults)
-    if tree_arg:
-        from autonomy.tree import check_tree
+    from autonomy.tree import check_tree
 
-        check_tree(Path(tree_arg))
+    check_tree(Path(tree_arg or mission.tree), mission_tree=True)  # before a vehicle link is opened
     _check_hard_stop(mission, tree_arg)
     from sim.worlds import attach_world, coverage_warning
 

@@ -321,7 +321,8 @@ def test_a_tree_without_a_timeout_guard_is_bounded_too(tmp_path, capsys):
     p = tmp_path / "fine.toml"
     p.write_text(mission_text(("tick_s = 1.0", "tick_s = 0.1")))
     tree = tmp_path / "no_timeout.xml"
-    tree.write_text(ONE_TREE)
+    tree.write_text(ONE_TREE.replace("<GpsFixDue ", '<UpdateState vehicle_state="{vehicle_state}" status="{status}" '
+                                                  'state="{state}"/><GpsFixDue '))  # flyable: {state} is written
     log = tmp_path / "l.jsonl"
     rc, _, err = run_cli(capsys, "run", p, "--tree", tree, "--log", log)
     line = one_message(err)

@@ -352,3 +352,12 @@ def test_an_unknown_node_gets_the_nearest_name(tmp_path, capsys):
     assert "<sequence>: unknown node (did you mean Sequence?); known nodes: " in refused(p, capsys)
     p.write_text(p.read_text().replace("sequence", "Sequence"))
     assert "<GpsFixDu>: unknown node (did you mean GpsFixDue?)" in refused(p, capsys)
+
+
+def test_a_mission_tree_reading_an_unwritten_key_is_refused_before_the_vehicle_link_opens(tmp_path, capsys):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{GUARD}</Sequence></BehaviorTree>', main="")
+    log = tmp_path / "l.jsonl"
+    rc = main(["run", "--tree", str(p), "--vehicle", "iver2+tcp://127.0.0.1:9", "--log", str(log)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "reads the key state, which no node of the tree writes" in err and "Traceback" not in err
+    assert "connect" not in err.lower() and not log.exists()
