@@ -701,6 +701,10 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
 
         attach_world(mission)
     trees = {s: str(strategy_tree(s)) for s in strategies}
+    from autonomy.tree import check_tree
+
+    for tree in trees.values():  # a tree's mistake is the user's: say so, not 'crashed' in every mission
+        check_tree(Path(tree), mission_tree=True)
     for path in (json_path, csv_path, plot_path):
         if path and not Path(path).resolve().parent.exists():
             raise UserError(f"{path}: folder does not exist")

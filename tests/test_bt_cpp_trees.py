@@ -361,3 +361,11 @@ def test_a_mission_tree_reading_an_unwritten_key_is_refused_before_the_vehicle_l
     err = capsys.readouterr().err
     assert rc == 2 and "reads the key state, which no node of the tree writes" in err and "Traceback" not in err
     assert "connect" not in err.lower() and not log.exists()
+
+
+def test_bench_refuses_a_broken_tree_before_flying_it(tmp_path, capsys):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}<GpsFixDue state="{{stat}}" status="{{status}}"/>'
+                        '</Sequence></BehaviorTree>')
+    rc = main(["bench", "--strategies", str(p), "--missions", "1", "--workers", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "reads the key stat" in err and "did you mean {state}?" in err  # was: 'crashed 1', exit 0
