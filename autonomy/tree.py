@@ -626,7 +626,45 @@ def lint_tree(root: py_trees.behaviour.Behaviour) -> list[str]:
     if not kinds & {"SearchFinished", "Localized", "SearchExhausted", "RobustSearchFinished"} or "ReturnToRecovery" not in kinds:
         warnings.append("no branch ends the mission when the search is finished (SearchFinished then "
                         "ReturnToRecovery): the mission runs until its timeout or hard stop")
+    if not outcomes(root)[0]:
+        warnings.append("the tree can never succeed (a ForceFailure, KeepRunningUntilFailure, Inverter or "
+                        "AlwaysFailure decides its top): a mission ends when its tree succeeds, so this one can "
+                        "only fail or run to the hard stop")
     return warnings
+
+
+_D_OUTCOMES = {  # a decorator's (can succeed, can fail), from its child's
+    _D.Inverter: lambda s, f: (f, s), _D.FailureIsSuccess: lambda s, f: (s or f, False),
+    _D.SuccessIsFailure: lambda s, f: (False, s or f), _D.SuccessIsRunning: lambda s, f: (False, f),
+    _D.FailureIsRunning: lambda s, f: (s, False), _D.RunningIsFailure: lambda s, f: (s, True),
+    _D.RunningIsSuccess: lambda s, f: (True, f),
+}
+
+
+def outcomes(node: py_trees.behaviour.Behaviour) -> tuple[bool, bool]:
+    """Whether ``node`` can ever succeed and ever fail, from the tree's shape alone (every leaf
+    but AlwaysSuccess and AlwaysFailure may do either)."""
+    if isinstance(node, builtin.AlwaysSuccess):
+        return True, False
+    if isinstance(node, builtin.AlwaysFailure):
+        return False, True
+    if isinstance(node, py_trees.decorators.Decorator):
+        s, f = outcomes(node.decorated)
+        rule = next((r for cls, r in _D_OUTCOMES.items() if type(node) is cls), None)
+        return rule(s, f) if rule else (s, f)
+    kids = [outcomes(c) for c in node.children]
+    if not kids:
+        return True, True
+    every_s, any_s = all(k[0] for k in kids), any(k[0] for k in kids)
+    every_f, any_f = all(k[1] for k in kids), any(k[1] for k in kids)
+    if isinstance(node, py_trees.composites.Sequence):
+        return every_s, any_f
+    if isinstance(node, py_trees.composites.Selector):
+        return any_s, every_f
+    if isinstance(node, py_trees.composites.Parallel):
+        one = isinstance(node.policy, py_trees.common.ParallelPolicy.SuccessOnOne)
+        return (any_s if one else every_s), any_f
+    return True, True
 
 
 def describe_nodes() -> str:

@@ -369,3 +369,17 @@ def test_bench_refuses_a_broken_tree_before_flying_it(tmp_path, capsys):
     rc = main(["bench", "--strategies", str(p), "--missions", "1", "--workers", "1"])
     err = capsys.readouterr().err
     assert rc == 2 and "reads the key stat" in err and "did you mean {state}?" in err  # was: 'crashed 1', exit 0
+
+
+def test_tree_check_warns_when_the_tree_can_never_succeed(tmp_path, capsys):
+    from autonomy.tree import lint_tree
+
+    text = (TREES / "nested_search.xml").read_text().replace('<include path="safety.xml"/>',
+                                                            f'<include path="{TREES / "safety.xml"}"/>')
+    top = '<Sequence name="Mission" memory="false">'
+    p = tmp_path / "never.xml"
+    p.write_text(text.replace(top, f"<ForceFailure>{top}", 1).replace("</Sequence>\n  </BehaviorTree>",
+                                                                     "</Sequence></ForceFailure>\n  </BehaviorTree>", 1))
+    assert main(["tree", "check", str(p)]) == 0
+    assert "warning: the tree can never succeed" in capsys.readouterr().err
+    assert not any("never succeed" in w for w in lint_tree(load_tree(TREES / "nested_search.xml")))
