@@ -185,7 +185,11 @@ def check_tree(path: Path, mission_tree: bool | None = None) -> ET.Element:
     includes resolved and BT.CPP's forms written as py_trees' parser reads them. Raises UserError
     naming the file, line and node. ``mission_tree``: the tree is flown, so its top-level keys
     must be written by its nodes or the mission loop (None: when it has main_tree_to_execute)."""
-    origin: Origin = {}
+    return _checked(path, mission_tree, {})
+
+
+def _checked(path: Path, mission_tree: bool | None, origin: Origin) -> ET.Element:
+    """:func:`check_tree`, filling ``origin`` with every element's file and line."""
     root, where = resolve_includes(path, origin=origin)
     ids = [bt.attrib.get("ID") for bt in root.findall("BehaviorTree")]
     own = [bt.attrib.get("ID", "") for bt in ET.parse(path).getroot().findall("BehaviorTree")]
@@ -583,7 +587,8 @@ def load_tree(path: str | Path, mission_tree: bool | None = None) -> py_trees.be
     """Check and build the tree in ``path`` (its main BehaviorTree, includes resolved). Raises
     UserError. ``mission_tree``: see :func:`check_tree`."""
     path = Path(path)
-    root = check_tree(path, mission_tree)
+    origin: Origin = {}
+    root = _checked(path, mission_tree, origin)
     try:
         index = btxml.build_bt_index(root)
         main = index[root.attrib["main_tree_to_execute"]]
@@ -595,9 +600,12 @@ def load_tree(path: str | Path, mission_tree: bool | None = None) -> py_trees.be
         raise UserError(f"{path}: the tree could not be built: {e}") from None
     names = [n.name for n in tree.iterate()]
     if len(names) != len(set(names)):
-        dup = next(n for n in names if names.count(n) > 1)
-        raise UserError(f"{path}: two nodes would share the name {short_name_of(dup)!r}: give their parents "
-                        "distinct name=\"...\" attributes")
+        dup = short_name_of(next(n for n in names if names.count(n) > 1))
+        at = [f"{f}:{line}" for e in root.iter() if e.attrib.get("name") == dup
+              for f, line in [origin.get(id(e), (path, 0))]]
+        raise UserError(f"{path}: two nodes would share the name {dup!r} ({', '.join(at) or 'in a subtree'}): "
+                        "py_trees needs every node's name, with its named parents', to be its own; give one of "
+                        "them, or one of their parents, another name=\"...\"")
     return tree
 
 

@@ -383,3 +383,10 @@ def test_tree_check_warns_when_the_tree_can_never_succeed(tmp_path, capsys):
     assert main(["tree", "check", str(p)]) == 0
     assert "warning: the tree can never succeed" in capsys.readouterr().err
     assert not any("never succeed" in w for w in lint_tree(load_tree(TREES / "nested_search.xml")))
+
+
+def test_two_nodes_of_one_name_are_named_with_their_lines(tmp_path, capsys):
+    p = write(tmp_path, '<BehaviorTree ID="M"><Fallback>\n<Sequence name="Guard"><AlwaysSuccess/></Sequence>\n'
+                        '<Sequence name="Guard"><AlwaysFailure/></Sequence></Fallback></BehaviorTree>')
+    line = refused(p, capsys)
+    assert f"two nodes would share the name 'Guard' ({p}:4, {p}:5)" in line and "give one of them" in line
