@@ -1,8 +1,12 @@
 """Load BehaviorTree.CPP v4 XML trees with py_trees' parser, after checking them ourselves.
 
 py_trees 2.6's parser builds the tree; before it runs, every element is checked so that a user's
-mistake (malformed XML, an unknown node, an unknown attribute, a port value of the wrong type,
-a required port left unwired) ends in one message naming the file, the line and the node.
+mistake (malformed XML, an unknown node, an unknown attribute, a port value of the wrong type or
+out of range, a required port left unwired, a key nothing writes, a subtree that contains itself)
+ends in one message naming the file, the line and the node. BehaviorTree.CPP v4's forms that mean
+the same here (Groot2's palette and metadata, reactive composites, its decorators and counts,
+``_autoremap``, ``{=}``) are rewritten as the parser reads them; the ones that cannot (scripts,
+wall-clock timers) are refused by name. See docs/editing-trees.md.
 """
 
 from __future__ import annotations
