@@ -176,9 +176,12 @@ def resolve_includes(path: Path, seen: tuple[Path, ...] = (),
         sub, sub_where = resolve_includes(target, (*seen, path.resolve()), origin)
         for bt in sub.findall("BehaviorTree"):
             bt_id = bt.attrib.get("ID", "")
+            came_from = sub_where.get(bt_id, target)
+            if bt_id in where and where[bt_id].resolve() == came_from.resolve():
+                continue  # the same file reached twice (two subtrees that both include safety.xml)
             if bt_id in where:
                 raise UserError(f"{at}: defines BehaviorTree {bt_id!r} again (already in {where[bt_id]})")
-            where[bt_id] = sub_where.get(bt_id, target)
+            where[bt_id] = came_from
             root.append(bt)
         root.remove(inc)
     return root, where

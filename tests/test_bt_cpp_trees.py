@@ -390,3 +390,18 @@ def test_two_nodes_of_one_name_are_named_with_their_lines(tmp_path, capsys):
                         '<Sequence name="Guard"><AlwaysFailure/></Sequence></Fallback></BehaviorTree>')
     line = refused(p, capsys)
     assert f"two nodes would share the name 'Guard' ({p}:4, {p}:5)" in line and "give one of them" in line
+
+
+def test_a_file_two_includes_both_include_is_read_once(tmp_path, capsys):
+    (tmp_path / "safety.xml").write_text((TREES / "safety.xml").read_text())
+    for sub in ("B", "C"):
+        (tmp_path / f"{sub.lower()}.xml").write_text(
+            f'<root BTCPP_format="4"><include path="safety.xml"/><BehaviorTree ID="{sub}">'
+            '<SubTree ID="Safety" _autoremap="true"/></BehaviorTree></root>')
+    p = write(tmp_path, f'<include path="b.xml"/><include path="c.xml"/><BehaviorTree ID="M"><Sequence>{UPDATE}'
+                        '<SubTree ID="B" _autoremap="true"/><SubTree ID="C" _autoremap="true"/></Sequence>'
+                        '</BehaviorTree>', name="a.xml")
+    assert main(["tree", "check", str(p)]) == 0, capsys.readouterr().err  # was: "defines 'Safety' again"
+    (tmp_path / "c.xml").write_text('<root BTCPP_format="4"><BehaviorTree ID="Safety"><AlwaysSuccess/>'
+                                    '</BehaviorTree><BehaviorTree ID="C"><AlwaysSuccess/></BehaviorTree></root>')
+    assert "defines BehaviorTree 'Safety' again" in refused(p, capsys)  # another file's tree of that ID
