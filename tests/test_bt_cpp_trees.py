@@ -401,7 +401,8 @@ def test_a_file_two_includes_both_include_is_read_once(tmp_path, capsys):
     p = write(tmp_path, f'<include path="b.xml"/><include path="c.xml"/><BehaviorTree ID="M"><Sequence>{UPDATE}'
                         '<SubTree ID="B" _autoremap="true"/><SubTree ID="C" _autoremap="true"/></Sequence>'
                         '</BehaviorTree>', name="a.xml")
-    assert main(["tree", "check", str(p)]) == 0, capsys.readouterr().err  # was: "defines 'Safety' again"
+    assert main(["tree", "check", str(p)]) == 0  # was: "defines BehaviorTree 'Safety' again"
+    capsys.readouterr()
     (tmp_path / "c.xml").write_text('<root BTCPP_format="4"><BehaviorTree ID="Safety"><AlwaysSuccess/>'
                                     '</BehaviorTree><BehaviorTree ID="C"><AlwaysSuccess/></BehaviorTree></root>')
     assert "defines BehaviorTree 'Safety' again" in refused(p, capsys)  # another file's tree of that ID
