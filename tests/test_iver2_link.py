@@ -110,7 +110,9 @@ def test_when_oms_stop_the_frontseat_parks_and_the_backseat_sends_nothing_until_
     messages = list(parked.messages)
     drv.command(DesiredCourse(math.radians(90.0), 2.5, 1.3))  # P: the frontseat is in control
     held = tick_until(drv, lambda s: messages.extend(s.messages) or s.time_s > parked.time_s + 10.0)
-    assert em.mode == "P" and em.stats["oms"] == oms  # no $OMS sent, nor refreshed, while parked
+    # no $OMS sent, nor refreshed (every 5 s: two or more in these 10 s), while parked; one sent
+    # before the driver heard of the park may still land after ``oms`` was read on a loaded machine
+    assert em.mode == "P" and em.stats["oms"] - oms <= 1
     assert not held.accepts_commands and drv.link_status.rejected_commands == 0
     # after the park the frontseat runs its own mission (W): the course waiting goes out at once
     resumed = tick_until(drv, lambda s: messages.extend(s.messages) or em.mode == "A", max_ticks=60)
