@@ -46,7 +46,8 @@ def detectable_world_sources(mission: Any, field: Any) -> Any:
 
 
 def check_sources_detectable(mission: Any, field: Any) -> None:
-    """UserError naming ``[plume] sources[i]`` when a declared source never reaches ``plume_t``.
+    """UserError naming ``[plume] sources[i]`` when a declared source lies outside the operating
+    region by more than a success's reach (2 x ``final_spacing``), or never reaches ``plume_t``.
 
     A source is read over the profile depths every 10 min of the mission's timeout: one that
     stays below ``plume_t`` cannot be detected, so no search could be scored on it.
@@ -54,7 +55,12 @@ def check_sources_detectable(mission: Any, field: Any) -> None:
     from sim.plume import peak_reading
 
     p = mission.search
+    region, reach = getattr(mission, "region", None), 2.0 * p.final_spacing  # a success lies this close
     for n, (x, y) in enumerate(getattr(field, "sources_xy", None) or []):
+        if region is not None and not region.contains(x, y) and region.distance_inside(x, y) < -reach:
+            raise UserError(f"{mission.path}: [plume] sources[{n}] = [{x:g}, {y:g}]: lies {-region.distance_inside(x, y):.0f} m "
+                            "outside the operating region ([mission] region), where the vehicle may not go; "
+                            "a source the search cannot reach cannot be scored")
         peak = peak_reading(field, x, y, (p.profile_min_depth, p.profile_max_depth), mission.safety.timeout_s)
         if not peak >= p.plume_t:
             seen = "no data" if peak == -math.inf else f"at most {peak:.2f}"

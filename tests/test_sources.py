@@ -45,6 +45,17 @@ def test_a_declared_source_below_plume_t_is_refused_naming_the_key(tmp_path):
         attach_world(m)
 
 
+def test_a_declared_source_outside_the_operating_region_is_refused_naming_the_key(tmp_path):
+    far = BLOBS.replace("x = 420, y = 1150", "x = -300, y = 1150")  # a plume there, out of bounds
+    m = load_mission(mission_with(tmp_path, far + "\nsources = [[820, 930], [-300, 1150]]\n"))
+    with pytest.raises(UserError, match=r"m.toml: \[plume\] sources\[1\] = \[-300, 1150\]: lies 300 m outside"):
+        attach_world(m)
+    # just over the edge, within a success's reach of the region, it still counts
+    near = BLOBS.replace("x = 420, y = 1150", "x = -20, y = 1150")
+    m = load_mission(mission_with(tmp_path, near + "\nsources = [[820, 930], [-20, 1150]]\n"))
+    assert attach_world(m) is not None and m.true_sources()[1] == (-20.0, 1150.0)
+
+
 @pytest.mark.parametrize("value, where", [("[[1, 2], [3]]", r"sources\[1\] = \[3\]"),
                                           ("[]", "sources = \\[\\]"),
                                           ("[[1, \"a\"]]", r"sources\[0\]")])
