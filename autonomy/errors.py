@@ -16,11 +16,12 @@ class UserError(Exception):
     exit_status = 2
 
 
-def did_you_mean(word: str, choices: Iterable[str]) -> str:
-    """`` (did you mean X?)`` when one of ``choices`` is close to ``word`` (a typo), else ""."""
+def did_you_mean(word: str, choices: Iterable[str], cutoff: float = 0.7) -> str:
+    """`` (did you mean X?)`` when one of ``choices`` is close to ``word`` (a typo; difflib's
+    similarity at least ``cutoff``), else ""."""
     import difflib
 
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.7)
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=cutoff)
     return f" (did you mean {close[0]}?)" if close else ""
 
 

@@ -25,7 +25,7 @@ from py_trees.ports import PortInformation
 from py_trees.ports_utils import convert_str_to_type
 
 import behaviours
-from autonomy.errors import UserError
+from autonomy.errors import UserError, did_you_mean
 from behaviours import builtin
 from behaviours.base import BoundedPort
 
@@ -377,9 +377,8 @@ def _check_remaps(index: dict[str, ET.Element], origin: Origin) -> None:
         for sub in _subtrees(bt):
             keys = _keys(index[sub.attrib["ID"]])
             for attr in sorted(set(sub.attrib) - {"ID", "name"} - keys):
-                hint = difflib.get_close_matches(attr, keys, n=1)
                 raise UserError(f"{_at(sub, origin)}: remaps {attr}, which BehaviorTree {sub.attrib['ID']!r} does not "
-                                f"use" + (f" (did you mean {hint[0]}?)" if hint else "")
+                                f"use{did_you_mean(attr, keys, cutoff=0.6)}"
                                 + f"; its keys: {', '.join(sorted(keys)) or 'none'}")
 
 
@@ -469,8 +468,9 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
                             "nested_adaptive.xml, nested_timeaware.xml, nested_multi.xml, lawnmower.xml, oracle.xml, "
                             "moth.xml); see docs/editing-trees.md")
         if cls is None:
-            hint = difflib.get_close_matches(tag, known, n=1) or [k for k in known if k.lower() == tag.lower()]
-            raise UserError(f"{where}: unknown node" + (f" (did you mean {hint[0]}?)" if hint else "")
+            hint = did_you_mean(tag, known, cutoff=0.6) or next(
+                (f" (did you mean {k}?)" for k in known if k.lower() == tag.lower()), "")
+            raise UserError(f"{where}: unknown node{hint}"
                             + f"; known nodes: {', '.join(known)}")
         if len(elem):
             raise UserError(f"{where}: {tag} is a leaf node and takes no children")
