@@ -158,8 +158,6 @@ class MavlinkSocket:
         """Bytes waiting (one datagram or a TCP chunk) and their sender; b"" if none."""
         try:
             if self.mode == "tcp":
-                if self.down:
-                    return b"", None
                 data = self.sock.recv(65536)
                 if not data:
                     raise ConnectionError("peer closed")
@@ -273,9 +271,8 @@ class MavlinkVehicle:
         self._heartbeats = 0
         self._last_hb_t = -math.inf
         self._last_heard_t = -math.inf
-        self._have_position = False
         self._position_stamp = -math.inf
-        self._position_t = -math.inf  # vehicle time (s) of the last real position
+        self._position_t = -math.inf  # vehicle time (s) of the last real position (-inf: none yet)
         self._telemetry_wall = -math.inf  # wall time of the last telemetry frame
         self._asked_wall = -math.inf  # wall time telemetry was last asked for
         self._jumps = 0
@@ -391,13 +388,13 @@ class MavlinkVehicle:
             if self._yielded:
                 raise ControlYielded(self._yielded)
             now = wall_clock()
-            if self._have_position and self._last_heard_t > prev_t and (
+            if self._has_position and self._last_heard_t > prev_t and (
                     target is None or self._last_heard_t >= target - tolerance):
                 t = self._last_heard_t
                 break
             if now >= limit:
                 if target is None:
-                    t = self._last_heard_t if self._have_position else self.clock.now(now)
+                    t = self._last_heard_t if self._has_position else self.clock.now(now)
                 else:
                     t = max(target, self.clock.now(now))
                 break
@@ -580,7 +577,7 @@ class MavlinkVehicle:
             raise ValueError("position out of range")
         x, y = (float(v) for v in self.frame.to_local(lat, lon))
         stamp = m.time_boot_ms / 1000.0
-        if self._have_position:
+        if self._has_position:
             dt = max(0.0, stamp - self._position_stamp)
             if math.hypot(x - self._x, y - self._y) > 5.0 + MAX_PLAUSIBLE_SPEED_MPS * dt:
                 self._jumps += 1
@@ -595,7 +592,6 @@ class MavlinkVehicle:
         self._speed = speed
         if m.hdg != 65535:
             self._heading = units.cdeg_to_rad(m.hdg)
-        self._have_position = True
 
     # -- bytes out and timing -------------------------------------------------------------------
     def _pump(self, timeout: float) -> None:
@@ -734,6 +730,11 @@ class MavlinkVehicle:
         self.link_status.extra[key] = self.link_status.extra.get(key, 0) + 1
 
     # -- state out ------------------------------------------------------------------------------
+    @property
+    def _has_position(self) -> bool:
+        """A real position has arrived (lat = lon = 0 is none)."""
+        return self._position_t > -math.inf
+
     @property
     def armed(self) -> bool:
         """The vehicle reports its motors armed."""
