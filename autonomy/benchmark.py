@@ -319,6 +319,42 @@ def family_mission(family_path: str, draw: Any, unlimited: bool) -> tuple[Any, l
     return (lift_limits(m) if unlimited else m), weak
 
 
+def write_family_missions(family_path: str, seed: int, worlds: int, out_dir: str,
+                          only: list[int] | None = None, workers: int | None = None,
+                          quiet: bool = False) -> list[Path]:
+    """Write, for each of the first ``worlds`` worlds of the family drawn with ``seed`` (or only
+    the indices in ``only``), a mission file ``out_dir/NAME.toml`` that ``nestsearch run`` flies
+    as the bench flies that world; the worlds are generated first when not cached. Returns the
+    paths written."""
+    from autonomy.config import load_mission
+    from autonomy.errors import read_toml
+    from sim.family import draw_worlds, load_family, world_mission, world_mission_text
+
+    family = load_family(family_path)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out_dir}: is a file, expected a folder")
+    picked = sorted(set(only)) if only else list(range(worlds))
+    bad = [i for i in picked if i < 0 or i >= worlds]
+    if bad:
+        raise UserError(f"--world {bad[0]}: expected a world index from 0 to {worlds - 1} (--worlds {worlds})")
+    mission = load_mission(family.mission_path)
+    draws = [d for d in draw_worlds(family, mission.region, worlds, seed) if d.index in picked]
+    generate_worlds(str(family.path), draws, workers or os.cpu_count() or 1, quiet)
+    base = read_toml(family.mission_path, "mission")
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for d in draws:
+        path, _ = ensure_family_world(str(family.path), d)
+        field, _ = family_plume(str(family.path), d, mission)
+        sources = [(float(x), float(y)) for x, y in field.sources_xy]
+        doc = world_mission(base, family.mission_path.parent, d, path, sources)
+        target = out / f"{d.name}.toml"
+        target.write_text(world_mission_text(doc, d, family.path, seed))
+        written.append(target)
+    return written
+
+
 def fly_family_one(family_path: str, strategy: str, tree: str, draw: Any, success_radius_m: float) -> dict:
     """Fly one world of a family; the row names the world and every parameter drawn for it."""
     from autonomy.mission import run_mission

@@ -105,6 +105,14 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--plot", metavar="PATH.png", help="draw the comparison (png, pdf, svg, ...)")
     b.add_argument("--repeat", type=_positive_int, default=3, help="bench speed: repeats (default 3)")
 
+    fm = sub.add_parser("family", help="write the missions of a world family's worlds, to fly one with 'run'")
+    fm.add_argument("family", metavar="FAMILY.toml", help="family file (e.g. trees/world_family.toml)")
+    fm.add_argument("--seed", type=_seed, default=1, help="the seed the worlds are drawn with, as in bench (default 1)")
+    fm.add_argument("--worlds", type=_positive_int, default=20, help="how many worlds are drawn, as in bench (default 20)")
+    fm.add_argument("--world", type=int, action="append", metavar="I",
+                    help="write only world I (0-based, as in its name NAME-sS-III); repeatable")
+    fm.add_argument("--out", required=True, metavar="DIR", help="folder to write NAME.toml into")
+    fm.add_argument("--workers", type=_positive_int, help="processes generating worlds (default: one per core)")
     sy = sub.add_parser("synth", help="generate a synthetic FVCOM-format plume", add_help=False)
     sy.add_argument("rest", nargs=argparse.REMAINDER)
     fs = sub.add_parser("frontseat", help="start a vehicle emulator (iver2 | mavlink)", add_help=False)
@@ -165,6 +173,15 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _run(args)
     if args.command == "tree":
         return _tree(args)
+    if args.command == "family":
+        from autonomy.benchmark import write_family_missions
+
+        paths = write_family_missions(args.family, args.seed, args.worlds, args.out, args.world, args.workers)
+        for path in paths:
+            print(path)
+        if paths:
+            print(f"fly one: nestsearch run {paths[0]} --tree trees/robust_search.xml --plot world.png", file=sys.stderr)
+        return 0
     if args.command == "bench":
         from autonomy.outputs import PLOT_FORMATS, check_output, make_parent
 

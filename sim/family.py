@@ -293,3 +293,53 @@ def draw_world(family: Family, region: Any, index: int, rng: np.random.Generator
     }
     return WorldDraw(index, name, params, placement, vehicle_seed, start, vent, sources, tuple(decoys), offset,
                      drawn)
+
+
+def world_mission(base: dict, base_dir: Path, draw: WorldDraw, world_file: Path,
+                  sources: list[tuple[float, float]]) -> dict:
+    """The tables of a mission file that flies ``draw`` on its own, as the bench flies it: the
+    family's mission ``base`` (its parsed tables; relative paths in it are from ``base_dir``) with
+    the draw's name, start and vehicle seed, and a ``[plume]`` naming the cached ``world_file``,
+    the draw's placement and the true ``sources`` the bench scores (local m, the vent first)."""
+    doc = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    mission = doc.setdefault("mission", {})
+    mission.update({"name": draw.name, "start": [draw.start[0], draw.start[1]], "seed": draw.vehicle_seed})
+    if isinstance(mission.get("tree"), str):  # relative to the family's mission, not to where this is written
+        mission["tree"] = str((base_dir / mission["tree"]).resolve())
+    placement = {k: (list(v) if isinstance(v, tuple) else v) for k, v in draw.placement.items()}
+    doc.pop("plume", None)
+    doc["plume"] = {"kind": "fvcom", "file": str(Path(world_file).resolve()), "variable": "DYE",
+                    "coordinates": "xy", **placement, "sources": [[x, y] for x, y in sources]}
+    return doc
+
+
+def world_mission_text(doc: dict, draw: WorldDraw, family_path: Path, seed: int) -> str:
+    """``doc`` (:func:`world_mission`) as TOML, headed by comments naming the family, seed and
+    world and every value drawn for it."""
+    import json
+
+    import tomli_w
+
+    head = [f"# World {draw.index} of the family {family_path} drawn with seed {seed}: {draw.name}.",
+            "# Written by `nestsearch family`; `nestsearch run THIS.toml` flies the mission the bench",
+            "# flies in this world (the same world file, start, vehicle seed and scored sources).",
+            "# Drawn:"]
+    head += [f"#   {k} = {json.dumps(v)}" for k, v in draw.drawn.items()]
+    if draw.decoys:
+        head.append("# The decoys are vents of the world file itself; they are not sources and not named below.")
+    return "\n".join(head) + "\n\n" + _inline_number_arrays(tomli_w.dumps(doc))
+
+
+def _inline_number_arrays(text: str) -> str:
+    """tomli_w writes every array one item a line; arrays of numbers (and arrays of those, such
+    as a region's vertices) read better on one line. Only arrays of numbers are joined."""
+    import re
+
+    item = r"-?[0-9][0-9_.eE+-]*|inf|nan|\[[^\[\]\n]*\]"
+    pattern = re.compile(rf"\[\n((?:[ ]+(?:{item}),\n)+)[ ]*\]")
+    while True:
+        joined = pattern.sub(lambda m: "[" + ", ".join(v.strip().rstrip(",") for v in m.group(1).splitlines()) + "]",
+                             text)
+        if joined == text:
+            return text
+        text = joined
