@@ -55,6 +55,9 @@ ABLATIONS = {
     "noise_ties": ("noise tie-breaks (noise_sd=\"0\")", _attribute("PickRobustMaximum", 'noise_sd="0"')),
     "top_estimate": ("EstimateSourceFromTop (the best bin is the source)", _drop_line("EstimateSourceFromTop")),
     "up_current": ("the up-current move of the top's centre (up_current=\"0\")", _set("EstimateSourceFromTop", "up_current", "0")),
+    "second_look": ("the second look at a final survey whose estimate lies off its centre "
+                    "(re-centred only near the block's edge, edge_bins=\"1.5\")",
+                    _set("EstimateInsideFinalSurvey", "edge_bins", "1.5")),
     "recentre": ("the CentredOnTheEstimate fallback", _drop_block("Fallback", "CentredOnTheEstimate")),
 }
 

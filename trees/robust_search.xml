@@ -20,8 +20,11 @@
                               up-current edge (the trail runs down-current of its source), not
                               whichever bin read highest on a flat or saturated top
     EstimateInsideFinalSurvey / RecentreFinalSurvey
-                              when that estimate lies near the final block's edge (the top may go on
-                              beyond it) and time allows, fly a final survey centred on it
+                              while time allows, follow a final survey by one centred on its
+                              estimate (the rows not flown yet), at most twice: the top may go on
+                              beyond the block, and a pulsing plume gets a second, later pass whose
+                              readings join the estimate (edge_bins 4.5, half the block's 9 bins:
+                              every estimate not at the block's very centre)
 
   Blackboard keys and the safety subtree as in nested_search.xml.
 -->
@@ -36,7 +39,7 @@
         <Sequence name="MissionComplete" memory="false">
           <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
           <Fallback name="CentredOnTheEstimate" memory="false">
-            <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}"/>
+            <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}" edge_bins="4.5"/>
             <RecentreFinalSurvey search="{search}" state="{state}" course="{course}"/>
           </Fallback>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>

@@ -12,7 +12,7 @@
         <Sequence name="MissionComplete" memory="false">
           <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
           <Fallback name="CentredOnTheEstimate" memory="false">
-            <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}"/>
+            <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}" edge_bins="4.5"/>
             <RecentreFinalSurvey search="{search}" state="{state}" course="{course}"/>
           </Fallback>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
