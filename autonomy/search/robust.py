@@ -420,7 +420,9 @@ def recentre_final_survey(s: SearchState, obs):
         plan = s.nested_survey(key)
         s.robust["recentres"] = s.robust.get("recentres", 0) + 1
         s.robust["recentre"] = plan
-        s.log("recentre", f"source estimate ({est['x']:.0f}, {est['y']:.0f}) near the final block's edge: final "
+        found = _estimate_and_margin(s)
+        inside = f", {found[1]:.0f} m inside its block's edge" if found is not None else ""
+        s.log("recentre", f"source estimate ({est['x']:.0f}, {est['y']:.0f}){inside}: final "
               f"survey re-centred on {s.label(key)}, {len(plan.legs)} new track lines", {"key": key})
     target = None if plan.done else s.fly(plan, obs)
     if not plan.done:
