@@ -331,6 +331,28 @@ def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     assert robust.estimate_inside(s, 6200.0, 12600.0, HOME).status == "success"   # spent
 
 
+def test_the_second_look_recentres_an_estimate_off_the_centre_but_not_one_at_it():
+    from autonomy.search import robust
+
+    HOME = (900.0, 1450.0)
+    s = _state()
+    s.top_fraction = 0.1
+    plan = _final_survey(s, 810.0, 910.0)
+    _fill(s, plan, {(6, 4): 100.0, (6, 5): 99.0})          # the top two bins in from the east edge
+    margin = robust.estimate_margin_m(s)
+    assert plan.block_side / 9 * 1.5 < margin < plan.block_side / 2
+    assert robust.estimate_inside(s, 6000.0, 12600.0, HOME).status == "success"           # not near the edge
+    assert robust.estimate_inside(s, 6000.0, 12600.0, HOME, edge_bins=4.5).status == "failure"  # a second look
+    assert robust.estimate_inside(s, 6000.0, 12600.0, HOME, edge_bins=4.5, max_recentres=0).status == "success"
+    centred = _state()
+    centred.top_fraction = 0.1
+    middle = _final_survey(centred, 810.0, 910.0)
+    _fill(centred, middle, {(4, 4): 100.0})                 # the top in the centre bin: the block is centred
+    centred.bins.mark_surveyed([k for leg in middle.legs for k in leg[2]])   # as flying it marks them
+    step = robust.estimate_inside(centred, 6000.0, 12600.0, HOME, edge_bins=4.5)
+    assert step.status == "success" and "all surveyed" in step.feedback    # nothing new to fly there
+
+
 def test_a_nested_survey_with_nothing_left_to_fly_completes_at_once():
     from autonomy.search import steps
     from autonomy.search.plans import Observation
