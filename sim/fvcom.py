@@ -76,7 +76,7 @@ class FvcomData:
     start: datetime | None = None
     model_source: tuple[float, float] | None = None
     attributes: dict = field(default_factory=dict)
-    #: depth-averaged current on elements (n_time, n_tri), m/s: ua/va, else the mean of u/v over layers
+    #: depth-averaged current on elements (n_time, n_tri), m/s: ua/va, else u/v averaged by layer thickness
     current_east: np.ndarray | None = None
     current_north: np.ndarray | None = None
 
@@ -331,25 +331,71 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     model_source = None
     if "nestsearch_source_x" in attrs and "nestsearch_source_y" in attrs:
         model_source = (float(attrs["nestsearch_source_x"]), float(attrs["nestsearch_source_y"]))
-    cur_e, cur_n = _depth_mean_current(ds, n_time, len(triangles))
+    cur_e, cur_n = _depth_mean_current(ds, n_time, triangles)
     return FvcomData(path, variable, coordinates, node_model, triangles, sigma_down, h, zeta, values,
                      np.asarray(record_s, dtype=float), start, model_source, attrs, cur_e, cur_n)
 
 
-def _depth_mean_current(ds, n_time: int, n_tri: int) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """ua/va (time, nele), else u/v (time, siglay, nele) averaged over layers; None when absent."""
+def _depth_mean_current(ds, n_time: int, triangles: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """ua/va (time, nele), else u/v (time, siglay, nele) averaged over the water column, each layer
+    weighted by its thickness (from ``siglev_center`` or ``siglev``, as FVCOM forms ua/va; equal
+    weights when neither is usable); None when absent."""
     v = ds.variables
+    n_tri = len(triangles)
     for east, north in (("ua", "va"), ("u", "v")):
         if east in v and north in v and v[east].dimensions[-1:] == ("nele",):
             try:
                 e, n = _array(ds, east), _array(ds, north)
             except Exception:  # noqa: BLE001 -- an unreadable current is no reason to refuse the plume
                 return None, None
-            if e.ndim == 3:
-                e, n = np.nanmean(e, axis=1), np.nanmean(n, axis=1)
-            if e.shape == (n_time, n_tri):
+            if e.ndim == 3 and e.shape == n.shape:
+                w = _layer_thickness_on_elements(ds, e.shape[1], triangles)
+                e, n = _weighted_layer_mean(e, w), _weighted_layer_mean(n, w)
+            if e.shape == (n_time, n_tri) and n.shape == (n_time, n_tri):
                 return np.where(np.isfinite(e), e, 0.0), np.where(np.isfinite(n), n, 0.0)
     return None, None
+
+
+def _layer_thickness_on_elements(ds, n_layer: int, triangles: np.ndarray) -> np.ndarray | None:
+    """Each layer's thickness as a fraction of the column, (n_layer, n_tri), from ``siglev_center``
+    (siglev, nele), else ``siglev`` (siglev, node) or (siglev,) averaged over each element's nodes;
+    None when the layers are equal or neither gives n_layer + 1 finite, decreasing levels."""
+    v = ds.variables
+    n_tri = len(triangles)
+    for name, on_nodes in (("siglev_center", False), ("siglev", True)):
+        if name not in v:
+            continue
+        try:
+            lev = _array(ds, name)
+        except Exception:  # noqa: BLE001 -- fall back to equal weights
+            continue
+        if lev.ndim == 1:
+            lev = lev[:, None]
+        elif lev.shape[0] != n_layer + 1 and lev.shape[-1] == n_layer + 1:
+            lev = lev.T
+        if lev.shape[0] != n_layer + 1:
+            continue
+        dz = lev[:-1] - lev[1:]
+        if on_nodes and dz.shape[1] > 1:
+            if int(triangles.max()) >= dz.shape[1]:
+                continue
+            dz = dz[:, triangles].mean(axis=2)
+        if dz.shape[1] == 1:
+            dz = np.repeat(dz, n_tri, axis=1)
+        if dz.shape == (n_layer, n_tri) and np.all(np.isfinite(dz)) and np.all(dz > 0):
+            # equal layers (up to float32 rounding) give the plain mean, bit for bit
+            return None if np.allclose(dz, dz[:1], rtol=1e-4) else dz
+    return None
+
+
+def _weighted_layer_mean(u: np.ndarray, w: np.ndarray | None) -> np.ndarray:
+    """(time, layer, element) averaged over layers with weights ``w`` (layer, element), missing
+    layers left out; NaN where a column has no value."""
+    weights = np.ones(u.shape[1:]) if w is None else w
+    ok = np.isfinite(u)
+    total = np.where(ok, weights[None], 0.0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, np.where(ok, u * weights[None], 0.0).sum(axis=1) / total, np.nan)
 
 
 # ----------------------------------------------------------------------------------------------

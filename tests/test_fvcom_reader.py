@@ -553,3 +553,24 @@ def test_the_full_scale_axial_mission_is_sized_for_its_world():
     assert 1250.0 <= depth <= 1400.0                       # 100-250 m above a ~1,500 m seafloor
     assert m.search.profile_min_depth <= depth <= m.search.profile_max_depth
     assert m.region.contains(*m.start) and m.safety.timeout_s >= 24 * 3600
+
+
+@pytest.mark.parametrize("levels", ["siglev", "siglev_center", "none"])
+def test_a_layered_current_is_averaged_by_layer_thickness_as_fvcom_forms_ua(tmp_path: Path, levels: str):
+    """u/v on layers of unequal thickness: the depth mean weights each layer by its thickness
+    (FVCOM's ua), read from siglev on nodes or siglev_center on elements; equal weights without."""
+    path = tmp_path / "layered.nc"
+    g = write_tiny(path)
+    lev = np.array([0.0, -0.1, -0.3, -0.6, -1.0])           # layers 0.1, 0.2, 0.3 and 0.4 of the column
+    per_layer = np.array([0.1, 0.2, 0.3, 0.4])               # m/s east, faster toward the bottom
+    with netCDF4.Dataset(path, "a") as ds:
+        ds.variables["u"][:] = np.broadcast_to(per_layer[None, :, None], (3, 4, len(g["tris"])))
+        ds.createVariable("v", "f4", ("time", "siglay", "nele"))[:] = -0.05
+        if levels == "siglev":
+            ds.createVariable("siglev", "f4", ("siglev", "node"))[:] = np.repeat(lev[:, None], len(g["x"]), 1)
+        elif levels == "siglev_center":
+            ds.createVariable("siglev_center", "f4", ("siglev", "nele"))[:] = np.repeat(lev[:, None], len(g["tris"]), 1)
+    east, north = open_tiny(path).current(0.0, 66.0, 33.0, 1.0)
+    expected = 0.25 if levels == "none" else float((per_layer * -np.diff(lev)).sum())   # 0.30 weighted
+    assert east == pytest.approx(expected, rel=1e-5)
+    assert north == pytest.approx(-0.05, rel=1e-5)
