@@ -319,15 +319,18 @@ class _InOrderFrontseat:
     from 1)."""
 
     def __init__(self, drv: Iver2Vehicle, max_depth_m: float, lose: tuple[tuple[int, int], ...] = (),
-                 error: int = 26) -> None:
+                 error: int = 26, acks_osd: bool = True) -> None:
         self.drv, self.max_depth_m, self.lose, self.error = drv, max_depth_m, set(lose), error
+        self.acks_osd = acks_osd
         self.sent: list[bytes] = []
         self.counts = {8: 0, 9: 0}
         drv.link.write = lambda data: self.sent.append(bytes(data)) or len(data)  # type: ignore[method-assign]
 
-    def answer(self) -> None:
+    def answer(self, wall: float = 0.0) -> None:
         out = b""
         for line in b"".join(self.sent).split(b"\r\n"):
+            if line.startswith(b"$OSD,") and not self.acks_osd:
+                continue
             if line.startswith(b"$OSD,"):
                 kind, ack = 8, nmea.build_ack(8, 0, 0)
             elif line.startswith(b"$OMS,"):
@@ -338,7 +341,7 @@ class _InOrderFrontseat:
             self.counts[kind] += 1
             out += ack.replace(b"*", b"X*") if (kind, self.counts[kind]) in self.lose else ack
         self.sent.clear()
-        self.drv.handle_bytes(out, wall=0.0)
+        self.drv.handle_bytes(out, wall=wall)
 
 
 def _learn_depth_limit(lose: tuple[tuple[int, int], ...], polls: bool) -> Iver2Vehicle:
@@ -367,6 +370,39 @@ def test_a_lost_ack_does_not_shift_the_pairing_of_acks_with_oms_depths(lose, pol
     assert extra.get("oms_ack_lost", 0) == sum(k == 9 for k, _ in lose)
     assert extra.get("osd_ack_lost", 0) == sum(k == 8 for k, _ in lose)
     assert not drv._awaiting  # every command answered or known lost
+
+
+@pytest.mark.parametrize("lose, acks_osd", [(((9, 3),), False), (((9, 4), (9, 7)), False), (((9, 4), (8, 5)), True)],
+                         ids=["no-osd-acks", "two-lost-no-osd-acks", "oms-and-the-osd-ack-after-it"])
+def test_acks_pair_with_their_oms_by_time_when_no_osd_ack_can_resynchronise_them(monkeypatch, lose, acks_osd):
+    """A frontseat that never acks $OSD, or loses an $ACK,9 and the $ACK,8 after it: the ACK that
+    comes 20 ms after an $OMS answers that $OMS, not one sent a second and a half before it."""
+    import autonomy.vehicles.iver2 as iver2
+
+    waiting_after: list[int] = []   # $OMS still awaiting their ACK after each round of answers
+
+    def learn(lose: tuple[tuple[int, int], ...]) -> Iver2Vehicle:
+        waiting_after.clear()
+        clock = [100.0]
+        monkeypatch.setattr(iver2, "wall_clock", lambda: clock[0])
+        drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+        drv.handle_bytes(nmea.build_osi(mode="A", lat=38.701, lon=-76.539, speed_kn=2.0), wall=clock[0])
+        fs = _InOrderFrontseat(drv, max_depth_m=5.0, lose=lose, acks_osd=acks_osd)
+        for depth in (2.0, *(8.0, 3.0) * 12):  # long enough for the probing to settle
+            clock[0] += 1.7                     # a refresh each third of the 5 s $OMS timeout
+            drv._send_osd(clock[0])             # the poll
+            drv.command(DesiredCourse(0.0, depth, 1.0))
+            fs.answer(wall=clock[0] + 0.02)     # the frontseat's answers, 20 ms later
+            waiting_after.append(sum(entry[0] == 9 for entry in drv._awaiting))
+        return drv
+
+    reference, drv = learn(()), learn(lose)
+    assert 5.0 < reference.banned_depth <= 8.05 and 2.9 <= reference._max_accepted_depth <= 5.0  # the 5 m limit, probed
+    assert (drv._max_accepted_depth, drv.banned_depth) == (reference._max_accepted_depth, reference.banned_depth)
+    lost_oms = sum(k == 9 for k, _ in lose)
+    assert drv.link_status.extra.get("oms_ack_lost", 0) == lost_oms
+    # an $OMS whose ACK was lost waits only until the next one's ACK comes, a round later
+    assert sum(waiting_after) == lost_oms
 
 
 def test_an_ack_with_an_error_that_refuses_nothing_is_neither_an_accept_nor_a_depth_refusal():

@@ -49,6 +49,9 @@ GPS_SURFACE_DEPTH_M = 0.5
 ACK_OSD, ACK_OMS = 8, 9
 #: most commands remembered while their ACK is awaited
 MAX_AWAITING = 64
+#: a command whose ACK has not come this long (wall s, or 4 round trips if longer) is taken as
+#: lost once a later one of its kind is waiting: its ACK is then the later one's
+ACK_LATE_WALL_S = 0.5
 READ_CHUNK = 65536
 TX_BUFFER_LIMIT = 8192
 PRIME_REPLIES = 3
@@ -269,8 +272,10 @@ class Iver2Vehicle:
         self._srp_active = False
         self._leak = False  # the last $OPI reported a leak
         self._paused = False  # $OMS withheld: the frontseat is in control
-        # what was sent and awaits its ACK, oldest first: (ACK type, $OMS depth m or NaN for $OSD)
-        self._awaiting: deque[tuple[int, float]] = deque()
+        # what was sent and awaits its ACK, oldest first:
+        # (ACK type, $OMS depth m or NaN for $OSD, wall time sent s)
+        self._awaiting: deque[tuple[int, float, float]] = deque()
+        self._ack_round_trip_wall = math.nan  # s, smoothed over ACKs that could answer only one command
         self._max_accepted_depth = 0.0
         self._refusals: dict[float, int] = {}  # refused depth (m, to 0.1) -> times refused
         self.banned_depth = math.inf  # a depth refused MAX_REFUSALS times: this deep or deeper is not asked
@@ -449,7 +454,7 @@ class Iver2Vehicle:
             if rec.altitude is not None and rec.altitude > 0:
                 self._altitude = units.feet_to_metres(rec.altitude)
         elif isinstance(rec, nmea.Ack):
-            answered = self._answered(rec.msg_type)
+            answered = self._answered(rec.msg_type, wall)
             if rec.msg_type == ACK_OMS and answered is not None:
                 self._oms_answered(answered, rec.status, rec.error)
             if rec.status == 0:
@@ -461,27 +466,40 @@ class Iver2Vehicle:
             if self.sensor_name is None or rec.name == self.sensor_name:
                 self._reading, self._reading_t = rec.value, t
 
-    def _answered(self, msg_type: int) -> float | None:
-        """Which command an ACK of ``msg_type`` answers: the oldest one of that type awaiting its
-        ACK (its depth, m; NaN for an ``$OSD``), None when there is none. The frontseat answers
-        in order, so the commands sent before it that are still waiting lost their ACK: they
-        are forgotten and counted (``oms_ack_lost``, ``osd_ack_lost``)."""
+    def _answered(self, msg_type: int, wall: float) -> float | None:
+        """Which command an ACK of ``msg_type`` arriving at ``wall`` answers (its depth, m; NaN
+        for an ``$OSD``), None when none awaits one. The frontseat answers in order, so it is the
+        oldest of that type still waiting, and the commands sent before it lost their ACK. A
+        command of that type waiting longer than an ACK takes (:data:`ACK_LATE_WALL_S`, or four
+        round trips) while a later one waits too lost its ACK as well: this keeps the pairing
+        when the ``$ACK,8`` that would resynchronise it is lost, or never sent. The lost are
+        forgotten and counted (``oms_ack_lost``, ``osd_ack_lost``)."""
         if msg_type not in (ACK_OSD, ACK_OMS):
             return None
-        if not any(kind == msg_type for kind, _ in self._awaiting):
+        waiting = sum(kind == msg_type for kind, _, _ in self._awaiting)
+        if not waiting:
             self._count("acks_unmatched")
             return None
+        rtt = self._ack_round_trip_wall
+        late_s = max(ACK_LATE_WALL_S, 4.0 * rtt) if math.isfinite(rtt) else ACK_LATE_WALL_S
         while True:
-            kind, depth = self._awaiting.popleft()
+            kind, depth, sent = self._awaiting.popleft()
             if kind == msg_type:
+                waiting -= 1
+                if waiting and wall - sent > late_s:
+                    self._count("oms_ack_lost" if kind == ACK_OMS else "osd_ack_lost")
+                    continue
+                if not waiting and wall >= sent:  # only this one could be answered: time the trip
+                    trip = wall - sent
+                    self._ack_round_trip_wall = trip if not math.isfinite(rtt) else 0.75 * rtt + 0.25 * trip
                 return depth
             self._count("oms_ack_lost" if kind == ACK_OMS else "osd_ack_lost")
 
-    def _await(self, kind: int, depth: float = math.nan) -> None:
+    def _await(self, kind: int, now: float, depth: float = math.nan) -> None:
         if len(self._awaiting) >= MAX_AWAITING:
-            lost, _ = self._awaiting.popleft()
+            lost, _, _ = self._awaiting.popleft()
             self._count("oms_ack_lost" if lost == ACK_OMS else "osd_ack_lost")
-        self._awaiting.append((kind, depth))
+        self._awaiting.append((kind, depth, now))
 
     def _oms_answered(self, depth: float, status: int, error: int) -> None:
         """Learn the frontseat's depth limit from its answers (only status 0 accepts, and only
@@ -614,7 +632,7 @@ class Iver2Vehicle:
         self._poll_outstanding = True
         self._poll_wall = now
         if self._send(nmea.build_osd("GCSPD")):  # D: the $DVL this driver reads
-            self._await(ACK_OSD)
+            self._await(ACK_OSD, now)
         self._count("osd_sent")
 
     def _send_oms(self, now: float) -> None:
@@ -622,11 +640,11 @@ class Iver2Vehicle:
         first: its ``$ACK,8`` tells which of the two a lost ACK belonged to."""
         if self._oms is None or not self._connected or not self._may_command():
             return
-        if any(kind == ACK_OMS for kind, _ in self._awaiting):
+        if any(kind == ACK_OMS for kind, _, _ in self._awaiting):
             self._send_osd(now)
         if self._send(self._oms):
             fields = self._oms.split(b"*")[0].split(b",")
-            self._await(ACK_OMS, units.feet_to_metres(float(fields[2])))
+            self._await(ACK_OMS, now, units.feet_to_metres(float(fields[2])))
         self._oms_t, self._oms_wall = self.clock.now(now), now
         self._count("oms_sent")
 
