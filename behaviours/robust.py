@@ -137,6 +137,19 @@ class EstimateSourceFromTop(_Step):
 
 
 @node
+class RefinesToFinalSurvey(_Step):
+    """SUCCESS when the nested survey of ``maximum`` is a final survey (bins at or below
+    final_spacing); FAILURE before a coarser one. Lets a tree do something only before the last
+    refinement, such as a profile for the plume's depth there."""
+
+    INPUT_PORTS: dict = {"search": SEARCH, "maximum": MAXIMUM}
+    OUTPUT_PORTS: dict = {}
+
+    def run(self, s: SearchState) -> object:
+        return robust.refines_to_final_survey(s, tuple(self.read("maximum")))
+
+
+@node
 class EstimateInsideFinalSurvey(_Step):
     """SUCCESS when the source estimate lies ``edge_bins`` final bins or more inside its final
     survey's block, or re-centring is spent or no longer fits in the time; FAILURE: re-centre."""

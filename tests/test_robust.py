@@ -365,3 +365,13 @@ def test_a_nested_survey_with_nothing_left_to_fly_completes_at_once():
     s.bins.add_sample(810.0, 910.0, 50.0)
     step = steps.fly_nested_lawnmower(s, Observation(100.0, 800.0, 900.0, 3.0, 10.0), key)
     assert step.status == "success" and s.localized
+
+
+def test_only_a_refinement_to_the_final_spacing_counts_as_the_final_survey():
+    from autonomy.search import robust
+
+    s = _state()                                                 # 150 m, 50 m, then 16.7 m <= 25 m
+    assert [round(x, 1) for x in s.params.levels()] == [150.0, 50.0, 16.7]
+    assert robust.refines_to_final_survey(s, (0, 5, 4)).status == "failure"   # 150 m -> 50 m bins
+    step = robust.refines_to_final_survey(s, (1, 15, 12))                       # 50 m -> 16.7 m bins
+    assert step.status == "success" and "16.7 m" in step.feedback

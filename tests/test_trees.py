@@ -127,3 +127,17 @@ def test_the_profile_edit_profiles_at_each_maximum_before_refining_it():
 def test_example_paths_resolve_from_any_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     load_tree(Path(TREES / "examples" / "sensor_watch.xml"))
+
+
+def test_the_robust_profile_edit_profiles_only_before_a_final_survey():
+    m = analytic_mission([{"x": 800, "y": 900, "depth": 3.3, "peak": 90, "sigma_xy": 150, "sigma_z": 1.5}])
+    s = run_mission(m, tree_path=TREES / "examples" / "robust_profile_before_final.xml")
+    decisions = s["decisions"]
+    assert s["outcome"] == "localized"
+    profiles = [i for i, d in enumerate(decisions) if d["text"].startswith("profile for bin")]
+    refines = [(i, d["text"]) for i, d in enumerate(decisions) if d["kind"] == "refine"]
+    finals = [i for i, text in refines if "nested survey at 16.7 m" in text]
+    assert profiles and len(profiles) == len(finals)
+    assert all(any(p < f for p in profiles) for f in finals)
+    coarse = [i for i, text in refines if "nested survey at 50.0 m" in text]
+    assert coarse and all(p > coarse[0] for p in profiles)   # none before the coarse refinement

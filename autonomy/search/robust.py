@@ -436,3 +436,13 @@ def recentre_final_survey(s: SearchState, obs):
     where = f": estimate ({est['x']:.0f}, {est['y']:.0f})" if est else ""
     s.log("recentred", f"re-centred final survey complete{where}")
     return st.Step(st.SUCCESS, "re-centred final survey complete", target)
+
+
+def refines_to_final_survey(s: SearchState, maximum):
+    """SUCCESS when the nested survey of ``maximum`` (a bin key) is a final survey: its bins, a
+    third of the maximum's, at or below ``final_spacing``; FAILURE for a coarser refinement."""
+    st = _steps()
+    spacing = s.bins.spacing(maximum[0]) / 3.0
+    if spacing <= s.params.final_spacing * (1 + 1e-9):
+        return st.Step(st.SUCCESS, f"{s.label(maximum)} refines to the final survey ({spacing:.1f} m bins)")
+    return st.Step(st.FAILURE, f"{s.label(maximum)} refines to {spacing:.1f} m bins, not yet the final survey")
