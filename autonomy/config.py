@@ -451,7 +451,7 @@ def _check_bounds(m: _Reader, sr: _Reader, mission: Mission) -> None:
                "(limit MAX_TICKS): use a longer tick_s or a shorter timeout_s / max_mission_s")
     levels = 1
     s = search.spacing0
-    while s > search.final_spacing * (1 + 1e-9) and levels <= MAX_LEVELS:
+    while not search.is_final_spacing(s) and levels <= MAX_LEVELS:
         s /= 3
         levels += 1
     if levels > MAX_LEVELS:

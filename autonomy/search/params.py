@@ -80,10 +80,15 @@ class SearchParams:
         """Metres either side of the survey depth within which readings are survey data."""
         return self.bin_depth_tolerance or self.profile_bin
 
+    def is_final_spacing(self, spacing: float) -> bool:
+        """A survey at ``spacing`` m is a final survey: at or below final_spacing (to rounding: 150 / 9
+        is not exactly representable)."""
+        return spacing <= self.final_spacing * (1 + 1e-9)
+
     def levels(self) -> list[float]:
         """The survey spacings from spacing0 down to the first at or below final_spacing."""
         out = [self.spacing0]
-        while out[-1] > self.final_spacing * (1 + 1e-9):
+        while not self.is_final_spacing(out[-1]):
             out.append(out[-1] / 3)
         return out
 

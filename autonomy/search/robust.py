@@ -232,7 +232,7 @@ def final_survey_due(s, now_s: float, timeout_s: float):
     if "final_around" in s.robust:
         return st.Step(st.SUCCESS, "final survey committed before the timeout")
     nested = s.nested
-    if nested is not None and not nested.closing and nested.spacing <= p.final_spacing * (1 + 1e-9):
+    if nested is not None and not nested.closing and p.is_final_spacing(nested.spacing):
         return st.Step(st.FAILURE, "the final survey is under way")
     final_s = time_needed_s(chain_length_m(3 * p.final_spacing, p.final_spacing), p.speed)
     left = timeout_s - now_s
@@ -294,7 +294,7 @@ def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
     left = timeout_s - now_s
     for lvl in sorted({k[0] for k in s.bins.stats}, reverse=True):
         spacing = s.bins.spacing(lvl)
-        if spacing <= p.final_spacing * (1 + 1e-9):
+        if p.is_final_spacing(spacing):
             continue
         for key in s.bins.local_maxima(lvl, p.require_closed_contour, s.t):
             centre = s.bins.centre(key)
@@ -329,7 +329,7 @@ def pick_robust_maximum(s: SearchState, noise_sd: float, now_s: float, timeout_s
         return st.Step(st.FAILURE, "no survey completed since the last maximum was chosen")
     p = s.params
     for lvl in range(s.check_level, -1, -1):
-        if s.bins.spacing(lvl) <= p.final_spacing * (1 + 1e-9):
+        if p.is_final_spacing(s.bins.spacing(lvl)):
             continue
         found = [k for k in s.bins.local_maxima(lvl, p.require_closed_contour, s.t) if k not in s.visited]
         if not found:
@@ -443,6 +443,6 @@ def refines_to_final_survey(s: SearchState, maximum):
     third of the maximum's, at or below ``final_spacing``; FAILURE for a coarser refinement."""
     st = _steps()
     spacing = s.bins.spacing(maximum[0]) / 3.0
-    if spacing <= s.params.final_spacing * (1 + 1e-9):
+    if s.params.is_final_spacing(spacing):
         return st.Step(st.SUCCESS, f"{s.label(maximum)} refines to the final survey ({spacing:.1f} m bins)")
     return st.Step(st.FAILURE, f"{s.label(maximum)} refines to {spacing:.1f} m bins, not yet the final survey")

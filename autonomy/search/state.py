@@ -41,9 +41,6 @@ if TYPE_CHECKING:
 #: last is flown first (Algorithm 1 pushes them on a stack)
 QUADRANTS: tuple[tuple[float, float], ...] = ((90.0, 0.0), (-90.0, 0.0), (-90.0, 180.0), (90.0, 180.0))
 
-#: relative tolerance when comparing spacings (150 / 9 is not exactly representable)
-_EPS = 1e-9
-
 
 @dataclass
 class Undulation:
@@ -192,7 +189,7 @@ class SearchState:
             return None
         p = self.params
         for lvl in range(self.check_level, -1, -1):
-            if self.bins.spacing(lvl) <= p.final_spacing * (1 + _EPS):
+            if p.is_final_spacing(self.bins.spacing(lvl)):
                 continue
             for key in self.bins.local_maxima(lvl, p.require_closed_contour, self.t, half_life_s, p.maxima_priority):
                 if key in self.visited:
@@ -260,7 +257,7 @@ class SearchState:
         if isinstance(plan, NestedLawnmower):
             if plan.closing:
                 return "contour_closing"
-            return "final_survey" if plan.spacing <= self.params.final_spacing * (1 + 1e-9) else "nested"
+            return "final_survey" if self.params.is_final_spacing(plan.spacing) else "nested"
         return plan.kind
 
     def clock(self, kind: str, t: float) -> None:

@@ -20,7 +20,7 @@ from autonomy.search.bins import BinKey, SurveyBins
 from autonomy.search.geometry import Point
 from autonomy.search.plans import NestedLawnmower, Observation, Target
 from autonomy.search.profile import Profile, plume_height
-from autonomy.search.state import _EPS, ProfileInProgress, SearchState
+from autonomy.search.state import ProfileInProgress, SearchState
 
 RUNNING, SUCCESS, FAILURE = "running", "success", "failure"
 
@@ -288,7 +288,7 @@ def fly_nested_lawnmower(s: SearchState, obs: Observation, maximum: BinKey, dept
         return Step(RUNNING, f"nested {nested.spacing:.1f} m survey of {s.label(maximum)}"
                              f": line {nested.leg + 1} of {len(nested.legs)}", target)
     s.finish_maximum_survey(nested)
-    if nested.spacing <= s.params.final_spacing * (1 + _EPS):
+    if s.params.is_final_spacing(nested.spacing):
         _localize(s, nested)
     return Step(SUCCESS, f"nested {nested.spacing:.1f} m survey of {s.label(maximum)} "
                          "complete", target)

@@ -487,19 +487,22 @@ class Iver2Vehicle:
             if kind == msg_type:
                 waiting -= 1
                 if waiting and wall - sent > late_s:
-                    self._count("oms_ack_lost" if kind == ACK_OMS else "osd_ack_lost")
+                    self._count_lost_ack(kind)
                     continue
                 if not waiting and wall >= sent:  # only this one could be answered: time the trip
                     trip = wall - sent
                     self._ack_round_trip_wall = trip if not math.isfinite(rtt) else 0.75 * rtt + 0.25 * trip
                 return depth
-            self._count("oms_ack_lost" if kind == ACK_OMS else "osd_ack_lost")
+            self._count_lost_ack(kind)
 
     def _await(self, kind: int, now: float, depth: float = math.nan) -> None:
         if len(self._awaiting) >= MAX_AWAITING:
             lost, _, _ = self._awaiting.popleft()
-            self._count("oms_ack_lost" if lost == ACK_OMS else "osd_ack_lost")
+            self._count_lost_ack(lost)
         self._awaiting.append((kind, depth, now))
+
+    def _count_lost_ack(self, kind: int) -> None:
+        self._count("oms_ack_lost" if kind == ACK_OMS else "osd_ack_lost")
 
     def _oms_answered(self, depth: float, status: int, error: int) -> None:
         """Learn the frontseat's depth limit from its answers (only status 0 accepts, and only
