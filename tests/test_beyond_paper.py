@@ -82,6 +82,31 @@ def test_closed_contours_survey_unsampled_neighbours_before_refining():
     assert s.selected == (0, 4, 5)   # the stronger bin, whose own contour is next
 
 
+def test_a_finer_maximum_on_its_blocks_edge_has_its_contour_closed_by_what_the_closing_survey_reads():
+    p = SearchParams(plume_t=10, profile_bin=0.66, profile_min_depth=0.5, profile_max_depth=5.5)
+    s = SearchState(p, (750, 300), REGION)
+    s.survey_depth = 3.0
+    block = s.bins.partition((0, 5, 5))            # 50 m bins over 150 m bins (4..6, 4..6)
+    for k in block:
+        s.bins.add_sample(*s.bins.centre(k), 5.0)
+    edge = (1, 12, 16)                             # the block's west column: its west neighbours lie beyond it
+    assert edge in block and (1, 11, 16) not in block
+    s.bins.add_sample(*s.bins.centre(edge), 40.0)
+    assert s.bins.is_local_maximum(edge)
+    obs = Observation(10.0, 750.0, 450.0, 3.0, math.nan)
+    assert steps.close_contour(s, obs, edge).status == steps.RUNNING
+    plan = s.nested
+    flown = {k for _, _, keys in plan.legs for k in keys}
+    assert flown == {(1, 11, 15), (1, 11, 16), (1, 11, 17)}
+    # the readings over the open side are kept at 50 m (before, only the 150 m bin under them took them)
+    s.bins.add_sample(*s.bins.centre((1, 11, 16)), 60.0)
+    assert s.bins.get((1, 11, 16)) is not None and s.bins.get((1, 11, 16)).max == 60.0
+    plan.done = True
+    plan.completed_rows = [keys for _, _, keys in plan.legs]
+    assert steps.close_contour(s, obs, edge).status == steps.RUNNING
+    assert edge in s.visited and s.false_maxima_avoided == 1   # no maximum once its contour is closed
+
+
 def test_paper_method_loses_a_tilted_plume_that_the_depth_adaptive_search_follows():
     m = load_mission(TREES / "tilted_2019.toml")
     fixed = run_mission(m)

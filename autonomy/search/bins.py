@@ -173,6 +173,14 @@ class SurveyBins:
             found.sort(key=lambda k: (-self.stats[k].fresh_max(now, half_life_s), k))
         return found
 
+    def create(self, keys: list[BinKey]) -> None:
+        """Let finer bins exist outside any partitioned block (a contour's closing survey flies
+        them), so that the samples over them fill them; level-0 bins exist already."""
+        for key in keys:
+            if key[0] > 0:
+                self.partitioned.add(key)
+                self.max_level = max(self.max_level, key[0])
+
     def partition(self, key: BinKey) -> list[BinKey]:
         """Split a bin and its 8 neighbours into 3 x 3 children each: the 9 x 9 block of Fig. 5.
 

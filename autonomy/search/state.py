@@ -342,7 +342,9 @@ class SearchState:
         return nested
 
     def closing_survey(self, key: BinKey, keys: list[BinKey]) -> NestedLawnmower:
-        """A survey of ``keys`` (unsampled neighbours of ``key``, same level): one line per row."""
+        """A survey of ``keys`` (unsampled neighbours of ``key``, same level): one line per row.
+        Neighbours beyond the nested block ``key`` lies in are created, so its readings fill them."""
+        self.bins.create(keys)
         level = key[0]
         s = self.bins.spacing(level)
         rows = []
