@@ -3,7 +3,8 @@
 Level 0 bins have side ``spacing0`` and tile the plane from ``origin``. A bin at level k splits
 into 3 x 3 children at level k+1 of one third the side, so bin (i, j) at level k has children
 (3i + a, 3j + b), a, b in {0, 1, 2}. Level-0 bins exist everywhere; finer bins exist only where a
-local maximum and its neighbours were partitioned ("Partition bin and bin.neighbors()").
+local maximum and its neighbours were partitioned ("Partition bin and bin.neighbors()"), or where a
+contour's closing survey flew them (:meth:`SurveyBins.create`).
 
 Every survey sample adds to the level-0 bin under it and to every partitioned finer bin under it
 (mean and max kept). A bin is a *local maximum* when each of its 8 same-level neighbours has a
