@@ -190,10 +190,8 @@ class SurveyBins:
         row by row from the south-west.
         """
         level, i, j = key
-        child_level = level + 1
-        self.max_level = max(self.max_level, child_level)
-        block = [(child_level, 3 * (i - 1) + a, 3 * (j - 1) + b) for b in range(9) for a in range(9)]
-        self.partitioned.update(block)
+        block = [(level + 1, 3 * (i - 1) + a, 3 * (j - 1) + b) for b in range(9) for a in range(9)]
+        self.create(block)
         return block
 
     def mark_surveyed(self, keys: list[BinKey]) -> None:

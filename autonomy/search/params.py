@@ -15,6 +15,12 @@ class ParamError(ValueError):
         self.key = key
 
 
+def reaches_final(spacing_m: float, final_spacing_m: float) -> bool:
+    """Bins of ``spacing_m`` m are final: at or below ``final_spacing_m`` (to rounding: 150 / 9 is
+    not exactly representable)."""
+    return spacing_m <= final_spacing_m * (1 + 1e-9)
+
+
 @dataclass(frozen=True)
 class SearchParams:
     """Spacings in metres, depths in metres (down), speed m/s, ``plume_t`` in field units.
@@ -81,9 +87,8 @@ class SearchParams:
         return self.bin_depth_tolerance or self.profile_bin
 
     def is_final_spacing(self, spacing: float) -> bool:
-        """A survey at ``spacing`` m is a final survey: at or below final_spacing (to rounding: 150 / 9
-        is not exactly representable)."""
-        return spacing <= self.final_spacing * (1 + 1e-9)
+        """A survey at ``spacing`` m is a final survey: at or below final_spacing (:func:`reaches_final`)."""
+        return reaches_final(spacing, self.final_spacing)
 
     def levels(self) -> list[float]:
         """The survey spacings from spacing0 down to the first at or below final_spacing."""

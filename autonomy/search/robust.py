@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from autonomy.search.geometry import Point, unit
+from autonomy.search.params import reaches_final
 from autonomy.search.plans import NestedLawnmower
 
 if TYPE_CHECKING:
@@ -209,7 +210,7 @@ def chain_length_m(spacing_m: float, final_spacing_m: float) -> float:
     """Track length (m) to refine a maximum of bins ``spacing_m`` down to the final survey: each
     nested survey flies 9 lines over a block 3 bins wide plus the crossings (about 27.9 bins)."""
     total, s = 0.0, spacing_m
-    while s > final_spacing_m * (1 + 1e-9):
+    while not reaches_final(s, final_spacing_m):
         total += 27.9 * s
         s /= 3.0
     return total
