@@ -42,6 +42,25 @@ if TYPE_CHECKING:
 QUADRANTS: tuple[tuple[float, float], ...] = ((90.0, 0.0), (-90.0, 0.0), (-90.0, 180.0), (90.0, 180.0))
 
 
+
+def estimate_from_top(points, values, up: tuple[float, float] | None, fraction: float,
+                      up_current: float) -> tuple[float, float, int, float]:
+    """A source estimate from readings ``values`` at ``points`` (n, 2; m): the centre of the top
+    (the readings within ``fraction`` of the 99th percentile, the top's level), moved
+    ``up_current`` (0..1) of the way to the top's up-current edge (the 90th percentile of the top
+    along ``up``, a unit vector against the current; None: not moved). Returns (x m, y m,
+    readings in the top, the top's level); ``points`` must not be empty."""
+    import numpy as np
+
+    pts, vals = np.asarray(points, dtype=float), np.asarray(values, dtype=float)
+    level = float(np.percentile(vals, 99))
+    top = pts[vals >= (1.0 - fraction) * level] if level > 0 else pts[vals >= level]
+    centre = top.mean(axis=0)
+    if up_current > 0 and up is not None:
+        du = np.asarray(up)
+        centre = centre + du * up_current * max(0.0, float(np.percentile((top - centre) @ du, 90)))
+    return float(centre[0]), float(centre[1]), int(len(top)), level
+
 @dataclass
 class Undulation:
     """Progress of a depth-adaptive survey's undulation: the half-cycle being flown (a profile),
@@ -453,15 +472,8 @@ class SearchState:
         ok = np.isfinite(vals)
         if not ok.any():
             return None
-        pts, vals = obs[inside][ok, 1:3], vals[ok]
-        level = float(np.percentile(vals, 99))
-        top = pts[vals >= (1.0 - self.top_fraction) * level] if level > 0 else pts[vals >= level]
-        centre = top.mean(axis=0)
-        d = self.up_current_direction(obs)
-        if self.up_current > 0 and d is not None:
-            du = np.asarray(d)
-            centre = centre + du * self.up_current * max(0.0, float(np.percentile((top - centre) @ du, 90)))
-        return float(centre[0]), float(centre[1]), int(len(top)), level
+        return estimate_from_top(obs[inside][ok, 1:3], vals[ok], self.up_current_direction(obs),
+                                 self.top_fraction, self.up_current)
 
     @property
     def sources(self) -> list[dict]:
