@@ -36,6 +36,7 @@ import math
 import os
 import sys
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +58,7 @@ def bin_means(points: np.ndarray, values: np.ndarray, sw: tuple[float, float], s
 
 
 def persistent_bins(passes: list[np.ndarray], points: np.ndarray, sw: tuple[float, float], side_m: float,
-                    combine=min) -> tuple[np.ndarray, np.ndarray]:
+                    combine: Callable[[list[float]], float] = min) -> tuple[np.ndarray, np.ndarray]:
     """(bin centres (n, 2) m, reading) of the bins read on every pass, each read by ``combine`` of
     its per-pass means: ``min`` is high only where the plume stayed through every pass."""
     maps = [bin_means(points, v, sw, side_m) for v in passes]
@@ -133,13 +134,7 @@ def study_one(job: tuple[str | int, int, int]) -> dict:
     truths = list(field.sources_xy)
     err = lambda p: min(math.dist((p[0], p[1]), src) for src in truths)  # noqa: E731
     blocks = (plan, *[p for p in s.superseded if isinstance(p, NestedLawnmower)])
-    obs = np.asarray([o[:5] for o in s.observations], dtype=float)
-    inside = np.zeros(len(obs), dtype=bool)
-    for b in blocks:
-        (x0, y0), side = b.block_sw, b.block_side
-        inside |= ((obs[:, 1] >= x0) & (obs[:, 1] <= x0 + side) & (obs[:, 2] >= y0) & (obs[:, 2] <= y0 + side)
-                   & (np.abs(obs[:, 3] - b.depth) <= s.depth_tolerance()))
-    o = obs[inside & np.isfinite(obs[:, 4])]
+    o = s.block_readings(blocks)
     if not len(o):
         return row
     up = s.up_current_direction()

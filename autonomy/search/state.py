@@ -35,6 +35,8 @@ from autonomy.search.plans import (
 from autonomy.search.profile import Profile
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
     from autonomy.search.baselines import ExhaustiveLawnmower
 
 #: the paper's four quadrants as (along-track, across-track) pattern angles, in push order: the
@@ -42,8 +44,7 @@ if TYPE_CHECKING:
 QUADRANTS: tuple[tuple[float, float], ...] = ((90.0, 0.0), (-90.0, 0.0), (-90.0, 180.0), (90.0, 180.0))
 
 
-
-def estimate_from_top(points, values, up: tuple[float, float] | None, fraction: float,
+def estimate_from_top(points: ArrayLike, values: ArrayLike, up: tuple[float, float] | None, fraction: float,
                       up_current: float) -> tuple[float, float, int, float]:
     """A source estimate from readings ``values`` at ``points`` (n, 2; m): the centre of the top
     (the readings within ``fraction`` of the 99th percentile, the top's level), moved
@@ -60,6 +61,7 @@ def estimate_from_top(points, values, up: tuple[float, float] | None, fraction: 
         du = np.asarray(up)
         centre = centre + du * up_current * max(0.0, float(np.percentile((top - centre) @ du, 90)))
     return float(centre[0]), float(centre[1]), int(len(top)), level
+
 
 @dataclass
 class Undulation:
@@ -447,32 +449,47 @@ class SearchState:
         speed = float(np.hypot(u[0], u[1]))
         return None if speed <= 1e-3 else (float(-u[0] / speed), float(-u[1] / speed))
 
-    def top_estimate(self, blocks: tuple[NestedLawnmower, ...]) -> tuple[float, float, int, float] | None:
-        """Where the source lies from the readings of final survey blocks (x m, y m, readings
-        used, the top's level), None without readings: the centre of their top -- the readings at the survey depth
-        within ``top_fraction`` of the strongest (its 99th percentile) -- moved ``up_current`` of
-        the way to the top's up-current edge (the 90th percentile of the top readings along the
-        direction against the mean current measured over the mission).
-
-        A plume's top is flat where it dilutes little or the sensor saturates, so the single
-        best bin is a noisy pick along it; and its trail runs down-current from the source, so the
-        source sits toward the top's up-current side."""
+    def block_readings(self, blocks: tuple[NestedLawnmower, ...], obs: NDArray | None = None) -> NDArray:
+        """The observations (rows t, x, y, depth, value, current east, north) taken inside any of
+        ``blocks`` at its survey depth (within :meth:`depth_tolerance`) with a finite reading.
+        ``obs``: every observation as such an array, when already made."""
         import numpy as np
 
-        if not self.observations:
-            return None
-        obs = np.asarray([o[:7] if len(o) >= 7 else (*o[:5], math.nan, math.nan) for o in self.observations], dtype=float)
+        if obs is None:
+            obs = self.observation_array()
         tol = self.depth_tolerance()
         inside = np.zeros(len(obs), dtype=bool)
         for b in blocks:
             (x0, y0), side = b.block_sw, b.block_side
             inside |= ((obs[:, 1] >= x0) & (obs[:, 1] <= x0 + side) & (obs[:, 2] >= y0) & (obs[:, 2] <= y0 + side)
                        & (np.abs(obs[:, 3] - b.depth) <= tol))
-        vals = obs[inside, 4]
-        ok = np.isfinite(vals)
-        if not ok.any():
+        return obs[inside & np.isfinite(obs[:, 4])]
+
+    def observation_array(self) -> NDArray:
+        """Every observation as an (n, 7) array: t s, x m, y m, depth m, value, current east and
+        north m/s (NaN where not measured)."""
+        import numpy as np
+
+        return np.asarray([o[:7] if len(o) >= 7 else (*o[:5], math.nan, math.nan) for o in self.observations],
+                          dtype=float).reshape(-1, 7)
+
+    def top_estimate(self, blocks: tuple[NestedLawnmower, ...]) -> tuple[float, float, int, float] | None:
+        """Where the source lies from the readings of final survey blocks (x m, y m, readings
+        used, the top's level), None without readings: :func:`estimate_from_top` of the readings
+        at the survey depth inside them (:meth:`block_readings`), ``top_fraction`` of the
+        strongest, moved ``up_current`` toward the top's edge against the mean current measured
+        over the mission.
+
+        A plume's top is flat where it dilutes little or the sensor saturates, so the single
+        best bin is a noisy pick along it; and its trail runs down-current from the source, so the
+        source sits toward the top's up-current side."""
+        if not self.observations:
             return None
-        return estimate_from_top(obs[inside][ok, 1:3], vals[ok], self.up_current_direction(obs),
+        obs = self.observation_array()
+        rows = self.block_readings(blocks, obs)
+        if not len(rows):
+            return None
+        return estimate_from_top(rows[:, 1:3], rows[:, 4], self.up_current_direction(obs),
                                  self.top_fraction, self.up_current)
 
     @property
