@@ -118,6 +118,31 @@ def test_paper_method_loses_a_tilted_plume_that_the_depth_adaptive_search_follow
     assert adaptive["survey_depth_m"] > fixed["survey_depth_m"] + 1.0  # the band deepens toward the source
 
 
+def test_the_robust_tree_is_the_depth_adaptive_robust_tree_without_its_depth_following():
+    from autonomy.tree import load_tree
+
+    def kinds(tree):
+        return [type(n).__name__ for n in load_tree(TREES / tree).iterate()]
+
+    robust, adaptive = kinds("robust_search.xml"), kinds("robust_adaptive.xml")
+    assert sorted(set(adaptive) - set(robust)) == ["FollowPlumeDepth"] and not set(robust) - set(adaptive)
+    import xml.etree.ElementTree as ET
+
+    flying = [e for e in ET.parse(TREES / "robust_adaptive.xml").getroot().iter()
+              if e.tag in ("FlyNextDynamicLawnmower", "CloseContour", "FlyNestedLawnmower")]
+    assert len(flying) == 3 and all(e.get("depth") == "{undulation_depth}" for e in flying)
+
+
+def test_the_robust_tree_loses_a_tilted_plume_that_its_depth_adaptive_form_localizes():
+    m = load_mission(TREES / "tilted_2019.toml")
+    fixed = run_mission(m, tree_path=TREES / "robust_search.xml")
+    adaptive = run_mission(m, tree_path=TREES / "robust_adaptive.xml")
+    assert fixed["error_m"] > 100.0 and not fixed["final_survey_contains_vent"]
+    assert adaptive["outcome"] == "localized" and adaptive["final_survey_contains_vent"]
+    assert adaptive["error_m"] <= 25.0
+    assert adaptive["survey_depth_m"] > fixed["survey_depth_m"] + 1.0
+
+
 def test_multi_source_goes_on_after_the_first_localization():
     blobs = [{"x": 820, "y": 930, "depth": 3.6, "peak": 95, "sigma_xy": 120, "sigma_z": 1.4},
              {"x": 330, "y": 1130, "depth": 3.4, "peak": 85, "sigma_xy": 90, "sigma_z": 1.4}]
