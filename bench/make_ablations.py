@@ -1,7 +1,9 @@
-"""Write trees/ablation/robust_no_*.xml: trees/robust_search.xml without one ingredient each.
+"""Write trees/ablation/robust_no_*.xml: trees/robust_search.xml without one ingredient each, and
+trees/robust_adaptive.xml: the robust tree made depth-adaptive.
 
 Run after editing the robust tree (python bench/make_ablations.py); the test suite checks that
-every ablation is the robust tree with exactly its ingredient taken out.
+every ablation is the robust tree with exactly its ingredient taken out, and that the
+depth-adaptive tree is generated from the robust tree as it is.
 """
 
 from __future__ import annotations
@@ -73,12 +75,64 @@ def ablation(name: str, robust_xml: str) -> str:
     return edit(body)
 
 
+ADAPTIVE_HEADER = """<!--
+  The robust search (robust_search.xml, bench strategy "robust") made depth-adaptive (strategy
+  "robust_adaptive"): FollowPlumeDepth, as in nested_adaptive.xml, is ticked before the search's
+  steps, and the dynamic lawnmowers, the contour closing and the nested lawnmowers fly the depth it
+  writes ({undulation_depth}). While they fly, the vehicle undulates through a band around the
+  survey depth (three profile bins either side) and moves the survey depth half way toward the
+  depth of the strongest readings after every descent and ascent. Every reading within the band
+  is survey data: the bins and the top estimate take them all.
+
+  For a plume layer that tilts away from the depth fixed at first contact (isopycnals tilted by a
+  front or a slope current; the paper's section VII): on trees/tilted_2019.toml (5 m deeper per km)
+  it succeeds in 30 of 30 missions, the robust tree in none. On the generated family it is about
+  even with the robust tree, and on the particle worlds it loses a few (docs/benchmark.md,
+  "A depth-adaptive robust tree").
+
+  Every other node, port and blackboard key as in robust_search.xml, from which
+  bench/make_ablations.py generates this file.
+-->
+"""
+
+#: the surveys that fly the depth FollowPlumeDepth writes
+ADAPTIVE_SURVEYS = ("CloseContour", "FlyNestedLawnmower", "FlyNextDynamicLawnmower")
+
+
+def depth_adaptive(robust_xml: str) -> str:
+    """The robust tree's text with FollowPlumeDepth ticked before the search's steps (the
+    ``RobustSearch`` fallback, one level deeper inside a ``DepthAdaptive`` sequence) and
+    :data:`ADAPTIVE_SURVEYS` flying its ``{undulation_depth}``."""
+    body = re.sub(r"<!--.*?-->\n", ADAPTIVE_HEADER, robust_xml, count=1, flags=re.S)
+    body = body.replace('"RobustSearch">', '"RobustSearchDepthAdaptive">', 2)
+    m = re.search(r'\n( *)<Fallback name="RobustSearch".*?\n\1</Fallback>', body, flags=re.S)
+    assert m, "RobustSearch fallback"
+    pad = m.group(1)
+    inner = m.group(0).replace("\n", "\n  ")
+    wrapped = (f'\n{pad}<Sequence name="DepthAdaptive" memory="false">'
+               f'\n{pad}  <FollowPlumeDepth search="{{search}}" state="{{state}}" band_m="0" '
+               f'undulation_depth="{{undulation_depth}}"/>{inner}\n{pad}</Sequence>')
+    body = body[:m.start()] + wrapped + body[m.end():]
+    for tag in ADAPTIVE_SURVEYS:
+        body = _set_depth(tag, body)
+    return body
+
+
+def _set_depth(tag: str, xml: str) -> str:
+    out, n = re.subn(rf'(<{tag}\b[^\n]*?)( course=)', r'\1 depth="{undulation_depth}"\2', xml)
+    assert n == 1, tag
+    return out
+
+
 def main() -> None:
     robust = (TREES / "robust_search.xml").read_text()
     for name in ABLATIONS:
         path = TREES / "ablation" / f"robust_no_{name}.xml"
         path.write_text(ablation(name, robust))
         print(path.relative_to(TREES.parent))
+    path = TREES / "robust_adaptive.xml"
+    path.write_text(depth_adaptive(robust))
+    print(path.relative_to(TREES.parent))
 
 
 if __name__ == "__main__":

@@ -18,19 +18,21 @@ TREES = ROOT / "trees"
 REGION = Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500)))
 
 
-def test_each_variant_is_the_paper_tree_with_nodes_added_or_replaced():
+def _kinds(tree: str) -> list[str]:
+    """The class names of a shipped tree's nodes."""
     from autonomy.tree import load_tree
 
-    def kinds(tree):
-        return [type(n).__name__ for n in load_tree(TREES / tree).iterate()]
+    return [type(n).__name__ for n in load_tree(TREES / tree).iterate()]
 
-    paper = kinds("nested_search.xml")
+
+def test_each_variant_is_the_paper_tree_with_nodes_added_or_replaced():
+    paper = _kinds("nested_search.xml")
     for tree, added, removed in (("nested_closed.xml", {"CloseContour"}, set()),
                                  ("nested_adaptive.xml", {"FollowPlumeDepth"}, set()),
                                  ("nested_timeaware.xml", {"PickRecentLocalMaximum"}, {"PickLocalMaximum"}),
                                  ("nested_multi.xml", {"PickUnexplainedMaximum", "SearchExhausted"},
                                   {"PickLocalMaximum", "Localized", "SearchFinished"})):
-        variant = kinds(tree)
+        variant = _kinds(tree)
         assert set(variant) - set(paper) == added, tree
         assert set(paper) - set(variant) == removed, tree
     assert not {"CloseContour", "FollowPlumeDepth"} & set(paper)
@@ -119,12 +121,7 @@ def test_paper_method_loses_a_tilted_plume_that_the_depth_adaptive_search_follow
 
 
 def test_the_robust_tree_is_the_depth_adaptive_robust_tree_without_its_depth_following():
-    from autonomy.tree import load_tree
-
-    def kinds(tree):
-        return [type(n).__name__ for n in load_tree(TREES / tree).iterate()]
-
-    robust, adaptive = kinds("robust_search.xml"), kinds("robust_adaptive.xml")
+    robust, adaptive = _kinds("robust_search.xml"), _kinds("robust_adaptive.xml")
     assert sorted(set(adaptive) - set(robust)) == ["FollowPlumeDepth"] and not set(robust) - set(adaptive)
     import xml.etree.ElementTree as ET
 

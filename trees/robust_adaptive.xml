@@ -14,7 +14,8 @@
   even with the robust tree, and on the particle worlds it loses a few (docs/benchmark.md,
   "A depth-adaptive robust tree").
 
-  Every other node, port and blackboard key as in robust_search.xml.
+  Every other node, port and blackboard key as in robust_search.xml, from which
+  bench/make_ablations.py generates this file.
 -->
 <root BTCPP_format="4" main_tree_to_execute="RobustSearchDepthAdaptive">
   <include path="safety.xml"/>
