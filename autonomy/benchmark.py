@@ -69,9 +69,21 @@ def strategy_tree(name: str) -> Path:
 DECOY_STRENGTH = (0.2, 0.5)  # a decoy's peak as a fraction of the source's: as strong as the world's own patches
 
 
+#: ``--start-side``: how far (deg, counter-clockwise) the start's offset from the source is turned
+#: from the default, south of the source; "any" draws the turn per mission
+START_SIDES = {"south": 0.0, "east": 90.0, "north": 180.0, "west": 270.0, "any": None}
+
+
 def draw_variations(mission: Any, n: int, seed: int, decoy_fraction: float = 0.3,
-                    decoy_strength: tuple[float, float] = DECOY_STRENGTH) -> list[Variation]:
-    """``n`` variations of ``mission``, the same for the same seed."""
+                    decoy_strength: tuple[float, float] = DECOY_STRENGTH,
+                    start_side: str = "south") -> list[Variation]:
+    """``n`` variations of ``mission``, the same for the same seed.
+
+    The start lies 350-650 m from the moved source, on ``start_side`` of it (a key of
+    ``START_SIDES``). Every side draws the same sources, times and decoys; only the start's
+    offset is turned (for "any", by an angle drawn from its own stream)."""
+    if start_side not in START_SIDES:
+        raise UserError(f"--start-side: expected one of {', '.join(START_SIDES)}, got {start_side!r}")
     src = mission.true_source()
     if src is None:
         raise UserError(f"{mission.path}: the benchmark needs a world whose true source is known")
@@ -79,13 +91,18 @@ def draw_variations(mission: Any, n: int, seed: int, decoy_fraction: float = 0.3
     ys = [v[1] for v in mission.region.vertices] if mission.region else [src[1] - 750, src[1] + 750]
     out = []
     for i, ss in enumerate(np.random.SeedSequence(seed).spawn(n)):
+        turn = START_SIDES[start_side]
+        if turn is None:
+            turn = float(np.random.default_rng(ss.spawn(1)[0]).uniform(0, 360))
+        cos_t, sin_t = math.cos(math.radians(turn)), math.sin(math.radians(turn))
         rng = np.random.default_rng(ss)
         for _ in range(100):  # the moved source and the start stay well inside the region
             dx, dy = rng.uniform(-200, 200, size=2)
             sx, sy = src[0] + dx, src[1] + dy
-            start = (sx + rng.uniform(-250, 250), sy - rng.uniform(350, 650))
+            ox, oy = rng.uniform(-250, 250), -rng.uniform(350, 650)  # south of the source, then turned
+            start = (sx + ox * cos_t - oy * sin_t, sy + ox * sin_t + oy * cos_t)
             inside = (min(xs) + 150 <= sx <= max(xs) - 150 and min(ys) + 150 <= sy <= max(ys) - 150
-                      and min(xs) + 50 <= start[0] <= max(xs) - 50 and min(ys) + 50 <= start[1])
+                      and min(xs) + 50 <= start[0] <= max(xs) - 50 and min(ys) + 50 <= start[1] <= max(ys) - 50)
             if inside and (mission.region is None or mission.region.contains(*start)):
                 break
         decoy = None
@@ -711,7 +728,7 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
           csv_path: str | None, plot_path: str | None, scheduler: str | None, workers: int | None,
           success_radius_m: float | None = None, decoy_fraction: float = 0.3, quiet: bool = False,
           decoy_strength: tuple[float, float] = DECOY_STRENGTH, family_path: str | None = None,
-          worlds: int | None = None) -> dict:
+          worlds: int | None = None, start_side: str | None = None) -> dict:
     """Run the benchmark and write what was asked for; returns the JSON-shaped result.
 
     With ``family_path`` (a family file) the missions are ``worlds`` drawn worlds of the family,
@@ -726,6 +743,9 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
 
         if mission_path is not None:
             raise UserError("--family and --mission: give one (a family names its own mission)")
+        if start_side is not None:
+            raise UserError("--family and --start-side: a family draws its own start bearings "
+                            "(start_bearing_deg in the family file); --start-side is for one world")
         family = load_family(family_path)
         mission_path = str(family.mission_path)
     elif missions < 1:
@@ -760,7 +780,8 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
             jobs: list[tuple] = [(str(family.path), s, trees[s], d, radius) for d in draws for s in strategies]
             fn: Callable[..., dict] = fly_family_one
         else:
-            variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength)
+            variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength,
+                                         start_side or "south")
             # variation-major, so the strategies finish together and the ETA sees every one early
             jobs = [(mission_path, s, trees[s], v, radius) for v in variations for s in strategies]
             fn = fly_one
@@ -789,7 +810,8 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
         result.update({"family": str(family.path), "worlds": per,
                        "success_by_parameter": success_by_parameter(rows, strategies)})
     else:
-        result.update({"decoy_fraction": decoy_fraction, "decoy_strength": list(decoy_strength)})
+        result.update({"decoy_fraction": decoy_fraction, "decoy_strength": list(decoy_strength),
+                       "start_side": start_side or "south"})
     result["missions"] = rows
     if not quiet:
         print(format_table(result))

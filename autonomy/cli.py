@@ -98,6 +98,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--decoys", type=_fraction, default=0.3, help="fraction of missions with a decoy patch (0.3)")
     b.add_argument("--decoy-strength", default="0.2,0.5", metavar="LO,HI",
                    help="a decoy's peak as a fraction of the source's, drawn in LO..HI (0.2,0.5)")
+    b.add_argument("--start-side", default=None, choices=("south", "east", "north", "west", "any"),
+                   help="one world: where the start lies from the source, 350-650 m off (default south, "
+                        "as the paper's missions; any: a bearing drawn per mission)")
     b.add_argument("--workers", type=_positive_int, help="local worker processes (default: one per core)")
     b.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
     b.add_argument("--json", metavar="PATH.json", help="write the results (or bench speed's figures) as JSON")
@@ -212,7 +215,7 @@ def _dispatch(args: argparse.Namespace) -> int:
             raise UserError(f"--decoy-strength: expected LO,HI like 0.2,0.5, got {args.decoy_strength!r}") from None
         bench(args.mission, names, args.missions, args.seed, args.json, args.csv, args.plot, args.scheduler,
               args.workers, decoy_fraction=args.decoys, decoy_strength=(lo, hi), family_path=args.family,
-              worlds=args.worlds if args.family else None)
+              worlds=args.worlds if args.family else None, start_side=args.start_side)
         return 0
     return 0
 

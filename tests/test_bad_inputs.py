@@ -182,6 +182,7 @@ def test_bad_faults_are_refused(capsys, fault, expected):
     (["bench", "--missions", "1", "--plot", "b.bmpx"], "unknown format '.bmpx'"),
     (["bench", "speed", "--json", README / "b.json"], "--json"),
     (["bench", "speed", "--csv", "b.csv"], "bench speed writes only --json"),
+    (["bench", "--family", "trees/world_family.toml", "--start-side", "north"], "--family and --start-side"),
 ])
 def test_outputs_are_checked_before_any_work(capsys, argv, expected):
     import time
@@ -204,6 +205,7 @@ def test_synth_checks_its_output_before_generating(tmp_path, capsys):
     (["bench", "speed", "--repeat", "0"], "--repeat: expected a whole number >= 1, got 0"),
     (["bench", "--missions", "0"], "--missions: expected a whole number >= 1"),
     (["bench", "--decoys", "2"], "--decoys: expected a fraction in 0..1"),
+    (["bench", "--start-side", "upstream"], "--start-side: invalid choice: 'upstream'"),
     (["run", "--seed", "-1"], "--seed: expected a whole number >= 0, got -1"),
     (["frontseat", "iver2", "--port", "99999"], "--port: expected a port number 0..65535, got 99999"),
     (["frontseat", "mavlink", "--port", "-1"], "--port: expected a port number 0..65535, got -1"),

@@ -30,6 +30,44 @@ def test_variations_are_fixed_by_the_seed_and_stay_inside_the_region():
     assert any(v.decoy for v in a) and not all(v.decoy for v in a)
 
 
+def test_start_side_turns_only_the_start_and_any_spreads_it_round_the_source():
+    import math
+
+    m = load_mission()
+    attach_world(m)
+    src = m.true_source()
+
+    def bearings(vs):  # deg from north, clockwise, of each start seen from its moved source
+        return [math.degrees(math.atan2(v.start[0] - src[0] - v.shift[0], v.start[1] - src[1] - v.shift[1])) % 360
+                for v in vs]
+
+    south = draw_variations(m, 40, seed=3)
+    assert south == draw_variations(m, 40, seed=3, start_side="south")
+    north = draw_variations(m, 40, seed=3, start_side="north")
+    east = draw_variations(m, 40, seed=3, start_side="east")
+    anywhere = draw_variations(m, 40, seed=3, start_side="any")
+    assert all(130 < b < 230 for b in bearings(south))
+    assert all(b < 50 or b > 310 for b in bearings(north))
+    assert all(40 < b < 140 for b in bearings(east))
+    for vs in (north, east, anywhere):
+        assert all(m.region.contains(*v.start) for v in vs)
+        d = [math.dist(v.start, (src[0] + v.shift[0], src[1] + v.shift[1])) for v in vs]
+        assert min(d) >= 350 - 1e-6 and max(d) <= math.hypot(250, 650) + 1e-6
+    # the draws the start does not decide stay: the mission where the turned start fits keeps its source
+    same = [a for a, b in zip(south, anywhere) if a.shift == b.shift]
+    assert len(same) > 20 and all(a.decoy == b.decoy and a.time_offset_s == b.time_offset_s
+                                  for a, b in zip(south, anywhere) if a.shift == b.shift)
+    assert {int(b // 90) for b in bearings(anywhere)} == {0, 1, 2, 3}
+    with pytest.raises(UserError, match="--start-side"):
+        draw_variations(m, 2, seed=3, start_side="up-current")
+
+
+def test_start_side_is_refused_with_a_family():
+    with pytest.raises(UserError, match="--start-side"):
+        bench(None, ["nested"], 1, 1, None, None, None, None, 1, family_path="trees/world_family.toml",
+              worlds=1, start_side="north", quiet=True)
+
+
 def test_oracle_flies_straight_to_the_source_then_one_final_survey():
     s = run_mission(load_mission(), tree_path=strategy_tree("oracle"))
     assert s["outcome"] == "localized" and s["final_survey_contains_vent"]
