@@ -48,7 +48,6 @@ def _attribute(tag: str, attr: str):
 
 #: ablation name -> (what it takes out, in words; the edit)
 ABLATIONS = {
-    "quadrant_order": ("OrderQuadrantsByEvidence", _drop_line("OrderQuadrantsByEvidence")),
     "relative_lines": ("EndLinesRelative", _drop_line("EndLinesRelative")),
     "closed_contours": ("CloseContour", _drop_line("CloseContour")),
     "time_planning": ("FinalSurveyDue (the CommitBeforeTimeout sequence)", _drop_block("Sequence", "CommitBeforeTimeout")),

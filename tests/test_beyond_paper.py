@@ -136,7 +136,7 @@ def test_the_robust_tree_loses_a_tilted_plume_that_its_depth_adaptive_form_local
     adaptive = run_mission(m, tree_path=TREES / "robust_adaptive.xml")
     assert fixed["error_m"] > 100.0 and not fixed["final_survey_contains_vent"]
     assert adaptive["outcome"] == "localized" and adaptive["final_survey_contains_vent"]
-    assert adaptive["error_m"] <= 25.0
+    assert adaptive["error_m"] <= 2 * m.search.final_spacing  # the bench's success radius, 50 m
     assert adaptive["survey_depth_m"] > fixed["survey_depth_m"] + 1.0
 
 

@@ -49,7 +49,6 @@
               </Sequence>
               <Sequence name="SurveyQuadrants" memory="false">
                 <PlumeDetected search="{search}"/>
-                <OrderQuadrantsByEvidence search="{search}"/>
                 <EndLinesRelative search="{search}"/>
                 <FlyNextDynamicLawnmower search="{search}" state="{state}" depth="{undulation_depth}" course="{course}"/>
               </Sequence>

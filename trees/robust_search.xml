@@ -4,8 +4,6 @@
   ingredients for worlds the paper's rules were not tuned on, each one node, so each can be
   measured by taking it out (trees/ablation/, docs/benchmark.md):
 
-    OrderQuadrantsByEvidence  fly first the quadrant the evidence points to (strong readings around
-                              the corner, up-current of the detection), not the last one pushed
     EndLinesRelative          a track line also ends past the plume's core, below half the
                               strongest section seen (for plumes above plume_t everywhere)
     CloseContour              survey a maximum's unsampled neighbours before refining it
@@ -25,6 +23,11 @@
                               beyond the block, and a pulsing plume gets a second, later pass whose
                               readings join the estimate (edge_bins 4.5, half the block's 9 bins:
                               every estimate not at the block's very centre)
+
+  The dynamic lawnmowers fly in the paper's order (the last pushed first). An evidence-first order
+  (the node OrderQuadrantsByEvidence, still in the library) was an ingredient until it measured no
+  better than the fixed order anywhere it was flown (docs/benchmark.md, "The quadrant order on the
+  paper's region").
 
   Blackboard keys and the safety subtree as in nested_search.xml.
 -->
@@ -58,7 +61,6 @@
             </Sequence>
             <Sequence name="SurveyQuadrants" memory="false">
               <PlumeDetected search="{search}"/>
-              <OrderQuadrantsByEvidence search="{search}"/>
               <EndLinesRelative search="{search}"/>
               <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
             </Sequence>

@@ -31,7 +31,6 @@
             </Sequence>
             <Sequence name="SurveyQuadrants" memory="false">
               <PlumeDetected search="{search}"/>
-              <OrderQuadrantsByEvidence search="{search}"/>
               <EndLinesRelative search="{search}"/>
               <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
             </Sequence>

@@ -31,7 +31,6 @@
             </Sequence>
             <Sequence name="SurveyQuadrants" memory="false">
               <PlumeDetected search="{search}"/>
-              <OrderQuadrantsByEvidence search="{search}"/>
               <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
             </Sequence>
             <FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>

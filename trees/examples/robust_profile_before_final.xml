@@ -10,6 +10,8 @@
   Flown and not kept (docs/benchmark.md, "How the robust tree was built"). It gained on synth's
   worlds (69 against 67 of the 120 development worlds, 68 against 66 of the 160 unseen) and lost
   on the particle worlds (17 against 22 of 80): there one profile reads whichever burst passes.
+  It keeps the robust tree as it was then, with the evidence-first quadrant order
+  (OrderQuadrantsByEvidence) that the robust tree has since dropped.
 -->
 <root BTCPP_format="4" main_tree_to_execute="RobustProfileBeforeFinal">
   <include path="../safety.xml"/>
