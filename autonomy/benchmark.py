@@ -750,6 +750,7 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
         mission_path = str(family.mission_path)
     elif missions < 1:
         raise UserError(f"--missions must be at least 1, got {missions}")
+    side = start_side or "south"
     mission_path = str(mission_path or DEFAULT_MISSION)
     mission = load_mission(mission_path)   # a world that fails to load fails here, before any mission
     if family is None:
@@ -780,8 +781,7 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
             jobs: list[tuple] = [(str(family.path), s, trees[s], d, radius) for d in draws for s in strategies]
             fn: Callable[..., dict] = fly_family_one
         else:
-            variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength,
-                                         start_side or "south")
+            variations = draw_variations(mission, missions, seed, decoy_fraction, decoy_strength, side)
             # variation-major, so the strategies finish together and the ETA sees every one early
             jobs = [(mission_path, s, trees[s], v, radius) for v in variations for s in strategies]
             fn = fly_one
@@ -811,7 +811,7 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
                        "success_by_parameter": success_by_parameter(rows, strategies)})
     else:
         result.update({"decoy_fraction": decoy_fraction, "decoy_strength": list(decoy_strength),
-                       "start_side": start_side or "south"})
+                       "start_side": side})
     result["missions"] = rows
     if not quiet:
         print(format_table(result))

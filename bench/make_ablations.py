@@ -85,9 +85,9 @@ ADAPTIVE_HEADER = """<!--
 
   For a plume layer that tilts away from the depth fixed at first contact (isopycnals tilted by a
   front or a slope current; the paper's section VII): on trees/tilted_2019.toml (5 m deeper per km)
-  it succeeds in 30 of 30 missions, the robust tree in none. On the generated family it is about
-  even with the robust tree, and on the particle worlds it loses a few (docs/benchmark.md,
-  "A depth-adaptive robust tree").
+  it succeeds in 30 of 30 missions, the robust tree in none. On the generated family and the
+  particle worlds it is about even with the robust tree (docs/benchmark.md, "Dropping the
+  quadrant order").
 
   Every other node, port and blackboard key as in robust_search.xml, from which
   bench/make_ablations.py generates this file.
