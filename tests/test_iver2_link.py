@@ -602,6 +602,35 @@ def test_only_a_real_reboot_rebases_the_vehicle_clock():
     assert clock.rate == pytest.approx(1.0, abs=0.01)
 
 
+def test_a_stamp_leaping_ahead_moves_nothing_unless_the_vehicle_keeps_counting_from_it():
+    clock = VehicleClock()
+    for i in range(20):
+        clock.observe(1000.0 + i, wall=float(i))
+    # one corrupt stamp with a valid checksum, ten years on, then the stream goes on as before
+    assert clock.observe(1000.0 + 20.0 + 3.15e8, wall=20.0) == pytest.approx(20.0, abs=0.5)
+    outs = [clock.observe(1021.0 + k, wall=21.0 + k) for k in range(5)]
+    assert clock.jumped_stamps == 1 and clock.jumps == 0
+    assert outs[-1] == pytest.approx(25.0, abs=0.5)
+    # time passing while the link was silent is not a leap: 200 s of wall, 200 s of stamps
+    assert clock.observe(1225.0, wall=225.0) == pytest.approx(225.0, abs=0.5) and clock.jumped_stamps == 1
+    # the vehicle's clock really is set forward by an hour and keeps counting: mission time goes on
+    outs = [clock.observe(1225.0 + 3600.0 + k, wall=226.0 + k) for k in range(8)]
+    assert clock.jumps == 1 and all(b >= a for a, b in itertools.pairwise(outs))
+    assert outs[-1] == pytest.approx(233.0, abs=1.5)
+
+
+def test_a_gprmc_dated_years_ahead_is_counted_and_ignored():
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME)
+    t0 = 1_560_000_000.0
+    for k in range(10):
+        drv.handle_bytes(nmea.build_gprmc(t0 + k, lat=None, lon=None, valid=False), wall=float(k))
+    drv.handle_bytes(nmea.build_gprmc(t0 + 10.0 + 3.15e8, lat=38.7, lon=-76.5, valid=True), wall=10.0)
+    drv.handle_bytes(nmea.build_gprmc(t0 + 11.0, lat=None, lon=None, valid=False), wall=11.0)
+    assert drv.link_status.extra["clock_leaps"] == 1
+    assert drv.clock.now(11.0) == pytest.approx(11.0, abs=0.5)
+    assert not drv._gps_valid  # the corrupt sentence's fix was not taken either
+
+
 def test_duplicated_and_late_stamps_never_move_the_mission_clock():
     rng = random.Random(5)
     clock = VehicleClock()

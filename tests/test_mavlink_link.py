@@ -655,6 +655,27 @@ def test_late_positions_never_replace_newer_ones_and_sends_are_rate_limited():
         drv.close()
 
 
+def test_a_frame_stamped_far_ahead_is_dropped_and_does_not_move_mission_time():
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def at(x: float, ms: int) -> bytes:
+        lat, lon = FRAME.to_geodetic(x, START[1])
+        return bytes(m.global_position_int_encode(ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                                  0, 0, 0, 0, 0, 0).pack(m))
+    try:
+        for k in range(10):
+            drv.handle_bytes(at(START[0] + k, 10_000 + 1000 * k), wall=float(k))
+        drv.handle_bytes(at(START[0] + 500.0, 0xFFFFFFFF), wall=10.0)  # a valid CRC, a corrupt stamp
+        drv.handle_bytes(at(START[0] + 11.0, 21_000), wall=11.0)
+        s = drv._state(drv.clock.now(11.0), -math.inf)
+        assert drv.link_status.extra["clock_leaps"] == 1
+        assert s.x == pytest.approx(START[0] + 11.0, abs=0.01)
+        assert drv.clock.now(11.0) == pytest.approx(11.0, abs=0.5)
+    finally:
+        drv.close()
+
+
 def test_mavlink_parse_rate():
     data = _vehicle_frames() * 300
     drv = _offline_driver()

@@ -3,7 +3,10 @@
 Mission time comes from the stamps the vehicle sends (``time_boot_ms``, GPRMC UTC). Over UDP
 frames arrive duplicated and late, so only a stamp newer than every stamp seen so far moves
 the clock; a stamp that goes back is a reboot only when the vehicle keeps counting from the
-new origin for several frames in a row with nothing newer in between.
+new origin for several frames in a row with nothing newer in between. A stamp that leaps far
+ahead of where the clock can be (one corrupt frame with a valid checksum: a GPRMC dated years
+on, a ``time_boot_ms`` of 0xFFFFFFFF) is held to the same proof: it moves nothing unless the
+vehicle keeps counting from it, and then mission time carries straight on, as after a reboot.
 """
 
 from __future__ import annotations
@@ -17,6 +20,9 @@ REBOOT_CONFIRM_STAMPS = 5
 REBOOT_CONFIRM_WALL_S = 1.0
 #: the most vehicle seconds a clock may run per wall second (a warped emulator runs K times faster)
 MAX_RATE = 1e4
+#: a stamp this many seconds ahead of the farthest the clock can have run since its newest stamp
+#: (4x the measured rate, MAX_RATE until measured) is a leap, not time passing
+JUMP_TOLERANCE_S = 60.0
 
 
 class VehicleClock:
@@ -30,6 +36,10 @@ class VehicleClock:
     clock that really went back (a reboot: :data:`REBOOT_CONFIRM_STAMPS` stamps in a row over
     :data:`REBOOT_CONFIRM_WALL_S`, all behind the newest, advancing as the wall clock does) is re-based so mission time
     continues; ``reboots`` counts them. Until then the clock runs on from its newest stamp.
+    A stamp more than :data:`JUMP_TOLERANCE_S` ahead of where the clock can be changes nothing
+    either (``jumped_stamps`` counts it; :meth:`observe` then returns the time as if it had not
+    come) unless the same proof shows the vehicle's clock was set forward: then it is re-based
+    like a reboot (``jumps`` counts those).
     """
 
     def __init__(self, window_wall_s: float = 5.0) -> None:
@@ -38,6 +48,9 @@ class VehicleClock:
         self.stamps_seen = 0
         self.late_stamps = 0
         self.reboots = 0
+        self.jumped_stamps = 0
+        self.jumps = 0
+        self._rate_measured = False
         self._offset: float | None = None
         self._newest: float | None = None
         self._anchor_t: float | None = None
@@ -45,6 +58,7 @@ class VehicleClock:
         self._last_out = 0.0
         self._samples: deque[tuple[float, float]] = deque()
         self._behind: list[tuple[float, float]] = []  # (wall, stamp) of a possible reboot
+        self._ahead: list[tuple[float, float]] = []   # (wall, stamp) of a possible forward leap
 
     def observe(self, stamp: float, wall: float) -> float:
         """Record a vehicle stamp (s) received at ``wall`` (s); return mission time at ``wall``."""
@@ -54,36 +68,57 @@ class VehicleClock:
             self._offset = base - stamp
             self._newest = stamp
         elif stamp <= self._newest:
-            if not self._reboot_confirmed(stamp, wall):
+            if not self._run_confirmed(self._behind, stamp, wall):
                 self.late_stamps += 1
                 return self.now(wall)
             self.reboots += 1
-            self._offset = self.now(wall) - stamp
-            self._newest = stamp
-            self._samples.clear()
+            self._rebase(stamp, wall)
+        elif self._leaps(stamp, wall):
+            if not self._run_confirmed(self._ahead, stamp, wall):
+                self.jumped_stamps += 1
+                return self.now(wall)
+            self.jumps += 1
+            self._rebase(stamp, wall)
         else:
             self._newest = stamp
             self._behind.clear()
+            self._ahead.clear()
         self._samples.append((wall, stamp))
         while len(self._samples) > 2 and wall - self._samples[0][0] > self.window_wall_s:
             self._samples.popleft()
         w0, s0 = self._samples[0]
         if wall - w0 >= 0.02 and stamp > s0:
             self.rate = min(MAX_RATE, max(0.01, (stamp - s0) / (wall - w0)))
+            self._rate_measured = True
         self._anchor_t, self._anchor_wall = stamp + self._offset, wall
         return self.now(wall)
 
-    def _reboot_confirmed(self, stamp: float, wall: float) -> bool:
-        """A stamp behind the newest: True once enough of them count up in a row (a reboot)."""
-        if self._behind:
-            w0, s0 = self._behind[0]
-            expected = self.rate * (wall - w0)
-            if stamp <= self._behind[-1][1] or abs((stamp - s0) - expected) > 0.2 + 0.2 * expected:
-                self._behind.clear()  # not counting up with the wall clock: late frames, not a new boot
-        self._behind.append((wall, stamp))
-        if len(self._behind) < REBOOT_CONFIRM_STAMPS or wall - self._behind[0][0] < REBOOT_CONFIRM_WALL_S:
-            return False
+    def _leaps(self, stamp: float, wall: float) -> bool:
+        """A stamp newer than the newest but farther ahead than the clock can have run since."""
+        assert self._newest is not None
+        bound = 4.0 * self.rate if self._rate_measured else MAX_RATE
+        return stamp - self._newest > JUMP_TOLERANCE_S + bound * max(0.0, wall - self._anchor_wall)
+
+    def _rebase(self, stamp: float, wall: float) -> None:
+        """The vehicle's clock has a new origin: mission time carries straight on from it."""
+        self._offset = self.now(wall) - stamp
+        self._newest = stamp
+        self._samples.clear()
         self._behind.clear()
+        self._ahead.clear()
+
+    def _run_confirmed(self, run: list[tuple[float, float]], stamp: float, wall: float) -> bool:
+        """A stamp off the clock (behind the newest, or leaping ahead): True once enough of them
+        count up in a row from one another as the wall clock does (a reboot, or a clock set)."""
+        if run:
+            w0, s0 = run[0]
+            expected = self.rate * (wall - w0)
+            if stamp <= run[-1][1] or abs((stamp - s0) - expected) > 0.2 + 0.2 * expected:
+                run.clear()  # not counting up with the wall clock: stray frames, not a new origin
+        run.append((wall, stamp))
+        if len(run) < REBOOT_CONFIRM_STAMPS or wall - run[0][0] < REBOOT_CONFIRM_WALL_S:
+            return False
+        run.clear()
         return True
 
     def now(self, wall: float) -> float:

@@ -402,7 +402,12 @@ class Iver2Vehicle:
     def _apply(self, rec: nmea.Sentence, wall: float) -> None:
         if isinstance(rec, nmea.Gprmc):
             if rec.utc_s is not None:
+                leaps_before = self.clock.jumped_stamps
                 self.clock.observe(rec.utc_s, wall)
+                if self.clock.jumped_stamps > leaps_before:
+                    # dated far ahead of the frontseat's clock: a corrupt sentence, not time passing
+                    self._count("clock_leaps")
+                    return
             t = self.clock.now(wall)
             self._gps_valid = rec.valid
             if rec.valid:

@@ -482,9 +482,13 @@ class MavlinkVehicle:
                                                                  "SYSTEM_TIME") else None
         late = False
         if stamp_ms is not None:
-            late_before = self.clock.late_stamps
+            late_before, leaps_before = self.clock.late_stamps, self.clock.jumped_stamps
             t = self.clock.observe(stamp_ms / 1000.0, wall)
-            late = self.clock.late_stamps > late_before
+            if self.clock.jumped_stamps > leaps_before:
+                # a stamp far ahead of the clock: a corrupt frame, its values are not trusted
+                self._count("clock_leaps")
+                late = True
+            late = late or self.clock.late_stamps > late_before
         else:
             t = self.clock.now(wall)
         if kind == "HEARTBEAT":
