@@ -104,13 +104,31 @@ def _snap_float32_times(rel: np.ndarray, quantum_s: float) -> np.ndarray:
 
     float32 keeps about 7 digits, so MJD days come in steps of about 337 s. When the records lie on
     a regular grid of a usual output interval to within that step, the grid is returned; otherwise
-    the times as read."""
+    the times as read. ``rel`` must not decrease, and where records are equal (rounded together)
+    must span several of those steps (the caller refuses others): a grid is never made up from
+    records that do not tell the interval."""
     step_est = (rel[-1] - rel[0]) / (len(rel) - 1)
     for step in sorted(_OUTPUT_STEPS_S, key=lambda s: abs(s - step_est)):
         grid = rel[0] + step * np.arange(len(rel))
         if np.all(np.abs(grid - rel) <= quantum_s):
             return grid
     return rel
+
+
+#: the dates a record may have (Python's datetime holds years 1-9999)
+_FIRST_DATE, _LAST_DATE = datetime(1, 1, 2), datetime(9999, 12, 31)
+
+
+def _first_out_of_range(seconds: np.ndarray, ref: datetime | None) -> int | None:
+    """Index of the first time (s after ``ref``) whose date falls outside years 1-9999 (or that is
+    NaN), else None. Without a reference date, offsets longer than that whole span are out."""
+    if ref is None:
+        hi = (_LAST_DATE - _FIRST_DATE).total_seconds()
+        lo = -hi
+    else:
+        lo, hi = (_FIRST_DATE - ref).total_seconds(), (_LAST_DATE - ref).total_seconds()
+    bad = np.flatnonzero(~((seconds >= lo) & (seconds <= hi)))
+    return int(bad[0]) if len(bad) else None
 
 
 def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
@@ -122,14 +140,24 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
         bad = np.flatnonzero(np.ma.getmaskarray(raw_d).ravel() | np.ma.getmaskarray(raw_ms).ravel())
         if len(bad):
             raise UserError(f"{path}: variables Itime/Itime2 have no value at record(s) {bad.tolist()}")
+        units = getattr(v["Itime"], "units", "")
+        m = re.search(r"since\s+(\d{4}-\d{1,2}-\d{1,2})", units) if isinstance(units, str) else None
+        try:
+            epoch: datetime | None = datetime.fromisoformat(m.group(1)) if m else MJD_EPOCH
+        except ValueError:
+            epoch = None
+        if not isinstance(units, str) or epoch is None:
+            raise UserError(f"{path}: variable Itime: expected units like 'days since 1858-11-17 00:00:00', "
+                            f"got {units!r}")
+        i = _first_out_of_range(np.asarray(raw_d, dtype=np.float64).ravel() * 86400.0
+                                + np.asarray(raw_ms, dtype=np.float64).ravel() / 1000.0, epoch)
+        if i is not None:
+            raise UserError(f"{path}: variables Itime/Itime2: record {i} ({raw_d.ravel()[i]} days + "
+                            f"{raw_ms.ravel()[i]} ms since {epoch:%Y-%m-%d}) is out of range: dates must "
+                            "lie in years 1-9999")
         days = np.asarray(raw_d, dtype=np.int64).ravel()
         msec = np.asarray(raw_ms, dtype=np.int64).ravel()
         rel = (days - days[0]) * 86400.0 + (msec - msec[0]) / 1000.0
-        epoch = MJD_EPOCH
-        units = getattr(v["Itime"], "units", "")
-        m = re.search(r"since\s+(\d{4}-\d{1,2}-\d{1,2})", units)
-        if m:
-            epoch = datetime.fromisoformat(m.group(1))
         return rel, epoch + timedelta(days=int(days[0]), milliseconds=int(msec[0]))
     if "Times" in v:
         raw = v["Times"][:]
@@ -144,7 +172,7 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
     if "time" in v:
         units = getattr(v["time"], "units", "")
         m = re.match(r"\s*(days|day|d|hours|hour|hrs|hr|h|minutes|minute|mins|min|seconds|second|secs|sec|s"
-                     r"|milliseconds|millisecond|msecs|msec|ms)\s+since\s+(.+)", units.lower())
+                     r"|milliseconds|millisecond|msecs|msec|ms)\s+since\s+(.+)", units.lower()) if isinstance(units, str) else None
         if not m:
             raise UserError(f"{path}: variable time: expected units like 'days since 1858-11-17 00:00:00', "
                             f"got {units!r}")
@@ -153,15 +181,32 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
         t = _array(ds, "time").ravel()
         if not np.all(np.isfinite(t)):
             raise UserError(f"{path}: variable time has no value at record(s) {np.flatnonzero(~np.isfinite(t)).tolist()}")
-        rel = np.round((t - t[0]) * factor, 3)
-        if v["time"].dtype == np.float32 and len(rel) > 2:
-            rel = _snap_float32_times(rel, float(np.spacing(np.float32(np.abs(t).max()))) * factor)
         try:
-            ref = datetime.fromisoformat(units[m.start(2):].strip().replace(" ", "T")[:19])
-            start = ref + timedelta(seconds=float(t[0] * factor))
+            ref: datetime | None = datetime.fromisoformat(units[m.start(2):].strip().replace(" ", "T")[:19])
         except ValueError:
-            start = None
-        return rel, start
+            ref = None
+        with np.errstate(over="ignore"):
+            i = _first_out_of_range(t * factor, ref)
+        if i is not None:
+            raise UserError(f"{path}: variable time: value {t[i]:g} ({units}) is out of range: dates must "
+                            "lie in years 1-9999")
+        rel = np.round((t - t[0]) * factor, 3)
+        if v["time"].dtype == np.float32:
+            # float32 rounding keeps the records' order, so a decrease is the file's. Equal values
+            # are rounding only where records come faster than float32 resolves: then their span
+            # must cover several steps of that resolution for the output interval to be read from it
+            quantum = float(np.spacing(np.float32(np.abs(t).max()))) * factor
+            steps = np.diff(t)
+            back = np.flatnonzero(steps < 0)
+            same = np.flatnonzero(steps == 0)
+            if len(back) or (len(same) and rel[-1] - rel[0] < 4 * quantum):
+                i = int(back[0] if len(back) else same[0])
+                raise UserError(f"{path}: variable time: record times must increase strictly (records {i} and "
+                                f"{i + 1} are {t[i]:.9g} and {t[i + 1]:.9g} {units}; float32 holds these to about "
+                                f"{quantum:.3g} s)")
+            if len(rel) > 2:
+                rel = _snap_float32_times(rel, quantum)
+        return rel, None if ref is None else ref + timedelta(seconds=float(t[0] * factor))
     if n == 1:
         return np.zeros(1), None
     raise UserError(f"{path}: no time variable (expected Itime+Itime2, Times or time); {_inventory(ds)}")
@@ -330,10 +375,19 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     attrs = {k: ds.getncattr(k) for k in ds.ncattrs()}
     model_source = None
     if "nestsearch_source_x" in attrs and "nestsearch_source_y" in attrs:
-        model_source = (float(attrs["nestsearch_source_x"]), float(attrs["nestsearch_source_y"]))
+        model_source = (_finite_attribute(attrs, "nestsearch_source_x", path),
+                        _finite_attribute(attrs, "nestsearch_source_y", path))
     cur_e, cur_n = _depth_mean_current(ds, n_time, triangles)
     return FvcomData(path, variable, coordinates, node_model, triangles, sigma_down, h, zeta, values,
                      np.asarray(record_s, dtype=float), start, model_source, attrs, cur_e, cur_n)
+
+
+def _finite_attribute(attrs: dict, name: str, path: Path) -> float:
+    """Global attribute ``name`` as a float; UserError unless it is one finite number."""
+    a = np.asarray(attrs[name])
+    if a.size != 1 or a.dtype.kind not in "iuf" or not np.isfinite(a).all():
+        raise UserError(f"{path}: attribute {name} = {a.tolist()!r}: expected a finite number")
+    return float(a.ravel()[0])
 
 
 def _depth_mean_current(ds, n_time: int, triangles: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:

@@ -4,6 +4,7 @@ time handling, lon/lat projection, the paper's transforms, and one clear error p
 from __future__ import annotations
 
 import math
+import re
 from datetime import datetime, timedelta
 from pathlib import Path
 
@@ -482,6 +483,101 @@ def test_partly_missing_data_is_nan_not_zero(tmp_path):
     assert np.isnan(plume.sample(0.0, 100.0, 100.0, 1.0))          # node 5 itself
     assert np.isnan(plume.sample(0.0, 130.0, 110.0, 1.0))          # a triangle that uses it
     assert np.isfinite(plume.sample(0.0, 250.0, 250.0, 1.0))
+
+
+
+def _set_time(path: Path, units, values, dtype: str = "f8") -> None:
+    """Replace the tiny file's ``time`` (written with time_style="time") by ``values`` in ``units``."""
+    with netCDF4.Dataset(path, "a") as ds:
+        ds.renameVariable("time", "time_old")
+        v = ds.createVariable("time", dtype, ("time",))
+        v.units = units
+        v[:] = values
+
+
+@pytest.mark.parametrize(("units", "values", "dtype", "shown"), [
+    ("days since 2013-01-01", 4.16e33 + np.arange(3) * 1e29, "f4", "4.16e+33"),
+    ("days since 2013-01-01", 4611686018427387904 + np.arange(3) * 10**17, "i8", "4.61169e+18"),
+    ("days since 9999-12-31", 4160.0 + np.arange(3) / 24, "f8", "4160"),
+    ("days since 0000-01-01", 1e300 + np.arange(3) * 1e290, "f8", "1e+300"),    # no usable date
+])
+def test_time_values_out_of_range_are_named(tmp_path, units, values, dtype, shown):
+    path = tmp_path / "far.nc"
+    write_tiny(path, time_style="time")
+    _set_time(path, units, values, dtype)
+    with pytest.raises(UserError, match=rf"far.nc: variable time: value {re.escape(shown)} \({re.escape(units)}\) is out of range"):
+        read_fvcom(path)
+
+
+@pytest.mark.parametrize(("days", "units", "shown"), [
+    (2147483638, None, "2147483638 days + 0 ms since 1858-11-17"),
+    (-2147483638, None, "-2147483638 days + 0 ms since 1858-11-17"),
+    (60453, "days since 9999-12-31 00:00:00", "60453 days + 0 ms since 9999-12-31"),
+])
+def test_itime_out_of_range_is_named(tmp_path, days, units, shown):
+    path = tmp_path / "far_itime.nc"
+    write_tiny(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["Itime"][:] = days + np.arange(3)
+        ds["Itime2"][:] = 0
+        if units:
+            ds["Itime"].units = units
+    with pytest.raises(UserError, match=rf"far_itime.nc: variables Itime/Itime2: record 0 \({re.escape(shown)}\) is out of range"):
+        read_fvcom(path)
+
+
+@pytest.mark.parametrize(("name", "units"), [("time", np.array([1, 2])), ("Itime", np.array([1, 2])),
+                                             ("Itime", "days since 2020-13-45")])
+def test_time_units_that_are_not_a_text_with_a_date_are_named(tmp_path, name, units):
+    path = tmp_path / "units.nc"
+    write_tiny(path, time_style="time" if name == "time" else "itime")
+    with netCDF4.Dataset(path, "a") as ds:
+        ds[name].units = units
+    with pytest.raises(UserError, match=rf"units.nc: variable {name}: expected units like 'days since"):
+        read_fvcom(path)
+
+
+@pytest.mark.parametrize(("x", "y", "bad"), [(np.array([1.0, 2.0]), 3.0, "x"), (np.nan, 3.0, "x"),
+                                             (1.0, np.inf, "y"), ("abc", "def", "x")])
+def test_a_source_attribute_that_is_not_one_finite_number_is_named(tiny, x, y, bad):
+    path, _ = tiny
+    with netCDF4.Dataset(path, "a") as ds:
+        ds.nestsearch_source_x, ds.nestsearch_source_y = 100.0, 200.0
+    assert read_fvcom(path).model_source == (100.0, 200.0)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds.nestsearch_source_x, ds.nestsearch_source_y = x, y
+    with pytest.raises(UserError, match=rf"tiny.nc: attribute nestsearch_source_{bad} = .*: expected a finite number"):
+        open_tiny(path)
+
+
+@pytest.mark.parametrize("days", [[4160.0, 4160.0, 4160.0], [4160.0, 4160.0, 4160.00048828125]])
+def test_float32_records_that_do_not_increase_are_refused_not_put_on_a_grid(tmp_path, days):
+    """The float32 grid undoes rounding of increasing times; equal records are the file's own."""
+    path = tmp_path / "dup32.nc"
+    write_tiny(path, time_style="time32")
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["time"].units = "days since 2013-01-01"
+        ds["time"][:] = days
+    with pytest.raises(UserError, match=r"dup32.nc: variable time: record times must increase strictly "
+                                        r"\(records 0 and 1 are 4160 and 4160 days since 2013-01-01"):
+        read_fvcom(path)
+
+
+def test_float32_records_faster_than_its_resolution_are_put_on_their_grid(tmp_path):
+    """Five-minute output as float32 MJD days (about 337 s apart): neighbouring records round to
+    the same value, but ten hours of them tell the interval, so they are kept, on their grid."""
+    from sim.fvcom import _record_times
+
+    path = tmp_path / "five_min32.nc"
+    with netCDF4.Dataset(path, "w") as ds:
+        ds.createDimension("time", 121)
+        tv = ds.createVariable("time", "f4", ("time",))
+        tv.units = "days since 1858-11-17 00:00:00"
+        tv[:] = (58000.0 + np.arange(121) * 300.0 / 86400.0).astype(np.float32)
+    with netCDF4.Dataset(path) as ds:
+        assert np.any(np.diff(ds["time"][:]) == 0)  # as stored, some records are equal
+        rel, _ = _record_times(ds, path)
+    np.testing.assert_allclose(rel, np.arange(121) * 300.0, atol=1e-6)
 
 
 # -- real FVCOM output ----------------------------------------------------------------------
