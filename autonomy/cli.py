@@ -178,7 +178,9 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _tree(args)
     if args.command == "family":
         from autonomy.benchmark import write_family_missions
+        from autonomy.outputs import check_output_folder
 
+        check_output_folder(args.out, "the missions", "--out")
         paths = write_family_missions(args.family, args.seed, args.worlds, args.out, args.world, args.workers)
         for path in paths:
             print(path)
@@ -273,6 +275,8 @@ def _resume_inputs(args: argparse.Namespace):
         raise UserError(f"--resume {args.resume}: that log flew tree {header.get('tree')}, not {args.tree}; "
                         "resume without --tree, or start a new log")
     seed = header.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise UserError(f"{args.resume}:1: start line: seed must be a whole number >= 0, got {seed!r}")
     if args.seed is not None and seed is not None and args.seed != seed:
         raise UserError(f"--resume {args.resume}: that log flew seed {seed}, not --seed {args.seed}")
     return logged, mission_path, tree_path, seed

@@ -141,6 +141,7 @@ MAX_TICK_S = 10.0              # s: longer ticks skip whole manoeuvres (a 1.3 m/
 MAX_BINS_PER_LEVEL = 100_000   # bins of the first survey level over the region's bounding box
 MAX_LEVELS = 8                 # nested levels from spacing0 down to final_spacing (3^7 = 2187x finer)
 MAX_REGION_VERTICES = 256         # the self-intersection check is quadratic in it
+MAX_SPIRAL_M = 1_000_000.0     # m of spiral track out to its radius: far beyond any AUV's endurance
 MAX_DRIFT_FRACTION = 0.5       # dead-reckoning drift: half the distance travelled is already absurd
 MAX_RANDOM_WALK = 10.0         # m/sqrt(s)
 MAX_CURRENT = 5.0              # m/s: well beyond any tidal current an Iver2 could fly in
@@ -352,6 +353,10 @@ def load_mission(path: str | Path | None = None) -> Mission:
     faults = fa.get("events", [])
     if not isinstance(faults, list):
         raise UserError(f"{path}: [faults] events: expected a list of tables")
+    from sim.faults import parse_fault_table
+
+    for n, entry in enumerate(faults):  # checked now, not first when the vehicle is built mid-bench
+        parse_fault_table(entry, f"{path}: [faults] events[{n}]")
 
     tick_s = m.number("tick_s", 1.0, positive=True)
     seed = m.integer("seed", 0)
@@ -478,3 +483,8 @@ def _check_bounds(m: _Reader, sr: _Reader, mission: Mission) -> None:
         v = getattr(search, key)
         if mission.region is not None and v > 2 * max(max(xs) - min(xs), max(ys) - min(ys)):
             sr.fail(key, f"{v:g} m is more than twice the region's size; one line would cover it all")
+    radius = search.spiral_max_radius or (far if mission.region is not None else 1500.0)
+    spiral_m = math.pi * radius**2 / search.spiral_spacing  # an Archimedean spiral's length out to radius
+    if spiral_m > MAX_SPIRAL_M:
+        sr.fail("spiral_spacing", f"{search.spiral_spacing:g} m: the spiral out to {radius:.0f} m from the start would "
+                f"be {spiral_m / 1000:.3g} km of track; at most {MAX_SPIRAL_M / 1000:.0f} km (limit MAX_SPIRAL_M)")

@@ -18,8 +18,9 @@ PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "jpg", "jpeg", "eps", "ps", "tif", 
 
 
 def check_output(path: str | Path, what: str, option: str, formats: tuple[str, ...] | None = None) -> Path:
-    """Check that ``path`` can be written (its folder exists or can be created, it is not a
-    folder) and, when ``formats`` is given, that its suffix is one of them. Creates nothing.
+    """Check that ``path`` can be written (its folder exists or can be created and takes a new
+    file, it is not a folder) and, when ``formats`` is given, that its suffix is one of them.
+    Leaves nothing behind.
 
     ``what`` says what the file is ("the summary"), ``option`` the option that named it.
     Raises UserError naming the option and the path.
@@ -43,9 +44,38 @@ def check_output(path: str | Path, what: str, option: str, formats: tuple[str, .
         raise UserError(f"{option} {p}: cannot write {what}: {ancestor} is a file, not a folder")
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise UserError(f"{option} {p}: cannot write {what}: folder {ancestor} is not writable")
+    _probe(ancestor, f"{option} {p}: cannot write {what}")
     if p.exists() and not os.access(p, os.W_OK):
         raise UserError(f"{option} {p}: cannot write {what}: the file is not writable")
     return p
+
+
+def check_output_folder(path: str | Path, what: str, option: str) -> Path:
+    """Check that files can be written into the folder ``path`` (it exists or can be created, and
+    is not a file). Creates nothing. Raises UserError naming the option and the path."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UserError(f"{option} {p}: is a file; expected a folder for {what}")
+    ancestor = p
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UserError(f"{option} {p}: cannot write {what}: {ancestor} is a file, not a folder")
+    _probe(ancestor, f"{option} {p}: cannot write {what}")
+    return p
+
+
+def _probe(folder: Path, said: str) -> None:
+    """Create and remove an empty file in ``folder``: the permission bits do not tell (a root
+    process passes every access check, yet /proc or a read-only mount refuse a new file)."""
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(prefix=".nestsearch-probe-", dir=folder)
+    except OSError as e:
+        raise UserError(f"{said}: folder {folder} refuses new files ({e.strerror or e})") from None
+    os.close(fd)
+    os.unlink(name)
 
 
 def make_parent(path: str | Path, what: str) -> Path:

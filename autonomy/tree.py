@@ -33,6 +33,8 @@ COMPOSITES = {"Sequence": {"name", "memory"}, "Selector": {"name", "memory"},
               "Fallback": {"name", "memory"}, "Parallel": {"name", "policy", "success_count", "failure_count"},
               "ReactiveSequence": {"name"}, "ReactiveFallback": {"name"}}
 PARALLEL_POLICIES = ("success_on_all", "success_on_one")
+#: elements nested in one tree file (a mission tree is a few tens deep; Python's recursion is 1000)
+MAX_TREE_DEPTH = 200
 #: BT.CPP's explicit form of a node: <Action ID="X" .../> for <X .../>
 EXPLICIT = {"Action", "Condition", "Control", "Decorator"}
 #: BT.CPP's reactive composites tick every child from the first, every tick: py_trees' without memory
@@ -122,11 +124,26 @@ def _read_xml(path: Path) -> tuple[ET.Element, list[int]]:
         raise UserError(f"{path}: not well-formed XML: {e}") from None
     if root.tag != "root":
         raise UserError(f"{path}:1: the top element must be <root BTCPP_format=\"4\">, got <{root.tag}>")
+    _check_depth(path, root, lines)
     fmt = root.attrib.get("BTCPP_format", "4")
     if fmt.strip() != "4":
         raise UserError(f"{path}:{lines[0]}: BTCPP_format=\"{fmt}\": only BehaviorTree.CPP v4 trees are read; "
                         "Groot2 converts older files (File > Open, then save) to BTCPP_format=\"4\"")
     return root, lines
+
+
+def _check_depth(path: Path, root: ET.Element, lines: list[int]) -> None:
+    """Refuse a file whose elements nest deeper than :data:`MAX_TREE_DEPTH`, naming the line of
+    the first element too deep (the checks and the builder walk the tree recursively)."""
+    stack = [(root, 0)]
+    order = {id(e): k for k, e in enumerate(root.iter())}
+    while stack:
+        elem, depth = stack.pop()
+        if depth > MAX_TREE_DEPTH:
+            line = lines[order[id(elem)]] if order[id(elem)] < len(lines) else 0
+            raise UserError(f"{path}:{line}: <{elem.tag}> is nested {depth} elements deep; at most "
+                            f"{MAX_TREE_DEPTH} (limit MAX_TREE_DEPTH): split the tree into SubTrees")
+        stack.extend((child, depth + 1) for child in elem)
 
 
 Origin = dict[int, tuple[Path, int]]  # id(element) -> (file, line), for the messages

@@ -58,9 +58,14 @@ def params_from_table(table: dict, where: str) -> Iver2Params:
     p = Iver2Params(**{k: float(v) for k, v in table.items()})
     if p.cruise_speed > p.max_speed:
         raise UserError(f"{where}.cruise_speed: {p.cruise_speed:g} m/s exceeds max_speed {p.max_speed:g} m/s")
-    if p.integration_dt > 5.0:
-        raise UserError(f"{where}.integration_dt: at most 5 s, got {p.integration_dt:g}")
+    if not MIN_INTEGRATION_DT_S <= p.integration_dt <= 5.0:
+        raise UserError(f"{where}.integration_dt: {MIN_INTEGRATION_DT_S:g} to 5 s, got {p.integration_dt:g} "
+                        "(a finer step only slows the simulation: the dynamics' time constants are seconds)")
     return p
+
+
+#: s: the finest integration step accepted (a 4.5 h mission is then 1.6 million steps)
+MIN_INTEGRATION_DT_S = 0.01
 
 
 def wrap_angle(a: float) -> float:

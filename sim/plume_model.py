@@ -170,6 +170,8 @@ def _check_value(path: Path, table: str | None, key: str, val: object, default: 
     if key in ("layers", "meander_modes", "seed"):
         if isinstance(val, bool) or not isinstance(val, int):
             raise UserError(f"{where} = {val!r}: expected a whole number")
+        if key == "seed" and val < 0:
+            raise UserError(f"{where} = {val!r}: expected a whole number >= 0")
     elif isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
         raise UserError(f"{where} = {val!r}: expected a number")
     if key in POSITIVE and val <= 0 or key in NON_NEGATIVE and val < 0:

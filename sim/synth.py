@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autonomy.argtypes import bounded
 from autonomy.errors import UserError, read_toml
 from sim.fvcom import (
     MJD_EPOCH,
@@ -238,7 +239,8 @@ def cli_main(argv: list[str]) -> int:
     parser.add_argument("world", type=Path, help="WORLD.toml (or a mission whose [plume] names one)")
     parser.add_argument("-o", "--output", type=Path, help="where to write the netCDF (default: only the cache)")
     parser.add_argument("--force", action="store_true", help="regenerate even when the cache has it")
-    parser.add_argument("--seed", type=int, default=0, help="seed when the world sets none (default 0)")
+    parser.add_argument("--seed", type=bounded(int, lambda v: v >= 0, "a whole number >= 0"), default=0,
+                        help="seed when the world sets none (default 0)")
     parser.add_argument("--cache-dir", type=Path, default=None, help=f"cache folder (default {default_cache_dir()})")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args(argv)

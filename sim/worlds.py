@@ -165,11 +165,14 @@ def analytic_plume(section: dict, where: str = "[plume]") -> AnalyticPlume:
     if isinstance(n_sources, bool) or not isinstance(n_sources, int) or not 1 <= n_sources <= len(blobs):
         raise UserError(f"{where} sources: expected how many of the first blobs are sources (1..{len(blobs)}), "
                         f"or a list of [x, y] positions, got {n_sources!r}")
+    period = _num(section.get("tide_period_s", 44714.0), where, "tide_period_s")
+    if period <= 0:
+        raise UserError(f"{where} tide_period_s: must be a positive number of seconds, got {period:g}")
     return AnalyticPlume(
         blobs, tilt=(_num(tilt[0], where, "tilt"), _num(tilt[1], where, "tilt")), n_sources=n_sources, max_depth=_num(section.get("max_depth", math.inf), where, "max_depth") if "max_depth" in section else math.inf,
         drift=(_num(drift[0], where, "drift"), _num(drift[1], where, "drift")),
         tide_amplitude_m=_num(section.get("tide_amplitude_m", 0.0), where, "tide_amplitude_m"),
-        tide_period_s=_num(section.get("tide_period_s", 44714.0), where, "tide_period_s"),
+        tide_period_s=period,
         variable=str(section.get("variable", "DYE")))
 
 

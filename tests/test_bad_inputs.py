@@ -1,5 +1,6 @@
 """Every bad input of issue 14 answered with one message and exit 2, before any work starts."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -79,6 +80,12 @@ BAD_MISSIONS = {
     "typo_table": (("[safety]", "[saftey]"), "unknown table [saftey] (did you mean safety?); a mission has "),
     "typo_iver2": (("[vehicle]", "[vehicle]\niver2 = { cruise_sped = 1.0 }"),
                    "[vehicle] iver2.cruise_sped: unknown Iver2 parameter (did you mean cruise_speed?)"),
+    "integration_dt_tiny": (("[vehicle]", "[vehicle]\niver2 = { integration_dt = 1e-9 }"),
+                            "[vehicle] iver2.integration_dt: 0.01 to 5 s, got 1e-09"),
+    "spiral_tiny": (("spiral_spacing = 200.0", "spiral_spacing = 0.001"),
+                    "[search] spiral_spacing: 0.001 m: the spiral out to 1398 m from the start would be"),
+    "fault_not_a_table": (("[vehicle]", "[faults]\nevents = [1, 2]\n\n[vehicle]"),
+                          "[faults] events[0]: expected a table { kind = ..., t = ... }, got 1"),
 }
 
 
@@ -183,6 +190,10 @@ def test_bad_faults_are_refused(capsys, fault, expected):
     (["bench", "speed", "--json", README / "b.json"], "--json"),
     (["bench", "speed", "--csv", "b.csv"], "bench speed writes only --json"),
     (["bench", "--family", "trees/world_family.toml", "--start-side", "north"], "--family and --start-side"),
+    # a folder that exists but takes no new file (root passes every permission check there)
+    (["run", "--rrd", "/proc/nestsearch.rrd"], "--rrd /proc/nestsearch.rrd: cannot write the recording: folder /proc"),
+    (["bench", "--missions", "1", "--json", "/proc/b.json"], "--json /proc/b.json: cannot write the results"),
+    (["family", "trees/world_family.toml", "--worlds", "1", "--out", "/proc/fam"], "--out /proc/fam: cannot write"),
 ])
 def test_outputs_are_checked_before_any_work(capsys, argv, expected):
     import time
@@ -191,6 +202,53 @@ def test_outputs_are_checked_before_any_work(capsys, argv, expected):
     rc, _, err = run_cli(capsys, *argv)
     assert rc == 2 and expected in one_message(err)
     assert time.perf_counter() - t0 < 5  # no mission was flown
+
+
+def test_an_analytic_tide_needs_a_positive_period(tmp_path, capsys):
+    p = tmp_path / "tide.toml"
+    p.write_text(mission_text(plume=ANALYTIC + "tide_amplitude_m = 100\ntide_period_s = 0\n"))
+    rc, _, err = run_cli(capsys, "run", p, "--quiet")
+    assert rc == 2 and "[plume] tide_period_s: must be a positive number of seconds, got 0" in one_message(err)
+
+
+def test_a_resumed_log_with_a_bad_seed_is_refused(tmp_path, capsys):
+    log = tmp_path / "log.jsonl"
+    rc, _, _ = run_cli(capsys, "run", MISSION.parent / "chesapeake_2019.toml", "--log", log, "--quiet",
+                       "--fault", "battery_drop@0:100000")
+    lines = log.read_text().splitlines()
+    bad = tmp_path / "bad.jsonl"
+    header = json.loads(lines[0])
+    assert header["type"] == "start" and header["seed"] == 2019
+    bad.write_text("\n".join([json.dumps({**header, "seed": -4})] + lines[1:2]) + "\n")
+    rc, _, err = run_cli(capsys, "run", "--resume", bad, "--quiet")
+    assert rc == 2 and "start line: seed must be a whole number >= 0, got -4" in one_message(err)
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--seed", "-3"], "--seed: expected a whole number >= 0, got -3"),
+    (["--world-seed", "-5"], "seed = -5: expected a whole number >= 0"),
+])
+def test_synth_refuses_negative_seeds(tmp_path, capsys, argv, expected):
+    world = tmp_path / "w.toml"
+    world.write_text("seed = -5\n" if argv[0] == "--world-seed" else "")
+    args = ["synth", world, "-q", "--cache-dir", tmp_path / "cache"] + ([] if argv[0] == "--world-seed" else argv)
+    if argv[0] == "--seed":
+        with pytest.raises(SystemExit) as e:
+            main([str(a) for a in args])
+        assert e.value.code == 2 and expected in capsys.readouterr().err
+        return
+    rc, _, err = run_cli(capsys, *args)
+    assert rc == 2 and expected in one_message(err)
+
+
+def test_a_tree_nested_too_deep_names_the_line(tmp_path, capsys):
+    depth = 300
+    body = "<Inverter>\n" * depth + "<AlwaysSuccess/>\n" + "</Inverter>\n" * depth
+    p = tmp_path / "deep.xml"
+    p.write_text(f'<root BTCPP_format="4">\n<BehaviorTree ID="Deep">\n{body}</BehaviorTree>\n</root>\n')
+    rc, _, err = run_cli(capsys, "tree", "check", p)
+    line = one_message(err)
+    assert rc == 2 and f"{p}:202: <Inverter> is nested 201 elements deep; at most 200" in line, line
 
 
 def test_synth_checks_its_output_before_generating(tmp_path, capsys):
