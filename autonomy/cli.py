@@ -29,6 +29,12 @@ def _version() -> str:
 _seed = bounded(int, lambda v: v >= 0, "a whole number >= 0")
 _positive_int = bounded(int, lambda v: v >= 1, "a whole number >= 1")
 _fraction = bounded(float, lambda v: 0.0 <= v <= 1.0, "a fraction in 0..1")
+_seconds = bounded(float, lambda v: 0.0 <= v < float("inf"), "a number of seconds >= 0")
+_system_id = bounded(int, lambda v: 1 <= v <= 255, "a MAVLink system id 1..255")
+_component_id = bounded(int, lambda v: 1 <= v <= 255, "a MAVLink component id 1..255")
+#: worlds drawn for a family (each is generated, seconds to minutes, before any mission flies)
+MAX_WORLDS = 100_000
+_worlds = bounded(int, lambda v: 1 <= v <= MAX_WORLDS, f"a whole number 1..{MAX_WORLDS} (limit MAX_WORLDS)")
 
 
 FRONTSEAT_HELP = """usage: nestsearch frontseat {iver2,mavlink} [options]
@@ -53,8 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--vehicle", default="sim", help="sim (default), iver2+tcp://HOST:PORT, "
                    "iver2+serial:///dev/ttyUSB0?baud=19200, mavlink+udpin://127.0.0.1:14550")
     r.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file (MAVLink links)")
-    r.add_argument("--system-id", type=int, default=1, help="MAVLink system id to obey (default 1)")
-    r.add_argument("--component-id", type=int, default=1, help="MAVLink component id to obey (default 1)")
+    r.add_argument("--system-id", type=_system_id, default=1, help="MAVLink system id to obey (default 1)")
+    r.add_argument("--component-id", type=_component_id, default=1, help="MAVLink component id to obey (default 1)")
     r.add_argument("--rrd", metavar="PATH", help="save a rerun recording")
     r.add_argument("--spawn", action="store_true", help="stream to a native rerun viewer")
     r.add_argument("--connect", metavar="URL", help="stream to a running rerun viewer (gRPC URL)")
@@ -66,7 +72,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fault", action="append", default=[], metavar="KIND@T[+DUR][:VALUE]",
                    help="inject a fault in simulation (repeatable), e.g. battery_drop@3600:300")
     r.add_argument("--quiet", action="store_true", help="print only the outcome line")
-    r.add_argument("--progress", type=float, metavar="S",
+    r.add_argument("--progress", type=_seconds, metavar="S",
                    help="print a progress line every S s of vehicle time (default 60 on a vehicle link "
                         "unless --quiet, off in simulation; 0 turns it off)")
 
@@ -74,7 +80,7 @@ def _parser() -> argparse.ArgumentParser:
     tsub = t.add_subparsers(dest="tree_command", required=True)
     ts = tsub.add_parser("show", help="print a tree; with --at, its statuses and feedback at that time")
     ts.add_argument("tree", nargs="?", help="tree .xml (default: trees/nested_search.xml)")
-    ts.add_argument("--at", type=float, metavar="SECONDS",
+    ts.add_argument("--at", type=_seconds, metavar="SECONDS",
                     help="fly the mission in simulation to this mission time and show each node's status "
                          "and feedback message then")
     ts.add_argument("--mission", help="mission .toml for --at (default: trees/chesapeake_2019.toml)")
@@ -93,7 +99,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--mission", "--world", dest="mission", metavar="FILE", help="mission .toml (default: the demo)")
     b.add_argument("--family", metavar="FAMILY.toml",
                    help="fly a family of generated worlds (e.g. trees/world_family.toml) instead of one world")
-    b.add_argument("--worlds", type=_positive_int, default=20, help="with --family: how many worlds to draw (default 20)")
+    b.add_argument("--worlds", type=_worlds, default=20, help="with --family: how many worlds to draw (default 20)")
     b.add_argument("--seed", type=_seed, default=1, help="one seed fixes every variation (default 1)")
     b.add_argument("--decoys", type=_fraction, default=0.3, help="fraction of missions with a decoy patch (0.3)")
     b.add_argument("--decoy-strength", default="0.2,0.5", metavar="LO,HI",
@@ -111,7 +117,7 @@ def _parser() -> argparse.ArgumentParser:
     fm = sub.add_parser("family", help="write the missions of a world family's worlds, to fly one with 'run'")
     fm.add_argument("family", metavar="FAMILY.toml", help="family file (e.g. trees/world_family.toml)")
     fm.add_argument("--seed", type=_seed, default=1, help="the seed the worlds are drawn with, as in bench (default 1)")
-    fm.add_argument("--worlds", type=_positive_int, default=20, help="how many worlds are drawn, as in bench (default 20)")
+    fm.add_argument("--worlds", type=_worlds, default=20, help="how many worlds are drawn, as in bench (default 20)")
     fm.add_argument("--world", type=int, action="append", metavar="I",
                     help="write only world I (0-based, as in its name NAME-sS-III); repeatable")
     fm.add_argument("--out", required=True, metavar="DIR", help="folder to write NAME.toml into")

@@ -362,6 +362,10 @@ def load_mission(path: str | Path | None = None) -> Mission:
     seed = m.integer("seed", 0)
     if seed < 0:
         m.fail("seed", f"must be a whole number >= 0, got {seed}")
+    reach = 2.0 * search.final_spacing  # a success lies this close to the source
+    if vent is not None and region is not None and not region.contains(*vent) and region.distance_inside(*vent) < -reach:
+        m.fail("vent", f"{vent} lies {-region.distance_inside(*vent):.0f} m outside the operating region, where the "
+               "vehicle may not go; a source the search cannot reach cannot be scored")
     mission = Mission(path=path, name=m.string("name", path.stem), frame=frame, start=start, recovery=recovery,
                       region=region, tick_s=tick_s, seed=seed, search=search, safety=safety, sim=sim,
                       plume_section=plume, tree=tree_path, sensor=sensor, faults=faults, vent_xy=vent,

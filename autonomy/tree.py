@@ -275,6 +275,10 @@ def _check_keys(index: dict[str, ET.Element], main: str, origin: Origin, mission
         return mapping.get(m.group(1), _Ref(ns + m.group(1)))
 
     def walk(elem: ET.Element, ns: str, mapping: dict[str, _Ref], sub: ET.Element | None) -> None:
+        for attr, value in elem.attrib.items():
+            if value.startswith("{") and value.endswith("}") and not _KEY.match(value):
+                raise UserError(f"{_at(elem, origin)}: {attr}=\"{value}\": a blackboard key is one name between "
+                                "braces, like \"{search}\"")
         if elem.tag == "SubTree":
             inner = {a: resolve(v, ns, mapping, elem, a) for a, v in elem.attrib.items() if a not in ("ID", "name")}
             walk(index[elem.attrib["ID"]], f"{ns}{elem.attrib['ID']}#{next(serial)}/", inner, elem)

@@ -84,6 +84,8 @@ BAD_MISSIONS = {
                             "[vehicle] iver2.integration_dt: 0.01 to 5 s, got 1e-09"),
     "spiral_tiny": (("spiral_spacing = 200.0", "spiral_spacing = 0.001"),
                     "[search] spiral_spacing: 0.001 m: the spiral out to 1398 m from the start would be"),
+    "vent_far_outside": (("seed = 2019", "seed = 2019\nvent = [1e9, 1e9]"),
+                         "[mission] vent: (1000000000.0, 1000000000.0) lies "),
     "fault_not_a_table": (("[vehicle]", "[faults]\nevents = [1, 2]\n\n[vehicle]"),
                           "[faults] events[0]: expected a table { kind = ..., t = ... }, got 1"),
 }
@@ -251,6 +253,17 @@ def test_a_tree_nested_too_deep_names_the_line(tmp_path, capsys):
     assert rc == 2 and f"{p}:202: <Inverter> is nested 201 elements deep; at most 200" in line, line
 
 
+def test_an_empty_blackboard_key_names_its_node_and_line(tmp_path, capsys):
+    text = (ROOT / "trees" / "nested_search.xml").read_text()
+    p = tmp_path / "empty_key.xml"
+    p.write_text(text.replace('search="{search}"', 'search="{}"', 1))
+    (tmp_path / "safety.xml").write_text((ROOT / "trees" / "safety.xml").read_text())
+    line_no = next(n for n, line in enumerate(p.read_text().splitlines(), 1) if 'search="{}"' in line)
+    rc, _, err = run_cli(capsys, "tree", "check", p)
+    line = one_message(err)
+    assert rc == 2 and f"{p}:{line_no}: <" in line and 'search="{}": a blackboard key is one name' in line, line
+
+
 def test_synth_checks_its_output_before_generating(tmp_path, capsys):
     cache = tmp_path / "cache"
     rc, _, err = run_cli(capsys, "synth", ROOT / "trees" / "chesapeake_world.toml", "-o", README / "x.nc",
@@ -268,6 +281,12 @@ def test_synth_checks_its_output_before_generating(tmp_path, capsys):
     (["frontseat", "iver2", "--port", "99999"], "--port: expected a port number 0..65535, got 99999"),
     (["frontseat", "mavlink", "--port", "-1"], "--port: expected a port number 0..65535, got -1"),
     (["frontseat", "iver2", "--time-warp", "0"], "--time-warp: expected a positive number"),
+    (["run", "--system-id", "300"], "--system-id: expected a MAVLink system id 1..255, got 300"),
+    (["run", "--component-id", "0"], "--component-id: expected a MAVLink component id 1..255, got 0"),
+    (["run", "--progress", "nan"], "--progress: expected a number of seconds >= 0, got nan"),
+    (["tree", "show", "--at", "-5"], "--at: expected a number of seconds >= 0, got -5"),
+    (["family", "trees/world_family.toml", "--out", "x", "--worlds", "100000000000"],
+     "--worlds: expected a whole number 1..100000 (limit MAX_WORLDS)"),
 ])
 def test_bad_numbers_on_the_command_line(capsys, argv, expected):
     with pytest.raises(SystemExit) as e:  # argparse's own message, then exit 2
