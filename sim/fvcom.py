@@ -99,6 +99,10 @@ def _array(ds, name: str) -> np.ndarray:
 _OUTPUT_STEPS_S = (1.0, 60.0, 300.0, 600.0, 900.0, 1200.0, 1800.0, 3600.0, 7200.0, 10800.0, 21600.0, 43200.0, 86400.0)
 
 
+#: m: the largest model x/y accepted (the Earth's circumference is 4e7 m)
+MAX_MODEL_XY_M = 1e8
+
+
 def _snap_float32_times(rel: np.ndarray, quantum_s: float) -> np.ndarray:
     """Record times (s since the first) read from float32 ``time``, rebuilt on their regular grid.
 
@@ -316,7 +320,10 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     if node_model.shape != (n_node, 2):
         raise UserError(f"{path}: node coordinates ({coordinates}) have shape {node_model.shape}; expected ({n_node}, 2)")
 
-    nv = np.asarray(v["nv"][:], dtype=np.int64)
+    raw_nv = np.ma.filled(np.ma.asarray(v["nv"][:], dtype=np.float64), np.nan)
+    if not np.all(np.isfinite(raw_nv)) or np.any(raw_nv != np.round(raw_nv)):
+        raise UserError(f"{path}: nv holds values that are not whole node numbers (missing, NaN or fractional)")
+    nv = raw_nv.astype(np.int64)
     if nv.ndim != 2 or 3 not in nv.shape:
         raise UserError(f"{path}: nv has shape {nv.shape}; expected (three, nele)")
     nv_dims = tuple(v["nv"].dimensions)
@@ -330,6 +337,11 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     used[triangles.ravel()] = True          # nodes no triangle references may hold anything (fill, NaN)
     if not np.all(np.isfinite(node_model[used])):
         raise UserError(f"{path}: node coordinates ({coordinates}) are missing at nodes the triangles use")
+    if coordinates == "xy" and np.abs(node_model[used]).max() > MAX_MODEL_XY_M:
+        raise UserError(f"{path}: node coordinates x/y reach {np.abs(node_model[used]).max():.3g} m; at most "
+                        f"{MAX_MODEL_XY_M:.0e} m from the model's origin (limit MAX_MODEL_XY_M, past the Earth's size)")
+    if coordinates != "xy" and np.abs(node_model[used][:, 1]).max() > 90.0:
+        raise UserError(f"{path}: lat reaches {np.abs(node_model[used][:, 1]).max():.6g} degrees; expected -90..90")
     if coordinates == "xy" and not np.any(node_model[used] != 0):
         raise UserError(f"{path}: x and y are all zero: no usable node coordinates"
                         + (" (the file has lon/lat: coordinates = \"lonlat\")" if has_ll else ""))
@@ -469,6 +481,19 @@ def _number(section: dict, key: str, default: float | None, where: str, positive
     return float(val)
 
 
+#: the horizontal scale factors accepted for a placed model (the paper shrinks its plume 1/8)
+SCALE_XY_RANGE = (1e-4, 1e4)
+
+
+def _scale(section: dict, where: str) -> float:
+    """``scale_xy`` of a placement, within :data:`SCALE_XY_RANGE`."""
+    s = _number(section, "scale_xy", 1.0, where, positive=True)
+    lo, hi = SCALE_XY_RANGE
+    if not lo <= s <= hi:
+        raise UserError(f"{where}: scale_xy = {s:g}: expected {lo:g} to {hi:g} (limit SCALE_XY_RANGE)")
+    return s
+
+
 def _pair(section: dict, key: str, where: str) -> tuple[float, float] | None:
     if key not in section:
         return None
@@ -517,7 +542,7 @@ class Placement:
             raise UserError(f"{where}: plume_threshold = {threshold!r}: expected a fraction in [0, 1)")
         return cls(time_outside=outside,
                    time_offset_s=_number(section, "time_offset_s", 0.0, where),
-                   scale_xy=_number(section, "scale_xy", 1.0, where, positive=True),
+                   scale_xy=_scale(section, where),
                    keep_layers=keep,
                    plume_threshold=threshold,
                    flatten_depth_m=_number(section, "flatten_depth_m", None, where, positive=True),

@@ -38,9 +38,10 @@ class TriangleLocator:
         # lambda_{1,2} = Tinv @ (p - p3), Tinv = inverse of [[x1-x3, x2-x3], [y1-y3, y2-y3]]
         a, b = p1[:, 0] - p3[:, 0], p2[:, 0] - p3[:, 0]
         c, d = p1[:, 1] - p3[:, 1], p2[:, 1] - p3[:, 1]
-        det = a * d - b * c
-        scale = np.maximum(np.abs(a * a + b * b + c * c + d * d), 1e-300)
-        valid = np.abs(det) > 1e-12 * scale
+        with np.errstate(over="ignore", invalid="ignore"):  # coordinates too large overflow: no valid triangle
+            det = a * d - b * c
+            scale = np.maximum(np.abs(a * a + b * b + c * c + d * d), 1e-300)
+            valid = np.abs(det) > 1e-12 * scale
         safe = np.where(valid, det, 1.0)
         inv = np.stack([d / safe, -b / safe, -c / safe, a / safe], axis=1)
         inv[~valid] = np.nan  # NaN weights never pass the inside test

@@ -563,6 +563,42 @@ def test_float32_records_that_do_not_increase_are_refused_not_put_on_a_grid(tmp_
         read_fvcom(path)
 
 
+@pytest.mark.parametrize("bad", [1.5, np.nan])
+def test_node_numbers_that_are_not_whole_are_named(tmp_path, bad):
+    good = tmp_path / "good.nc"
+    write_tiny(good)
+    with netCDF4.Dataset(good) as ds:
+        nv, dims = ds["nv"][:].astype(float), ds["nv"].dimensions
+    path = tmp_path / "nv_float.nc"
+    write_tiny(path, drop=("nv",))
+    nv[0, 0] = bad
+    with netCDF4.Dataset(path, "a") as ds:
+        ds.createVariable("nv", "f8", dims)[:] = nv
+    with pytest.raises(UserError, match=r"nv_float.nc: nv holds values that are not whole node numbers"):
+        read_fvcom(path)
+
+
+def test_node_coordinates_beyond_the_earth_are_named(tmp_path):
+    path = tmp_path / "far.nc"
+    write_tiny(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["x"][0] = 1e300
+    with pytest.raises(UserError, match=r"far.nc: node coordinates x/y reach 1e\+300 m; at most 1e\+08 m"):
+        read_fvcom(path)
+    path = tmp_path / "lat.nc"
+    write_tiny(path, coords="lonlat")
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["lat"][0] = 138.0
+    with pytest.raises(UserError, match=r"lat.nc: lat reaches 138 degrees; expected -90..90"):
+        read_fvcom(path)
+
+
+def test_a_placement_scale_beyond_its_range_is_named(tiny):
+    path, _ = tiny
+    with pytest.raises(UserError, match=r"scale_xy = 1e\+300: expected 0.0001 to 10000"):
+        open_tiny(path, scale_xy=1e300)
+
+
 def test_float32_records_faster_than_its_resolution_are_put_on_their_grid(tmp_path):
     """Five-minute output as float32 MJD days (about 337 s apart): neighbouring records round to
     the same value, but ten hours of them tell the interval, so they are kept, on their grid."""
