@@ -92,6 +92,10 @@ def load_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float]
     if kind not in KINDS:
         raise UserError(f"{where} kind: expected one of {', '.join(KINDS)}, got {kind!r}")
     if kind == "none":
+        extra = sorted(set(section) - {"kind"})
+        if extra:
+            raise UserError(f"{where} {extra[0]}: a plume of kind \"none\" takes no other key (it has no field to "
+                            f"set up); remove {', '.join(extra)} or choose another kind")
         return None
     declared = None
     if isinstance(section.get("sources"), list) or kind != "analytic" and "sources" in section:

@@ -206,6 +206,13 @@ def test_outputs_are_checked_before_any_work(capsys, argv, expected):
     assert time.perf_counter() - t0 < 5  # no mission was flown
 
 
+def test_a_plume_of_kind_none_takes_no_other_key(tmp_path, capsys):
+    p = tmp_path / "none.toml"
+    p.write_text(mission_text(plume=ANALYTIC.replace('kind = "analytic"', 'kind = "none"')))
+    rc, _, err = run_cli(capsys, "run", p, "--quiet")
+    assert rc == 2 and '[plume] blobs: a plume of kind "none" takes no other key' in one_message(err)
+
+
 def test_an_analytic_tide_needs_a_positive_period(tmp_path, capsys):
     p = tmp_path / "tide.toml"
     p.write_text(mission_text(plume=ANALYTIC + "tide_amplitude_m = 100\ntide_period_s = 0\n"))
