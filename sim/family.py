@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from autonomy.errors import UserError, read_toml
-from sim.plume_model import Source, World, WorldParams, load_world
+from sim.plume_model import MAX_PULSING, Source, World, WorldParams, load_world, size_problem
 
 #: every table and key of a family file, its kind and its default (the shipped family's values)
 SPEC: dict[str, dict[str, tuple[str, Any]]] = {
@@ -150,6 +150,16 @@ def load_family(path: str | Path) -> Family:
     if hi >= world.params.depth_m:
         raise UserError(f"{path}: [plume_layer] depth_m = [{lo:g}, {hi:g}]: the layer must lie above the bed of "
                         f"{world.path.name} ([domain] depth_m = {world.params.depth_m:g})")
+    pulsing = ranges["plume_layer"]["pulsing"]
+    if pulsing[1] > MAX_PULSING:
+        raise UserError(f"{path}: [plume_layer] pulsing = [{pulsing[0]:g}, {pulsing[1]:g}]: at most {MAX_PULSING:g} "
+                        "(limit MAX_PULSING; the log standard deviation of the venting rate, see docs/plume-worlds.md)")
+    vents = 1 + (ranges["second_source"]["probability"] > 0) + ranges["decoys"]["count"][1]
+    problem = size_problem(dataclasses.replace(world.params, sources=(Source(),) * vents))
+    if problem:  # the drawn vents are the only drawn key that changes a world's size
+        lo, hi = ranges["decoys"]["count"]
+        raise UserError(f"{path}: [decoys] count = [{lo}, {hi}]: its worlds have up to {vents} vents in "
+                        f"{world.path.name}, and then {problem}")
     for table in ("decoys", "second_source"):
         if ranges[table]["strength"][1] >= 1.0:
             raise UserError(f"{path}: [{table}] strength = {list(ranges[table]['strength'])}: expected fractions "

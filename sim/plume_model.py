@@ -29,7 +29,7 @@ import hashlib
 import json
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
 
@@ -147,6 +147,180 @@ NON_NEGATIVE = {"near_radius_m", "growth_m", "rise_variation_m", "diffusivity_m2
                 "eddy_m_s"}
 
 
+# ----------------------------------------------------------------------------------------------
+# limits: what a world may ask for. Beyond these the generator would exhaust memory or run for
+# hours, so load_world refuses the world before any work, naming the key and the limit
+# (docs/plume-worlds.md, "Limits"). The shipped worlds are far inside them.
+
+MAX_DOMAIN_M = 1_000_000.0     # width_m, height_m: 1,000 km
+MAX_LAYERS = 1000              # sigma layers (FVCOM models use tens)
+MAX_MEANDER_MODES = 1000       # meander waves (a dozen already make a rich field)
+MAX_SOURCES = 100              # [[sources]] vents
+MAX_PULSING = 5.0              # log-sd of the venting rate: at 5 its mean is 270,000 times its median
+MAX_MESH_NODES = 1_000_000     # nodes of the graded mesh (Delaunay: about 15 s and 0.7 GB)
+MAX_RING_NODES = 20_000_000    # ring nodes placed before the domain cuts them (a narrow domain wastes most)
+MAX_ADVECTION_WORK = 2e9       # puff-steps x (meander_modes + 2): about 2 min
+MAX_PUFF_NODE_PAIRS = 4e9      # records x nodes x live puffs, the Gaussians summed: about 2 min
+MAX_WORLD_BYTES = 4 * 2**30    # estimated peak memory of generating and writing a world
+
+
+@dataclass(frozen=True)
+class WorldSize:
+    """Estimated sizes of generating a world (:func:`world_size`); floats, so nothing overflows."""
+
+    ring_nodes: float    # nodes the mesh generator places, ring nodes outside the domain included
+    nodes: float         # mesh nodes kept
+    records: float       # output records
+    steps: float         # time steps (spin-up and records)
+    puffs: float         # puffs released over the run
+    live_puffs: float    # puffs alive at a record
+    puff_steps: float    # puffs advected, summed over the steps
+    grid_bytes: float    # the (record, layer, node) arrays while the world is written
+    pair_bytes: float    # the (node, live puff) arrays of one record
+    mode_bytes: float    # the (puff, meander mode) arrays of one step
+    peak_bytes: float    # all of it, at the worst moment
+    advection_work: float  # puff-steps x (meander_modes + 2): the velocity terms summed (MAX_ADVECTION_WORK)
+    pairs: float         # records x nodes x live puffs: the Gaussians evaluated (MAX_PUFF_NODE_PAIRS)
+
+
+def _mesh_nodes(p: WorldParams) -> tuple[float, float]:
+    """(nodes placed, nodes kept) by :func:`sim.mesh.graded_mesh` for ``p``, from its spacing law.
+
+    Rings ``spacing * sqrt(3) / 2`` apart, ``2 pi r / spacing`` nodes each (at least 6), out to the
+    domain's far corner: integrated over r, the kept ones weighted by the fraction of each ring
+    inside the domain; plus the edge nodes. Within a few percent of the real counts.
+    """
+    hw, hh = p.width_m / 2.0, p.height_m / 2.0
+    r_max = math.hypot(hw, hh)
+    near, far, radius, growth = p.near_m, p.far_m, p.near_radius_m, p.growth_m
+
+    def spacing(r: np.ndarray) -> np.ndarray:
+        return np.where(r <= radius, near, near + (far - near) * np.minimum(1.0, (r - radius) / max(growth, 1e-9)))
+
+    cuts = sorted({0.0, r_max} | {min(v, r_max) for v in (radius, radius + growth, min(hw, hh), max(hw, hh))})
+    x, w = np.polynomial.legendre.leggauss(48)
+    row = math.sqrt(3) / 2
+    placed = kept = 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        for a, b in zip(cuts, cuts[1:]):
+            if b <= a:
+                continue
+            r = a + (b - a) * (x + 1) / 2
+            wt = w * (b - a) / 2
+            s = spacing(r)
+            inside = np.clip(np.arcsin(np.minimum(1.0, hh / r)) - np.arccos(np.minimum(1.0, hw / r)), 0.0, None)
+            rings = wt / (row * s)
+            placed += float(np.sum(rings * np.maximum(6.0, 2 * math.pi * r / s)))
+            kept += float(np.sum(rings * inside / (math.pi / 2) * 2 * math.pi * r / s))
+    edge = 2 * (p.width_m + p.height_m) / float(spacing(np.array(min(hw, hh))))
+    return placed + edge, kept + edge
+
+
+def world_size(p: WorldParams) -> WorldSize:
+    """Estimate the sizes that drive :func:`simulate`'s memory and time, without running it."""
+    placed, nodes = _mesh_nodes(p)
+    tris = 2.0 * nodes
+    layers, modes, n_src = float(p.layers), float(p.meander_modes), float(len(p.sources))
+    dt = p.release_interval_s
+    steps = (p.spin_up_s + p.duration_s) / dt
+    records = math.floor(p.duration_s / p.output_interval_s + 1e-9) + 1.0
+    live = n_src * (p.spin_up_s / dt + 1)
+    puffs = n_src * steps
+    grid = records * layers * nodes
+    # bytes per value, fitted to the peak RSS of generating worlds up to 2 GB (within about 20 %):
+    # DYE and its copies while it is written, u and v repeated over the layers (float64, then
+    # float32); a record's puff Gaussians (node x live puff, 4 temporaries) and its 9 depth classes
+    grid_bytes = 24 * grid + 10 * records * layers * tris
+    pair_bytes = 4 * 8 * nodes * live
+    mode_bytes = 8 * (12 * puffs * modes + 6 * steps * modes)
+    peak = max(16 * placed + 700 * nodes,                              # the mesh and its Delaunay
+               8 * 14 * puffs + mode_bytes + 24 * records * live,      # puffs, their snapshots
+               8 * grid + pair_bytes + 4 * 8 * 9 * layers * nodes,    # a record's concentration
+               grid_bytes)
+    puff_steps = n_src * steps * (steps + 1) / 2                        # puffs so far, each step
+    return WorldSize(placed, nodes, records, steps, puffs, live, puff_steps, grid_bytes, pair_bytes, mode_bytes,
+                     peak, puff_steps * (modes + 2), records * nodes * live)
+
+
+#: the keys that drive a world's sizes, and their tables (None: the [[sources]] tables)
+SIZE_KEYS: dict[str, str | None] = {
+    "width_m": "domain", "height_m": "domain", "layers": "domain", "near_m": "mesh", "far_m": "mesh",
+    "near_radius_m": "mesh", "growth_m": "mesh", "meander_modes": "currents", "spin_up_s": "time",
+    "duration_s": "time", "output_interval_s": "time", "release_interval_s": "time", "sources": None}
+
+
+def _key_text(p: WorldParams, key: str) -> str:
+    """``[table] key = value`` of one of :data:`SIZE_KEYS` (``[[sources]]: N vents``)."""
+    if key == "sources":
+        return f"[[sources]]: {len(p.sources)} vent{'s' if len(p.sources) != 1 else ''}"
+    value = getattr(p, key)
+    return f"[{SIZE_KEYS[key]}] {key} = {value:g}" if isinstance(value, float) else f"[{SIZE_KEYS[key]}] {key} = {value}"
+
+
+def _culprit(p: WorldParams, measure: Callable[[WorldSize], float]) -> str:
+    """The size key whose default value would shrink ``measure`` the most: the one to blame."""
+    defaults = WorldParams()
+    shrunk = {key: measure(world_size(replace(p, **{key: getattr(defaults, key)})))
+              for key in SIZE_KEYS if getattr(p, key) != getattr(defaults, key)}
+    return min(shrunk, key=lambda k: shrunk[k]) if shrunk else "release_interval_s"
+
+
+def size_problem(p: WorldParams) -> str | None:
+    """The first limit (``MAX_*``) world ``p`` exceeds, as ``[table] key = value: why; at most N (limit
+    MAX_...)`` naming the key most to blame, or None. Cheap: sizes are estimated, nothing is generated."""
+    for key in ("width_m", "height_m"):
+        if getattr(p, key) > MAX_DOMAIN_M:
+            return f"{_key_text(p, key)}: at most {MAX_DOMAIN_M:,.0f} m (limit MAX_DOMAIN_M)"
+    if p.layers > MAX_LAYERS:
+        return f"{_key_text(p, 'layers')}: at most {MAX_LAYERS:,} sigma layers (limit MAX_LAYERS)"
+    if p.meander_modes > MAX_MEANDER_MODES:
+        return (f"{_key_text(p, 'meander_modes')}: at most {MAX_MEANDER_MODES:,} meander waves "
+                "(limit MAX_MEANDER_MODES; every puff sums every wave at every step)")
+    if len(p.sources) > MAX_SOURCES:
+        return f"{_key_text(p, 'sources')}; at most {MAX_SOURCES} (limit MAX_SOURCES)"
+    if p.pulsing > MAX_PULSING:
+        return (f"[plume_layer] pulsing = {p.pulsing:g}: at most {MAX_PULSING:g} (limit MAX_PULSING), the log "
+                f"standard deviation of the venting rate: at {MAX_PULSING:g} its mean is already "
+                f"{math.exp(MAX_PULSING**2 / 2):,.0f} times its median (a few bursts carry most of the dye), and far "
+                "beyond every puff's mass rounds to 0 (DYE would be NaN)")
+    z = world_size(p)
+    mesh = (f"a {p.width_m:g} x {p.height_m:g} m domain, spacing near_m = {p.near_m:g} m out to near_radius_m = "
+            f"{p.near_radius_m:g} m, growing to far_m = {p.far_m:g} m over growth_m = {p.growth_m:g} m")
+    # (measure, limit, its name and words, what the world asks, what to change)
+    checks: list[tuple[Callable[[WorldSize], float], float, str, str, str]] = [
+        (lambda z: z.nodes, MAX_MESH_NODES, f"{MAX_MESH_NODES:,} (limit MAX_MESH_NODES)",
+         f"the mesh would have about {z.nodes:.3g} nodes ({mesh})", "use a coarser mesh or a smaller domain"),
+        (lambda z: z.ring_nodes, MAX_RING_NODES, f"{MAX_RING_NODES:,} (limit MAX_RING_NODES)",
+         f"the mesh generator would place about {z.ring_nodes:.3g} ring nodes ({mesh}), most of them outside "
+         "a domain that narrow", "use a coarser mesh or a squarer domain"),
+        (lambda z: z.advection_work, MAX_ADVECTION_WORK,
+         f"{MAX_ADVECTION_WORK:.3g} (limit MAX_ADVECTION_WORK, about 2 min)",
+         f"{z.steps:,.0f} time steps over spin_up_s + duration_s, each moving every puff released so far, make "
+         f"about {z.puff_steps:.3g} puff-steps x (meander_modes + 2 = {p.meander_modes + 2}) = "
+         f"{z.advection_work:.3g} to advect",
+         "use a longer release_interval_s, a shorter spin_up_s or duration_s, or fewer meander_modes"),
+        (lambda z: z.pairs, MAX_PUFF_NODE_PAIRS, f"{MAX_PUFF_NODE_PAIRS:.3g} (limit MAX_PUFF_NODE_PAIRS, about 2 min)",
+         f"the records sum about {z.pairs:.3g} puff Gaussians ({z.records:,.0f} records x {z.nodes:,.0f} nodes x "
+         f"{z.live_puffs:,.0f} live puffs)",
+         "use a longer output_interval_s or release_interval_s, a shorter spin_up_s, or a coarser mesh"),
+        (lambda z: z.peak_bytes, MAX_WORLD_BYTES, f"{MAX_WORLD_BYTES / 2**30:g} GiB (limit MAX_WORLD_BYTES)",
+         f"generating the world would need about {z.peak_bytes / 2**30:,.3g} GiB of memory ({_biggest(p, z)})",
+         "use fewer layers or records, a coarser mesh or a smaller domain, or a longer release_interval_s"),
+    ]
+    for measure, limit, limit_text, asks, change in checks:
+        if not measure(z) <= limit:  # NaN or inf too
+            return f"{_key_text(p, _culprit(p, measure))}: {asks}; at most {limit_text}: {change}"
+    return None
+
+
+def _biggest(p: WorldParams, z: WorldSize) -> str:
+    """The largest arrays of world ``p``'s generation, in words."""
+    parts = [(z.grid_bytes, f"{z.records:,.0f} records x {p.layers} layers x {z.nodes:,.0f} nodes"),
+             (z.pair_bytes, f"{z.nodes:,.0f} nodes x {z.live_puffs:,.0f} live puffs at each record"),
+             (z.mode_bytes, f"{z.puffs:,.0f} puffs x {p.meander_modes} meander modes")]
+    return max(parts, key=lambda part: part[0])[1]
+
+
 @dataclass
 class World:
     """A parsed WORLD.toml: generator parameters and the default placement for missions."""
@@ -227,12 +401,6 @@ def load_world(path: Path) -> World:
     except ValueError:
         raise UserError(f"{path}: start_date = {params.start_date!r}: expected an ISO date like "
                         "2019-06-04T12:00:00") from None
-    step = params.release_interval_s
-    for key in ("output_interval_s", "spin_up_s", "duration_s"):
-        ratio = getattr(params, key) / step
-        if abs(ratio - round(ratio)) > 1e-9:
-            raise UserError(f"{path}: [time] {key} = {getattr(params, key)}: expected a whole multiple of "
-                            f"release_interval_s = {step}")
     if params.near_m > params.far_m:
         raise UserError(f"{path}: [mesh] near_m = {params.near_m} is larger than far_m = {params.far_m}")
     if params.near_m * 4 > min(params.width_m, params.height_m):
@@ -241,6 +409,15 @@ def load_world(path: Path) -> World:
     if params.rise_height_m >= params.depth_m:
         raise UserError(f"{path}: [plume_layer] rise_height_m = {params.rise_height_m} must be less than "
                         f"[domain] depth_m = {params.depth_m}")
+    problem = size_problem(params)  # before the multiples: it also refuses an overflowing number of steps
+    if problem:
+        raise UserError(f"{path}: {problem}")
+    step = params.release_interval_s
+    for key in ("output_interval_s", "spin_up_s", "duration_s"):
+        ratio = getattr(params, key) / step
+        if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9:
+            raise UserError(f"{path}: [time] {key} = {getattr(params, key)}: expected a whole multiple of "
+                            f"release_interval_s = {step}")
     placement = doc.get("placement", {})
     if not isinstance(placement, dict):
         raise UserError(f"{path}: placement must be a table [placement]")

@@ -44,6 +44,7 @@ from sim.plume_model import (
     WorldParams,
     load_world,
     simulate,
+    size_problem,
 )
 
 SYNTHETIC_KEYS = frozenset({"kind", "world", "cache_dir", "sources"})
@@ -143,6 +144,9 @@ def ensure_world_file(world: World, seed: int, cache_dir: Path, force: bool = Fa
     path = cache_dir / f"{_slug(world.params.name)}-{key}.nc"
     if path.is_file() and not force:
         return path, True
+    problem = size_problem(world.params)  # load_world refused it already; a World built otherwise may not be
+    if problem:
+        raise UserError(f"{world.path}: {problem}")
     try:
         cache_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:

@@ -141,6 +141,115 @@ def test_world_mistakes_name_the_file_and_key(tiny_world, tmp_path):
         synthetic_plume({"kind": "synthetic", "world": "missing.toml"}, tmp_path, (0.0, 0.0), 0)
 
 
+# -- worlds too big to generate: refused when loaded, naming the key and the limit --------------
+
+
+def _sources(n: int) -> str:
+    return "".join(f"[[sources]]\nx_m = {10.0 * i}\ny_m = 0.0\nstrength = 1.0\n" for i in range(n))
+
+
+TOO_BIG = [
+    ({"layers = 6": "layers = 100000"}, r"\[domain\] layers = 100000: at most 1,000 sigma layers \(limit MAX_LAYERS\)"),
+    ({"mean_m_s = [0.02, -0.03]": "mean_m_s = [0.02, -0.03]\nmeander_modes = 10000000"},
+     r"\[currents\] meander_modes = 10000000: at most 1,000 .*\(limit MAX_MEANDER_MODES"),
+    ({"near_m = 250.0": "near_m = 0.01"}, r"\[mesh\] near_m = 0.01: the mesh would have about .* nodes .*"
+                                          r"at most 1,000,000 \(limit MAX_MESH_NODES\)"),
+    ({"release_interval_s = 300.0": "release_interval_s = 0.001"},
+     r"\[time\] release_interval_s = 0.001: 18,000,000 time steps .* at most 2e\+09 \(limit MAX_ADVECTION_WORK"),
+    ({"release_interval_s = 300.0": "release_interval_s = 1e-320"},    # steps overflow to inf
+     r"\[time\] release_interval_s = 9.99989e-321: inf time steps .*\(limit MAX_ADVECTION_WORK"),
+    ({"width_m = 4000.0": "width_m = 1e12"}, r"\[domain\] width_m = 1e\+12: at most 1,000,000 m \(limit MAX_DOMAIN_M\)"),
+    ({"width_m = 4000.0": "width_m = 1e6", "height_m = 3000.0": "height_m = 1000.0", "near_m = 250.0": "near_m = 100.0",
+      "far_m = 600.0": "far_m = 100.0"},
+     r"\[domain\] width_m = 1e\+06: the mesh generator would place about .* ring nodes .*\(limit MAX_RING_NODES\)"),
+    ({"thickness_m = 30.0": "thickness_m = 30.0\npulsing = 1000.0"},
+     r"\[plume_layer\] pulsing = 1000: at most 5 \(limit MAX_PULSING\)"),
+    ({"layers = 6": "layers = 1000", "duration_s = 7200.0": "duration_s = 300000.0",
+      "output_interval_s = 3600.0": "output_interval_s = 300.0"},
+     r"\[domain\] layers = 1000: generating the world would need about .* GiB of memory \(1,001 records x 1000 layers"
+     r" .*at most 4 GiB \(limit MAX_WORLD_BYTES\)"),
+    ({"spin_up_s = 10800.0": "spin_up_s = 80000.0", "duration_s = 7200.0": "duration_s = 80000.0",
+      "output_interval_s = 3600.0": "output_interval_s = 10.0", "release_interval_s = 300.0": "release_interval_s = 10.0"},
+     r"\[time\] output_interval_s = 10: the records sum about .* puff Gaussians \(8,001 records x .* nodes x 8,001 live"
+     r" puffs\); at most 4e\+09 \(limit MAX_PUFF_NODE_PAIRS"),
+    ({"[[sources]]\nx_m = 0.0\ny_m = 0.0\nstrength = 1.0\n": _sources(101)},
+     r"\[\[sources\]\]: 101 vents; at most 100 \(limit MAX_SOURCES\)"),
+]
+
+
+@pytest.mark.parametrize("edits, match", TOO_BIG)
+def test_a_world_too_big_to_generate_is_refused_when_loaded(tiny_world, edits, match):
+    text = TINY
+    for old, new in edits.items():
+        assert old in text
+        text = text.replace(old, new)
+    tiny_world.write_text(text)
+    with pytest.raises(UserError, match="tiny_world.toml: " + match):
+        load_world(tiny_world)
+
+
+def test_synth_refuses_a_world_too_big_at_once_with_exit_status_2(tiny_world, tmp_path, capsys):
+    tiny_world.write_text(TINY.replace("near_m = 250.0", "near_m = 0.01"))   # it ran out of memory after ~40 s
+    assert cli_main([str(tiny_world), "--cache-dir", str(tmp_path / "cache"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and "Traceback" not in err
+    assert "tiny_world.toml: [mesh] near_m = 0.01:" in err and "MAX_MESH_NODES" in err
+    assert not (tmp_path / "cache").exists()                            # nothing generated, not even the folder
+    with pytest.raises(UserError, match=r"tiny_world.toml: \[mesh\] near_m = 0.01: .*MAX_MESH_NODES"):
+        synthetic_plume({"kind": "synthetic", "world": tiny_world.name, "cache_dir": "cache"}, tmp_path, (0.0, 0.0), 0)
+
+
+def test_a_world_built_in_code_is_checked_before_it_is_generated(tiny_world, tmp_path):
+    """ensure_world_file checks too (a family's draws are Worlds built from parameters)."""
+    from dataclasses import replace
+
+    from sim.plume_model import World
+
+    world = load_world(tiny_world)
+    huge = World(world.path, replace(world.params, pulsing=1000.0), {})
+    with pytest.raises(UserError, match=r"tiny_world.toml: \[plume_layer\] pulsing = 1000: .*MAX_PULSING"):
+        ensure_world_file(huge, 7, tmp_path / "cache")
+    assert not (tmp_path / "cache").exists()
+
+
+def test_pulsing_at_its_limit_still_gives_a_finite_plume(tiny_world, tmp_path):
+    from sim.plume_model import MAX_PULSING
+
+    tiny_world.write_text(TINY.replace("thickness_m = 30.0", f"thickness_m = 30.0\npulsing = {MAX_PULSING}"))
+    path, _ = ensure_world_file(load_world(tiny_world), 7, tmp_path / "cache")
+    dye = read_fvcom(path).values
+    assert np.all(np.isfinite(dye)) and dye.max() == pytest.approx(100.0)
+
+
+def test_the_shipped_worlds_are_inside_the_limits_and_the_mesh_estimate_is_close(tiny_world):
+    from sim.mesh import graded_mesh
+    from sim.plume_model import size_problem, world_size
+
+    worlds = [tiny_world] + sorted(p for p in (ROOT / "trees").glob("*world*.toml") if p.name != "world_family.toml")
+    assert len(worlds) >= 5
+    for path in worlds:
+        p = load_world(path).params                      # would raise on a limit
+        assert size_problem(p) is None
+        nodes, _ = graded_mesh((0.0, 0.0), p.width_m, p.height_m, p.near_m, p.far_m, p.near_radius_m, p.growth_m,
+                               np.random.default_rng(0))
+        assert world_size(p).nodes == pytest.approx(len(nodes), rel=0.2), path.name
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[plume_layer]\npulsing = [0.0, 1000.0]\n", r"\[plume_layer\] pulsing = \[0, 1000\]: at most 5 \(limit MAX_PULSING"),
+    ("[decoys]\ncount = [0, 500]\n", r"\[decoys\] count = \[0, 500\]: its worlds have up to 502 vents .*"
+                                   r"\[\[sources\]\]: 502 vents; at most 100 \(limit MAX_SOURCES\)"),
+])
+def test_a_family_whose_draws_would_be_too_big_is_refused_when_loaded(tmp_path, text, match):
+    from sim.family import load_family
+
+    path = tmp_path / "fam.toml"
+    path.write_text(f'mission = "{ROOT / "trees" / "chesapeake_2019.toml"}"\nworld = "{ROOT / "trees" / "family_world.toml"}"\n'
+                    + text)
+    with pytest.raises(UserError, match="fam.toml: " + match):
+        load_family(path)
+
+
 def test_cli_writes_reuses_and_fails_cleanly(tiny_world, tmp_path, capsys):
     out = tmp_path / "plume.nc"
     args = [str(tiny_world), "-o", str(out), "--cache-dir", str(tmp_path / "cache")]
