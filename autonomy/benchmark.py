@@ -753,6 +753,10 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
     side = start_side or "south"
     mission_path = str(mission_path or DEFAULT_MISSION)
     mission = load_mission(mission_path)   # a world that fails to load fails here, before any mission
+    from sim.faults import parse_fault_table
+
+    for n, entry in enumerate(mission.faults):  # as the vehicle will read them: refused now, not 'crashed' later
+        parse_fault_table(entry, f"{mission_path}: [faults] events[{n}]")
     if family is None:
         from sim.worlds import attach_world
 

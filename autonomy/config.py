@@ -353,10 +353,9 @@ def load_mission(path: str | Path | None = None) -> Mission:
     faults = fa.get("events", [])
     if not isinstance(faults, list):
         raise UserError(f"{path}: [faults] events: expected a list of tables")
-    from sim.faults import parse_fault_table
-
-    for n, entry in enumerate(faults):  # checked now, not first when the vehicle is built mid-bench
-        parse_fault_table(entry, f"{path}: [faults] events[{n}]")
+    for n, entry in enumerate(faults):  # their keys are the simulator's to check (sim.faults)
+        if not isinstance(entry, dict):
+            raise UserError(f"{path}: [faults] events[{n}]: expected a table {{ kind = ..., t = ... }}, got {entry!r}")
 
     tick_s = m.number("tick_s", 1.0, positive=True)
     seed = m.integer("seed", 0)

@@ -206,6 +206,13 @@ def test_outputs_are_checked_before_any_work(capsys, argv, expected):
     assert time.perf_counter() - t0 < 5  # no mission was flown
 
 
+def test_bench_refuses_a_bad_fault_before_flying(tmp_path, capsys):
+    p = tmp_path / "fault.toml"
+    p.write_text(mission_text(("[vehicle]", '[faults]\nevents = [{ kind = "leak", t = 5 }]\n\n[vehicle]')))
+    rc, _, err = run_cli(capsys, "bench", "--missions", "1", "--workers", "1", "--strategies", "nested", "--mission", p)
+    assert rc == 2 and "[faults] events[0].kind: expected one of" in one_message(err)
+
+
 def test_a_plume_of_kind_none_takes_no_other_key(tmp_path, capsys):
     p = tmp_path / "none.toml"
     p.write_text(mission_text(plume=ANALYTIC.replace('kind = "analytic"', 'kind = "none"')))
