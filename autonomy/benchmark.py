@@ -772,8 +772,9 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
     radius = success_radius_m or 2 * mission.search.final_spacing
     if not 0 <= decoy_fraction <= 1:
         raise UserError(f"--decoys must be a fraction between 0 and 1, got {decoy_fraction}")
-    if not 0 <= decoy_strength[0] <= decoy_strength[1]:
-        raise UserError(f"--decoy-strength needs 0 <= LO <= HI, got {decoy_strength}")
+    if not 0 <= decoy_strength[0] <= decoy_strength[1] < 1:
+        raise UserError(f"--decoy-strength needs 0 <= LO <= HI < 1 (fractions of the vent's strength: a decoy "
+                        f"as strong as the vent is a second source), got {decoy_strength}")
     n_workers = workers or os.cpu_count() or 1
     # the client is closed however the run ends: a bench called from a long Python session
     # (a notebook, the tests) would otherwise keep its IO loop threads and connection alive

@@ -86,6 +86,8 @@ BAD_MISSIONS = {
                     "[search] spiral_spacing: 0.001 m: the spiral out to 1398 m from the start would be"),
     "vent_far_outside": (("seed = 2019", "seed = 2019\nvent = [1e9, 1e9]"),
                          "[mission] vent: (1000000000.0, 1000000000.0) lies "),
+    "grid_origin_far": (("speed = 1.3", "speed = 1.3\ngrid_origin = [1e308, 1e308]"),
+                        "[search] grid_origin: must be [x, y] within 1e8 m of the local origin"),
     "fault_not_a_table": (("[vehicle]", "[faults]\nevents = [1, 2]\n\n[vehicle]"),
                           "[faults] events[0]: expected a table { kind = ..., t = ... }, got 1"),
 }
@@ -204,6 +206,11 @@ def test_outputs_are_checked_before_any_work(capsys, argv, expected):
     rc, _, err = run_cli(capsys, *argv)
     assert rc == 2 and expected in one_message(err)
     assert time.perf_counter() - t0 < 5  # no mission was flown
+
+
+def test_bench_refuses_decoys_as_strong_as_the_vent(capsys):
+    rc, _, err = run_cli(capsys, "bench", "--missions", "1", "--decoy-strength", "2,3")
+    assert rc == 2 and "--decoy-strength needs 0 <= LO <= HI < 1" in one_message(err)
 
 
 def test_bench_refuses_a_bad_fault_before_flying(tmp_path, capsys):

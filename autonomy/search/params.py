@@ -77,6 +77,9 @@ class SearchParams:
         if self.spiral_max_radius < 0:
             raise ParamError("spiral_max_radius", f"must be >= 0 m (0: out to the region's far corner), "
                                                   f"got {self.spiral_max_radius!r}")
+        if not all(abs(c) <= 1e8 for c in self.grid_origin):  # NaN fails too
+            raise ParamError("grid_origin", f"must be [x, y] within 1e8 m of the local origin (a bin corner), "
+                                            f"got {list(self.grid_origin)!r}")
         if self.survey_depth < 0 and self.survey_depth != -1:
             raise ParamError("survey_depth", f"must be >= 0 m (depth is positive down), or -1 to take it from the "
                                              f"profile, got {self.survey_depth!r}")
