@@ -150,6 +150,8 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
             epoch: datetime | None = datetime.fromisoformat(m.group(1)) if m else MJD_EPOCH
         except ValueError:
             epoch = None
+        if isinstance(units, str) and m is None and "since" in units.lower():
+            epoch = None  # a reference date this reader cannot read: not silently the MJD epoch
         if not isinstance(units, str) or epoch is None:
             raise UserError(f"{path}: variable Itime: expected units like 'days since 1858-11-17 00:00:00', "
                             f"got {units!r}")

@@ -527,7 +527,8 @@ def test_itime_out_of_range_is_named(tmp_path, days, units, shown):
 
 
 @pytest.mark.parametrize(("name", "units"), [("time", np.array([1, 2])), ("Itime", np.array([1, 2])),
-                                             ("Itime", "days since 2020-13-45")])
+                                             ("Itime", "days since 2020-13-45"),
+                                             ("Itime", "days since 1858/11/17 00:00:00")])
 def test_time_units_that_are_not_a_text_with_a_date_are_named(tmp_path, name, units):
     path = tmp_path / "units.nc"
     write_tiny(path, time_style="time" if name == "time" else "itime")
