@@ -35,16 +35,7 @@ def check_output(path: str | Path, what: str, option: str, formats: tuple[str, .
         if suffix not in formats:
             raise UserError(f"{option} {p}: unknown format {p.suffix or '(no suffix)'!r} for {what}; "
                             f"use one of: {', '.join('.' + f for f in formats)}")
-    ancestor = p.parent if str(p.parent) else Path(".")
-    while not ancestor.exists():
-        if ancestor == ancestor.parent:
-            break
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise UserError(f"{option} {p}: cannot write {what}: {ancestor} is a file, not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise UserError(f"{option} {p}: cannot write {what}: folder {ancestor} is not writable")
-    _probe(ancestor, f"{option} {p}: cannot write {what}")
+    _check_folder(p.parent if str(p.parent) else Path("."), f"{option} {p}: cannot write {what}")
     if p.exists() and not os.access(p, os.W_OK):
         raise UserError(f"{option} {p}: cannot write {what}: the file is not writable")
     return p
@@ -56,24 +47,27 @@ def check_output_folder(path: str | Path, what: str, option: str) -> Path:
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise UserError(f"{option} {p}: is a file; expected a folder for {what}")
-    ancestor = p
-    while not ancestor.exists() and ancestor != ancestor.parent:
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise UserError(f"{option} {p}: cannot write {what}: {ancestor} is a file, not a folder")
-    _probe(ancestor, f"{option} {p}: cannot write {what}")
+    _check_folder(p, f"{option} {p}: cannot write {what}")
     return p
 
 
-def _probe(folder: Path, said: str) -> None:
-    """Create and remove an empty file in ``folder``: the permission bits do not tell (a root
-    process passes every access check, yet /proc or a read-only mount refuse a new file)."""
+def _check_folder(folder: Path, said: str) -> None:
+    """``folder``, or the nearest of its parents that exists, takes a new file; UserError starting
+    with ``said`` if not. Writes a probe file and removes it: the permission bits do not tell (a
+    root process passes every access check, yet /proc or a read-only mount refuse a new file)."""
     import tempfile
 
+    ancestor = folder
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UserError(f"{said}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise UserError(f"{said}: folder {ancestor} is not writable")
     try:
-        fd, name = tempfile.mkstemp(prefix=".nestsearch-probe-", dir=folder)
+        fd, name = tempfile.mkstemp(prefix=".nestsearch-probe-", dir=ancestor)
     except OSError as e:
-        raise UserError(f"{said}: folder {folder} refuses new files ({e.strerror or e})") from None
+        raise UserError(f"{said}: folder {ancestor} refuses new files ({e.strerror or e})") from None
     os.close(fd)
     os.unlink(name)
 

@@ -119,6 +119,21 @@ def _snap_float32_times(rel: np.ndarray, quantum_s: float) -> np.ndarray:
     return rel
 
 
+def _itime_epoch(units: object) -> datetime | None:
+    """Itime's reference date: the date after "since" in its ``units``, MJD's (1858-11-17) when
+    they name none; None when they are not text or their date cannot be read (never silently
+    the MJD epoch)."""
+    if not isinstance(units, str):
+        return None
+    if "since" not in units.lower():
+        return MJD_EPOCH
+    m = re.search(r"since\s+(\d{4}-\d{1,2}-\d{1,2})", units)
+    try:
+        return datetime.fromisoformat(m.group(1)) if m else None
+    except ValueError:
+        return None
+
+
 #: the dates a record may have (Python's datetime holds years 1-9999)
 _FIRST_DATE, _LAST_DATE = datetime(1, 1, 2), datetime(9999, 12, 31)
 
@@ -145,14 +160,8 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
         if len(bad):
             raise UserError(f"{path}: variables Itime/Itime2 have no value at record(s) {bad.tolist()}")
         units = getattr(v["Itime"], "units", "")
-        m = re.search(r"since\s+(\d{4}-\d{1,2}-\d{1,2})", units) if isinstance(units, str) else None
-        try:
-            epoch: datetime | None = datetime.fromisoformat(m.group(1)) if m else MJD_EPOCH
-        except ValueError:
-            epoch = None
-        if isinstance(units, str) and m is None and "since" in units.lower():
-            epoch = None  # a reference date this reader cannot read: not silently the MJD epoch
-        if not isinstance(units, str) or epoch is None:
+        epoch = _itime_epoch(units)
+        if epoch is None:
             raise UserError(f"{path}: variable Itime: expected units like 'days since 1858-11-17 00:00:00', "
                             f"got {units!r}")
         i = _first_out_of_range(np.asarray(raw_d, dtype=np.float64).ravel() * 86400.0
@@ -339,11 +348,12 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     used[triangles.ravel()] = True          # nodes no triangle references may hold anything (fill, NaN)
     if not np.all(np.isfinite(node_model[used])):
         raise UserError(f"{path}: node coordinates ({coordinates}) are missing at nodes the triangles use")
-    if coordinates == "xy" and np.abs(node_model[used]).max() > MAX_MODEL_XY_M:
-        raise UserError(f"{path}: node coordinates x/y reach {np.abs(node_model[used]).max():.3g} m; at most "
+    reach = float(np.abs(node_model[used] if coordinates == "xy" else node_model[used][:, 1]).max())
+    if coordinates == "xy" and reach > MAX_MODEL_XY_M:
+        raise UserError(f"{path}: node coordinates x/y reach {reach:.3g} m; at most "
                         f"{MAX_MODEL_XY_M:.0e} m from the model's origin (limit MAX_MODEL_XY_M, past the Earth's size)")
-    if coordinates != "xy" and np.abs(node_model[used][:, 1]).max() > 90.0:
-        raise UserError(f"{path}: lat reaches {np.abs(node_model[used][:, 1]).max():.6g} degrees; expected -90..90")
+    if coordinates != "xy" and reach > 90.0:
+        raise UserError(f"{path}: lat reaches {reach:.6g} degrees; expected -90..90")
     if coordinates == "xy" and not np.any(node_model[used] != 0):
         raise UserError(f"{path}: x and y are all zero: no usable node coordinates"
                         + (" (the file has lon/lat: coordinates = \"lonlat\")" if has_ll else ""))

@@ -632,14 +632,21 @@ def test_a_tcp_link_the_vehicle_closes_is_a_hold_fault_and_is_redialled():
         server.close()
 
 
-def test_late_positions_never_replace_newer_ones_and_sends_are_rate_limited():
-    drv = _offline_driver()
+def _position_frames():
+    """``at(x, ms)``: a packed GLOBAL_POSITION_INT from the vehicle, at east ``x`` (m) on the
+    start's northing, stamped ``ms`` of boot time."""
     m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
 
     def at(x: float, ms: int) -> bytes:
         lat, lon = FRAME.to_geodetic(x, START[1])
         return bytes(m.global_position_int_encode(ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
                                                   0, 0, 0, 0, 0, 0).pack(m))
+    return at
+
+
+def test_late_positions_never_replace_newer_ones_and_sends_are_rate_limited():
+    drv = _offline_driver()
+    at = _position_frames()
     try:
         drv.handle_bytes(at(START[0], 10_000) + at(START[0] + 10.0, 12_000), wall=0.0)
         t = drv.clock.now(0.0)
@@ -657,12 +664,7 @@ def test_late_positions_never_replace_newer_ones_and_sends_are_rate_limited():
 
 def test_a_frame_stamped_far_ahead_is_dropped_and_does_not_move_mission_time():
     drv = _offline_driver()
-    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
-
-    def at(x: float, ms: int) -> bytes:
-        lat, lon = FRAME.to_geodetic(x, START[1])
-        return bytes(m.global_position_int_encode(ms, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
-                                                  0, 0, 0, 0, 0, 0).pack(m))
+    at = _position_frames()
     try:
         for k in range(10):
             drv.handle_bytes(at(START[0] + k, 10_000 + 1000 * k), wall=float(k))
