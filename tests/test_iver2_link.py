@@ -52,7 +52,7 @@ def link():
 
 # -- state, clock, commands ----------------------------------------------------------------------
 def test_state_comes_from_the_frontseat_and_time_from_its_clock():
-    warp = 25.0  # slow enough that a busy machine still turns each tick around in time
+    warp = 10.0  # 100 ms of wall time a tick: slow enough that a loaded machine still turns each one around
     em = emulator(warp=warp)
     drv = open_vehicle(em.url, frame=FRAME, plume=None, sensor="vehicle")
     try:
