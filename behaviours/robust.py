@@ -125,7 +125,7 @@ class EstimateSourceFromTop(_Step):
     INPUT_PORTS: dict = {"search": SEARCH,
                          "fraction": port(float, "readings within this fraction of the strongest are the top", 0.1,
                                                    at_least=0, at_most=1),
-                         "up_current": port(float, "how far (0..1) toward the top's up-current edge", 0.5,
+                         "up_current": port(float, "how far (0..1) toward the top's up-current edge", 0.75,
                                                      at_least=0, at_most=1)}
     OUTPUT_PORTS: dict = {}
 

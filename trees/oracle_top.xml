@@ -13,7 +13,7 @@
   <BehaviorTree ID="OracleReadByTop">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <EstimateSourceFromTop search="{search}" fraction="0.1" up_current="0.5"/>
+      <EstimateSourceFromTop search="{search}" fraction="0.1" up_current="0.75"/>
       <Selector name="SafetyThenSearch" memory="false">
         <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">

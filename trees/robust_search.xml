@@ -14,9 +14,9 @@
     RobustSearchFinished      ... while one nearly as strong is left and fits in the time, and
                               the strongest localized source is reported
     EstimateSourceFromTop     the source is estimated from the final survey's top (readings within
-                              10 % of its strongest): their centre, moved half way to the top's
-                              up-current edge (the trail runs down-current of its source), not
-                              whichever bin read highest on a flat or saturated top
+                              10 % of its strongest): their centre, moved three quarters of the
+                              way to the top's up-current edge (the trail runs down-current of its
+                              source), not whichever bin read highest on a flat or saturated top
     EstimateInsideFinalSurvey / RecentreFinalSurvey
                               while time allows, follow a final survey by one centred on its
                               estimate (the rows not flown yet), at most twice: the top may go on
@@ -36,7 +36,7 @@
   <BehaviorTree ID="RobustSearch">
     <Sequence name="Mission" memory="false">
       <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
-      <EstimateSourceFromTop search="{search}" fraction="0.1" up_current="0.5"/>
+      <EstimateSourceFromTop search="{search}" fraction="0.1" up_current="0.75"/>
       <Selector name="SafetyThenSearch" memory="false">
         <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
