@@ -346,18 +346,20 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
         raise UserError(f"{path}: nv holds node numbers outside 1..{n_node} (FVCOM's nv is 1-based)")
     used = np.zeros(n_node, dtype=bool)
     used[triangles.ravel()] = True          # nodes no triangle references may hold anything (fill, NaN)
-    if not np.all(np.isfinite(node_model[used])):
+    used_nodes = node_model[used]
+    if not np.all(np.isfinite(used_nodes)):
         raise UserError(f"{path}: node coordinates ({coordinates}) are missing at nodes the triangles use")
-    reach = float(np.abs(node_model[used] if coordinates == "xy" else node_model[used][:, 1]).max())
-    if coordinates == "xy" and reach > MAX_MODEL_XY_M:
-        raise UserError(f"{path}: node coordinates x/y reach {reach:.3g} m; at most "
-                        f"{MAX_MODEL_XY_M:.0e} m from the model's origin (limit MAX_MODEL_XY_M, past the Earth's size)")
-    if coordinates != "xy" and reach > 90.0:
-        raise UserError(f"{path}: lat reaches {reach:.6g} degrees; expected -90..90")
-    if coordinates == "xy" and not np.any(node_model[used] != 0):
-        raise UserError(f"{path}: x and y are all zero: no usable node coordinates"
-                        + (" (the file has lon/lat: coordinates = \"lonlat\")" if has_ll else ""))
-    node_model[~used] = node_model[used][0]  # park unused nodes on a used one (keeps extents, grids sane)
+    if coordinates == "xy":
+        reach = float(np.abs(used_nodes).max())
+        if reach > MAX_MODEL_XY_M:
+            raise UserError(f"{path}: node coordinates x/y reach {reach:.3g} m; at most {MAX_MODEL_XY_M:.0e} m "
+                            f"from the model's origin (limit MAX_MODEL_XY_M, past the Earth's size)")
+        if reach == 0:
+            raise UserError(f"{path}: x and y are all zero: no usable node coordinates"
+                            + (" (the file has lon/lat: coordinates = \"lonlat\")" if has_ll else ""))
+    elif (lat_reach := float(np.abs(used_nodes[:, 1]).max())) > 90.0:
+        raise UserError(f"{path}: lat reaches {lat_reach:.6g} degrees; expected -90..90")
+    node_model[~used] = used_nodes[0]  # park unused nodes on a used one (keeps extents, grids sane)
 
     if "siglay" in v:
         siglay = _array(ds, "siglay")
