@@ -114,6 +114,17 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--plot", metavar="PATH.png", help="draw the comparison (png, pdf, svg, ...)")
     b.add_argument("--repeat", type=_positive_int, default=3, help="bench speed: repeats (default 3)")
 
+    c = sub.add_parser("compare", help="pair strategies mission for mission from bench --json files: "
+                                       "gained, lost, sign test")
+    c.add_argument("files", nargs="+", metavar="RUN.json", help="files written by nestsearch bench --json (or "
+                   "bench/particle_worlds.py --json); a strategy in several files is merged over them")
+    c.add_argument("--base", metavar="STRATEGY", help="the strategy the others are paired with (default: the "
+                   "first in the first file)")
+    c.add_argument("--against", metavar="A,B", help="comma-separated strategies to pair with the base "
+                   "(default: every other)")
+    c.add_argument("--list", action="store_true", help="list each mission whose outcome changed")
+    c.add_argument("--json", metavar="PATH.json", help="write the comparison as JSON")
+
     fm = sub.add_parser("family", help="write the missions of a world family's worlds, to fly one with 'run'")
     fm.add_argument("family", metavar="FAMILY.toml", help="family file (e.g. trees/world_family.toml)")
     fm.add_argument("--seed", type=_seed, default=1, help="the seed the worlds are drawn with, as in bench (default 1)")
@@ -192,6 +203,18 @@ def _dispatch(args: argparse.Namespace) -> int:
             print(path)
         if paths:
             print(f"fly one: nestsearch run {paths[0]} --tree trees/robust_search.xml --plot world.png", file=sys.stderr)
+        return 0
+    if args.command == "compare":
+        from autonomy.compare import compare_files
+        from autonomy.outputs import check_output, make_parent
+
+        if args.json:
+            check_output(args.json, "the comparison", "--json", None)
+            make_parent(args.json, "the comparison")
+        against = [s.strip() for s in args.against.split(",") if s.strip()] if args.against else None
+        if args.against is not None and not against:
+            raise UserError("--against: name at least one strategy")
+        compare_files(args.files, args.base, against, args.json, args.list)
         return 0
     if args.command == "bench":
         from autonomy.outputs import PLOT_FORMATS, check_output, make_parent
