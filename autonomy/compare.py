@@ -89,22 +89,29 @@ def merge_runs(runs: list[Run]) -> dict[str, dict[tuple, dict]]:
     """The rows of every run by label: a strategy's name, merged over the files it is in.
 
     Where one strategy flew the same mission in two files (the same tree flown before and after
-    an edit), its rows stay apart, labelled ``NAME@FILE`` by the file's name without ``.json``.
+    an edit), the files are split into groups, each file joining the first group it shares no
+    mission with, in the order given; each group's rows are labelled ``NAME@FILE`` by its first
+    file's name without ``.json``. So ``old1 old2 new1 new2`` gives ``NAME@old1`` and ``NAME@new1``.
     """
     names: list[str] = []
     for run in runs:
         names += [s for s in run.rows if s not in names]
     merged: dict[str, dict[tuple, dict]] = {}
     for name in names:
-        holders = [run for run in runs if name in run.rows]
-        keys = [k for run in holders for k in run.rows[name]]
-        if len(keys) == len(set(keys)):
-            merged[name] = {k: r for run in holders for k, r in run.rows[name].items()}
+        groups: list[list[Run]] = []
+        for run in (r for r in runs if name in r.rows):
+            home = next((g for g in groups if not any(k in o.rows[name] for o in g for k in run.rows[name])), None)
+            if home is None:
+                groups.append([run])
+            else:
+                home.append(run)
+        if len(groups) == 1:
+            merged[name] = {k: r for run in groups[0] for k, r in run.rows[name].items()}
             continue
-        stems = [run.path.stem for run in holders]
-        tags = stems if len(set(stems)) == len(stems) else [str(run.path) for run in holders]
-        for run, tag in zip(holders, tags):
-            merged[f"{name}@{tag}"] = run.rows[name]
+        stems = [g[0].path.stem for g in groups]
+        tags = stems if len(set(stems)) == len(stems) else [str(g[0].path) for g in groups]
+        for group, tag in zip(groups, tags):
+            merged[f"{name}@{tag}"] = {k: r for run in group for k, r in run.rows[name].items()}
     return merged
 
 

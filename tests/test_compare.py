@@ -1,6 +1,7 @@
 """``nestsearch compare``: strategies paired mission for mission from bench JSON files."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -54,6 +55,15 @@ def test_one_strategy_over_disjoint_files_merges_and_over_the_same_missions_spli
     assert result["base"] == "robust@before"
     pair = result["pairs"][0]
     assert pair["strategy"] == "robust@after" and (pair["gained"], pair["lost"]) == (2, 1)
+
+    # two seeds flown before an edit and again after it: two groups of two files each
+    files = [_write(tmp_path / f"{when}{seed}.json", [_world_row("robust", w + 10 * seed, (w + seed + (when == "new")) % 2 == 0)
+                                                       for w in range(3)])
+             for when in ("old", "new") for seed in (1, 2)]
+    merged = merge_runs([load_run(Path(f)) for f in files])
+    assert sorted(merged) == ["robust@new1", "robust@old1"] and len(merged["robust@old1"]) == 6
+    pair = compare_files(files, None, None, None, False)["pairs"][0]
+    assert pair["missions"] == 6 and pair["gained"] + pair["lost"] == 6
 
 
 def test_variations_of_one_world_pair_by_what_fixes_them(tmp_path):
