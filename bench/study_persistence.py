@@ -133,7 +133,7 @@ def study_one(job: tuple[str | int, int, int]) -> dict:
         return row
     truths = list(field.sources_xy)
     err = lambda p: min(math.dist((p[0], p[1]), src) for src in truths)  # noqa: E731
-    blocks = (plan, *[p for p in s.superseded if isinstance(p, NestedLawnmower)])
+    blocks = s.blocks_of(plan)
     o = s.block_readings(blocks)
     if not len(o):
         return row

@@ -298,6 +298,25 @@ def test_the_source_is_estimated_from_the_top_moved_toward_its_up_current_edge()
     assert still.best_in(calm)["x"] == pytest.approx(col(4) + 1.0, abs=1.0)
 
 
+def test_a_re_centred_block_places_only_its_own_source():
+    """Two sources localized far apart; the first's final survey is re-centred. The readings of
+    the block it replaced still place the first source, and never the second."""
+    s = _state()
+    s.top_fraction = 0.1
+    first = _final_survey(s, 810.0, 910.0)
+    _fill(s, first, {(8, 4): 100.0}, background=30.0)
+    again = _final_survey(s, 860.0, 910.0)        # the block re-centred one 50 m bin east
+    s.final_plans.remove(again)
+    s.final_plans[s.final_plans.index(first)] = again
+    again.replaces = first
+    second = _final_survey(s, 310.0, 310.0)       # another source, 850 m away, weaker
+    _fill(s, second, {(4, 4): 60.0}, background=20.0)
+    assert s.blocks_of(again) == (again, first) and s.blocks_of(second) == (second,)
+    est = s.best_in(second)
+    assert second.contains(est["x"], est["y"])
+    assert s.best_in(again)["x"] == pytest.approx(first.block_sw[0] + 8.5 * first.block_side / 9, abs=3.0)
+
+
 def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     from autonomy.search import robust
     from autonomy.search.plans import Observation
@@ -327,7 +346,7 @@ def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     assert all(k not in s.bins.surveyed for leg in again.legs for k in leg[2])      # only rows not flown yet
     again.done = True
     assert robust.recentre_final_survey(s, Observation(6100.0, 900.0, 900.0, 3.0, 40.0)).status == "success"
-    assert s.final_plan is again and s.superseded == [plan] and s.decisions[-1].kind == "recentred"
+    assert s.final_plan is again and s.blocks_of(again) == (again, plan) and s.decisions[-1].kind == "recentred"
     assert s.best_in(again) is not None                                    # the old block's bins still count
     s.robust["recentres"] = 2
     assert robust.estimate_inside(s, 6200.0, 12600.0, HOME).status == "success"   # spent

@@ -470,6 +470,9 @@ class NestedLawnmower(LegSurvey):
         self.block_side = block_side
         #: a contour-closing survey flies a maximum's unsampled neighbours at their own level
         self.closing = closing
+        #: a final survey re-centred on its estimate: the final survey it replaced, whose bins
+        #: still place the source (None: not a re-centring)
+        self.replaces: NestedLawnmower | None = None
         label = bin_label(maximum, block_side / 3)
         self.name = f"closing the contour of {label}" if closing else f"nested {spacing:.1f} m over {label}"
 

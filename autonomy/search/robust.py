@@ -432,7 +432,7 @@ def recentre_final_survey(s: SearchState, obs):
     del s.robust["recentre"]
     if old is not None and old in s.final_plans:
         s.final_plans[s.final_plans.index(old)] = plan
-        s.superseded.append(old)
+        plan.replaces = old if isinstance(old, NestedLawnmower) else None
     est = s.best_in(plan)
     where = f": estimate ({est['x']:.0f}, {est['y']:.0f})" if est else ""
     s.log("recentred", f"re-centred final survey complete{where}")

@@ -143,8 +143,6 @@ class SearchState:
     #: with ``top_fraction``: how far (0..1) the estimate moves from the top's centre toward its
     #: up-current edge, against the mean current measured over the mission
     up_current: float = 0.0
-    #: final surveys replaced by one re-centred on their estimate (their bins still count)
-    superseded: list[NestedLawnmower | ExhaustiveLawnmower] = field(default_factory=list)
     #: seconds of search time per kind of survey (:meth:`survey_kind`): from one search tick to
     #: the next, GPS surfacings in between included, counted to the survey flown
     time_by_survey: dict[str, float] = field(default_factory=dict)
@@ -410,6 +408,17 @@ class SearchState:
         keys.sort(key=self._rank)
         return keys
 
+    @staticmethod
+    def blocks_of(plan: Plan) -> tuple[NestedLawnmower, ...]:
+        """The final survey blocks whose readings place ``plan``'s source: ``plan`` and the final
+        surveys it re-centred, one after another (not those of another source localized)."""
+        chain: list[NestedLawnmower] = []
+        block = plan if isinstance(plan, NestedLawnmower) else None
+        while block is not None:
+            chain.append(block)
+            block = block.replaces
+        return tuple(chain)
+
     def best_in(self, plan: Plan) -> dict | None:
         """A final survey's source estimate, as a candidate: the bin with the highest mean reading,
         or with ``top_fraction`` the estimate from its top (:meth:`top_estimate`)."""
@@ -419,7 +428,7 @@ class SearchState:
         best = self._candidate(keys[0])
         if self.top_fraction <= 0 or not isinstance(plan, NestedLawnmower):
             return best
-        blocks = tuple(p for p in (plan, *self.superseded) if isinstance(p, NestedLawnmower))
+        blocks = self.blocks_of(plan)
         cache_key = (tuple(id(p) for p in blocks), self.top_fraction, self.up_current)
         hit = self._estimates.get(cache_key) if plan.done else None
         if hit is None:
