@@ -175,3 +175,22 @@ class RecentreFinalSurvey(SearchStep):
 
     def step(self, s: SearchState, obs: Observation) -> steps.Step:
         return robust.recentre_final_survey(s, obs)  # type: ignore[no-any-return]
+
+
+@node
+class OpenEdgesExplored(SearchStep):
+    """After localizing, with the time left: survey beyond the map's edge where the plume runs on
+    past it, and fly a final survey on any maximum that shows which no localized source explains
+    (the strongest localized is reported). SUCCESS when nothing is left to explore in the time."""
+
+    INPUT_PORTS: dict = {"search": SEARCH, "state": STATE, "status": MSTATUS,
+                         "fraction": port(float, "an edge bin is explored when it reads at least this fraction "
+                                                 "of the strongest localized source's max", 0.5, at_least=0, at_most=1),
+                         "check_fraction": FRACTION,
+                         "max_closings": port(int, "open edges surveyed beyond at most", 4, at_least=0)}
+
+    def step(self, s: SearchState, obs: Observation) -> steps.Step:
+        status: MissionStatus = self.read("status")
+        return robust.explore_open_edges(s, obs, obs.t, status.timeout_s, status.recovery,
+                                         float(self.read("fraction")), float(self.read("check_fraction")),
+                                         int(self.read("max_closings")), status.return_speed)

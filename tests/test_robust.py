@@ -396,3 +396,77 @@ def test_only_a_refinement_to_the_final_spacing_counts_as_the_final_survey():
     assert robust.refines_to_final_survey(s, (0, 5, 4)).status == "failure"   # 150 m -> 50 m bins
     step = robust.refines_to_final_survey(s, (1, 15, 12))                       # 50 m -> 16.7 m bins
     assert step.status == "success" and "16.7 m" in step.feedback
+
+
+def _localized_state() -> SearchState:
+    """A state with one source localized around (810, 910), reading 100 at its top."""
+    s = _state()
+    s.top_fraction = 0.1
+    plan = _final_survey(s, 810.0, 910.0)
+    _fill(s, plan, {(4, 4): 100.0}, background=50.0)
+    s.report_strongest = True
+    return s
+
+
+def _read(s: SearchState, x: float, y: float, value: float) -> None:
+    """Two survey-depth readings at (x, y), binned and observed."""
+    for k in range(2):
+        s.bins.add_sample(x + k, y, value)
+        s.observations.append((float(len(s.observations)), x + k, y, 3.0, value, math.nan, math.nan))
+
+
+def test_open_edges_are_the_plumes_run_on_past_the_map_far_from_the_localized_source():
+    from autonomy.search import robust
+
+    s = _localized_state()
+    _read(s, 375.0, 375.0, 60.0)     # bin 0/2/2: 60 >= half the localized 100, its neighbours never sampled
+    _read(s, 1275.0, 225.0, 80.0)    # bin 0/8/1: stronger still
+    _read(s, 375.0, 1275.0, 30.0)    # bin 0/2/8: below half of 100
+    _read(s, 825.0, 825.0, 90.0)     # bin 0/5/5: beside the localized source, its own plume
+    assert robust.open_edge_bins(s, 0.5) == [(0, 8, 1), (0, 2, 2)]
+    assert robust.open_edge_bins(s, 0.7) == [(0, 8, 1)]
+
+
+def test_exploring_surveys_beyond_an_open_edge_then_finals_a_stronger_maximum_there():
+    from autonomy.search import robust
+    from autonomy.search.plans import Observation
+
+    s = _localized_state()
+    _read(s, 375.0, 375.0, 60.0)
+    s.xy = (800.0, 900.0)
+    home = (750.0, 300.0)
+    here = Observation(5000.0, 800.0, 900.0, 3.0, 50.0)
+    late = _localized_state()
+    _read(late, 375.0, 375.0, 60.0)
+    late.xy = s.xy
+    assert robust.explore_open_edges(late, here, 12300.0, 12600.0, home).status == "success"   # no time left
+    assert robust.explore_open_edges(late, here, 12400.0, 12600.0, home).status == "success"   # nor later
+    step = robust.explore_open_edges(s, here, 5000.0, 12600.0, home)
+    ex = s.robust["explore"]
+    assert step.status == "running" and s.decisions[-1].kind == "explore_edge" and not ex["final"]
+    beyond = {k for leg in ex["plan"].legs for k in leg[2]}
+    assert beyond == set(s.bins.unsampled_neighbours((0, 2, 2))) and (0, 1, 1) in beyond
+    # the survey beyond it meets a stronger plume in bin 0/1/1
+    _read(s, 200.0, 210.0, 120.0)
+    ex["plan"].done = True
+    assert robust.explore_open_edges(s, here, 6000.0, 12600.0, home).status == "running"   # choosing again
+    step = robust.explore_open_edges(s, here, 6000.0, 12600.0, home)
+    final = ex["plan"]
+    assert step.status == "running" and ex["final"] and s.decisions[-1].kind == "explore_final"
+    assert final.contains(200.0, 210.0) and final.spacing <= s.params.final_spacing
+    _fill(s, final, {(4, 4): 120.0}, background=60.0)
+    assert robust.explore_open_edges(s, here, 7000.0, 12600.0, home).status == "running"
+    assert len(s.final_plans) == 2 and s.final_plan is final                 # the stronger is reported
+    assert s.final_plans[0].contains(*(s.sources[0]["x"], s.sources[0]["y"]))  # each source its own block
+    assert robust.explore_open_edges(s, here, 12500.0, 12600.0, home).status == "success"
+    assert s.robust["explore"]["done"]
+
+
+def test_no_exploring_before_a_source_is_localized():
+    from autonomy.search import robust
+    from autonomy.search.plans import Observation
+
+    s = _state()
+    _read(s, 375.0, 375.0, 60.0)
+    assert robust.explore_open_edges(s, Observation(10.0, 0.0, 0.0, 3.0, 1.0), 10.0, 12600.0, None).status == "success"
+    assert "explore" not in s.robust

@@ -447,3 +447,111 @@ def refines_to_final_survey(s: SearchState, maximum):
     if s.params.is_final_spacing(spacing):
         return st.Step(st.SUCCESS, f"{s.label(maximum)} refines to the final survey ({spacing:.1f} m bins)")
     return st.Step(st.FAILURE, f"{s.label(maximum)} refines to {spacing:.1f} m bins, not yet the final survey")
+
+
+def open_edge_bins(s: SearchState, fraction: float) -> list:
+    """Coarsest-level bins where the plume runs on past the map's edge, strongest first: bins that
+    read at least ``fraction`` of the strongest localized source's max (and ``plume_t``), lie more
+    than a coarse bin from every localized source (nearer, the plume is that source's own), and
+    have a neighbour inside the region that holds no sample."""
+    strongest = max((b["value"] for b in s.sources), default=math.inf)
+    floor = max(s.params.plume_t, fraction * strongest)
+    found = []
+    for key, stats in s.bins.stats.items():
+        if key[0] != 0 or not stats.count or stats.max < floor or s.explained(*s.bins.centre(key), s.params.spacing0):
+            continue
+        if any(s.region is None or s.region.contains(*s.bins.centre(nb)) for nb in s.bins.unsampled_neighbours(key)):
+            found.append(key)
+    return sorted(found, key=lambda k: (-s.bins.stats[k].max, k))
+
+
+def _strongest_reading_in(s: SearchState, key) -> Point:
+    """Where the strongest survey-depth reading inside coarse bin ``key`` was taken (its centre
+    when no observation is kept there)."""
+    (x0, y0), side = s.bins.corner(key), s.bins.spacing(key[0])
+    tol = s.depth_tolerance()
+    inside = [o for o in s.observations if x0 <= o[1] < x0 + side and y0 <= o[2] < y0 + side
+              and o[4] == o[4] and abs(o[3] - s.survey_depth) <= tol] if s.survey_depth is not None else []
+    if not inside:
+        return s.bins.centre(key)
+    best = max(inside, key=lambda o: o[4])
+    return best[1], best[2]
+
+
+def explore_open_edges(s: SearchState, obs, now_s: float, timeout_s: float, home: Point | None,
+                       fraction: float = 0.5, check_fraction: float = 0.8, max_closings: int = 4,
+                       home_speed: float | None = None):
+    """After localizing, with the time left: survey beyond the map's edge where the plume runs on
+    past it (:func:`open_edge_bins`, the strongest first), and when that shows a coarse maximum
+    that no localized source explains and reads at least ``check_fraction`` of the strongest
+    localized, fly a final survey on its strongest reading: a stronger source whose plume was
+    never mapped (the first plume met can be a weaker vent's). Each survey is begun only when it,
+    a final survey after it and the way to ``home`` fit before the timeout. SUCCESS when nothing
+    is left to explore in the time; RUNNING while flying."""
+    st = _steps()
+    p = s.params
+    if not s.localized:
+        return st.Step(st.SUCCESS, "nothing localized")
+    ex = s.robust.setdefault("explore", {"closed": set(), "checked": set(), "plan": None, "final": False,
+                                         "done": False})
+    if ex["done"]:  # time only runs out: once nothing fits, nothing will (the way home asks every tick)
+        return st.Step(st.SUCCESS, "explored what the time allowed")
+    plan = ex["plan"]
+    if plan is not None:
+        target = s.fly(plan, obs)
+        if not plan.done:
+            what = "final survey of" if ex["final"] else "surveying beyond"
+            return st.Step(st.RUNNING, f"exploring: {what} {s.label(ex['key'])}, line {plan.leg + 1} of "
+                                       f"{len(plan.legs)}", target)
+        s.finish(plan)
+        ex["plan"] = None
+        if ex["final"]:
+            st._localize(s, plan)
+        return st.Step(st.RUNNING, f"exploring: {s.label(ex['key'])} done; choosing again", target)
+    final_s = time_needed_s(chain_length_m(3 * p.final_spacing, p.final_spacing), p.speed)
+    strongest = max((b["value"] for b in s.sources), default=math.inf)
+    sep = 1.5 * p.spacing0
+    for key in s.bins.local_maxima(0, p.require_closed_contour, s.t):
+        centre = s.bins.centre(key)
+        if key in ex["checked"] or key in s.visited or s.explained(*centre, sep) \
+                or s.bins.stats[key].max < check_fraction * strongest:
+            continue
+        ex["checked"].add(key)
+        at = _strongest_reading_in(s, key)
+        final_key = s.final_survey_key(*at)
+        final = s.nested_survey(final_key)
+        legs = [(a, b) for a, b, _ in final.legs]
+        home_m = 0.0 if home is None or not legs else math.dist(legs[-1][1], home)
+        if not legs or not plan_fits(now_s, timeout_s, survey_time_s(legs, s.xy, p.speed), home_m, p.speed,
+                                     home_speed=home_speed):
+            continue
+        s.visited.add(final_key)
+        ex.update(plan=final, final=True, key=key)
+        s.log("explore_final", f"exploring: {s.label(key)} (max {s.bins.stats[key].max:.2f}) is a maximum no "
+              f"localized source explains: final survey around its strongest reading ({at[0]:.0f}, {at[1]:.0f})",
+              {"key": key})
+        return st.Step(st.RUNNING, f"exploring: final survey of {s.label(key)}", s.fly(final, obs))
+    if len(ex["closed"]) >= max_closings:
+        ex["done"] = True
+        return st.Step(st.SUCCESS, f"explored {len(ex['closed'])} open edges, the most allowed")
+    for key in open_edge_bins(s, fraction):
+        if key in ex["closed"]:
+            continue
+        open_side = [nb for nb in s.bins.unsampled_neighbours(key)
+                     if s.region is None or s.region.contains(*s.bins.centre(nb))]
+        closing = s.closing_survey(key, open_side)
+        legs = [(a, b) for a, b, _ in closing.legs]
+        if not legs:
+            ex["closed"].add(key)
+            continue
+        far_m = 0.0 if home is None else math.dist(legs[-1][1], home)
+        if not plan_fits(now_s, timeout_s, survey_time_s(legs, s.xy, p.speed) + final_s, far_m, p.speed,
+                         home_speed=home_speed):
+            continue
+        ex["closed"].add(key)
+        ex.update(plan=closing, final=False, key=key)
+        s.log("explore_edge", f"exploring: the plume runs on past {s.label(key)} (max {s.bins.stats[key].max:.2f}); "
+              f"surveying its {len(open_side)} unsampled neighbours", {"key": key})
+        return st.Step(st.RUNNING, f"exploring beyond {s.label(key)}", s.fly(closing, obs))
+    ex["done"] = True
+    return st.Step(st.SUCCESS, "no open edge left to explore in the time")
