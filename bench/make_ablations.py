@@ -60,6 +60,7 @@ ABLATIONS = {
                     "(re-centred only near the block's edge, edge_bins=\"1.5\")",
                     _set("EstimateInsideFinalSurvey", "edge_bins", "1.5")),
     "recentre": ("the CentredOnTheEstimate fallback", _drop_block("Fallback", "CentredOnTheEstimate")),
+    "open_edges": ("OpenEdgesExplored (no exploring with the time left)", _drop_line("OpenEdgesExplored")),
 }
 
 

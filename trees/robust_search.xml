@@ -23,6 +23,12 @@
                               beyond the block, and a pulsing plume gets a second, later pass whose
                               readings join the estimate (edge_bins 4.5, half the block's 9 bins:
                               every estimate not at the block's very centre)
+    OpenEdgesExplored         then, with the time left, survey beyond the map's edge where the
+                              plume runs on past it, far from every localized source (a coarse
+                              bin reading half the strongest localized, beside a bin never
+                              sampled; at most 4), and fly a final survey on any maximum that shows
+                              which no localized source explains: the first plume met may be a
+                              weaker vent's, the source's never mapped
 
   The dynamic lawnmowers fly in the paper's order (the last pushed first). An evidence-first order
   (the node OrderQuadrantsByEvidence, still in the library) was an ingredient until it measured no
@@ -45,6 +51,7 @@
             <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}" edge_bins="4.5"/>
             <RecentreFinalSurvey search="{search}" state="{state}" course="{course}"/>
           </Fallback>
+          <OpenEdgesExplored search="{search}" state="{state}" status="{status}" course="{course}"/>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
         <KeepRunningUntilFailure name="UntilDone">

@@ -11,6 +11,7 @@
         <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
         <Sequence name="MissionComplete" memory="false">
           <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
+          <OpenEdgesExplored search="{search}" state="{state}" status="{status}" course="{course}"/>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
         <KeepRunningUntilFailure name="UntilDone">

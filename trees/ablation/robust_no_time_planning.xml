@@ -15,6 +15,7 @@
             <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}" edge_bins="4.5"/>
             <RecentreFinalSurvey search="{search}" state="{state}" course="{course}"/>
           </Fallback>
+          <OpenEdgesExplored search="{search}" state="{state}" status="{status}" course="{course}"/>
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
         <KeepRunningUntilFailure name="UntilDone">
