@@ -460,7 +460,7 @@ def open_edge_bins(s: SearchState, fraction: float) -> list:
     for key, stats in s.bins.stats.items():
         if key[0] != 0 or not stats.count or stats.max < floor or s.explained(*s.bins.centre(key), s.params.spacing0):
             continue
-        if any(s.region is None or s.region.contains(*s.bins.centre(nb)) for nb in s.bins.unsampled_neighbours(key)):
+        if s.open_side(key):
             found.append(key)
     return sorted(found, key=lambda k: (-s.bins.stats[k].max, k))
 
@@ -537,8 +537,7 @@ def explore_open_edges(s: SearchState, obs, now_s: float, timeout_s: float, home
     for key in open_edge_bins(s, fraction):
         if key in ex["closed"]:
             continue
-        open_side = [nb for nb in s.bins.unsampled_neighbours(key)
-                     if s.region is None or s.region.contains(*s.bins.centre(nb))]
+        open_side = s.open_side(key)
         closing = s.closing_survey(key, open_side)
         legs = [(a, b) for a, b, _ in closing.legs]
         if not legs:

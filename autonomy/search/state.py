@@ -360,6 +360,12 @@ class SearchState:
             return None
         return nested
 
+    def open_side(self, key: BinKey) -> list[BinKey]:
+        """The neighbours of ``key`` (same level) that hold no sample and lie inside the region:
+        what a closing survey of its contour flies."""
+        return [nb for nb in self.bins.unsampled_neighbours(key)
+                if self.region is None or self.region.contains(*self.bins.centre(nb))]
+
     def closing_survey(self, key: BinKey, keys: list[BinKey]) -> NestedLawnmower:
         """A survey of ``keys`` (unsampled neighbours of ``key``, same level): one line per row.
         Neighbours beyond the nested block ``key`` lies in are created, so its readings fill them."""

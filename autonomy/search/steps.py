@@ -242,8 +242,7 @@ def close_contour(s: SearchState, obs: Observation, maximum: BinKey, depth: floa
     if nested is None:
         if maximum in s.closing_tried:
             return Step(SUCCESS, f"contour of {s.label(maximum)} closed")
-        open_side = [nb for nb in s.bins.unsampled_neighbours(maximum)
-                     if s.region is None or s.region.contains(*s.bins.centre(nb))]
+        open_side = s.open_side(maximum)
         s.closing_tried.add(maximum)
         if not open_side:
             return Step(SUCCESS, f"contour of {s.label(maximum)} already closed")
