@@ -352,6 +352,30 @@ def test_a_top_at_the_block_edge_is_surveyed_again_centred_when_time_allows():
     assert robust.estimate_inside(s, 6200.0, 12600.0, HOME).status == "success"   # spent
 
 
+def test_a_re_centred_block_replaces_the_source_it_began_for_even_if_another_reads_strongest_by_then():
+    """The reported source's final survey is re-centred; while it is flown, another source's
+    readings grow stronger, so the strongest source reported changes. The new block still
+    replaces the survey it was begun for, never the other source's."""
+    from autonomy.search import robust
+    from autonomy.search.plans import Observation
+
+    s = _state()
+    s.top_fraction, s.report_strongest = 0.1, True
+    first = _final_survey(s, 810.0, 910.0)
+    _fill(s, first, {(8, 4): 100.0, (8, 5): 99.0})           # its top at the block's east edge
+    second = _final_survey(s, 310.0, 310.0)
+    _fill(s, second, {(4, 4): 90.0})
+    assert s.final_plan is first
+    assert robust.recentre_final_survey(s, Observation(6000.0, 800.0, 900.0, 3.0, 40.0)).status == "running"
+    again = s.robust["recentre"]
+    _fill(s, second, {(4, 4): 120.0})                         # meanwhile the other source reads stronger
+    assert s.final_plan is second
+    again.done = True
+    assert robust.recentre_final_survey(s, Observation(6100.0, 900.0, 900.0, 3.0, 40.0)).status == "success"
+    assert s.final_plans == [again, second]
+    assert s.blocks_of(again) == (again, first) and s.blocks_of(second) == (second,)
+
+
 def test_the_second_look_recentres_an_estimate_off_the_centre_but_not_one_at_it():
     from autonomy.search import robust
 

@@ -407,10 +407,11 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home: Point 
 def recentre_final_survey(s: SearchState, obs):
     """Fly a final survey centred on the source estimate (only the rows not surveyed yet at that
     resolution); when it completes it replaces the final survey it re-centres (whose bins still
-    count in the estimate). RUNNING while flying, SUCCESS when done."""
+    count in the estimate): the reported source's when it began, even if another source reads
+    strongest by then. RUNNING while flying, SUCCESS when done."""
     st = _steps()
     plan = s.robust.get("recentre")
-    old = s.final_plan
+    old = s.robust.get("recentre_of") if plan is not None else s.final_plan
     if plan is None:
         if old is None:
             return st.Step(st.SUCCESS, "nothing localized to re-centre")
@@ -420,7 +421,7 @@ def recentre_final_survey(s: SearchState, obs):
         key = s.final_survey_key(est["x"], est["y"])
         plan = s.nested_survey(key)
         s.robust["recentres"] = s.robust.get("recentres", 0) + 1
-        s.robust["recentre"] = plan
+        s.robust["recentre"], s.robust["recentre_of"] = plan, old
         found = _estimate_and_margin(s)
         inside = f", {found[1]:.0f} m inside its block's edge" if found is not None else ""
         s.log("recentre", f"source estimate ({est['x']:.0f}, {est['y']:.0f}){inside}: final "
@@ -429,7 +430,7 @@ def recentre_final_survey(s: SearchState, obs):
     if not plan.done:
         return st.Step(st.RUNNING, f"re-centred final survey: line {plan.leg + 1} of {len(plan.legs)}", target)
     s.finish(plan)
-    del s.robust["recentre"]
+    del s.robust["recentre"], s.robust["recentre_of"]
     if old is not None and old in s.final_plans:
         s.final_plans[s.final_plans.index(old)] = plan
         plan.replaces = old if isinstance(old, NestedLawnmower) else None
