@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import signal
 import time
 from pathlib import Path
 
@@ -13,6 +14,20 @@ from autonomy.config import load_mission
 
 ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
+
+
+@pytest.fixture(autouse=True, scope="session")
+def ctrl_c_reaches_child_processes():
+    """Tests that press Ctrl-C on a ``nestsearch run`` child need it to start with SIGINT's
+    default handling, as at a terminal. A shell that starts the tests in the background without
+    job control (``pytest &`` in a script, nohup) ignores SIGINT, and an ignored signal stays
+    ignored in every child; so the test process takes Ctrl-C back for the session."""
+    before = signal.getsignal(signal.SIGINT)
+    if before is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    if before is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 @pytest.fixture(autouse=True)
