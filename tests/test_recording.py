@@ -265,17 +265,22 @@ def test_serve_stops_quietly_on_ctrl_c(tmp_path):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
                          env=dict(os.environ, PYTHONUNBUFFERED="1"))
     err = []
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        line = p.stderr.readline()
-        if not line:
-            break
-        err.append(line)
-        if "press Ctrl-C to stop" in line:
-            break
-    assert any("press Ctrl-C" in line for line in err), "".join(err)
-    p.send_signal(signal.SIGINT)
-    out, rest = p.communicate(timeout=30)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            line = p.stderr.readline()
+            if not line:
+                break
+            err.append(line)
+            if "press Ctrl-C to stop" in line:
+                break
+        assert any("press Ctrl-C" in line for line in err), "".join(err)
+        p.send_signal(signal.SIGINT)
+        out, rest = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:  # a viewer that did not stop must not outlive the test
+            p.kill()
+            p.communicate()
     text = "".join(err) + rest
     assert p.returncode == 0, text
     assert "ERROR" not in text and "Traceback" not in text, text
