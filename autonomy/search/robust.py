@@ -262,6 +262,12 @@ def _best_maximum(s) -> tuple[float, float] | None:
     return None
 
 
+def strongest_localized(s) -> float:
+    """The strongest localized source's best-bin max (inf before any is localized): what the
+    unexplained check and the exploration measure other maxima against."""
+    return max((b["value"] for b in s.sources), default=math.inf)
+
+
 def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None,
                     home_speed: float | None = None):
     """SUCCESS when the search may end: exhausted, or localized and no unexplained maximum nearly
@@ -290,7 +296,7 @@ def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
     p = s.params
     if s.selected is not None or s.nested is not None:  # a check under way
         return s.selected or s.nested.maximum
-    strongest = max((b["value"] for b in s.sources), default=math.inf)
+    strongest = strongest_localized(s)
     sep = 1.5 * p.spacing0
     left = timeout_s - now_s
     for lvl in sorted({k[0] for k in s.bins.stats}, reverse=True):
@@ -455,7 +461,7 @@ def open_edge_bins(s: SearchState, fraction: float) -> list:
     read at least ``fraction`` of the strongest localized source's max (and ``plume_t``), lie more
     than a coarse bin from every localized source (nearer, the plume is that source's own), and
     have a neighbour inside the region that holds no sample."""
-    strongest = max((b["value"] for b in s.sources), default=math.inf)
+    strongest = strongest_localized(s)
     floor = max(s.params.plume_t, fraction * strongest)
     found = []
     for key, stats in s.bins.stats.items():
@@ -510,7 +516,7 @@ def explore_open_edges(s: SearchState, obs, now_s: float, timeout_s: float, home
             st._localize(s, plan)
         return st.Step(st.RUNNING, f"exploring: {s.label(ex['key'])} done; choosing again", target)
     final_s = time_needed_s(chain_length_m(3 * p.final_spacing, p.final_spacing), p.speed)
-    strongest = max((b["value"] for b in s.sources), default=math.inf)
+    strongest = strongest_localized(s)
     sep = 1.5 * p.spacing0
     for key in s.bins.local_maxima(0, p.require_closed_contour, s.t):
         centre = s.bins.centre(key)
