@@ -221,7 +221,13 @@ class _Reader:
         v = self.table[key]
         if not isinstance(v, list) or len(v) < 3:
             self.fail(key, f"expected a list of at least 3 [x, y] vertices, got {v!r}")
-        return [self._pair(key, p) for p in v]
+        pts = [self._pair(key, p) for p in v]
+        if len(pts) > 3 and pts[-1] == pts[0]:  # a closed ring, as GeoJSON, KML and shapefiles write one
+            pts = pts[:-1]
+        for k, p in enumerate(pts):
+            if p == pts[k - 1]:
+                self.fail(key, f"vertex {k} {list(p)} repeats vertex {(k - 1) % len(pts)}; list each corner once")
+        return pts
 
 
 def load_mission(path: str | Path | None = None) -> Mission:
@@ -247,10 +253,12 @@ def load_mission(path: str | Path | None = None) -> Mission:
     region = None
     if "region" in m.table and "region_latlon" in m.table:
         m.fail("region", "give either region (local m) or region_latlon (degrees), not both")
+    given: list[Point] = []  # the vertices as the file gives them, for messages
     if "region" in m.table:
-        region = Region(tuple(m.polygon("region")))
+        given = m.polygon("region")
+        region = Region(tuple(given))
     elif "region_latlon" in m.table:
-        ll = m.polygon("region_latlon")
+        ll = given = m.polygon("region_latlon")
         for vertex, (lat, lon) in enumerate(ll):
             if not (-90 <= lat <= 90 and -180 <= lon <= 360):
                 m.fail("region_latlon", f"vertex {vertex} [{lat:g}, {lon:g}] is not [lat, lon] with lat in -90..90 and "
@@ -258,7 +266,7 @@ def load_mission(path: str | Path | None = None) -> Mission:
         xs, ys = frame.to_local([p[0] for p in ll], [p[1] for p in ll])
         region = Region(tuple((float(x), float(y)) for x, y in zip(xs, ys)))
     if region is not None:
-        _check_region(m, "region" if "region" in m.table else "region_latlon", region)
+        _check_region(m, "region" if "region" in m.table else "region_latlon", region, given)
     start = m.point("start")
     recovery = m.point("recovery", start)
     if region is not None and not region.contains(*start):
@@ -385,16 +393,18 @@ def _check_depths(sr: _Reader, safety: SafetyConfig, search: SearchParams) -> No
                     "guard would turn the vehicle back on every pass")
 
 
-def _check_region(m: _Reader, key: str, region: Region) -> None:
-    """A simple polygon of positive area, with a bounded number of vertices."""
+def _check_region(m: _Reader, key: str, region: Region, given: list[Point]) -> None:
+    """A simple polygon of positive area, with a bounded number of vertices (``given``: its
+    vertices as the file lists them, local metres or [lat, lon] degrees, named in messages)."""
     v = region.vertices
     if len(v) > MAX_REGION_VERTICES:
         m.fail(key, f"{len(v)} vertices; at most {MAX_REGION_VERTICES} (limit MAX_REGION_VERTICES)")
     crossing = first_self_intersection(v)
     if crossing is not None:
         a, b = crossing
-        m.fail(key, f"the polygon crosses itself: edge {a} ({v[a]} -> {v[(a + 1) % len(v)]}) crosses edge {b} "
-               f"({v[b]} -> {v[(b + 1) % len(v)]}); list the vertices in order around the region")
+        g = [list(p) for p in given]
+        m.fail(key, f"the polygon crosses itself: edge {a} ({g[a]} -> {g[(a + 1) % len(g)]}) crosses edge {b} "
+               f"({g[b]} -> {g[(b + 1) % len(g)]}); list the vertices in order around the region")
     area = 0.5 * sum(v[k][0] * v[(k + 1) % len(v)][1] - v[(k + 1) % len(v)][0] * v[k][1] for k in range(len(v)))
     if not abs(area) > 1.0:
         m.fail(key, f"the polygon encloses no area ({abs(area):.3g} m^2); list its vertices in order around it")

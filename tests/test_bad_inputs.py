@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from autonomy.cli import format_summary, main
+from autonomy.config import load_mission
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSION = ROOT / "trees" / "chesapeake_2019.toml"
@@ -48,6 +49,11 @@ BAD_MISSIONS = {
                 "[vehicle] iver2.battery_capacity_wh: must be positive"),
     "recovery": (("recovery = [750, 20]", "recovery = [750, -2000]"), "[mission] recovery: (750.0, -2000.0) lies outside"),
     "bowtie": ((REGION, "region = [[0, 0], [1500, 0], [0, 1500], [1500, 1600]]"), "[mission] region: the polygon crosses itself"),
+    "bowtie_latlon": ((REGION, "region_latlon = [[38.695, -76.527], [38.695, -76.510], [38.708, -76.527], [38.708, -76.510]]"),
+                      "crosses itself: edge 1 ([38.695, -76.51] -> [38.708, -76.527]) crosses edge 3 ([38.708, -76.51] -> "
+                      "[38.695, -76.527])"),
+    "repeated_vertex": ((REGION, "region = [[0, 0], [1500, 0], [1500, 0], [1500, 1500], [0, 1500]]"),
+                        "[mission] region: vertex 2 [1500.0, 0.0] repeats vertex 1; list each corner once"),
     "lon_nan": (("lon = -76.5270", "lon = nan"), "[mission] origin: lon must be within -180..360 degrees, got nan"),
     "lon_1000": (("lon = -76.5270", "lon = 1000"), "[mission] origin: lon must be within -180..360 degrees, got 1000"),
     "tick_huge": (("tick_s = 1.0", "tick_s = 1e6"), "[mission] tick_s: 1e+06 s; at most 10 s (limit MAX_TICK_S"),
@@ -118,13 +124,23 @@ def test_a_mission_without_its_plume_or_origin_says_what_is_missing(tmp_path, ca
 
 
 def test_a_toml_date_time_is_a_start_time(tmp_path):
-    from autonomy.config import load_mission
-
     p = tmp_path / "m.toml"
     p.write_text(mission_text(('start_time = "2019-06-07T13:00:00Z"', "start_time = 2019-06-07T13:00:00Z")))
     assert load_mission(p).start_time == "2019-06-07T13:00:00Z"  # was: expected a string, got datetime(...)
     p.write_text(mission_text(('start_time = "2019-06-07T13:00:00Z"', "start_time = 2019-06-07T13:00:00")))
     assert load_mission(p).start_time == "2019-06-07T13:00:00"
+
+
+def test_a_region_given_as_a_closed_ring_is_the_same_region(tmp_path):
+    """GeoJSON, KML and shapefile rings repeat their first vertex at the end; that is no crossing."""
+    p = tmp_path / "ring.toml"
+    p.write_text(mission_text((REGION, "region = [[0, 0], [1500, 0], [1500, 1500], [0, 1500], [0, 0]]")))
+    assert load_mission(p).region.vertices == load_mission(MISSION).region.vertices
+    corners = "[38.695, -76.527], [38.695, -76.510], [38.708, -76.510], [38.708, -76.527]"
+    p.write_text(mission_text((REGION, f"region_latlon = [{corners}]")))
+    open_ring = load_mission(p).region.vertices
+    p.write_text(mission_text((REGION, f"region_latlon = [{corners}, [38.695, -76.527]]")))
+    assert load_mission(p).region.vertices == open_ring and len(open_ring) == 4
 
 
 def test_bins_per_level_and_region_reach_are_bounded(tmp_path, capsys):
