@@ -355,6 +355,9 @@ def load_mission(path: str | Path | None = None) -> Mission:
     plume = data.get("plume", {"kind": "analytic"})
     if not isinstance(plume, dict):
         raise UserError(f"{path}: [plume]: must be a table")
+    if plume.get("kind") == "none" and sensor == "model":  # every reading would be NaN, the mission blind
+        raise UserError(f"{path}: [plume] kind: \"none\" gives the model sensor nothing to read; it is for a vehicle's "
+                        "own sensor, [mission] sensor = \"vehicle\" (or name a plume for the model to sample)")
     fa = data.get("faults", {})
     if not isinstance(fa, dict) or set(fa) - {"events"}:
         raise UserError(f"{path}: [faults]: expected only events = [ {{ kind = ..., t = ... }}, ... ]")

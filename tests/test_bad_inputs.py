@@ -238,9 +238,23 @@ def test_bench_refuses_a_bad_fault_before_flying(tmp_path, capsys):
 
 def test_a_plume_of_kind_none_takes_no_other_key(tmp_path, capsys):
     p = tmp_path / "none.toml"
-    p.write_text(mission_text(plume=ANALYTIC.replace('kind = "analytic"', 'kind = "none"')))
+    vehicle_sensor = ("tick_s = 1.0", 'tick_s = 1.0\nsensor = "vehicle"')
+    p.write_text(mission_text(vehicle_sensor, plume=ANALYTIC.replace('kind = "analytic"', 'kind = "none"')))
     rc, _, err = run_cli(capsys, "run", p, "--quiet")
     assert rc == 2 and '[plume] blobs: a plume of kind "none" takes no other key' in one_message(err)
+    p.write_text(mission_text(vehicle_sensor, plume='[plume]\nkind = "none"\n'))
+    assert load_mission(p).sensor == "vehicle"
+
+
+def test_a_plume_of_kind_none_is_refused_for_the_model_sensor(tmp_path, capsys):
+    """The model sensor samples the plume; with none it would fly the whole mission reading NaN."""
+    p = tmp_path / "blind.toml"
+    p.write_text(mission_text(plume='[plume]\nkind = "none"\n'))
+    log = tmp_path / "l.jsonl"
+    rc, _, err = run_cli(capsys, "run", p, "--quiet", "--log", log)
+    line = one_message(err)
+    assert rc == 2 and '[plume] kind: "none" gives the model sensor nothing to read' in line
+    assert 'sensor = "vehicle"' in line and not log.exists()
 
 
 def test_an_analytic_tide_needs_a_positive_period(tmp_path, capsys):
