@@ -368,6 +368,8 @@ def _run_mission(args: argparse.Namespace) -> int:
     else:
         attach_world(mission)  # a bad plume file is the user's mistake: say so before flying
     if mission.sensor == "model":
+        for note in getattr(mission.plume(), "notes", []):
+            print(f"nestsearch: warning: {note}", file=sys.stderr)
         warning = coverage_warning(mission, mission.plume())
         if warning:
             print(f"nestsearch: warning: {warning}", file=sys.stderr)

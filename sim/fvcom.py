@@ -79,6 +79,8 @@ class FvcomData:
     #: depth-averaged current on elements (n_time, n_tri), m/s: ua/va, else u/v averaged by layer thickness
     current_east: np.ndarray | None = None
     current_north: np.ndarray | None = None
+    #: what the reader changed and a user should hear of (trailing records without data dropped)
+    notes: list[str] = field(default_factory=list)
 
 
 def _inventory(ds) -> str:
@@ -170,6 +172,11 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
             raise UserError(f"{path}: variables Itime/Itime2: record {i} ({raw_d.ravel()[i]} days + "
                             f"{raw_ms.ravel()[i]} ms since {epoch:%Y-%m-%d}) is out of range: dates must "
                             "lie in years 1-9999")
+        fd = np.asarray(raw_d, dtype=np.float64).ravel()
+        if np.any(fd != np.round(fd)):  # FVCOM's Itime is whole days; some writers keep the fraction there
+            ms = np.asarray(raw_ms, dtype=np.float64).ravel()
+            rel = np.round((fd - fd[0]) * 86400.0 + (ms - ms[0]) / 1000.0, 3)
+            return rel, epoch + timedelta(days=float(fd[0]), milliseconds=float(ms[0]))
         days = np.asarray(raw_d, dtype=np.int64).ravel()
         msec = np.asarray(raw_ms, dtype=np.int64).ravel()
         rel = (days - days[0]) * 86400.0 + (msec - msec[0]) / 1000.0
@@ -371,6 +378,10 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
             siglay[:, ~used] = siglay[:, used][:, :1]
         if siglay.shape != (n_layer, n_node) or not np.all(np.isfinite(siglay)):
             raise UserError(f"{path}: siglay has shape {siglay.shape} or missing values; expected (siglay, node) in [-1, 0]")
+        lo, hi = float(siglay[:, used].min()), float(siglay[:, used].max())
+        if lo < -1.0 - 1e-6 or hi > 1e-6:
+            raise UserError(f"{path}: siglay runs {lo:.6g}..{hi:.6g}; sigma layers lie in [-1, 0] (0 the surface, "
+                            "-1 the seabed), so these are not sigma (depths in metres, or a scaled coordinate?)")
         sigma_down = -siglay
         if np.any(np.diff(sigma_down, axis=0) <= 0):
             raise UserError(f"{path}: siglay must decrease from the surface layer (index 0) to the bottom")
@@ -379,6 +390,10 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     h = _array(ds, "h").ravel()
     if h.shape != (n_node,) or not np.all(np.isfinite(h[used])):
         raise UserError(f"{path}: h (bathymetry) is missing values or has the wrong shape")
+    if not np.any(h[used] > 0):
+        raise UserError(f"{path}: h (bathymetry) is {float(h[used].max()):.6g} m or less at every node the triangles "
+                        "use; FVCOM's h is the depth of the seabed below the reference level, positive down (a file "
+                        "with positive-up elevations needs h = -elevation)")
     h = np.where(used, h, h[used][0])
     if "zeta" in v and tuple(v["zeta"].dimensions) != ("time", "node"):
         raise UserError(f"{path}: zeta has dimensions {tuple(v['zeta'].dimensions)}; expected (time, node)")
@@ -398,14 +413,41 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     record_s, start = _record_times(ds, path)
     if len(record_s) != n_time or (n_time > 1 and np.any(np.diff(record_s) <= 0)):
         raise UserError(f"{path}: record times must increase strictly (got {record_s[:5]} ...)")
+    notes: list[str] = []
+    empty = ~np.isfinite(values[:, :, used]).any(axis=(1, 2))
+    if empty.any():  # all records empty was refused above
+        last = int(np.flatnonzero(~empty)[-1])
+        inner = np.flatnonzero(empty[:last])
+        if len(inner):
+            raise UserError(f"{path}: variable {variable!r} holds no data at record(s) {_records(inner)} of {n_time} "
+                            "(all NaN or _FillValue) between records that do; the plume cannot be read across them")
+        notes.append(f"{path}: variable {variable!r} holds no data at records {_records(np.arange(last + 1, n_time))} of "
+                     f"{n_time} (never written?); the plume ends at record {last}, "
+                     f"{(record_s[last] - record_s[0]) / 3600:.2f} h after the first")
+        n_time = last + 1
+        values, zeta, record_s = values[:n_time], zeta[:n_time], record_s[:n_time]
     attrs = {k: ds.getncattr(k) for k in ds.ncattrs()}
     model_source = None
     if "nestsearch_source_x" in attrs and "nestsearch_source_y" in attrs:
         model_source = (_finite_attribute(attrs, "nestsearch_source_x", path),
                         _finite_attribute(attrs, "nestsearch_source_y", path))
-    cur_e, cur_n = _depth_mean_current(ds, n_time, triangles)
+    cur_e, cur_n = _depth_mean_current(ds, len(dims["time"]), triangles)
+    if cur_e is not None and cur_n is not None:
+        cur_e, cur_n = cur_e[:n_time], cur_n[:n_time]
     return FvcomData(path, variable, coordinates, node_model, triangles, sigma_down, h, zeta, values,
-                     np.asarray(record_s, dtype=float), start, model_source, attrs, cur_e, cur_n)
+                     np.asarray(record_s, dtype=float), start, model_source, attrs, cur_e, cur_n, notes)
+
+
+def _records(idx: np.ndarray) -> str:
+    """Record indices as text, runs joined: 3, 7-9."""
+    parts, k = [], 0
+    while k < len(idx):
+        j = k
+        while j + 1 < len(idx) and idx[j + 1] == idx[j] + 1:
+            j += 1
+        parts.append(f"{idx[k]}" if j == k else f"{idx[k]}-{idx[j]}")
+        k = j + 1
+    return ", ".join(parts)
 
 
 def _finite_attribute(attrs: dict, name: str, path: Path) -> float:
@@ -655,6 +697,8 @@ class FvcomPlume:
             self.source_xy = None
 
         self.node_xy = node_local
+        #: what the reader changed and the user should hear of (printed as warnings before flying)
+        self.notes = list(data.notes)
         # where the data lies on the globe, when the placement leaves it where the file has it
         # (a far-away mesh is not round-tripped through the mission's tangent plane)
         self.data_lonlat_extent: tuple[float, float, float, float] | None = None

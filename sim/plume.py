@@ -174,6 +174,7 @@ class DeclaredSources:
         self.variable = base.variable
         self.sources_xy = [(float(x), float(y)) for x, y in sources]
         self.source_xy: tuple[float, float] | None = self.sources_xy[0]
+        self.notes: list[str] = list(getattr(base, "notes", []))
 
     def sample(self, t: ArrayLike, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray | np.float64:
         return self.base.sample(t, x, y, z)

@@ -201,9 +201,15 @@ def coverage_warning(mission: Any, plume: PlumeField | None, n: int = 25) -> str
     if np.isfinite(vals).any():
         return None
     where = "nowhere near it"
+    advice = "Check [mission] origin and the [plume] placement (source_at, scale_xy)"
     nodes = getattr(plume, "node_xy", None)
     if nodes is not None and len(nodes):
         nx, ny = np.asarray(nodes)[:, 0], np.asarray(nodes)[:, 1]
+        if nx.min() <= x1 and nx.max() >= x0 and ny.min() <= y1 and ny.max() >= y0:
+            s = mission.search
+            advice = (f"The mesh reaches the region, so the values are missing in depth or time (none at "
+                      f"{s.profile_min_depth:g}-{s.profile_max_depth:g} m depth at the mission's start). Check the "
+                      "file's h, siglay and zeta, [plume] flatten_depth_m and time_offset_s")
         extent = getattr(plume, "data_lonlat_extent", None)
         if extent is None:
             lat, lon = mission.frame.to_geodetic([nx.min(), nx.max()], [ny.min(), ny.max()])
@@ -211,5 +217,4 @@ def coverage_warning(mission: Any, plume: PlumeField | None, n: int = 25) -> str
         where = (f"in x {nx.min() / 1000:.1f}..{nx.max() / 1000:.1f} km, y {ny.min() / 1000:.1f}..{ny.max() / 1000:.1f} km "
                  f"of the mission frame (lat {extent[2]:.4f}..{extent[3]:.4f}, lon {extent[0]:.4f}..{extent[1]:.4f})")
     return (f"{mission.path}: [plume]: the plume has no data over the operating region (x {x0:.0f}..{x1:.0f} m, "
-            f"y {y0:.0f}..{y1:.0f} m) at the survey depths; its data lies {where}. "
-            "Check [mission] origin and the [plume] placement (source_at, scale_xy)")
+            f"y {y0:.0f}..{y1:.0f} m) at the survey depths; its data lies {where}. {advice}")

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from autonomy.cli import format_summary, main
@@ -429,8 +430,40 @@ def test_a_plume_with_no_data_over_the_region_warns_and_says_where_it_lies(tmp_p
     warning = coverage_warning(m, attach_world(m))
     assert warning is not None and str(p) in warning and "no data over the operating region" in warning
     assert "lat 37." in warning and "lon -122." in warning  # where the data is: San Francisco Bay
+    assert "Check [mission] origin" in warning
     home = load_mission(sfbofs)
     assert coverage_warning(home, attach_world(home)) is None
+    p.write_text(sfbofs.read_text().replace('file = "../../shared/data/fvcom/sfbofs_subset.nc"', f'file = "{shared}"')
+                 .replace("[plume]", "[plume]\nflatten_depth_m = 0.01", 1))   # every survey depth below the seabed
+    m = load_mission(p)
+    warning = coverage_warning(m, attach_world(m))
+    assert warning is not None and "The mesh reaches the region, so the values are missing in depth or time" in warning
+    assert "Check [mission] origin" not in warning
+
+
+def test_a_plume_file_cut_short_is_flown_with_a_warning(tmp_path, capsys):
+    """Records a writer never filled (all _FillValue at the file's end) are dropped, and the run says so."""
+    import shutil
+
+    import netCDF4
+
+    shared = ROOT.parent / "shared" / "data" / "fvcom" / "sfbofs_subset.nc"
+    if not shared.exists():
+        pytest.skip("the SFBOFS subset is not in ../shared")
+    nc = tmp_path / "cut.nc"
+    shutil.copy(shared, nc)
+    nc.chmod(0o644)
+    with netCDF4.Dataset(nc, "a") as ds:
+        n = len(ds.dimensions["time"])
+        ds["temp"][n - 2:] = np.ma.masked
+    text = (ROOT / "trees" / "sfbofs_temperature.toml").read_text()
+    text = text.replace('file = "../../shared/data/fvcom/sfbofs_subset.nc"', f'file = "{nc}"')
+    p = tmp_path / "cut.toml"
+    p.write_text(text.replace("timeout_s = 14400", "timeout_s = 3600"))
+    rc, _, err = run_cli(capsys, "run", p, "--quiet")
+    assert rc == 0 and "Traceback" not in err
+    assert (f"nestsearch: warning: {nc}: variable 'temp' holds no data at records {n - 2}-{n - 1} of {n} (never "
+            f"written?); the plume ends at record {n - 3}") in err
 
 
 def test_a_timeout_does_not_read_like_a_success():

@@ -486,6 +486,63 @@ def test_partly_missing_data_is_nan_not_zero(tmp_path):
 
 
 
+def test_records_never_written_at_the_end_are_dropped_with_a_note(tmp_path):
+    """A writer that stopped early leaves its last records all _FillValue: the plume ends before them."""
+    values = np.array([[[raw_value(t, k, n) for n in range(16)] for k in range(4)] for t in range(3)])
+    values[2] = np.nan
+    path = tmp_path / "cut.nc"
+    write_tiny(path, values=values)
+    data = read_fvcom(path)
+    assert data.values.shape[0] == 2 and len(data.record_s) == 2 and data.zeta.shape[0] == 2
+    assert data.notes == [f"{path}: variable 'DYE' holds no data at records 2 of 3 (never written?); the plume ends "
+                          "at record 1, 1.00 h after the first"]
+    plume = open_tiny(path)
+    assert plume.notes == data.notes
+    assert plume.sample(2 * STEP_S, 100.0, 100.0, 1.0) == pytest.approx(plume.sample(STEP_S, 100.0, 100.0, 1.0))  # clamped
+    values[1], values[2] = np.nan, values[0]
+    write_tiny(path, values=values)
+    with pytest.raises(UserError, match=r"'DYE' holds no data at record\(s\) 1 of 3 .* between records that do"):
+        read_fvcom(path)
+    write_tiny(path)
+    assert read_fvcom(path).notes == []
+
+
+def test_siglay_outside_minus_one_to_zero_is_not_sigma(tmp_path):
+    path = tmp_path / "metres.nc"
+    write_tiny(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["siglay"][:] = ds["siglay"][:] * 10.0            # layer depths in metres, not fractions
+    with pytest.raises(UserError, match=r"siglay runs -8.75..-1.25; sigma layers lie in \[-1, 0\]"):
+        read_fvcom(path)
+
+
+def test_bathymetry_negative_everywhere_is_named_but_dry_nodes_are_not(tmp_path):
+    path = tmp_path / "up.nc"
+    write_tiny(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        h = ds["h"][:]
+        ds["h"][:] = -h                                     # elevations, positive up
+    with pytest.raises(UserError, match="h \\(bathymetry\\) is -10 m or less at every node .* positive down"):
+        read_fvcom(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["h"][:] = np.where(np.arange(16) == 0, -1.0, h)  # one node above the reference level (wetting and drying)
+    assert read_fvcom(path).h[0] == -1.0
+
+
+def test_itime_with_the_fraction_of_the_day_in_it(tmp_path):
+    """FVCOM's Itime is whole days and Itime2 the milliseconds; some writers keep the fraction in Itime."""
+    path = tmp_path / "frac.nc"
+    write_tiny(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        days = ds["Itime"][:] + ds["Itime2"][:] / 86400000.0
+        ds.renameVariable("Itime", "Itime_int")
+        ds.createVariable("Itime", "f8", ("time",))[:] = days
+        ds["Itime2"][:] = 0
+    data = read_fvcom(path)
+    np.testing.assert_allclose(data.record_s, [0.0, STEP_S, 2 * STEP_S], atol=1e-3)
+    assert abs((data.start - START).total_seconds()) < 1e-3
+
+
 def _set_time(path: Path, units, values, dtype: str = "f8") -> None:
     """Replace the tiny file's ``time`` (written with time_style="time") by ``values`` in ``units``."""
     with netCDF4.Dataset(path, "a") as ds:
