@@ -27,6 +27,8 @@ def attach_world(mission: Any) -> PlumeField | None:
                 check_sources_detectable(mission, field)
             else:
                 field = detectable_world_sources(mission, field)
+                if getattr(mission, "vent_xy", None) is None:
+                    check_source_reachable(mission, field)
         mission.attach_plume(field)
     return mission.plume()
 
@@ -43,6 +45,28 @@ def detectable_world_sources(mission: Any, field: Any) -> Any:
         (x, y) for x, y in field.sources_xy[1:]
         if peak_reading(field, x, y, (p.profile_min_depth, p.profile_max_depth), mission.safety.timeout_s) >= p.plume_t]
     return field if len(kept) == len(field.sources_xy) else DeclaredSources(field.base, kept)
+
+
+def check_source_reachable(mission: Any, field: Any) -> None:
+    """UserError when the field's own true source (what the run is scored against, when no
+    ``[mission] vent`` or ``[plume] sources`` names one) lies outside the operating region by more
+    than a success's reach, as for a declared source; the message names the key it came from."""
+    src, region = getattr(field, "source_xy", None), getattr(mission, "region", None)
+    if src is None or region is None:
+        return
+    x, y = src
+    reach = 2.0 * mission.search.final_spacing
+    if region.contains(x, y) or region.distance_inside(x, y) >= -reach:
+        return
+    section = mission.plume_section
+    kind = section.get("kind", "analytic")
+    key = next((k for k in ("source_xy", "source_at") if k in section), None)
+    if key is None:
+        key = "blobs[0] (the first blob is the true source)" if kind == "analytic" else \
+            "the world's source (the file's nestsearch_source_x/_y, or the world's placement)"
+    raise UserError(f"{mission.path}: [plume] {key}: the true source ({x:.0f}, {y:.0f}) lies "
+                    f"{-region.distance_inside(x, y):.0f} m outside the operating region ([mission] region), where the "
+                    "vehicle may not go; a source the search cannot reach cannot be scored")
 
 
 def check_sources_detectable(mission: Any, field: Any) -> None:

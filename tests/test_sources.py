@@ -56,6 +56,26 @@ def test_a_declared_source_outside_the_operating_region_is_refused_naming_the_ke
     assert attach_world(m) is not None and m.true_sources()[1] == (-20.0, 1150.0)
 
 
+def test_a_plumes_own_source_outside_the_operating_region_is_refused_naming_where_it_came_from(tmp_path):
+    """Without sources = [...] the truth is the first blob, or source_xy: out of bounds it cannot be scored."""
+    first_far = BLOBS.replace("x = 820, y = 930", "x = 1000000, y = 930")
+    with pytest.raises(UserError, match=r"m.toml: \[plume\] blobs\[0\] \(the first blob is the true source\): "
+                                        r"the true source \(1000000, 930\) lies 998500 m outside"):
+        attach_world(load_mission(mission_with(tmp_path, first_far + "\n")))
+    shared = ROOT.parent / "shared" / "data" / "fvcom" / "sfbofs_subset.nc"
+    if not shared.exists():
+        pytest.skip("the SFBOFS subset is not in ../shared")
+    text = (ROOT / "trees" / "sfbofs_temperature.toml").read_text().replace(
+        'file = "../../shared/data/fvcom/sfbofs_subset.nc"', f'file = "{shared}"')
+    path = tmp_path / "sf.toml"
+    path.write_text(text + "source_xy = [1600, 3000]\n")      # 400 m west of the region
+    with pytest.raises(UserError, match=r"sf.toml: \[plume\] source_xy: the true source \(1600, 3000\) lies 400 m outside"):
+        attach_world(load_mission(path))
+    path.write_text(text + "source_xy = [1990, 3000]\n")      # within a success's reach of its edge
+    m = load_mission(path)
+    assert attach_world(m) is not None and m.true_source() == (1990.0, 3000.0)
+
+
 @pytest.mark.parametrize("value, where", [("[[1, 2], [3]]", r"sources\[1\] = \[3\]"),
                                           ("[]", "sources = \\[\\]"),
                                           ("[[1, \"a\"]]", r"sources\[0\]")])
