@@ -189,13 +189,18 @@ def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | N
     """A run continuing the mission in a mission log: the search state rebuilt by replaying every
     logged observation through the tree's search, the safety status restored, and the simulated
     vehicle put back where the log left it."""
-    from autonomy.missionlog import read_log, restore_status
+    from autonomy.missionlog import changed_inputs, plume_input_file, read_log, restore_status
 
     logged = read_log(log_path)
     if logged.ended:
-        from autonomy.errors import UserError
-
         raise UserError(f"{log_path}: that mission already ended ({logged.ended}); nothing to resume")
+    changed = changed_inputs(logged.header, mission, Path(tree_path if tree_path is not None else mission.tree))
+    if changed:
+        named = {"mission": f"the mission file {mission.path}", "tree": "the tree (or a file it includes)",
+                 "plume": f"the plume file {plume_input_file(mission)}"}
+        raise UserError(f"--resume {log_path}: {' and '.join(named[k] for k in changed)} changed since the log was "
+                        "started; a resume replays the logged readings through the same inputs, so restore "
+                        "them or start a new log")
     run = prepare(mission, vehicle, tree_path)
     replay_search(run, logged.observations)
     restore_status(run, logged)

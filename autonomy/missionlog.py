@@ -2,7 +2,8 @@
 
 One JSON object per line, flushed every tick, so a crash loses at most the tick being written:
 
-    {"type": "start", "mission": PATH, "tree": PATH, "seed": N, "t": T}   (paths absolute)
+    {"type": "start", "mission": PATH, "tree": PATH, "seed": N, "t": T,   (paths absolute)
+     "inputs": {"mission": SHA256, "tree": SHA256, "plume": FINGERPRINT}}  (what a resume must find unchanged)
     {"type": "tick", "t": T, "s": {vehicle state}, "o": [t, x, y, depth, value, ce, cn] | null, "dist": M}
     {"type": "decision", "t": T, "kind": K, "text": ...}      (the search's, as they happen)
     {"type": "event", "t": T, "kind": K, "detail": ...}       (the safety actions)
@@ -62,7 +63,8 @@ class MissionLog:
         else:
             tree = Path(self.tree if self.tree is not None else run.mission.tree)
             self._write({"type": "start", "mission": str(Path(run.mission.path).resolve()),
-                         "tree": str(tree.resolve()), "seed": run.mission.seed, "t": t})
+                         "tree": str(tree.resolve()), "seed": run.mission.seed, "t": t,
+                         "inputs": input_fingerprints(run.mission, tree)})
         self._f.flush()
 
     def on_tick(self, run: Any, state: VehicleState, course: DesiredCourse) -> None:
@@ -116,6 +118,70 @@ def cut_torn_tail(path: Path) -> int:
             return len(data) - start
         f.write(b"\n")
         return 0
+
+
+def _file_fingerprint(path: Path, whole: bool = True) -> str:
+    """sha256 of a file's bytes; with ``whole`` False (a plume file, perhaps gigabytes) of its size
+    and its first and last MiB, enough to tell an edited or replaced file from the one flown."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        if whole:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        else:
+            size = path.stat().st_size
+            h.update(str(size).encode())
+            h.update(f.read(1 << 20))
+            if size > 2 << 20:
+                f.seek(size - (1 << 20))
+                h.update(f.read())
+    return h.hexdigest()
+
+
+def plume_input_file(mission: Any) -> Path | None:
+    """The file a mission's plume is read or generated from (an FVCOM file, a synthetic world's
+    WORLD.toml), None when it has none (analytic, none)."""
+    section = mission.plume_section
+    key = {"fvcom": "file", "synthetic": "world"}.get(section.get("kind", "analytic"))
+    value = section.get(key) if key else None
+    if not isinstance(value, str) or not value:
+        return None
+    p = Path(value).expanduser()
+    return p if p.is_absolute() else mission.base_dir / p
+
+
+def input_fingerprints(mission: Any, tree: Path) -> dict[str, str]:
+    """What a mission log's readings were flown with: the mission file, the tree with every file it
+    includes, the plume file (see :func:`_file_fingerprint`); a resume refuses changed ones."""
+    import hashlib
+
+    from autonomy.tree import resolve_includes
+
+    out = {"mission": _file_fingerprint(Path(mission.path))}
+    try:
+        files = sorted({tree.resolve(), *(p.resolve() for p in resolve_includes(tree)[1].values())})
+    except (UserError, OSError):
+        files = [tree.resolve()]
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f).encode() + b"\0" + _file_fingerprint(f).encode())
+    out["tree"] = h.hexdigest()
+    plume = plume_input_file(mission)
+    if plume is not None and plume.is_file():
+        out["plume"] = _file_fingerprint(plume, whole=False)
+    return out
+
+
+def changed_inputs(header: dict, mission: Any, tree: Path) -> list[str]:
+    """Which of mission, tree and plume differ from what the log's start line recorded (none for
+    logs written before it recorded them)."""
+    logged = header.get("inputs")
+    if not isinstance(logged, dict):
+        return []
+    now = input_fingerprints(mission, tree)
+    return [k for k in ("mission", "tree", "plume") if k in logged and logged.get(k) != now.get(k)]
 
 
 def logged_path(value: object, log_path: str | Path, what: str) -> Path | None:

@@ -81,6 +81,36 @@ def test_resume_refuses_another_mission_naming_both(full_log, tmp_path, capsys):
     assert log.read_bytes() == before  # refusals leave the log alone, torn tail and all
 
 
+def test_resume_refuses_a_mission_tree_or_plume_edited_since_the_log_began(tmp_path, capsys):
+    """The logged readings replay through the inputs they were flown with; edited ones would
+    rebuild another search silently, so each is refused by name and the log left as it was."""
+    import shutil
+
+    for name in ("nested_search.xml", "safety.xml", "chesapeake_world.toml"):
+        shutil.copy(ROOT / "trees" / name, tmp_path / name)
+    mission = tmp_path / "m.toml"
+    text = (ROOT / "trees" / "chesapeake_2019.toml").read_text().replace("timeout_s = 12600", "timeout_s = 1500")
+    mission.write_text(text)
+    tree = tmp_path / "nested_search.xml"
+    log = tmp_path / "m.jsonl"
+    assert main(["run", str(mission), "--tree", str(tree), "--log", str(log), "--quiet"]) == 0
+    assert set(json.loads(log.read_text().splitlines()[0])["inputs"]) == {"mission", "tree", "plume"}
+    tear(log.read_text().splitlines(), 600, log)
+    before = log.read_bytes()
+    for path, edit, named in [(mission, ("spacing0 = 150.0", "spacing0 = 100.0"), f"the mission file {mission}"),
+                              (tmp_path / "safety.xml", ("</root>", "<!-- edited -->\n</root>"), "the tree (or a file it includes)"),
+                              (tmp_path / "chesapeake_world.toml", ("[", "# edited\n["),
+                               f"the plume file {tmp_path / 'chesapeake_world.toml'}")]:
+        original = path.read_text()
+        path.write_text(original.replace(*edit, 1))
+        assert main(["run", "--resume", str(log), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert f"--resume {log}: {named} changed since the log was started" in err, err
+        assert log.read_bytes() == before
+        path.write_text(original)
+    assert main(["run", "--resume", str(log), "--quiet"]) == 0   # restored: it resumes
+
+
 def test_cut_torn_tail_keeps_a_whole_last_record(tmp_path):
     p = tmp_path / "l.jsonl"
     p.write_text('{"type":"start"}\n{"type":"tick"}')
