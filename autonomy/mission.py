@@ -285,7 +285,7 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
             if recorder is not None:
                 recorder.on_tick(run, state, run.blackboard.get("/course"))
             if root.status == S.SUCCESS:
-                aborted_why = run.status.abort_reason
+                aborted_why = run.status.abort_reason or _unconcluded(run, state.time_s)
                 break
             if root.status == S.FAILURE:
                 aborted_why = failure_reason(root)
@@ -317,6 +317,15 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
         pending.summary = summary  # type: ignore[attr-defined]  # the CLI still writes it
         raise pending
     return summary
+
+
+def _unconcluded(run: MissionRun, t: float) -> str | None:
+    """Why a tree that succeeded ended nothing: None when it concluded (localized, exhausted, or
+    sent home by a guard), else a reason naming its root (a tree that returns SUCCESS at once)."""
+    if run.search.localized or run.search.exhausted or run.status.returning is not None:
+        return None
+    return (f"the tree failed to conclude: its root {short_name(run.root)} returned SUCCESS at t = {t:.0f} s with "
+            "no source localized, the search not exhausted and no guard sending the vehicle home")
 
 
 def _interrupted_why(e: BaseException) -> str:

@@ -77,6 +77,21 @@ def test_a_mission_whose_tree_fails_ends_at_once_with_the_reason_and_exit_status
     assert "the tree failed" in capsys.readouterr().err
 
 
+def test_a_mission_whose_tree_succeeds_without_concluding_is_a_failed_tree(tmp_path, capsys):
+    """A root that succeeds at once ended "aborted" with no reason and exit 0, as if flown."""
+    tree = tmp_path / "done.xml"
+    tree.write_text('<root BTCPP_format="4" main_tree_to_execute="T"><BehaviorTree ID="T"><AlwaysSuccess/>'
+                    "</BehaviorTree></root>")
+    out = tmp_path / "s.json"
+    assert main(["run", "--tree", str(tree), "--summary", str(out), "--quiet"]) == 3
+    import json
+
+    s = json.loads(out.read_text())
+    assert s["outcome"] == "aborted" and s["ticks"] == 1
+    assert s["abort_reason"].startswith("the tree failed to conclude: its root AlwaysSuccess returned SUCCESS at t = 1 s")
+    assert "the tree failed to conclude" in capsys.readouterr().err
+
+
 def test_lint_finds_no_fault_in_the_shipped_mission_trees():
     for p in sorted(TREES.glob("*.xml")):
         if p.name != "safety.xml":
