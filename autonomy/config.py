@@ -276,6 +276,9 @@ def load_mission(path: str | Path | None = None) -> Mission:
         # the return home would press against the region's edge until the hard stop
         m.fail("recovery", f"{recovery} lies outside the operating region; the vehicle must be able to reach it")
     tree = m.string("tree", "")
+    if "tree" in m.table and not tree.strip():
+        m.fail("tree", "is empty; name a tree file (relative to this mission), or leave the key out for the "
+               f"default tree ({DEFAULT_TREE.name})")
     tree_path = (path.parent / tree) if tree else DEFAULT_TREE
     if not tree_path.is_file():
         m.fail("tree", f"{tree!r}: no such tree file {tree_path}"
@@ -316,13 +319,15 @@ def load_mission(path: str | Path | None = None) -> Mission:
 
     sa = _Reader(path, "safety", data.get("safety", {}), SAFETY_KEYS)
     timeout = m.number("timeout_s", None, positive=True) if "timeout_s" in m.table else None
-    skw = {k: sa.number(k, getattr(SafetyConfig, k), nonneg=True) for k in SAFETY_KEYS if k in sa.table}
+    must_be_positive = ("timeout_s", "gps_period_s", "gps_max_surface_s", "link_stale_s", "return_speed")
+    skw = {k: sa.number(k, getattr(SafetyConfig, k), positive=k in must_be_positive, nonneg=True)
+           for k in SAFETY_KEYS if k in sa.table}
     if timeout is not None:
         if "timeout_s" in skw and skw["timeout_s"] != timeout:
             sa.fail("timeout_s", f"{skw['timeout_s']:g} s, but [mission] timeout_s says {timeout:g} s; give the "
                     "timeout in one place")
         skw.setdefault("timeout_s", timeout)
-    for k in ("timeout_s", "gps_period_s", "gps_max_surface_s", "link_stale_s", "return_speed"):
+    for k in must_be_positive:
         if k in skw and not skw[k] > 0:
             sa.fail(k, f"must be positive, got {skw[k]!r}")
     safety = SafetyConfig(**skw)
@@ -381,6 +386,11 @@ def load_mission(path: str | Path | None = None) -> Mission:
                       plume_section=plume, tree=tree_path, sensor=sensor, faults=faults, vent_xy=vent,
                       start_time=start_time)
     _check_bounds(m, sr, mission)
+    if region is not None and "region_margin_m" in sa.table:
+        deepest = _deepest_inside(region)
+        if safety.region_margin_m >= deepest:
+            sa.fail("region_margin_m", f"{safety.region_margin_m:g} m, but no point of the region lies more than about "
+                    f"{deepest:.0f} m inside its edge: a vehicle that left it could never get back in by that margin")
     return mission
 
 
@@ -457,6 +467,21 @@ def _check_vehicle(ve: _Reader, sim: SimConfig) -> None:
     for k, v in sim.iver2.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             ve.fail(f"iver2.{k}", f"expected a number, got {v!r}")
+
+
+def _deepest_inside(region: Region, n: int = 24) -> float:
+    """How far (m) inside its edge the region's deepest point lies, at most: the deepest of an
+    n x n grid over its bounding box plus half a cell's diagonal (no point lies deeper)."""
+    xs = [p[0] for p in region.vertices]
+    ys = [p[1] for p in region.vertices]
+    half_cell = 0.5 * math.hypot((max(xs) - min(xs)) / n, (max(ys) - min(ys)) / n)
+    deepest = 0.0
+    for i in range(n):
+        for j in range(n):
+            x = min(xs) + (max(xs) - min(xs)) * (i + 0.5) / n
+            y = min(ys) + (max(ys) - min(ys)) * (j + 0.5) / n
+            deepest = max(deepest, region.distance_inside(x, y))
+    return deepest + half_cell
 
 
 def _check_bounds(m: _Reader, sr: _Reader, mission: Mission) -> None:

@@ -318,7 +318,9 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
         raise UserError(f"{path}: not FVCOM output: no node coordinates ({want}); {_inventory(ds)}")
     if variable not in v:
         node_vars = sorted(k for k, var in v.items() if var.dimensions[-1:] == ("node",) and "time" in var.dimensions)
-        raise UserError(f"{path}: no variable {variable!r}; node variables in this file: "
+        same = [k for k in node_vars if k.lower() == str(variable).lower()]  # names are case-sensitive
+        hint = f" (did you mean {same[0]}?)" if same else did_you_mean(variable, node_vars)
+        raise UserError(f"{path}: no variable {variable!r}{hint}; node variables in this file: "
                         f"{', '.join(node_vars) or 'none'}; {_inventory(ds)}")
     var = v[variable]
     vdims = tuple(var.dimensions)

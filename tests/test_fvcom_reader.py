@@ -408,9 +408,13 @@ def test_missing_variable_lists_what_the_file_has(tiny):
     with pytest.raises(UserError) as err:
         open_tiny(path, variable="salinity")
     msg = str(err.value)
-    assert "salinity" in msg and "DYE" in msg and "temp" in msg and str(path) in msg
+    assert "salinity" in msg and "DYE" in msg and "temp" in msg and str(path) in msg and "did you mean" not in msg
     with pytest.raises(UserError, match="nele"):          # an element variable is not a node variable
         open_tiny(path, variable="u")
+    with pytest.raises(UserError, match=r"no variable 'dye' \(did you mean DYE\?\)"):   # netCDF names are case-sensitive
+        open_tiny(path, variable="dye")
+    with pytest.raises(UserError, match=r"no variable 'tmp' \(did you mean temp\?\)"):
+        open_tiny(path, variable="tmp")
 
 
 def test_not_fvcom_lists_what_the_file_has(tmp_path):
