@@ -418,6 +418,24 @@ def test_an_ack_with_an_error_that_refuses_nothing_is_neither_an_accept_nor_a_de
     assert drv._state(0.0, -1.0).faults[0] == "ack_error_99"
 
 
+def test_bad_oms_values_refuse_no_depth(link):
+    """$ACK,9,1,20 ("bad OMS values") names no field. A speed over the frontseat's limit (the
+    emulator's 5 kn) once made the driver ban the depth and bisect it to the surface."""
+    em, drv = link
+    drv.wait_for_tick(1.0)
+    messages: list[str] = []
+    for _ in range(40):
+        drv.command(DesiredCourse(0.0, 3.0, 3.0))             # 3 m/s is 5.8 kn
+        s = drv.wait_for_tick(1.0)
+        messages += s.messages
+    assert em.stats["oms_refused"] >= 3 and em.stats["oms_too_deep"] == 0
+    assert "ack_error_20" in s.faults and "depth_clamped" not in s.faults
+    assert drv.banned_depth == math.inf and drv.depth_ceiling == math.inf
+    assert sum("refused $OMS for its values (ACK error 20" in m for m in messages) == 1
+    s = tick_until(drv, lambda s: s.depth > 2.5, max_ticks=400, course=DesiredCourse(0.0, 3.0, 1.3))
+    assert "ack_error_20" not in s.faults and em._oms_course is not None and em._oms_course.depth == pytest.approx(3.0, abs=0.05)
+
+
 def test_a_leak_the_frontseat_reports_is_the_frontseat_leak_fault():
     drv = Iver2Vehicle(_NullLink(), frame=FRAME)
     base = dict(mode="A", lat=38.701, lon=-76.539, speed_kn=2.0)

@@ -36,9 +36,11 @@ from autonomy.vehicles.clock import VehicleClock, wall_clock
 #: override, manual park (written ``mP`` and ``Mp`` by different frontseats), servo, mission.
 #: P (park) means the frontseat is in control; S stopped.
 ACCEPTING_MODES = frozenset({"N", "M", "mP", "Mp", "A", "W"})
-#: ACK errors that refuse the values sent (20 bad OMS values, 26 a safety rule refused it): only
-#: these count as a refused depth
-REFUSED_ERRORS = frozenset({20, 26})
+#: the ACK error that refuses a command by a frontseat safety rule (max depth among them): only it
+#: counts as a refused depth. Error 20, "bad OMS values", names no field (a speed over the
+#: vehicle's limit is one), so it is reported, not read as a depth
+DEPTH_REFUSAL_ERRORS = frozenset({26})
+ACK_BAD_OMS_VALUES = 20
 #: how often a refused depth is asked for before the driver stops asking (clamps below it)
 MAX_REFUSALS = 3
 #: after a refusal, depths between the deepest accepted and the refused are probed (bisection)
@@ -268,6 +270,7 @@ class Iver2Vehicle:
         self._reading = math.nan
         self._reading_t = -math.inf
         self._ack_errors: dict[int, int] = {}
+        self._bad_values_said = False  # error 20 reported since the last accept
         self._osi_depth = False
         self._srp_active = False
         self._leak = False  # the last $OPI reported a leak
@@ -511,7 +514,7 @@ class Iver2Vehicle:
 
     def _oms_answered(self, depth: float, status: int, error: int) -> None:
         """Learn the frontseat's depth limit from its answers (only status 0 accepts, and only
-        errors in :data:`REFUSED_ERRORS` refuse). A depth deeper than any it accepted and
+        errors in :data:`DEPTH_REFUSAL_ERRORS` refuse a depth). A depth deeper than any it accepted and
         refused :data:`MAX_REFUSALS` times is not asked again: commands that deep or deeper are
         clamped. The depths between the deepest accepted (0 m if none) and the refused one are
         then probed by bisection, each probe accepted once or refused three times, until the two
@@ -520,13 +523,19 @@ class Iver2Vehicle:
         refused depth, and each new probe, is asked at once, so the limit is found in a few
         round trips, before the last accepted ``$OMS`` times out."""
         if status == 0:
+            self._bad_values_said = False
             if self._max_accepted_depth < depth < self.banned_depth - 0.05:
                 self._max_accepted_depth = depth
                 if self.banned_depth < math.inf:
                     self._clamp_again(f"frontseat accepted {depth:.1f} m", refused=False)
             return
-        if error not in REFUSED_ERRORS:
-            return  # refused, but not for its values
+        if error == ACK_BAD_OMS_VALUES and not self._bad_values_said:
+            self._bad_values_said = True
+            self._count("oms_bad_values")
+            self._messages.append("frontseat refused $OMS for its values (ACK error 20, bad OMS values; it names no "
+                                  "field: a speed above the vehicle's limit is one): the course is not flown")
+        if error not in DEPTH_REFUSAL_ERRORS:
+            return  # refused, but not for its depth
         if depth <= self._max_accepted_depth + 0.05 or depth >= self.banned_depth - 0.05:
             return  # refused for another reason (mode, a safety stop), or sent before the clamp
         key = round(depth, 1)
