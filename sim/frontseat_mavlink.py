@@ -13,8 +13,12 @@ rates are zero. It moves the way ArduSub 4.x moves
   a position source (``position_source=False``: no DVL, no USBL);
 * MANUAL_CONTROL from the GCS system id (SYSID_MYGCS, 255) is the pilot's input: x forward,
   r yaw rate, z vertical (500 neutral). In MANUAL, STABILIZE and ALT_HOLD it is the only source
-  of horizontal thrust; after ``pilot_timeout_s`` (FS_PILOT_TIMEOUT, 3 s) without it the inputs
-  go neutral. In ALT_HOLD the autopilot holds depth (the target set by a z-only position target,
+  of horizontal thrust. ``pilot_timeout_s`` (FS_PILOT_TIMEOUT, 3 s) after the last one (or
+  after boot), in any mode, armed or not, the pilot-input failsafe acts once, as ArduSub's
+  ``failsafe_pilot_input_check`` does on a real vehicle (it is compiled out of SITL): STATUSTEXT
+  "Lost manual control", neutral inputs, and with ``fs_pilot_input`` 2 (FS_PILOT_INPUT's
+  default) a disarm; while it lasts the heartbeat says MAV_STATE_CRITICAL. The next
+  MANUAL_CONTROL clears it. In ALT_HOLD the autopilot holds depth (the target set by a z-only position target,
   or moved by z) and holds heading when r is neutral (or follows a SET_ATTITUDE_TARGET yaw for
   5 s);
 * in GUIDED, SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT velocity targets hold for 3 s, then the
@@ -97,6 +101,8 @@ class SubRules:
     gcs_timeout_s: float = 5.0
     battery_low_pct: float = 20.0
     gcs_sysid: int = 255
+    #: FS_PILOT_INPUT: 0 disabled, 1 warn only, 2 disarm (ArduSub's default)
+    fs_pilot_input: int = 2
 
 
 class _Sink:
@@ -145,11 +151,14 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         self.silent = False
         self.stats: dict[str, int] = {"targets": 0, "commands": 0, "telemetry_requests": 0, "refused": 0, "manual_control": 0,
                                       "arm_refused": 0, "foreign": 0, "bad": 0, "sent": 0,
-                                      "speed_commands": 0, "mode_changes": 0}
+                                      "speed_commands": 0, "mode_changes": 0, "pilot_failsafes": 0}
         self.statustext: list[str] = []
         t0 = vehicle.time_s
         self.pilot = (0.0, 0.0, 500.0, 0.0)  # MANUAL_CONTROL x, y, z, r as last received
         self._pilot_t = -math.inf
+        self._pilot_input_t = t0  # failsafe.last_pilot_input_ms: boot, then each MANUAL_CONTROL
+        self.pilot_failsafe = False  # failsafe.pilot_input
+        self._arm_when_heard: int | None = None
         self._depth_target = 0.0
         self._heading_hold = vehicle.body.heading
         self._attitude_yaw: float | None = None
@@ -283,6 +292,12 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                 self._pending_pilot.append(("mode", int(mode)))
             self._pending_pilot.append(("arm", 0))
 
+    def pilot_arm_when_heard(self, mode: int) -> None:
+        """The operator arms in ``mode`` once a ground station's pilot input is heard (arming
+        before would only see the pilot-input failsafe disarm it again)."""
+        with self._lock:
+            self._arm_when_heard = int(mode)
+
     # -- vehicle logic ------------------------------------------------------------------------------
     def _step(self) -> None:
         v, r = self.vehicle, self.rules
@@ -296,6 +311,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                 self.armed = False
             elif what == "arm":
                 self._arm()
+        self._check_pilot_input(t)
         if t - self._gcs_heard_t > r.gcs_timeout_s and self._gcs_heard_t > -math.inf and not self._gcs_warned:
             self._gcs_warned = True  # FS_GCS_ENABLE default: warn only
             self._text(mavlink2.MAV_SEVERITY_WARNING, "GCS heartbeat lost")
@@ -333,6 +349,22 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
             self._battery_warned = True
             self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Battery low")
         self._stream()
+
+    def _check_pilot_input(self, t: float) -> None:
+        """ArduSub's pilot-input failsafe: cleared while MANUAL_CONTROL comes within the timeout;
+        when it lapses, acts once (a warning, neutral inputs, a disarm with FS_PILOT_INPUT 2)."""
+        r = self.rules
+        if r.fs_pilot_input == 0 or t < self._pilot_input_t + r.pilot_timeout_s:
+            self.pilot_failsafe = False
+            return
+        if self.pilot_failsafe:
+            return  # only act once
+        self.pilot_failsafe = True
+        self.stats["pilot_failsafes"] += 1
+        self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Lost manual control")
+        self.pilot = (0.0, 0.0, 500.0, 0.0)
+        if r.fs_pilot_input == 2 and self.armed:
+            self.armed = False
 
     def _guided_course(self, t: float, dt: float) -> DesiredCourse:
         """GUIDED: a fresh velocity target, else the position target, else hold."""
@@ -377,9 +409,10 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
             return
         self._next_slow_s = v.time_s + 1.0
         base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+        status = (mavlink2.MAV_STATE_CRITICAL if self.pilot_failsafe  # any failsafe: ArduSub's vehicle_system_status
+                  else mavlink2.MAV_STATE_ACTIVE if self.armed else mavlink2.MAV_STATE_STANDBY)
         self._emit(m.heartbeat_encode(mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                      base, self.mode, mavlink2.MAV_STATE_ACTIVE if self.armed
-                                      else mavlink2.MAV_STATE_STANDBY))
+                                      base, self.mode, status))
         pct = max(0.0, 100.0 * s.battery_wh / s.battery_capacity_wh)
         p = v.params
         watts = p.hotel_w + p.propulsion_w_per_m3s3 * b.speed ** 3
@@ -436,7 +469,10 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                 return
             self.stats["manual_control"] += 1
             self.pilot = (float(msg.x), float(msg.y), float(msg.z), float(msg.r))
-            self._pilot_t = self.vehicle.time_s
+            self._pilot_t = self._pilot_input_t = self.vehicle.time_s
+            if self._arm_when_heard is not None:
+                mode, self._arm_when_heard = self._arm_when_heard, None
+                self.pilot_arm(mode)
         elif kind == "COMMAND_LONG":
             self._command(msg)
         elif kind == "SET_MODE":
@@ -585,7 +621,11 @@ def cli_main(argv: list[str]) -> int:
                         help="send telemetry only once asked for (SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM), "
                              "as ArduPilot on a link whose SRn_ rates are zero")
     parser.add_argument("--start-armed", metavar="MODE", choices=("ALT_HOLD", "GUIDED"),
-                        help="start armed in MODE, as if the operator had armed it (else disarmed in MANUAL)")
+                        help="arm in MODE as soon as a ground station's MANUAL_CONTROL is heard, as an operator "
+                             "arms once the companion runs (else it stays disarmed in MANUAL)")
+    parser.add_argument("--fs-pilot-input", type=int, choices=(0, 1, 2), default=2,
+                        help="FS_PILOT_INPUT: what 3 s without MANUAL_CONTROL does: 0 nothing, 1 warn, 2 disarm "
+                             "(ArduSub's default)")
     args = parser.parse_args(argv)
     try:
         from pathlib import Path
@@ -594,7 +634,7 @@ def cli_main(argv: list[str]) -> int:
 
         key = read_signing_key(Path(args.signing_key)) if args.signing_key else None
         plume = load_plume(args.plume_mission)
-        rules = SubRules(max_depth_m=args.max_depth)
+        rules = SubRules(max_depth_m=args.max_depth, fs_pilot_input=args.fs_pilot_input)
         emulator = MavlinkSubEmulator(SimVehicle(plume, args.start, seed=args.seed),
                                       frame=LocalFrame(args.lat0, args.lon0), time_warp=args.time_warp,
                                       listen=args.listen, host=args.host, port=args.port,
@@ -610,7 +650,7 @@ def cli_main(argv: list[str]) -> int:
         print(f"error: cannot serve on {args.host}:{args.port}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     if args.start_armed:
-        emulator.pilot_arm(MODE_ALT_HOLD if args.start_armed == "ALT_HOLD" else MODE_GUIDED)
+        emulator.pilot_arm_when_heard(MODE_ALT_HOLD if args.start_armed == "ALT_HOLD" else MODE_GUIDED)
     print(f"mavlink submarine emulator: connect with --vehicle {emulator.url} "
           f"(time warp {args.time_warp:g}x, {'plume on board' if plume else 'no plume'})", flush=True)
     run_until_interrupted(emulator, args.duration)

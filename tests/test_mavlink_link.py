@@ -101,18 +101,85 @@ def test_the_emulator_is_ardusub_do_change_speed_gives_no_thrust_and_no_failsafe
     assert math.hypot(s.x - first.x, s.y - first.y) < 2.0 and em.mode == MODE_ALT_HOLD and em.armed
 
 
-def test_pilot_input_times_out_after_3_s_in_alt_hold(link):
-    em, drv = link
-    drv.wait_for_tick(1.0)
-    tick_until(drv, lambda s: s.speed > 1.0, course=DesiredCourse(math.radians(90.0), 0.0, 1.5))
-    drv.close()  # the backseat dies: no safe stop, nothing more sent
-    last_input, speed_then = em._pilot_t, em.vehicle.body.speed
-    wait_wall(lambda: em.time_s > last_input + 2.0, 3.0)
-    assert em.vehicle.body.speed >= speed_then - 0.02  # the last input holds for FS_PILOT_TIMEOUT...
-    wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
-    # ...then neutral: the hull coasts down (speed_tau 4 s: about 11 s from 1.5 m/s)
-    assert 3.0 + 8.0 < em.time_s - last_input < 3.0 + 16.0
-    assert em.mode == MODE_ALT_HOLD and em.armed  # neutral inputs, not an invented SURFACE
+@pytest.mark.parametrize("fs_pilot_input", [2, 1])
+def test_pilot_input_times_out_after_3_s_in_alt_hold(fs_pilot_input):
+    """ArduSub's pilot-input failsafe (failsafe.cpp): FS_PILOT_TIMEOUT after the last
+    MANUAL_CONTROL it warns "Lost manual control", goes neutral and, with FS_PILOT_INPUT 2 (the
+    default), disarms; the heartbeat says CRITICAL while it lasts. No SURFACE is invented."""
+    em = emulator(rules=SubRules(max_depth_m=20.0, fs_pilot_input=fs_pilot_input))
+    drv = open_vehicle(em.url + "?arm=1&battery_wh=580&connect_timeout=5", frame=FRAME, plume=None,
+                       sensor="vehicle", say=lambda text: None)
+    try:
+        drv.wait_for_tick(1.0)
+        tick_until(drv, lambda s: s.speed > 1.0, course=DesiredCourse(math.radians(90.0), 0.0, 1.5))
+        assert em.stats["pilot_failsafes"] == 0 and not em.pilot_failsafe  # the driver's inputs kept it quiet
+    finally:
+        drv.close()  # the backseat dies: no safe stop, nothing more sent
+    try:
+        last_input, speed_then = em._pilot_t, em.vehicle.body.speed
+        wait_wall(lambda: em.time_s > last_input + 2.0, 3.0)
+        assert em.vehicle.body.speed >= speed_then - 0.02 and em.armed  # the last input holds for FS_PILOT_TIMEOUT...
+        wait_wall(lambda: em.pilot_failsafe, 3.0)
+        assert 3.0 <= em.time_s - last_input < 4.0 and "Lost manual control" in em.statustext
+        assert em.armed == (fs_pilot_input == 1)                      # ...then the failsafe: disarm by default
+        wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
+        # neutral or motors off, the hull coasts down (speed_tau 4 s: about 11 s from 1.5 m/s)
+        assert 3.0 + 8.0 < em.time_s - last_input < 3.0 + 16.0
+        assert em.mode == MODE_ALT_HOLD and em.stats["pilot_failsafes"] == 1
+    finally:
+        em.stop()
+
+
+def test_a_vehicle_armed_with_the_joystick_off_is_cleared_not_an_emergency():
+    """Booted with no pilot input, ArduSub's pilot-input failsafe has acted (disarmed: nothing to
+    do) and holds the vehicle CRITICAL; the operator arms anyway. The backseat's neutral inputs
+    clear it: that first CRITICAL heartbeat is no emergency, and the vehicle stays armed."""
+    em = emulator(rules=SubRules(max_depth_m=20.0))
+    try:
+        wait_wall(lambda: em.pilot_failsafe, 3.0)
+        em.pilot_arm(MODE_ALT_HOLD)
+        wait_wall(lambda: em.armed, 3.0)
+        drv = open_vehicle(em.url + "?connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle",
+                           say=lambda text: None)  # no ?arm: the operator armed
+        try:
+            faults: set[str] = set()
+            first = drv.wait_for_tick(1.0)
+            faults.update(first.faults)
+            tick_until(drv, lambda s: faults.update(s.faults) or s.time_s > first.time_s + 30.0,
+                       course=DesiredCourse(0.0, 1.0, 0.5))
+            assert "vehicle_critical" not in faults and em.armed and not em.pilot_failsafe
+            assert em.stats["pilot_failsafes"] == 1  # the one at boot, before the backseat
+        finally:
+            drv.close()
+    finally:
+        em.stop()
+
+
+def test_a_critical_heartbeat_after_the_pilot_input_began_is_the_vehicles_emergency():
+    """Only the failsafe the first inputs clear is forgiven: CRITICAL later (battery, EKF, GCS) is not."""
+    vehicle = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    drv = MavlinkVehicle("mavlink+udpin://127.0.0.1:0", "udpin", "127.0.0.1", 0, frame=FRAME, say=lambda text: None)
+    try:
+        def heartbeat(status: int, boot_ms: int) -> None:
+            drv.handle_bytes(bytes(vehicle.global_position_int_encode(boot_ms, 387000000, -765400000, 0, 0, 0, 0, 0,
+                                                                      9000).pack(vehicle)), wall=boot_ms / 1000.0)
+            drv.handle_bytes(bytes(vehicle.heartbeat_encode(
+                mavlink2.MAV_TYPE_SUBMARINE, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | 1, MODE_ALT_HOLD, status).pack(vehicle)), wall=boot_ms / 1000.0)
+
+        heartbeat(mavlink2.MAV_STATE_CRITICAL, 5000)
+        assert "vehicle_critical" in drv._state(5.5, 5.0).faults   # no pilot input sent yet: it counts
+        drv._note_pilot_input(5.2)                                  # the first neutral input goes out
+        heartbeat(mavlink2.MAV_STATE_CRITICAL, 6000)                # sent before the vehicle heard it
+        assert "vehicle_critical" not in drv._state(6.5, 6.0).faults
+        heartbeat(mavlink2.MAV_STATE_ACTIVE, 7000)
+        assert "vehicle_critical" not in drv._state(7.5, 7.0).faults
+        heartbeat(mavlink2.MAV_STATE_CRITICAL, 20000)               # a failsafe of its own, much later
+        assert "vehicle_critical" in drv._state(20.5, 20.0).faults
+        heartbeat(mavlink2.MAV_STATE_EMERGENCY, 21000)
+        assert "vehicle_critical" in drv._state(21.5, 21.0).faults
+    finally:
+        drv.close()
 
 
 def test_guided_velocity_targets_fly_and_stop_3_s_after_they_stop_coming():
@@ -125,14 +192,19 @@ def test_guided_velocity_targets_fly_and_stop_3_s_after_they_stop_coming():
         s = tick_until(drv, lambda s: s.time_s > first.time_s + 60.0,
                        course=DesiredCourse(math.radians(0.0), 2.0, 1.0))
         assert s.y - first.y > 35.0 and abs(s.x - first.x) < 10.0 and s.depth == pytest.approx(2.0, abs=0.6)
-        assert em.stats["manual_control"] == 0 and em.stats["targets"] > 50
+        assert em.stats["targets"] > 50
+        # GUIDED reads the pilot's yaw input too, and the pilot-input failsafe acts in every mode:
+        # the driver's pilot input is neutral, about once a second
+        assert em.stats["manual_control"] >= 40 and em.pilot == (0.0, 0.0, 500.0, 0.0)
+        assert em.stats["pilot_failsafes"] == 0 and s.faults == ()
         drv.close()
         last_target, speed_then = em._velocity_t, em.vehicle.body.speed
-        wait_wall(lambda: em.time_s > last_target + 2.0, 3.0)
+        # (the last neutral pilot input may be up to 1 s older, and its failsafe acts 3 s after it)
+        wait_wall(lambda: em.time_s > last_target + 1.5, 3.0)
         assert em.vehicle.body.speed >= speed_then - 0.02  # the velocity target holds for 3 s...
         wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
         assert 3.0 + 6.0 < em.time_s - last_target < 3.0 + 16.0  # ...then the vehicle stops
-        assert em.mode == MODE_GUIDED and em.armed
+        assert em.mode == MODE_GUIDED and not em.armed  # and the pilot-input failsafe disarmed it
     finally:
         drv.close()
         em.stop()
@@ -312,7 +384,9 @@ def test_a_spoofed_sender_with_the_vehicles_ids_is_counted_never_believed_never_
 def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
     key_file = tmp_path / "key.txt"
     key_file.write_text(KEY.hex())
-    em = emulator(signing_key=KEY)
+    # FS_PILOT_INPUT warn only: the unsigned driver's pilot input never reaches the vehicle, so by
+    # default its failsafe would disarm it (and end that driver's run as a pilot's takeover)
+    em = emulator(signing_key=KEY, rules=SubRules(fs_pilot_input=1))
     try:
         drv = open_vehicle(em.url + "?connect_timeout=5&arm=1", frame=FRAME, plume=None, sensor="vehicle",
                            signing_key=key_file, say=lambda text: None)
@@ -815,7 +889,10 @@ def test_a_pilot_takeover_mid_mission_ends_the_run_cleanly(compact_mission, tmp_
     from autonomy.missionlog import MissionLog
 
     em = MavlinkSubEmulator(SimVehicle(None, compact_mission.start, seed=3), frame=compact_mission.frame,
-                            time_warp=200.0).start()
+                            time_warp=200.0,
+                            # ArduSub's 3 s pilot-input timeout is 15 ms of wall time at 200x: slack
+                            # for a loaded machine, as in fly()
+                            rules=SubRules(pilot_timeout_s=20.0)).start()
     drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=compact_mission.frame,
                        plume=compact_mission.plume(), sensor="model", say=lambda text: None)
     commands = em.stats["commands"]
@@ -829,10 +906,13 @@ def test_a_pilot_takeover_mid_mission_ends_the_run_cleanly(compact_mission, tmp_
     log = tmp_path / "m.jsonl"
     try:
         summary = run_mission(compact_mission, drv, recorder=MissionLog(log))
+        inputs = em.stats["manual_control"]
         time.sleep(0.3)
         assert summary["outcome"] == "aborted" and summary["abort_reason"].startswith("pilot took control")
         assert 300.0 < summary["sim_time_s"] < 600.0  # mission time starts after the emulator's
-        assert em.mode == MODE_MANUAL and em.armed and em.stats["commands"] == commands  # no fight
+        # no fight: no command and no pilot input from the backseat once the pilot has the vehicle
+        # (this emulated pilot sends no joystick input of its own, so the failsafe may disarm it)
+        assert em.mode == MODE_MANUAL and em.stats["commands"] == commands and em.stats["manual_control"] == inputs
         lines = [json.loads(line) for line in log.read_text().splitlines()]
         assert any(r["type"] == "event" and "pilot took control" in r["detail"] for r in lines)
         assert lines[-1]["type"] == "end" and lines[-1]["outcome"] == "aborted"

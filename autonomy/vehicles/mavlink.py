@@ -16,6 +16,10 @@ The course moves the vehicle the way ArduSub lets a companion computer move it:
   velocity targets (north, east from the course, down from the depth error) with the yaw.
 
 Both are refreshed every ``refresh_s`` of vehicle time, well inside ArduSub's 3 s timeouts.
+Whenever the driver is not steering with its own MANUAL_CONTROL (before it takes control, and in
+the guided scheme) it sends a neutral one about once a second, from the first heartbeat on:
+ArduSub's pilot-input failsafe otherwise disarms the vehicle 3 s after the last (by default) and
+holds it MAV_STATE_CRITICAL (docs/real-vehicles.md).
 
 The operator arms: without ``arm`` the driver never arms or changes the mode; it waits, saying
 so, until the vehicle is armed in the scheme's mode. With ``arm`` it selects the mode and arms
@@ -31,6 +35,7 @@ import math
 import select
 import socket
 import sys
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -78,6 +83,22 @@ TELEMETRY_STREAMS_HZ = {mavlink2.MAV_DATA_STREAM_POSITION: 5, mavlink2.MAV_DATA_
                         mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: 1}
 #: telemetry silent this long (wall s) while heartbeats arrive: ask for it again
 TELEMETRY_ASK_AGAIN_S = 3.0
+#: neutral MANUAL_CONTROL (x, y, z, r) the driver sends as the pilot's input whenever it is not
+#: steering with its own: ArduSub's pilot-input failsafe acts after FS_PILOT_TIMEOUT (3 s) without
+#: one, in every mode, armed or not (default FS_PILOT_INPUT: disarm), and holds the vehicle
+#: MAV_STATE_CRITICAL while it lasts
+NEUTRAL_INPUTS = (0, 0, 500, 0)
+#: how often (s, vehicle and wall) the neutral input goes out: well inside the 3 s timeout
+PILOT_KEEPALIVE_S = 1.0
+#: a CRITICAL heartbeat this soon (s of vehicle time) after the first pilot input the driver sent
+#: is the pilot-input failsafe it was sent to clear (the operator armed with the joystick off)
+PILOT_FAILSAFE_CLEAR_S = 2.5
+#: a thread sends the neutral input too, looking every this many wall seconds at most, when the
+#: tick loop has sent none for PILOT_KEEPALIVE_S (a slow start, a long pause between ticks)...
+BRIDGE_PERIOD_WALL_S = 0.25
+#: ...but only while the tick loop called the driver within this many wall seconds: a backseat
+#: that hangs longer lets the vehicle's own failsafe act
+MAX_BRIDGE_WALL_S = 10.0
 #: a dropped TCP link is redialled this often (wall s)
 RECONNECT_EVERY_S = 1.0
 
@@ -292,8 +313,16 @@ class MavlinkVehicle:
         self._targets_wall = -math.inf
         self._hb_sent_t = -math.inf
         self._hb_sent_wall = -math.inf
+        self._pilot_sent_t = self._pilot_sent_wall = -math.inf  # the last neutral input sent
+        self._pilot_since_t: float | None = None  # vehicle time of the first pilot input sent
         self._tokens = max_send_per_s
         self._tokens_t: float | None = None
+        # the pilot-input bridge (a thread): the tick loop's last call, and the lock every send takes
+        self._send_lock = threading.RLock()
+        self._main_wall = wall_clock()
+        self._closing = threading.Event()
+        self._bridge = threading.Thread(target=self._bridge_pilot_input, name="mavlink-pilot-input", daemon=True)
+        self._bridge.start()
 
     # -- connection and hand-over ------------------------------------------------------------------
     @property
@@ -310,6 +339,8 @@ class MavlinkVehicle:
                 return False
             self._send_heartbeat(now, force=now - self._hb_sent_wall >= 0.5)
             self._pump(min(0.1, end - now))
+        with self._send_lock:
+            self._keep_pilot_input(wall_clock())  # at once: the pilot-input failsafe may be holding it CRITICAL
         self._ask_for_telemetry(wall_clock())
         return True
 
@@ -339,6 +370,8 @@ class MavlinkVehicle:
         while command not in self._acks and wall_clock() < end:
             now = wall_clock()
             self._send_heartbeat(now)
+            with self._send_lock:
+                self._keep_pilot_input(now)
             self._pump(0.05)
         result = self._acks.get(command)
         if result in (mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_IN_PROGRESS):
@@ -363,6 +396,8 @@ class MavlinkVehicle:
                 self.say(f"waiting for {what}; the vehicle is {now_state}")
                 said = now_state
             self._send_heartbeat(now)
+            with self._send_lock:
+                self._keep_pilot_input(now)
             self._pump(0.05)
 
     def _describe(self) -> str:
@@ -439,7 +474,11 @@ class MavlinkVehicle:
     def close(self) -> None:
         """Close the socket (without ``safe_stop`` the vehicle keeps its last targets until
         ArduSub's own timeouts: 3 s of pilot input, 3 s of GUIDED velocity)."""
-        self.socket.close()
+        self._closing.set()
+        if self._bridge.is_alive() and self._bridge is not threading.current_thread():
+            self._bridge.join(1.0)
+        with self._send_lock:
+            self.socket.close()
 
     # -- bytes in ------------------------------------------------------------------------------
     def handle_bytes(self, data: bytes, wall: float | None = None) -> None:
@@ -637,7 +676,10 @@ class MavlinkVehicle:
                 self.socket.lock(addr)  # the vehicle's address (with signing: its latest)
 
     def _service(self, now: float) -> None:
+        self._main_wall = now
         self._send_heartbeat(now)
+        with self._send_lock:
+            self._keep_pilot_input(now)
         if (self._heartbeats and now - self._telemetry_wall >= TELEMETRY_ASK_AGAIN_S
                 and now - self._asked_wall >= TELEMETRY_ASK_AGAIN_S):
             self._ask_for_telemetry(now)
@@ -653,6 +695,55 @@ class MavlinkVehicle:
             self._emit(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
                                                  mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
                                                  mavlink2.MAV_STATE_ACTIVE))
+
+    def _keep_pilot_input(self, now: float) -> None:
+        """Neutral MANUAL_CONTROL every :data:`PILOT_KEEPALIVE_S` while the vehicle is heard and
+        the driver does not steer with its own pilot input (before it takes control, and all along
+        in the guided scheme), so ArduSub's pilot-input failsafe neither disarms the vehicle nor
+        holds it CRITICAL. Neutral is what that failsafe itself would set. Not once the pilot has
+        taken control, nor after the safe stop: the pilot's own joystick is then the input."""
+        if not self._heartbeats or self._yielded or self._stopped:
+            return
+        if self._in_control and self.control == "manual" and self._course is not None:
+            return  # _send_targets sends the driver's own MANUAL_CONTROL every refresh_s
+        if self._vehicle_now(now) - self._pilot_sent_t < PILOT_KEEPALIVE_S and \
+                now - self._pilot_sent_wall < PILOT_KEEPALIVE_S:
+            return
+        self._emit(self.mav.manual_control_encode(self.system_id, *NEUTRAL_INPUTS, 0))
+        self._note_pilot_input(now)
+        self._count("neutral_inputs")
+
+    def _bridge_pilot_input(self) -> None:
+        """The thread behind :meth:`_keep_pilot_input`: between the tick loop's calls (building the
+        tree, opening recorders, a slow tick) the neutral input still goes out in wall time, for at
+        most :data:`MAX_BRIDGE_WALL_S` of the loop's silence."""
+        period = BRIDGE_PERIOD_WALL_S
+        while not self._closing.wait(period):
+            now = wall_clock()
+            # half a keepalive of vehicle time, in wall time (a vehicle clock that runs fast: an emulator)
+            period = max(0.005, min(BRIDGE_PERIOD_WALL_S, self.clock.wall_seconds(0.5 * PILOT_KEEPALIVE_S)))
+            with self._send_lock:
+                if now - self._main_wall > MAX_BRIDGE_WALL_S:
+                    continue
+                if self._vehicle_now(now) - self._pilot_sent_t < PILOT_KEEPALIVE_S and \
+                        now - self._pilot_sent_wall < PILOT_KEEPALIVE_S:
+                    continue
+                if not self._heartbeats or self._yielded or self._stopped or self.socket.down:
+                    continue
+                self._emit(self.mav.manual_control_encode(self.system_id, *NEUTRAL_INPUTS, 0))
+                self._note_pilot_input(now)
+                self._count("neutral_inputs_bridged")
+
+    def _vehicle_now(self, now: float) -> float:
+        """Mission time (s) by the vehicle's clock, never behind the newest stamp heard: before its
+        rate is measured, the clock runs at one vehicle second a wall second, which an emulator's
+        faster clock outruns; the stamps themselves do not."""
+        return max(self.clock.now(now), self._last_heard_t)
+
+    def _note_pilot_input(self, now: float) -> None:
+        self._pilot_sent_t, self._pilot_sent_wall = self._vehicle_now(now), now
+        if self._pilot_since_t is None:
+            self._pilot_since_t = self._pilot_sent_t
 
     def _ask_for_telemetry(self, now: float) -> None:
         """Ask the vehicle for what the driver reads, as a ground station does: ArduPilot sends
@@ -684,6 +775,7 @@ class MavlinkVehicle:
         if self.control == "manual":
             x, y, z, r = self.manual_inputs(course)
             self._emit(self.mav.manual_control_encode(self.system_id, x, y, z, r, 0))
+            self._note_pilot_input(now)
             self._emit(self.mav.set_position_target_global_int_encode(
                 boot_ms, self.system_id, self.component_id, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                 DEPTH_ONLY_MASK, 0, 0, -depth, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
@@ -703,20 +795,21 @@ class MavlinkVehicle:
         self._emit(self.mav.command_long_encode(self.system_id, self.component_id, command, 0, *p))
 
     def _emit(self, msg: Any) -> None:
-        if not self._take_token():
-            self._count("send_rate_limited")
-            return
-        try:
-            self.mav.send(msg)
-        except Exception:  # noqa: BLE001 - a packing error must not reach the tick loop
-            self._count("send_errors")
-            return
-        frames, self._sink.frames = self._sink.frames, []
-        for frame_bytes in frames:
-            if self.socket.send(frame_bytes):
-                self._count("sent")
-            else:
-                self._count("send_dropped")
+        with self._send_lock:  # the pilot-input bridge sends from its thread
+            if not self._take_token():
+                self._count("send_rate_limited")
+                return
+            try:
+                self.mav.send(msg)
+            except Exception:  # noqa: BLE001 - a packing error must not reach the tick loop
+                self._count("send_errors")
+                return
+            frames, self._sink.frames = self._sink.frames, []
+            for frame_bytes in frames:
+                if self.socket.send(frame_bytes):
+                    self._count("sent")
+                else:
+                    self._count("send_dropped")
 
     def _take_token(self) -> bool:
         """Token bucket over vehicle time (and wall time before the clock runs): at most
@@ -754,6 +847,13 @@ class MavlinkVehicle:
         """Why the pilot has control (None while the backseat steers)."""
         return self._yielded
 
+    def _pilot_failsafe_clearing(self) -> bool:
+        """The last heartbeat's CRITICAL may be only the pilot-input failsafe the driver's first
+        inputs are clearing: it came within :data:`PILOT_FAILSAFE_CLEAR_S` of them (or before them).
+        Later, CRITICAL is a failsafe of the vehicle's own (battery, EKF, GCS, ...)."""
+        since = self._pilot_since_t  # (the first goes out as soon as the vehicle is heard: wait_connected)
+        return since is not None and self._last_hb_t < since + PILOT_FAILSAFE_CLEAR_S
+
     def _state(self, t: float, prev_t: float) -> VehicleState:
         age = t - self._last_heard_t if self._last_heard_t > -math.inf else math.inf
         hb_age = t - self._last_hb_t
@@ -762,7 +862,8 @@ class MavlinkVehicle:
             faults.append("heartbeat_lost")
         if age > self.stale_after_s:
             faults.append("link_stale")
-        if self._system_status in (mavlink2.MAV_STATE_CRITICAL, mavlink2.MAV_STATE_EMERGENCY):
+        if self._system_status == mavlink2.MAV_STATE_EMERGENCY or (
+                self._system_status == mavlink2.MAV_STATE_CRITICAL and not self._pilot_failsafe_clearing()):
             faults.append("vehicle_critical")
         if self.socket.down:
             faults.append("link_down")
