@@ -517,6 +517,29 @@ def test_well_formed_frames_with_wild_values_never_raise(lat, lon, alt, vx, hdg,
         drv.close()
 
 
+def test_a_frame_dropped_for_its_values_does_not_move_the_vehicle_clock():
+    """A GLOBAL_POSITION_INT with latitude 214 deg, stamped 50 s ahead, set mission time before its
+    values were refused: the good frames after it were then dropped as late."""
+    vehicle = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    drv = MavlinkVehicle("mavlink+udpin://127.0.0.1:0", "udpin", "127.0.0.1", 0, frame=FRAME, say=lambda text: None)
+    try:
+        def position(boot_ms: int, lat: int, wall: float) -> None:
+            drv.handle_bytes(bytes(vehicle.global_position_int_encode(boot_ms, lat, -765400000, 0, -2000, 0, 0, 0,
+                                                                      9000).pack(vehicle)), wall=wall)
+
+        for i in range(20):
+            position(100_000 + 200 * i, 387000000, 0.2 * i)
+        before = drv.clock.now(3.8)
+        position(100_000 + 3800 + 50_000, 2**31 - 1, 3.8)               # 214 deg north, 50 s ahead
+        drv.handle_bytes(bytes(vehicle.attitude_encode(100_000 + 3800 + 50_000, 0.0, 0.0, float("nan"),
+                                                       0.0, 0.0, 0.0).pack(vehicle)), wall=3.8)
+        assert drv.link_status.garbled == 2 and drv.clock.now(3.8) == pytest.approx(before, abs=1e-6)
+        position(100_000 + 4000, 387000000, 4.0)
+        assert drv.link_status.extra.get("late_frames", 0) == 0 and drv._position_stamp == 104.0  # the next good one counts
+    finally:
+        drv.close()
+
+
 def test_plausibility_no_origin_jumps_a_fix_at_depth_battery_percent_and_warnings():
     drv = _offline_driver()
     m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)

@@ -53,7 +53,7 @@ def test_bad_lines_raise_the_right_error(line, error):
         nmea.parse_sentence(line)
 
 
-@pytest.mark.parametrize("field", ["nan", "inf", "1e3", "1_0", "--1", "0x10", " "])
+@pytest.mark.parametrize("field", ["nan", "inf", "1e3", "1_0", "--1", "0x10", " ", "9" * 400, "-" + "9" * 400])
 def test_numbers_are_strict(field):
     body = f"OMS,{field},10.0,45.0,2.5,5"
     if field.strip():
@@ -246,6 +246,20 @@ def _valid_lines() -> list[bytes]:
             nmea.build_compass(90.0, 1.0, -1.0, 20.0, 9.8), nmea.build_ack(9, 1, 26),
             nmea.build_opi(90, 500.0, 60.0, 16.0, 3.7, 400), nmea.build_oms(90.0, 10.0, 45.0, 2.5, 5),
             nmea.build_dvl(1.0, 0.0, 0.0, 10.0, 0.0, 9.8, 12.0), nmea.build_sensor_value("PLUME", 3.0)]
+
+
+def test_a_number_too_long_for_a_float_is_an_nmea_error_not_an_overflow():
+    """400 digits read as inf, and an integer field then raised OverflowError out of the parser
+    (the 256-byte line limit hid it from the byte path, not from a caller's own lines)."""
+    from autonomy.geo import LocalFrame
+    from autonomy.vehicles.iver2 import Iver2Vehicle
+
+    line = nmea.frame("ACK," + "9" * 400 + ",0,0")
+    with pytest.raises(nmea.SentenceError, match="ACK type: out of range"):
+        nmea.parse_sentence(line)
+    drv = Iver2Vehicle(None, frame=LocalFrame(38.7, -76.5))
+    drv.handle_line(line, 0.0)  # never raises: counted as a bad sentence
+    assert drv.link_status.garbled == 1 and drv.link_status.sentences_ok == 0
 
 
 @settings(max_examples=300, deadline=None)

@@ -222,6 +222,21 @@ class MavlinkSocket:
 
 
 
+def _check_values(kind: str, m: Any) -> None:
+    """ValueError when a time-stamped frame holds values no vehicle reports (a position off the
+    globe or out of depth and speed range, a yaw that is not a number): checked before its
+    ``time_boot_ms`` is believed."""
+    if kind == "GLOBAL_POSITION_INT":
+        depth = -units.mm_to_m(m.relative_alt)
+        speed = math.hypot(units.cms_to_mps(m.vx), units.cms_to_mps(m.vy))
+        lat, lon = units.degE7_to_deg(m.lat), units.degE7_to_deg(m.lon)
+        if not (depth <= MAX_PLAUSIBLE_DEPTH_M and speed <= MAX_REPORTED_SPEED_MPS
+                and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise ValueError("position, depth or speed out of range")
+    elif kind == "ATTITUDE" and not math.isfinite(m.yaw):
+        raise ValueError("yaw is not a number")
+
+
 class MavlinkVehicle:
     """An ArduSub-style vehicle behind :class:`VehicleInterface`.
 
@@ -521,6 +536,7 @@ class MavlinkVehicle:
                                                                  "SYSTEM_TIME") else None
         late = False
         if stamp_ms is not None:
+            _check_values(kind, m)  # a frame dropped for its values must not move the clock either
             late_before, leaps_before = self.clock.late_stamps, self.clock.jumped_stamps
             t = self.clock.observe(stamp_ms / 1000.0, wall)
             if self.clock.jumped_stamps > leaps_before:
@@ -604,10 +620,9 @@ class MavlinkVehicle:
         self._armed, self._custom_mode, self._system_status = armed, mode, system_status
 
     def _position(self, m: Any, t: float) -> None:
+        """A GLOBAL_POSITION_INT whose values :func:`_check_values` passed, at mission time ``t``."""
         depth = -units.mm_to_m(m.relative_alt)
         speed = math.hypot(units.cms_to_mps(m.vx), units.cms_to_mps(m.vy))
-        if not (depth <= MAX_PLAUSIBLE_DEPTH_M and speed <= MAX_REPORTED_SPEED_MPS):
-            raise ValueError("depth or speed out of range")
         if m.lat == 0 and m.lon == 0:
             # an EKF without an origin: not a position, but depth and heading are still measured
             self._count("no_origin_positions")
@@ -616,8 +631,6 @@ class MavlinkVehicle:
                 self._heading = units.cdeg_to_rad(m.hdg)
             return
         lat, lon = units.degE7_to_deg(m.lat), units.degE7_to_deg(m.lon)
-        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-            raise ValueError("position out of range")
         x, y = (float(v) for v in self.frame.to_local(lat, lon))
         stamp = m.time_boot_ms / 1000.0
         if self._has_position:

@@ -152,7 +152,10 @@ def _num(text: str, what: str) -> float | None:
         return None
     if not _NUMBER.fullmatch(text):
         raise SentenceError(f"{what}: not a number: {text!r}")
-    return float(text)
+    value = float(text)
+    if not math.isfinite(value):  # hundreds of digits: no instrument's reading
+        raise SentenceError(f"{what}: out of range: {text[:20]!r}...")
+    return value
 
 
 def _int(text: str, what: str) -> int | None:
