@@ -23,13 +23,16 @@ rates are zero. It moves the way ArduSub 4.x moves
   5 s);
 * in GUIDED, SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT velocity targets hold for 3 s, then the
   vehicle stops; position targets are flown at the DO_CHANGE_SPEED waypoint speed;
-* MAV_CMD_DO_CHANGE_SPEED only sets that waypoint speed (a speed of 0 or less is refused); it
-  gives no thrust in ALT_HOLD;
+* MAV_CMD_DO_CHANGE_SPEED only sets that waypoint speed (DENIED unless the speed is positive and
+  param1 a ground or air speed); it gives no thrust in ALT_HOLD;
+* SET_POSITION_TARGET_GLOBAL_INT is taken in GUIDED and ALT_HOLD (there any message with z used
+  sets the depth target), _LOCAL_NED in GUIDED only; a frame ArduSub does not know drops it;
 * SURFACE ascends and holds at the surface; there is no "companion targets lost" failsafe
   (ArduSub has none); the GCS heartbeat failsafe only warns (FS_GCS_ENABLE's default);
 * the pilot can change the mode or disarm at any time (``pilot_set_mode``, ``pilot_disarm``),
   as a joystick or ground station would;
-* depth targets deeper than ``max_depth_m`` are ignored with a STATUSTEXT (a depth fence).
+* depth targets deeper than ``max_depth_m`` are ignored with a STATUSTEXT: a guard of this
+  emulator for rehearsals, not an ArduSub rule.
 
 ``--listen`` binds a UDP port and talks to whoever it hears from (the backseat connects with
 ``mavlink+udpout://``); the default sends to ``127.0.0.1:14550`` (``mavlink+udpin://`` on the
@@ -73,6 +76,12 @@ STREAM_GROUPS = {
     mavlink2.MAV_DATA_STREAM_EXTRA2: (mavlink2.MAVLINK_MSG_ID_VFR_HUD,),
     mavlink2.MAV_DATA_STREAM_EXTRA3: (mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS, mavlink2.MAVLINK_MSG_ID_SYSTEM_TIME),
 }
+#: coordinate frames ArduSub's SET_POSITION_TARGET handlers know (others drop the message)
+GLOBAL_FRAMES = frozenset({mavlink2.MAV_FRAME_GLOBAL, mavlink2.MAV_FRAME_GLOBAL_INT, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                           mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink2.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                           mavlink2.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
+LOCAL_FRAMES = frozenset({mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_LOCAL_OFFSET_NED, mavlink2.MAV_FRAME_BODY_NED,
+                          mavlink2.MAV_FRAME_BODY_OFFSET_NED})
 #: SYS_STATUS sensor bits claimed present, enabled and healthy (gyro, accel, mag, pressure, GPS, battery)
 SENSOR_BITS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -503,17 +512,37 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                                                      getattr(msg, "mission_type", 0)))
 
     def _position_target(self, kind: str, msg: Any) -> None:
-        """ALT_HOLD: a z-only target is the depth target. GUIDED: velocity and/or position, each
-        group used only when none of its three axes is ignored (ArduSub's rule)."""
+        """ArduSub's SET_POSITION_TARGET_* handlers (GCS_MAVLink_Sub.cpp). GLOBAL_INT is taken in
+        GUIDED and ALT_HOLD; in ALT_HOLD any message whose z is not ignored sets the depth target
+        (alt = -depth), whatever else it holds. LOCAL_NED is taken in GUIDED only. In GUIDED a
+        group (position, velocity) is used only when none of its three axes is ignored, and only
+        with the acceleration ignored: position and velocity, velocity alone or position alone.
+        A frame ArduSub does not know drops the message; of the frames it knows, the emulator flies
+        LOCAL_NED and the global ones, and ignores (counting) the body and offset frames."""
         self.stats["targets"] += 1
         m = msg.type_mask
-        pos_ok = not m & (mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE)
-        pos_all = pos_ok and not m & mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
-        z_ok = not m & mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
-        vel_ok = not m & (mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE
-                          | mavlink2.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+
+        def ignore(*bits: int) -> bool:
+            return any(m & b for b in bits)
+
+        pos_ignore = ignore(mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE, mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE,
+                            mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+        vel_ignore = ignore(mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE, mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE,
+                            mavlink2.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+        acc_ignore = ignore(mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE, mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE,
+                            mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+        z_ignore = ignore(mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE)
         global_frame = kind == "SET_POSITION_TARGET_GLOBAL_INT"
-        depth = (-float(msg.alt) if global_frame else float(msg.z)) if z_ok else None
+        if global_frame:
+            if self.mode not in (MODE_GUIDED, MODE_ALT_HOLD):
+                return
+        elif self.mode != MODE_GUIDED:
+            return
+        frame = int(msg.coordinate_frame)
+        if frame not in (GLOBAL_FRAMES if global_frame else LOCAL_FRAMES):
+            self.stats["unknown_frame"] = self.stats.get("unknown_frame", 0) + 1
+            return
+        depth = (-float(msg.alt) if global_frame else float(msg.z)) if not z_ignore else None
         if depth is not None:
             if not math.isfinite(depth) or depth > self.rules.max_depth_m:
                 self.stats["refused"] += 1
@@ -521,26 +550,29 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                 return
             depth = max(0.0, depth)
         if self.mode == MODE_ALT_HOLD:
-            if depth is not None and not pos_ok and not vel_ok:
+            if depth is not None:
                 self._depth_target = depth
             return
-        if self.mode != MODE_GUIDED or not self.armed:
+        if not self.armed or not acc_ignore or (pos_ignore and vel_ignore):
+            return
+        if not global_frame and frame != mavlink2.MAV_FRAME_LOCAL_NED:
+            self.stats["unemulated_frame"] = self.stats.get("unemulated_frame", 0) + 1
             return
         t = self.vehicle.time_s
-        if depth is not None and pos_all:
+        if not pos_ignore and depth is not None:
             self._depth_target = depth
         self._guided_yaw = None if m & mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE else units.wrap_heading(msg.yaw)
-        if vel_ok:
+        if not vel_ignore:
             vals = (float(msg.vx), float(msg.vy), float(msg.vz))
             if all(math.isfinite(x) for x in vals):
-                self._velocity, self._velocity_t = (vals[0], vals[1], 0.0 if pos_all else vals[2]), t
-        if pos_all:
+                self._velocity, self._velocity_t = (vals[0], vals[1], vals[2] if pos_ignore else 0.0), t
+        if not pos_ignore:
             if global_frame:
                 east, north = self.frame.to_local(units.degE7_to_deg(msg.lat_int), units.degE7_to_deg(msg.lon_int))
                 self._position = (float(east), float(north))
             else:  # NED from the EKF origin (our frame's origin)
                 self._position = (float(msg.y), float(msg.x))
-            if not vel_ok:
+            if vel_ignore:
                 self._velocity = None
 
     def _ack(self, msg: Any, result: int) -> None:
@@ -589,8 +621,9 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         elif c == mavlink2.MAV_CMD_DO_CHANGE_SPEED:
             self.stats["speed_commands"] += 1
             speed = float(msg.param2)
-            if not math.isfinite(speed) or speed <= 0:
-                self._ack(msg, mavlink2.MAV_RESULT_FAILED)
+            # ArduSub's handle_MAV_CMD_DO_CHANGE_SPEED: DENIED unless positive and a ground (or air) speed
+            if not math.isfinite(speed) or speed <= 0 or float(msg.param1) not in (0.0, 1.0):
+                self._ack(msg, mavlink2.MAV_RESULT_DENIED)
                 return
             self._wp_speed = min(speed, self.rules.max_speed_mps)  # waypoint speed only
             self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED)

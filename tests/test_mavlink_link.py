@@ -26,10 +26,12 @@ from autonomy.vehicles.base import DesiredCourse, link_counters
 from autonomy.vehicles.clock import wall_clock as wall_now
 from autonomy.vehicles.links import open_vehicle
 from autonomy.vehicles.mavlink import (
+    DEPTH_ONLY_MASK,
     MODE_ALT_HOLD,
     MODE_GUIDED,
     MODE_MANUAL,
     MODE_SURFACE,
+    VELOCITY_YAW_MASK,
     MavlinkVehicle,
 )
 from sim.frontseat_mavlink import MavlinkSubEmulator, SubRules
@@ -95,7 +97,7 @@ def test_the_emulator_is_ardusub_do_change_speed_gives_no_thrust_and_no_failsafe
     assert drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] == mavlink2.MAV_RESULT_ACCEPTED
     drv._command_long(mavlink2.MAV_CMD_DO_CHANGE_SPEED, 1, 0.0, -1)
     tick_until(drv, lambda s: drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] != mavlink2.MAV_RESULT_ACCEPTED)
-    assert drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] == mavlink2.MAV_RESULT_FAILED  # speed 0 refused
+    assert drv._acks[mavlink2.MAV_CMD_DO_CHANGE_SPEED] == mavlink2.MAV_RESULT_DENIED  # speed 0 refused, as ArduSub does
     # no MANUAL_CONTROL, no targets for a minute: ALT_HOLD holds still, no invented SURFACE failsafe
     s = tick_until(drv, lambda s: s.time_s > first.time_s + 60.0)
     assert math.hypot(s.x - first.x, s.y - first.y) < 2.0 and em.mode == MODE_ALT_HOLD and em.armed
@@ -208,6 +210,47 @@ def test_guided_velocity_targets_fly_and_stop_3_s_after_they_stop_coming():
     finally:
         drv.close()
         em.stop()
+
+
+def test_the_emulator_takes_position_targets_as_ardusubs_handlers_do():
+    """GCS_MAVLink_Sub.cpp: GLOBAL_INT in ALT_HOLD sets the depth whenever z is used, whatever
+    else it holds; LOCAL_NED only in GUIDED; in GUIDED a group counts only with the acceleration
+    ignored; an unknown frame drops the message. A driver leaning on looser rules fails here."""
+    em = MavlinkSubEmulator(SimVehicle(None, START, seed=4), frame=FRAME)
+    gcs = mavlink2.MAVLink(None, srcSystem=255, srcComponent=191)
+    try:
+        def send(msg) -> None:
+            em._handle(gcs.decode(bytearray(msg.pack(gcs))))
+
+        def global_int(mask: int, alt: float, frame: int = mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            return gcs.set_position_target_global_int_encode(0, 1, 1, frame, mask, 387000000, -765400000, alt,
+                                                             0, 0, 0, 0, 0, 0, 0, 0)
+
+        def local_ned(mask: int, z: float = 0.0, vx: float = 0.0):
+            return gcs.set_position_target_local_ned_encode(0, 1, 1, mavlink2.MAV_FRAME_LOCAL_NED, mask, 0, 0, z,
+                                                            vx, 0, 0, 0, 0, 0, 0, 0)
+
+        em.mode, em.armed, em._depth_target = MODE_ALT_HOLD, True, 0.0
+        send(local_ned(DEPTH_ONLY_MASK, z=7.0))
+        assert em._depth_target == 0.0                      # LOCAL_NED: GUIDED only
+        send(global_int(0xDFE, -4.0))
+        assert em._depth_target == 0.0                      # 0xdfe sets Z_IGNORE
+        send(global_int(0b1101_1111_1000, -4.0))
+        assert em._depth_target == 4.0                      # x, y and z given: z still sets the depth
+        send(global_int(DEPTH_ONLY_MASK, -5.0, frame=mavlink2.MAV_FRAME_BODY_FRD))
+        assert em._depth_target == 4.0 and em.stats["unknown_frame"] == 1
+        send(global_int(DEPTH_ONLY_MASK, -5.0))
+        assert em._depth_target == 5.0
+        em.mode = MODE_GUIDED
+        with_accel = VELOCITY_YAW_MASK & ~(mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE  # (one bit set ignores
+                                           | mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE  # the group, as for
+                                           | mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE)  # position)
+        send(local_ned(with_accel, vx=1.0))
+        assert em._velocity is None                         # an acceleration given: dropped
+        send(local_ned(VELOCITY_YAW_MASK, vx=1.0))
+        assert em._velocity == (1.0, 0.0, 0.0)
+    finally:
+        em.sock.close()
 
 
 def test_guided_is_refused_without_a_position_source_with_the_autopilots_reason():
