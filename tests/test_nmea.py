@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import calendar
 import math
 import random
 import re
@@ -51,6 +52,30 @@ def test_lowercase_checksum_is_accepted_on_input():
 def test_bad_lines_raise_the_right_error(line, error):
     with pytest.raises(error):
         nmea.parse_sentence(line)
+
+
+@pytest.mark.parametrize("body, message", [
+    ("OPI,-5,464.0,50.0,15.8,3.2,540,D,0", "OPI percent: out of range"),        # a negative battery
+    ("OPI,80,-464.0,50.0,15.8,3.2,540,D,0", "OPI Wh: out of range"),
+    ("ACK,9,-1,0", "ACK: a negative type, status or error"),
+    ("ACK,9,1,-20", "ACK: a negative type, status or error"),
+    ("GPRMC,120000.00,A,3842.00,N,07632.40,W,0.0,0.0,310222,,", "RMC: time or date out of range"),  # 31 Feb
+    ("OMS,90*1,10.0,45.0,2.5,5", "a '$' or '*' inside it"),
+])
+def test_values_no_vehicle_reports_are_bad_sentences(body, message):
+    """Range checks the audit found missing: each used to pass as a reading (31 Feb as 3 March)."""
+    with pytest.raises(nmea.SentenceError, match=message.replace("(", r"\(").replace("$", r"\$").replace("*", r"\*")):
+        nmea.parse_sentence(nmea.frame(body))
+
+
+def test_an_altimeter_beyond_the_deepest_ocean_is_refused_and_a_leap_day_is_a_date():
+    base = dict(mode="A", lat=38.701, lon=-76.539, speed_kn=2.0)
+    assert nmea.parse_sentence(nmea.build_osi(**base, altimeter_ft=12.5)).altimeter_ft == 12.5
+    assert nmea.parse_sentence(nmea.build_osi(**base, altimeter_ft=-1.0)).altimeter_ft == -1.0  # no bottom lock
+    with pytest.raises(nmea.SentenceError, match="OSI altimeter: out of range"):
+        nmea.parse_sentence(nmea.build_osi(**base, altimeter_ft=1e6))
+    rmc = nmea.parse_sentence(nmea.frame("GPRMC,120000.00,A,3842.00,N,07632.40,W,0.0,0.0,290224,,"))
+    assert rmc.utc_s == calendar.timegm((2024, 2, 29, 12, 0, 0, 0, 0, 0))
 
 
 @pytest.mark.parametrize("field", ["nan", "inf", "1e3", "1_0", "--1", "0x10", " ", "9" * 400, "-" + "9" * 400])

@@ -137,8 +137,8 @@ def split_sentence(line: bytes | str) -> list[str]:
     body, given = text[1:star], text[star + 1:]
     if len(given) != 2 or any(c not in "0123456789ABCDEFabcdef" for c in given):
         raise ChecksumError(f"malformed checksum {given!r}")
-    if not body or "$" in body or not _PRINTABLE.fullmatch(body):
-        raise SentenceError("empty body or unprintable characters")
+    if not body or "$" in body or "*" in body or not _PRINTABLE.fullmatch(body):
+        raise SentenceError("empty body, unprintable characters, or a '$' or '*' inside it")
     if checksum(body) != given.upper():
         raise ChecksumError(f"checksum {given} does not match {checksum(body)}")
     return body.split(",")
@@ -209,6 +209,8 @@ def _not_negative(value: float | None, what: str) -> float | None:
 #: what a frontseat can truly report: speeds (kn; an Iver2 makes about 4) and depths (ft; a
 #: pressure sensor offset reads a little above the surface, and no Iver dives near 1,000 m)
 MAX_SPEED_KN = 20.0
+#: an altimeter reading beyond the deepest ocean (11 km) is no reading (negative ones: no bottom lock)
+MAX_ALTITUDE_FT = 36_200.0
 DEPTH_RANGE_FT = (-10.0, 3300.0)
 
 
@@ -403,7 +405,8 @@ def _parse_osi(a: list[str]) -> Osi:
         servo=a[0], mode=a[1].strip(), next_waypoint=_int(_field(a, 2), "OSI next waypoint"),
         lat=_lat(_num(_field(a, 3), "OSI lat")), lon=_lon(_num(_field(a, 4), "OSI lon")),
         speed_kn=_within(_num(_field(a, 5), "OSI speed"), 0.0, MAX_SPEED_KN, "OSI speed"), dist_to_next_m=_num(_field(a, 6), "OSI distance"),
-        error=_field(a, 7).strip(), altimeter_ft=_num(_field(a, 8), "OSI altimeter"),
+        error=_field(a, 7).strip(),
+        altimeter_ft=_within(_num(_field(a, 8), "OSI altimeter"), -math.inf, MAX_ALTITUDE_FT, "OSI altimeter"),
         park_time_s=park_s, declination_deg=_num(_field(a, 10), "OSI declination"),
         mission=_field(a, 11), remaining_time=_num(_field(a, 12), "OSI remaining time"),
         true_heading_deg=_heading(_num(_field(a, 13), "OSI true heading"), "OSI true heading"),
@@ -421,7 +424,8 @@ def _parse_compass(talker: str) -> Compass:
 
 def _parse_opi(a: list[str]) -> Opi:
     return Opi(
-        percent=_num(_field(a, 0), "OPI percent"), wh_remaining=_num(_field(a, 1), "OPI Wh"),
+        percent=_within(_num(_field(a, 0), "OPI percent"), 0.0, 100.0, "OPI percent"),
+        wh_remaining=_within(_num(_field(a, 1), "OPI Wh"), 0.0, math.inf, "OPI Wh"),
         watts=_num(_field(a, 2), "OPI W"), volts=_num(_field(a, 3), "OPI V"),
         amps=_num(_field(a, 4), "OPI A"), minutes=_num(_field(a, 5), "OPI minutes"),
         charge_state=_field(a, 6).strip(), leak=_field(a, 7).strip(),
@@ -455,8 +459,9 @@ def _parse_rmc(a: list[str]) -> Gprmc:
             raise SentenceError("RMC: bad time or date")
         hh, mm, ss = int(time_text[0:2]), int(time_text[2:4]), float(time_text[4:])
         day, month, yy = int(date_text[0:2]), int(date_text[2:4]), int(date_text[4:6])
-        if hh > 23 or mm > 59 or ss >= 61 or not 1 <= day <= 31 or not 1 <= month <= 12:
-            raise SentenceError("RMC: time or date out of range")
+        if hh > 23 or mm > 59 or ss >= 61 or not 1 <= month <= 12 \
+                or not 1 <= day <= calendar.monthrange(2000 + yy, month)[1]:
+            raise SentenceError("RMC: time or date out of range")  # (31 Feb is not 3 March)
         utc_s = calendar.timegm((2000 + yy, month, day, hh, mm, 0, 0, 0, 0)) + ss
     valid = _field(a, 1).strip().upper() == "A"
     lat = _lat(_nmea_angle(_field(a, 2), _field(a, 3), 2, "RMC lat"))
@@ -471,6 +476,8 @@ def _parse_ack(a: list[str]) -> Ack:
     error = _int(_field(a, 2), "ACK error")
     if msg_type is None or status is None:
         raise SentenceError("ACK: missing type or status")
+    if msg_type < 0 or status < 0 or (error is not None and error < 0):
+        raise SentenceError("ACK: a negative type, status or error")
     return Ack(msg_type=msg_type, status=status, error=error or 0, extra=tuple(a[3:]))
 
 
