@@ -195,6 +195,24 @@ def test_after_localizing_a_strong_unexplained_maximum_is_checked_if_it_fits():
     assert robust.pick_robust_maximum(s, 0.3, now, 12600.0, home=(375.0, 1155.0), home_speed=0.5).status == "failure"
 
 
+def test_a_finer_maximum_is_explained_only_within_its_own_levels_reach():
+    """A 50 m maximum 100 m from the localized source lies beyond the 150 m final block its source
+    was surveyed in: unexplained, where the coarse level's 225 m had explained it. At 50 m it is
+    the source's own."""
+    from autonomy.search import robust
+
+    s = _localized_with_an_unexplained_maximum()
+    s.bins.stats.pop((0, 2, 8))                     # only the finer maximum is left to check
+    s.bins.partition((0, 5, 6))                     # 50 m bins around the source's coarse bin
+    for x, v in ((825.0, 61.0), (875.0, 20.0), (925.0, 58.0), (975.0, 20.0)):
+        s.bins.add_sample(x, 925.0, v)
+    key = robust.unexplained_key(s, 3000.0, 12600.0)
+    assert key == (1, 18, 18) and s.bins.centre(key) == (925.0, 925.0)
+    s.visited.add(key)
+    s.bins.add_sample(875.0, 975.0, 59.0)           # another, 71 m from the source: its own
+    assert robust.unexplained_key(s, 3000.0, 12600.0) is None
+
+
 @pytest.mark.parametrize("return_speed, expect", [(1.3, "SUCCESS"), (0.5, "FAILURE")])
 def test_the_tree_times_the_way_home_at_the_missions_return_speed(tmp_path, return_speed, expect):
     # the check is begun only if the way home fits after it, flown as ReturnToRecovery flies it

@@ -11,6 +11,8 @@
                               around the best maximum: a mission with a candidate does not time out
     PickRobustMaximum         maxima within the sensor noise are ranked by their mean; after the
                               first localization, the strongest unexplained maximum is checked
+                              (none localized within 1.5 of its own level's bins: 225 m at 150 m,
+                              75 m at 50 m, beyond the final block)
     RobustSearchFinished      ... while one nearly as strong is left and fits in the time, and
                               the strongest localized source is reported
     EstimateSourceFromTop     the source is estimated from the final survey's top (readings within

@@ -288,7 +288,9 @@ def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
 
 def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None,
                     home_speed: float | None = None):
-    """The strongest unvisited maximum (any level) that no localized source explains, reading at
+    """The strongest unvisited maximum (any level) that no localized source explains (none lies
+    within 1.5 of its own level's bins of it: 225 m for a 150 m bin, 75 m for a 50 m one, beyond the
+    final block a 50 m maximum's source was surveyed in), reading at
     least ``fraction`` of the strongest localized source's max, whose refinement and then the way
     from it to ``home`` (the recovery point; None: not timed, flown at ``home_speed`` m/s; None:
     the survey speed) fit in the time left; None when there is none. While a check is under way,
@@ -297,12 +299,12 @@ def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
     if s.selected is not None or s.nested is not None:  # a check under way
         return s.selected or s.nested.maximum
     strongest = strongest_localized(s)
-    sep = 1.5 * p.spacing0
     left = timeout_s - now_s
     for lvl in sorted({k[0] for k in s.bins.stats}, reverse=True):
         spacing = s.bins.spacing(lvl)
         if p.is_final_spacing(spacing):
             continue
+        sep = 1.5 * spacing
         for key in s.bins.local_maxima(lvl, p.require_closed_contour, s.t):
             centre = s.bins.centre(key)
             if key in s.visited or s.explained(*centre, sep) or s.bins.stats[key].max < fraction * strongest:
