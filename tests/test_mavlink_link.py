@@ -972,6 +972,7 @@ def test_a_pilot_takeover_mid_mission_ends_the_run_cleanly(compact_mission, tmp_
     log = tmp_path / "m.jsonl"
     try:
         summary = run_mission(compact_mission, drv, recorder=MissionLog(log))
+        time.sleep(0.1)  # what was on the wire when the pilot's mode change came lands first
         inputs = em.stats["manual_control"]
         time.sleep(0.3)
         assert summary["outcome"] == "aborted" and summary["abort_reason"].startswith("pilot took control")

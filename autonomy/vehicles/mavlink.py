@@ -615,8 +615,9 @@ class MavlinkVehicle:
                 why = "the vehicle was disarmed"
             else:
                 why = f"the mode changed to {MODE_NAMES.get(mode, str(mode))}"
-            self._yielded = f"pilot took control: {why}"
-            self._in_control = False
+            with self._send_lock:  # the pilot-input bridge sends nothing once this is seen
+                self._yielded = f"pilot took control: {why}"
+                self._in_control = False
         self._armed, self._custom_mode, self._system_status = armed, mode, system_status
 
     def _position(self, m: Any, t: float) -> None:
