@@ -76,6 +76,8 @@ STREAM_GROUPS = {
     mavlink2.MAV_DATA_STREAM_EXTRA2: (mavlink2.MAVLINK_MSG_ID_VFR_HUD,),
     mavlink2.MAV_DATA_STREAM_EXTRA3: (mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS, mavlink2.MAVLINK_MSG_ID_SYSTEM_TIME),
 }
+#: MANUAL_CONTROL x, y, z, r at rest (ArduSub's set_neutral_controls)
+NEUTRAL_PILOT = (0.0, 0.0, 500.0, 0.0)
 #: coordinate frames ArduSub's SET_POSITION_TARGET handlers know (others drop the message)
 GLOBAL_FRAMES = frozenset({mavlink2.MAV_FRAME_GLOBAL, mavlink2.MAV_FRAME_GLOBAL_INT, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                            mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink2.MAV_FRAME_GLOBAL_TERRAIN_ALT,
@@ -160,10 +162,11 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         self.silent = False
         self.stats: dict[str, int] = {"targets": 0, "commands": 0, "telemetry_requests": 0, "refused": 0, "manual_control": 0,
                                       "arm_refused": 0, "foreign": 0, "bad": 0, "sent": 0,
-                                      "speed_commands": 0, "mode_changes": 0, "pilot_failsafes": 0}
+                                      "speed_commands": 0, "mode_changes": 0, "pilot_failsafes": 0,
+                                      "unknown_frame": 0, "unemulated_frame": 0}
         self.statustext: list[str] = []
         t0 = vehicle.time_s
-        self.pilot = (0.0, 0.0, 500.0, 0.0)  # MANUAL_CONTROL x, y, z, r as last received
+        self.pilot = NEUTRAL_PILOT  # MANUAL_CONTROL x, y, z, r as last received
         self._pilot_t = -math.inf
         self._pilot_input_t = t0  # failsafe.last_pilot_input_ms: boot, then each MANUAL_CONTROL
         self.pilot_failsafe = False  # failsafe.pilot_input
@@ -324,7 +327,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         if t - self._gcs_heard_t > r.gcs_timeout_s and self._gcs_heard_t > -math.inf and not self._gcs_warned:
             self._gcs_warned = True  # FS_GCS_ENABLE default: warn only
             self._text(mavlink2.MAV_SEVERITY_WARNING, "GCS heartbeat lost")
-        x, _, z, yaw_in = self.pilot if t - self._pilot_t <= r.pilot_timeout_s else (0.0, 0.0, 500.0, 0.0)
+        x, _, z, yaw_in = self.pilot if t - self._pilot_t <= r.pilot_timeout_s else NEUTRAL_PILOT
         b = v.body
         heading, speed = b.heading, 0.0
         if not self.armed:
@@ -371,7 +374,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         self.pilot_failsafe = True
         self.stats["pilot_failsafes"] += 1
         self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Lost manual control")
-        self.pilot = (0.0, 0.0, 500.0, 0.0)
+        self.pilot = NEUTRAL_PILOT
         if r.fs_pilot_input == 2 and self.armed:
             self.armed = False
 
@@ -540,7 +543,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
             return
         frame = int(msg.coordinate_frame)
         if frame not in (GLOBAL_FRAMES if global_frame else LOCAL_FRAMES):
-            self.stats["unknown_frame"] = self.stats.get("unknown_frame", 0) + 1
+            self.stats["unknown_frame"] += 1
             return
         depth = (-float(msg.alt) if global_frame else float(msg.z)) if not z_ignore else None
         if depth is not None:
@@ -556,7 +559,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         if not self.armed or not acc_ignore or (pos_ignore and vel_ignore):
             return
         if not global_frame and frame != mavlink2.MAV_FRAME_LOCAL_NED:
-            self.stats["unemulated_frame"] = self.stats.get("unemulated_frame", 0) + 1
+            self.stats["unemulated_frame"] += 1
             return
         t = self.vehicle.time_s
         if not pos_ignore and depth is not None:

@@ -51,12 +51,12 @@ def check_source_reachable(mission: Any, field: Any) -> None:
     """UserError when the field's own true source (what the run is scored against, when no
     ``[mission] vent`` or ``[plume] sources`` names one) lies outside the operating region by more
     than a success's reach, as for a declared source; the message names the key it came from."""
-    src, region = getattr(field, "source_xy", None), getattr(mission, "region", None)
-    if src is None or region is None:
+    src = getattr(field, "source_xy", None)
+    if src is None:
         return
     x, y = src
-    reach = 2.0 * mission.search.final_spacing
-    if region.contains(x, y) or region.distance_inside(x, y) >= -reach:
+    outside = _beyond_reach(mission, x, y)
+    if outside is None:
         return
     section = mission.plume_section
     kind = section.get("kind", "analytic")
@@ -65,8 +65,18 @@ def check_source_reachable(mission: Any, field: Any) -> None:
         key = "blobs[0] (the first blob is the true source)" if kind == "analytic" else \
             "the world's source (the file's nestsearch_source_x/_y, or the world's placement)"
     raise UserError(f"{mission.path}: [plume] {key}: the true source ({x:.0f}, {y:.0f}) lies "
-                    f"{-region.distance_inside(x, y):.0f} m outside the operating region ([mission] region), where the "
+                    f"{outside:.0f} m outside the operating region ([mission] region), where the "
                     "vehicle may not go; a source the search cannot reach cannot be scored")
+
+
+def _beyond_reach(mission: Any, x: float, y: float) -> float | None:
+    """How far (m) (x, y) lies outside the mission's operating region, when farther than a
+    success's reach (2 x ``final_spacing``); None inside, within reach, or with no region."""
+    region = getattr(mission, "region", None)
+    if region is None:
+        return None
+    inside = region.distance_inside(x, y)  # negative outside
+    return -inside if inside < -2.0 * mission.search.final_spacing else None
 
 
 def check_sources_detectable(mission: Any, field: Any) -> None:
@@ -79,10 +89,10 @@ def check_sources_detectable(mission: Any, field: Any) -> None:
     from sim.plume import peak_reading
 
     p = mission.search
-    region, reach = getattr(mission, "region", None), 2.0 * p.final_spacing  # a success lies this close
     for n, (x, y) in enumerate(getattr(field, "sources_xy", None) or []):
-        if region is not None and not region.contains(x, y) and region.distance_inside(x, y) < -reach:
-            raise UserError(f"{mission.path}: [plume] sources[{n}] = [{x:g}, {y:g}]: lies {-region.distance_inside(x, y):.0f} m "
+        outside = _beyond_reach(mission, x, y)
+        if outside is not None:
+            raise UserError(f"{mission.path}: [plume] sources[{n}] = [{x:g}, {y:g}]: lies {outside:.0f} m "
                             "outside the operating region ([mission] region), where the vehicle may not go; "
                             "a source the search cannot reach cannot be scored")
         peak = peak_reading(field, x, y, (p.profile_min_depth, p.profile_max_depth), mission.safety.timeout_s)

@@ -354,8 +354,7 @@ class MavlinkVehicle:
                 return False
             self._send_heartbeat(now, force=now - self._hb_sent_wall >= 0.5)
             self._pump(min(0.1, end - now))
-        with self._send_lock:
-            self._keep_pilot_input(wall_clock())  # at once: the pilot-input failsafe may be holding it CRITICAL
+        self._keep_pilot_input(wall_clock())  # at once: the pilot-input failsafe may be holding it CRITICAL
         self._ask_for_telemetry(wall_clock())
         return True
 
@@ -385,8 +384,7 @@ class MavlinkVehicle:
         while command not in self._acks and wall_clock() < end:
             now = wall_clock()
             self._send_heartbeat(now)
-            with self._send_lock:
-                self._keep_pilot_input(now)
+            self._keep_pilot_input(now)
             self._pump(0.05)
         result = self._acks.get(command)
         if result in (mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_IN_PROGRESS):
@@ -411,8 +409,7 @@ class MavlinkVehicle:
                 self.say(f"waiting for {what}; the vehicle is {now_state}")
                 said = now_state
             self._send_heartbeat(now)
-            with self._send_lock:
-                self._keep_pilot_input(now)
+            self._keep_pilot_input(now)
             self._pump(0.05)
 
     def _describe(self) -> str:
@@ -692,8 +689,7 @@ class MavlinkVehicle:
     def _service(self, now: float) -> None:
         self._main_wall = now
         self._send_heartbeat(now)
-        with self._send_lock:
-            self._keep_pilot_input(now)
+        self._keep_pilot_input(now)
         if (self._heartbeats and now - self._telemetry_wall >= TELEMETRY_ASK_AGAIN_S
                 and now - self._asked_wall >= TELEMETRY_ASK_AGAIN_S):
             self._ask_for_telemetry(now)
@@ -710,43 +706,37 @@ class MavlinkVehicle:
                                                  mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
                                                  mavlink2.MAV_STATE_ACTIVE))
 
-    def _keep_pilot_input(self, now: float) -> None:
+    def _keep_pilot_input(self, now: float, bridging: bool = False) -> None:
         """Neutral MANUAL_CONTROL every :data:`PILOT_KEEPALIVE_S` while the vehicle is heard and
         the driver does not steer with its own pilot input (before it takes control, and all along
         in the guided scheme), so ArduSub's pilot-input failsafe neither disarms the vehicle nor
         holds it CRITICAL. Neutral is what that failsafe itself would set. Not once the pilot has
-        taken control, nor after the safe stop: the pilot's own joystick is then the input."""
-        if not self._heartbeats or self._yielded or self._stopped:
-            return
-        if self._in_control and self.control == "manual" and self._course is not None:
-            return  # _send_targets sends the driver's own MANUAL_CONTROL every refresh_s
-        if self._vehicle_now(now) - self._pilot_sent_t < PILOT_KEEPALIVE_S and \
-                now - self._pilot_sent_wall < PILOT_KEEPALIVE_S:
-            return
-        self._emit(self.mav.manual_control_encode(self.system_id, *NEUTRAL_INPUTS, 0))
-        self._note_pilot_input(now)
-        self._count("neutral_inputs")
+        taken control, nor after the safe stop: the pilot's own joystick is then the input.
+        ``bridging``: called by the thread between the tick loop's calls, which sends neutral input
+        for at most :data:`MAX_BRIDGE_WALL_S` of the loop's silence, whatever scheme it steers."""
+        with self._send_lock:  # the check and the send, atomic against the other caller's thread
+            if not self._heartbeats or self._yielded or self._stopped:
+                return
+            if bridging:
+                if now - self._main_wall > MAX_BRIDGE_WALL_S or self.socket.down:
+                    return
+            elif self._in_control and self.control == "manual" and self._course is not None:
+                return  # _send_targets sends the driver's own MANUAL_CONTROL every refresh_s
+            if self._vehicle_now(now) - self._pilot_sent_t < PILOT_KEEPALIVE_S and \
+                    now - self._pilot_sent_wall < PILOT_KEEPALIVE_S:
+                return
+            self._emit(self.mav.manual_control_encode(self.system_id, *NEUTRAL_INPUTS, 0))
+            self._note_pilot_input(now)
+            self._count("neutral_inputs_bridged" if bridging else "neutral_inputs")
 
     def _bridge_pilot_input(self) -> None:
         """The thread behind :meth:`_keep_pilot_input`: between the tick loop's calls (building the
-        tree, opening recorders, a slow tick) the neutral input still goes out in wall time, for at
-        most :data:`MAX_BRIDGE_WALL_S` of the loop's silence."""
+        tree, opening recorders, a slow tick) the neutral input still goes out in wall time."""
         period = BRIDGE_PERIOD_WALL_S
         while not self._closing.wait(period):
-            now = wall_clock()
             # half a keepalive of vehicle time, in wall time (a vehicle clock that runs fast: an emulator)
             period = max(0.005, min(BRIDGE_PERIOD_WALL_S, self.clock.wall_seconds(0.5 * PILOT_KEEPALIVE_S)))
-            with self._send_lock:
-                if now - self._main_wall > MAX_BRIDGE_WALL_S:
-                    continue
-                if self._vehicle_now(now) - self._pilot_sent_t < PILOT_KEEPALIVE_S and \
-                        now - self._pilot_sent_wall < PILOT_KEEPALIVE_S:
-                    continue
-                if not self._heartbeats or self._yielded or self._stopped or self.socket.down:
-                    continue
-                self._emit(self.mav.manual_control_encode(self.system_id, *NEUTRAL_INPUTS, 0))
-                self._note_pilot_input(now)
-                self._count("neutral_inputs_bridged")
+            self._keep_pilot_input(wall_clock(), bridging=True)
 
     def _vehicle_now(self, now: float) -> float:
         """Mission time (s) by the vehicle's clock, never behind the newest stamp heard: before its
