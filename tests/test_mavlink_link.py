@@ -995,7 +995,10 @@ def test_ctrl_c_or_sigterm_leaves_the_vehicle_surfacing_with_the_summary_written
     mission = tmp_path / "compact.toml"
     mission.write_text(COMPACT_MISSION)
     em = MavlinkSubEmulator(SimVehicle(None, (220.0, 30.0), seed=3), frame=LocalFrame(38.70, -76.54),
-                            time_warp=20.0).start()
+                            time_warp=20.0,
+                            # the 3 s pilot-input timeout is 150 ms of wall time at 20x, before the
+                            # driver has measured the emulator's clock rate: slack, as in fly()
+                            rules=SubRules(pilot_timeout_s=20.0)).start()
     summary, log = tmp_path / "s.json", tmp_path / "m.jsonl"
     root = Path(__file__).resolve().parent.parent
     proc = subprocess.Popen([sys.executable, "-m", "autonomy.cli", "run", str(mission), "--vehicle",
@@ -1028,7 +1031,8 @@ def test_a_vehicle_that_does_not_move_is_surfaced_and_the_mission_aborted(compac
     # thrusters that give nothing: the link is healthy, the vehicle stays put (issue 13's 200 s)
     # (a modest time warp: the emulator runs on the wall clock, so a loaded machine must not eat the 200 s)
     em = MavlinkSubEmulator(SimVehicle(None, compact_mission.start, seed=3), frame=compact_mission.frame,
-                            time_warp=50.0, rules=SubRules(max_speed_mps=0.0)).start()
+                            # (and the 3 s pilot-input timeout, 60 ms of wall time at 50x: slack, as in fly())
+                            time_warp=50.0, rules=SubRules(max_speed_mps=0.0, pilot_timeout_s=20.0)).start()
     try:
         drv = open_vehicle(em.url + "?battery_wh=580&arm=1", frame=compact_mission.frame,
                            plume=compact_mission.plume(), sensor="model", say=lambda text: None)
