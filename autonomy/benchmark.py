@@ -456,13 +456,26 @@ def _survey_kinds(by_kind: list[dict]) -> list[str]:
     return [k for k in SURVEY_KINDS if k in named] + sorted(named - set(SURVEY_KINDS))
 
 
+def success_interval(successes: int, missions: int) -> list[float] | None:
+    """The 95 % Wilson score interval ``[low, high]`` of a success rate of ``successes`` in
+    ``missions`` (None without missions): how far the rate could move on another sample of worlds."""
+    if missions <= 0:
+        return None
+    from scipy.stats import binomtest  # scipy.stats takes a moment to import; only the bench needs it
+
+    ci = binomtest(successes, missions).proportion_ci(confidence_level=0.95, method="wilson")
+    return [round(float(ci.low), 4), round(float(ci.high), 4)]
+
+
 def aggregate(rows: list[dict], strategies: list[str]) -> dict:
     """Figures per strategy and the ratios against the baselines."""
     out: dict = {}
     for name in strategies:
         rs = [r for r in rows if r["strategy"] == name]
         ok = [r for r in rs if r.get("outcome") != "crashed"]
-        fig = {"missions": len(rs), "success_rate": round(sum(r["success"] for r in rs) / max(1, len(rs)), 4),
+        wins = sum(bool(r["success"]) for r in rs)
+        fig: dict[str, Any] = {"missions": len(rs), "success_rate": round(wins / max(1, len(rs)), 4),
+               "success_ci95": success_interval(wins, len(rs)),
                "success_within_timeout_rate": round(sum(bool(r.get("success_within_timeout")) for r in rs) / max(1, len(rs)), 4),
                "timeouts": sum(bool(r.get("timed_out")) for r in rs), "crashed": len(rs) - len(ok)}
         for key, label in (("error_m", "error_m"), ("distance_m", "distance_m"), ("sim_time_s", "sim_time_s"),
@@ -666,14 +679,16 @@ def run_dask(client: Any, jobs: list[tuple], on_row: Callable[[dict], None],
 
 def format_table(result: dict) -> str:
     """The figures per strategy as a Markdown table, ratios below."""
-    head = ("| strategy | missions | success | success in 3.5 h | median error m | p90 error m | median distance km "
+    head = ("| strategy | missions | success | 95 % interval | success in 3.5 h | median error m | p90 error m | median distance km "
             "| p90 distance km | median time h | p90 time h | median energy Wh | timeouts | crashed |")
-    lines = [head, "|" + "---|" * 13]
+    lines = [head, "|" + "---|" * 14]
     for name, f in result["strategies"].items():
         def km(v): return "-" if v is None else f"{v / 1000:.1f}"
         def h(v): return "-" if v is None else f"{v / 3600:.2f}"
         def m(v): return "-" if v is None else f"{v:.1f}"
-        lines.append(f"| {name} | {f['missions']} | {f['success_rate']:.0%} | {f['success_within_timeout_rate']:.0%} | "
+        ci = f.get("success_ci95")
+        span = "-" if not ci else f"{ci[0]:.0%}-{ci[1]:.0%}"
+        lines.append(f"| {name} | {f['missions']} | {f['success_rate']:.0%} | {span} | {f['success_within_timeout_rate']:.0%} | "
                      f"{m(f['median_error_m'])} | {m(f['p90_error_m'])} | {km(f['median_distance_m'])} | "
                      f"{km(f['p90_distance_m'])} | {h(f['median_sim_time_s'])} | {h(f['p90_sim_time_s'])} | "
                      f"{m(f['median_energy_wh'])} | {f['timeouts']} | {f['crashed']} |")

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from autonomy import benchmark
-from autonomy.benchmark import aggregate, bench, draw_variations, fly_one, strategy_tree
+from autonomy.benchmark import aggregate, bench, draw_variations, fly_one, strategy_tree, success_interval
 from autonomy.config import load_mission
 from autonomy.errors import UserError
 from autonomy.mission import run_mission
@@ -120,6 +120,17 @@ def test_a_crashing_mission_is_a_failed_row_and_the_rest_completes(monkeypatch):
     assert "simulated crash" in rows[1]["error"]
     agg = aggregate(rows, ["oracle"])["strategies"]["oracle"]
     assert agg["crashed"] == 1 and agg["missions"] == 3 and agg["success_rate"] == pytest.approx(2 / 3, abs=1e-3)
+
+
+def test_the_success_interval_is_wilsons_and_stays_inside_0_and_1():
+    # Wilson's interval worked by hand: 105 of 200, z = 1.96 -> centre 0.5245, half width 0.0686
+    lo, hi = success_interval(105, 200)
+    assert lo == pytest.approx(0.4559, abs=2e-4) and hi == pytest.approx(0.5930, abs=2e-4)
+    assert success_interval(0, 10)[0] == 0.0 and success_interval(0, 10)[1] == pytest.approx(0.2775, abs=2e-4)
+    assert success_interval(40, 40)[1] == 1.0 and success_interval(40, 40)[0] == pytest.approx(0.9124, abs=2e-4)
+    assert success_interval(0, 0) is None
+    agg = aggregate([{"strategy": "a", "success": s, "outcome": "localized"} for s in (True, True, False)], ["a"])
+    assert agg["strategies"]["a"]["success_ci95"] == success_interval(2, 3)
 
 
 def test_bench_writes_json_and_csv_with_the_documented_shape(tmp_path):
