@@ -133,6 +133,13 @@ def test_the_success_interval_is_wilsons_and_stays_inside_0_and_1():
     assert agg["strategies"]["a"]["success_ci95"] == success_interval(2, 3)
 
 
+def test_the_robust_trees_distance_is_put_against_the_papers():
+    rows = [{"strategy": n, "success": True, "outcome": "localized", "distance_m": d}
+            for n, d in (("nested", 10_000.0), ("nested", 12_000.0), ("robust", 13_000.0), ("robust", 20_000.0))]
+    assert aggregate(rows, ["nested", "robust"])["ratios"]["robust/nested distance_m"] == pytest.approx(1.5)
+    assert "robust/nested distance_m" not in aggregate(rows[:2], ["nested"])["ratios"]
+
+
 def test_bench_writes_json_and_csv_with_the_documented_shape(tmp_path):
     js, cv = tmp_path / "b.json", tmp_path / "b.csv"
     res = bench(None, ["oracle", "nested"], 2, 11, str(js), str(cv), None, None, workers=2)
