@@ -58,12 +58,24 @@ def strategy_tree(name: str) -> Path:
             raise UserError(f"--strategies: tree file {p} not found")
         return p
     f = TREES / (ALIASES.get(name, name) + ".xml")
-    if not f.exists():
-        known = sorted([*ALIASES] + [t.stem for t in TREES.glob("*.xml") if t.stem not in ALIASES.values()]
-                       + [f"ablation/{t.stem}" for t in TREES.glob("ablation/*.xml")])
-        raise UserError(f"--strategies: unknown strategy {name!r}; known: {', '.join(known)} "
+    if not f.exists() or not _whole_tree(f):
+        raise UserError(f"--strategies: unknown strategy {name!r}; known: {', '.join(known_strategies())} "
                         "(or give a tree .xml)")
     return f
+
+
+def _whole_tree(path: Path) -> bool:
+    """Whether a tree file names a main tree to run (a subtree made to be included does not)."""
+    return "main_tree_to_execute" in path.read_text(encoding="utf-8", errors="replace")
+
+
+def known_strategies() -> list[str]:
+    """The strategy names of the shipped trees, ``trees/`` and ``trees/ablation/``, without the
+    subtrees made to be included (``safety.xml``)."""
+    inverse = {v: k for k, v in ALIASES.items()}
+    names = [inverse.get(t.stem, t.stem) for t in TREES.glob("*.xml") if _whole_tree(t)]
+    names += [f"ablation/{t.stem}" for t in TREES.glob("ablation/*.xml") if _whole_tree(t)]
+    return sorted(names)
 
 
 DECOY_STRENGTH = (0.2, 0.5)  # a decoy's peak as a fraction of the source's: as strong as the world's own patches

@@ -95,7 +95,9 @@ def _parser() -> argparse.ArgumentParser:
                         "time; recording: the cost of a rerun recording")
     b.add_argument("--missions", type=_positive_int, default=20, help="missions per strategy (default 20)")
     b.add_argument("--strategies", default="nested,lawnmower,moth,oracle",
-                   help="comma-separated: nested, lawnmower, moth, oracle, or paths to tree .xml files")
+                   help="comma-separated strategy names (nested, robust, nested_closed, lawnmower, moth, oracle, "
+                        "oracle_top, ...; an unknown name lists them all) or paths to tree .xml files "
+                        "(default nested,lawnmower,moth,oracle)")
     b.add_argument("--mission", "--world", dest="mission", metavar="FILE", help="mission .toml (default: the demo)")
     b.add_argument("--family", metavar="FAMILY.toml",
                    help="fly a family of generated worlds (e.g. trees/world_family.toml) instead of one world")

@@ -176,6 +176,7 @@ def test_the_same_missions_on_a_dask_cluster_give_the_same_rows():
 
 @pytest.mark.parametrize("kwargs,expected", [
     ({"strategies": ["nested", "teleport"]}, "unknown strategy 'teleport'"),
+    ({"strategies": ["safety"]}, "unknown strategy 'safety'"),  # a subtree to include, not a mission's tree
     ({"scheduler": "tcp://127.0.0.1:9"}, "cannot reach the Dask scheduler"),
     ({"mission_path": "/nonexistent/world.toml"}, "mission file not found"),
     ({"missions": 0}, "--missions must be at least 1"),
@@ -190,6 +191,13 @@ def test_bad_benchmark_input_fails_before_any_mission(kwargs, expected, monkeypa
         bench(**args)
     assert expected in str(e.value)
     assert not flown
+
+
+def test_the_known_strategies_are_the_whole_trees_shipped():
+    known = benchmark.known_strategies()
+    assert {"nested", "robust", "oracle", "oracle_top", "ablation/robust_no_open_edges"} <= set(known)
+    assert "safety" not in known and "nested_search" not in known
+    assert all(strategy_tree(n).exists() for n in known)
 
 
 def test_the_bench_says_where_each_strategys_time_goes():
