@@ -117,6 +117,30 @@ class PickRobustMaximum(Node):
 
 
 @node
+class RefineFromTrailHead(Node):
+    """Before the first source is localized: refine a coarse ``maximum`` from the up-current head
+    of its plume (the most up-current bin of it reading ``fraction`` of its max), where the source
+    sits, rather than from wherever the trail read highest. Writes ``refine_at`` (``maximum``
+    itself when the plume does not run on up-current). SUCCESS always."""
+
+    INPUT_PORTS: dict = {"search": SEARCH, "maximum": MAXIMUM,
+                         "fraction": port(float, "a bin of the plume is its head when it reads at least this "
+                                                 "fraction of the maximum's max", 0.5, at_least=0, at_most=1),
+                         "reach_bins": port(int, "the head lies at most this many bins from the maximum (0: "
+                                                 "anywhere on the core)", 0, at_least=0)}
+    OUTPUT_PORTS: dict = {"refine_at": port(tuple, "the bin (level, i, j) to refine the maximum from")}
+
+    def update(self) -> S:
+        s: SearchState = self.read("search")
+        maximum = tuple(int(v) for v in self.read("maximum"))
+        result = robust.refine_from_trail_head(s, maximum, float(self.read("fraction")),  # type: ignore[arg-type]
+                                               int(self.read("reach_bins")))
+        self.feedback_message = result.feedback
+        self._set_output("refine_at", s.robust["refine_at"][maximum])
+        return STATUS[result.status]
+
+
+@node
 class EstimateSourceFromTop(_Step):
     """A final survey's source is estimated from its top (the readings within ``fraction`` of its
     strongest): their centre, moved ``up_current`` of the way to the top's up-current edge, not

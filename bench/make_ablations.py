@@ -1,5 +1,6 @@
-"""Write trees/ablation/robust_no_*.xml: trees/robust_search.xml without one ingredient each, and
-trees/robust_adaptive.xml: the robust tree made depth-adaptive.
+"""Write trees/ablation/robust_no_*.xml: trees/robust_search.xml without one ingredient each,
+trees/robust_adaptive.xml: the robust tree made depth-adaptive, and trees/robust_trail_head.xml:
+the robust tree refining from the trail's head.
 
 Run after editing the robust tree (python bench/make_ablations.py); the test suite checks that
 every ablation is the robust tree with exactly its ingredient taken out, and that the
@@ -118,6 +119,39 @@ def depth_adaptive(robust_xml: str) -> str:
     return body
 
 
+TRAIL_HEAD_HEADER = """<!--
+  The robust search (robust_search.xml) refining each coarse maximum from the up-current head of
+  its plume (bench strategy "robust_trail_head"): RefineFromTrailHead, between CloseContour and
+  FlyNestedLawnmower, replaces a 150 m maximum chosen before the first localization by the most
+  up-current bin (against the mean current measured over the mission) of its strong core, the
+  bins reading at least half of it joined to it through one another; the nested survey is
+  centred there.
+
+  For a pulsing source in a steady current, where a burst passing down the trail outreads the
+  source's own bin: on the particle worlds (bench/particle_worlds.py) it succeeds in 53 of 160
+  against the robust tree's 39. Not for tidal water with detached patches: on the default world
+  from any side it localizes a patch 280-390 m off in 9 of 100 missions the robust tree gets
+  right (85 % against 94 %), and on the family it is even with it (265 against 272 of 520;
+  docs/benchmark.md, "Refining from the trail's head").
+
+  Every other node, port and blackboard key as in robust_search.xml, from which
+  bench/make_ablations.py generates this file.
+-->
+"""
+
+
+def trail_head_variant(robust_xml: str) -> str:
+    """The robust tree's text with RefineFromTrailHead before its FlyNestedLawnmower, which then
+    refines ``{refine_at}``."""
+    body = re.sub(r"<!--.*?-->\n", TRAIL_HEAD_HEADER, robust_xml, count=1, flags=re.S)
+    body = body.replace('"RobustSearch">', '"RobustSearchFromTrailHead">', 2)
+    m = re.search(r'\n( *)(<FlyNestedLawnmower\b[^\n]*?maximum=)"\{maximum\}"', body)
+    assert m, "FlyNestedLawnmower maximum={maximum}"
+    pad = m.group(1)
+    node = f'\n{pad}<RefineFromTrailHead search="{{search}}" maximum="{{maximum}}" refine_at="{{refine_at}}"/>'
+    return body[:m.start()] + node + f'\n{pad}{m.group(2)}"{{refine_at}}"' + body[m.end():]
+
+
 def _set_depth(tag: str, xml: str) -> str:
     out, n = re.subn(rf'(<{tag}\b[^\n]*?)( course=)', r'\1 depth="{undulation_depth}"\2', xml)
     assert n == 1, tag
@@ -130,9 +164,10 @@ def main() -> None:
         path = TREES / "ablation" / f"robust_no_{name}.xml"
         path.write_text(ablation(name, robust))
         print(path.relative_to(TREES.parent))
-    path = TREES / "robust_adaptive.xml"
-    path.write_text(depth_adaptive(robust))
-    print(path.relative_to(TREES.parent))
+    for path, text in ((TREES / "robust_adaptive.xml", depth_adaptive(robust)),
+                       (TREES / "robust_trail_head.xml", trail_head_variant(robust))):
+        path.write_text(text)
+        print(path.relative_to(TREES.parent))
 
 
 if __name__ == "__main__":

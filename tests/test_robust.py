@@ -265,6 +265,11 @@ def test_the_robust_tree_and_its_ablations_check_and_differ_by_one_ingredient():
             or "false" in t.read_text()
     assert (ROOT / "trees" / "robust_adaptive.xml").read_text() == gen.depth_adaptive(robust), \
         "robust_adaptive.xml is stale: run python bench/make_ablations.py"
+    variant = ROOT / "trees" / "robust_trail_head.xml"
+    assert variant.read_text() == gen.trail_head_variant(robust), \
+        "robust_trail_head.xml is stale: run python bench/make_ablations.py"
+    check_tree(variant)
+    assert "RefineFromTrailHead" not in robust and 'maximum="{refine_at}"' in variant.read_text()
 
 
 def _final_survey(s: SearchState, x: float, y: float):
@@ -512,3 +517,61 @@ def test_no_exploring_before_a_source_is_localized():
     _read(s, 375.0, 375.0, 60.0)
     assert robust.explore_open_edges(s, Observation(10.0, 0.0, 0.0, 3.0, 1.0), 10.0, 12600.0, None).status == "success"
     assert "explore" not in s.robust
+
+
+def _trail(s: SearchState, readings: dict[tuple[int, int], float], current: tuple[float, float]) -> None:
+    """Coarse bins (i, j) read ``readings`` at survey depth with ``current`` (east, north m/s) measured."""
+    for (i, j), v in readings.items():
+        x, y = 150.0 * i + 75.0, 150.0 * j + 75.0
+        s.bins.add_sample(x, y, v)
+        s.observations.append((float(len(s.observations)), x, y, 3.0, v, *current))
+
+
+def test_a_maximum_on_a_trail_is_refined_from_the_trails_up_current_head():
+    from autonomy.search import robust
+
+    s = _state()
+    # a trail carried east: the source's bin (2, 4) reads 45, a burst 300 m down it 80
+    _trail(s, {(1, 4): 1.0, (2, 4): 45.0, (3, 4): 60.0, (4, 4): 80.0, (5, 4): 50.0, (6, 4): 2.0}, (0.03, 0.0))
+    assert robust.trail_head(s, (0, 4, 4)) == (0, 2, 4)
+    assert robust.trail_head(s, (0, 4, 4), fraction=0.6) == (0, 3, 4)    # 45 is under 0.6 of 80
+    assert robust.trail_head(s, (0, 5, 4)) == (0, 2, 4)                   # from anywhere on the core
+    assert robust.trail_head(s, (0, 5, 4), reach_bins=1) == (0, 4, 4)     # ... or at most a bin away
+    # the same readings in a current toward the west: the maximum is at the head already
+    w = _state()
+    _trail(w, {(1, 4): 1.0, (2, 4): 45.0, (3, 4): 60.0, (4, 4): 80.0, (5, 4): 50.0, (6, 4): 2.0}, (-0.03, 0.0))
+    assert robust.trail_head(w, (0, 4, 4)) == (0, 5, 4)
+    still = _state()
+    _trail(still, {(2, 4): 45.0, (3, 4): 60.0, (4, 4): 80.0}, (0.0, 0.0))
+    assert robust.trail_head(still, (0, 4, 4)) == (0, 4, 4)               # no current: no head to tell
+
+
+def test_the_trail_head_stays_on_the_maximums_own_plume():
+    from autonomy.search import robust
+
+    s = _state()
+    # a second plume up-current, joined to the maximum's only by its faint edge (20, under half
+    # of 80): not its head
+    _trail(s, {(1, 4): 70.0, (2, 4): 20.0, (3, 4): 60.0, (4, 4): 80.0}, (0.03, 0.0))
+    assert robust.trail_head(s, (0, 4, 4)) == (0, 3, 4)
+    assert robust.trail_head(s, (0, 4, 4), fraction=0.2) == (0, 1, 4)    # counted as core, it is
+    # a bin already refined is not chosen again
+    s.refined.append({"key": [0, 3, 4]})
+    assert robust.trail_head(s, (0, 4, 4)) == (0, 4, 4)
+
+
+def test_refining_from_the_trail_head_is_decided_once_and_only_before_localizing():
+    from autonomy.search import robust
+
+    s = _state()
+    _trail(s, {(2, 4): 45.0, (3, 4): 60.0, (4, 4): 80.0}, (0.03, 0.0))
+    step = robust.refine_from_trail_head(s, (0, 4, 4))
+    assert step.status == "success" and s.robust["refine_at"][(0, 4, 4)] == (0, 2, 4)
+    assert (0, 4, 4) in s.visited and any(d.kind == "trail_head" for d in s.decisions)
+    _trail(s, {(1, 4): 60.0}, (0.03, 0.0))                               # the head moves on later:
+    robust.refine_from_trail_head(s, (0, 4, 4))
+    assert s.robust["refine_at"][(0, 4, 4)] == (0, 2, 4)                   # the choice made stands
+    loc = _localized_state()
+    _trail(loc, {(2, 1): 45.0, (3, 1): 60.0, (4, 1): 80.0}, (0.03, 0.0))
+    robust.refine_from_trail_head(loc, (0, 4, 1))
+    assert loc.robust["refine_at"][(0, 4, 1)] == (0, 4, 1)                 # an unexplained check: as it is

@@ -13,6 +13,8 @@ Each answers one question the paper's rules answer badly on worlds they were not
   a re-centring or an unexplained maximum's check is only begun when it and the way home fit
   before the timeout, and :func:`final_survey_due` commits a final survey around the best maximum
   when only that still fits.
+* :func:`trail_head` -- where to refine a coarse maximum from: the up-current head of its plume,
+  where the source sits, not wherever a burst passing down the trail read highest.
 * :func:`unexplained_key` -- after localizing, the strongest maximum seen that no localized
   source explains (far from them, and nearly as strong), to check with the time left.
 * :func:`rank_maxima` -- an order of maxima robust to sensor noise: maxima whose difference is
@@ -34,6 +36,7 @@ from autonomy.search.params import reaches_final
 from autonomy.search.plans import NestedLawnmower
 
 if TYPE_CHECKING:
+    from autonomy.search.bins import BinKey
     from autonomy.search.state import SearchState
 
 Quadrant = tuple[float, float]  # (along_deg, across_deg) of a dynamic lawnmower
@@ -284,6 +287,62 @@ def robust_finished(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
     if key is None:
         return st.Step(st.SUCCESS, f"localized; no unexplained maximum to check ({len(s.final_plans)} localized)")
     return st.Step(st.FAILURE, f"localized; checking the unexplained maximum {key} first")
+
+
+def trail_head(s: SearchState, maximum: BinKey, fraction: float = 0.5, reach_bins: int = 0) -> BinKey:
+    """Where a coarse ``maximum`` is best refined from: the most up-current bin of its plume's
+    strong core (the same-level bins reading at least ``fraction`` of its max, and ``plume_t``,
+    that connect to it through one another, 8 ways) not refined already. Up-current is against
+    the mean current measured over the mission. ``maximum`` itself when no such bin lies half a bin
+    or more further up-current, or no current was measured.
+
+    A plume is carried away from its source, and where it pulses, a burst passing down its trail
+    outreads the source's own bin: the strongest bin lies anywhere along the trail, while the
+    source sits at its up-current head. Bins at half the maximum still belong to the trail's
+    core; a weaker plume joined to it only by its faint edges (a decoy's) does not."""
+    up = s.up_current_direction()
+    if up is None:
+        return maximum
+    floor = max(s.params.plume_t, fraction * s.bins.stats[maximum].max)
+    refined = {tuple(r["key"]) for r in s.refined}
+    core, todo = {maximum}, [maximum]
+    while todo:
+        for n in s.bins.neighbours(todo.pop()):
+            b = s.bins.get(n)
+            if n not in core and b is not None and b.max >= floor:
+                core.add(n)
+                todo.append(n)
+
+    def along(k: BinKey) -> float:
+        x, y = s.bins.centre(k)
+        return x * up[0] + y * up[1]
+
+    heads = [k for k in core if k == maximum or (k not in refined and (
+        reach_bins <= 0 or max(abs(k[1] - maximum[1]), abs(k[2] - maximum[2])) <= reach_bins))]
+    head = max(heads, key=lambda k: (along(k), s.bins.stats[k].max, k))
+    return head if along(head) - along(maximum) >= 0.5 * s.bins.spacing(maximum[0]) else maximum
+
+
+def refine_from_trail_head(s: SearchState, maximum: BinKey, fraction: float = 0.5, reach_bins: int = 0):
+    """Before the first source is localized, a coarsest-level ``maximum`` chosen for refinement is
+    refined from its plume's :func:`trail_head` (decided once per maximum; the maximum then counts
+    as visited). SUCCESS always, with ``s.robust["refine_at"][maximum]`` the bin to refine."""
+    st = _steps()
+    chosen = s.robust.setdefault("refine_at", {})
+    if maximum not in chosen:
+        head = maximum
+        if maximum[0] == 0 and not s.localized and s.bins.get(maximum) is not None:
+            head = trail_head(s, maximum, fraction, reach_bins)
+        chosen[maximum] = head
+        if head != maximum:
+            s.visited.add(maximum)
+            s.log("trail_head", f"{s.label(maximum)} (max {s.bins.stats[maximum].max:.2f}): its plume runs on "
+                  f"up-current to {s.label(head)} (max {s.bins.stats[head].max:.2f}); refining from there",
+                  {"key": maximum, "head": head})
+    head = chosen[maximum]
+    if head == maximum:
+        return st.Step(st.SUCCESS, f"refining {s.label(maximum)} itself")
+    return st.Step(st.SUCCESS, f"refining {s.label(maximum)} from its trail's head {s.label(head)}")
 
 
 def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, home: Point | None = None,

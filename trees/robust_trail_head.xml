@@ -1,0 +1,61 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  The robust search (robust_search.xml) refining each coarse maximum from the up-current head of
+  its plume (bench strategy "robust_trail_head"): RefineFromTrailHead, between CloseContour and
+  FlyNestedLawnmower, replaces a 150 m maximum chosen before the first localization by the most
+  up-current bin (against the mean current measured over the mission) of its strong core, the
+  bins reading at least half of it joined to it through one another; the nested survey is
+  centred there.
+
+  For a pulsing source in a steady current, where a burst passing down the trail outreads the
+  source's own bin: on the particle worlds (bench/particle_worlds.py) it succeeds in 53 of 160
+  against the robust tree's 39. Not for tidal water with detached patches: on the default world
+  from any side it localizes a patch 280-390 m off in 9 of 100 missions the robust tree gets
+  right (85 % against 94 %), and on the family it is even with it (265 against 272 of 520;
+  docs/benchmark.md, "Refining from the trail's head").
+
+  Every other node, port and blackboard key as in robust_search.xml, from which
+  bench/make_ablations.py generates this file.
+-->
+<root BTCPP_format="4" main_tree_to_execute="RobustSearchFromTrailHead">
+  <include path="safety.xml"/>
+  <BehaviorTree ID="RobustSearchFromTrailHead">
+    <Sequence name="Mission" memory="false">
+      <UpdateState vehicle_state="{vehicle_state}" status="{status}" state="{state}"/>
+      <EstimateSourceFromTop search="{search}" fraction="0.1" up_current="0.75"/>
+      <Selector name="SafetyThenSearch" memory="false">
+        <SubTree ID="Safety" state="{state}" status="{status}" course="{course}"/>
+        <Sequence name="MissionComplete" memory="false">
+          <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
+          <Fallback name="CentredOnTheEstimate" memory="false">
+            <EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}" edge_bins="4.5"/>
+            <RecentreFinalSurvey search="{search}" state="{state}" course="{course}"/>
+          </Fallback>
+          <OpenEdgesExplored search="{search}" state="{state}" status="{status}" course="{course}"/>
+          <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
+        </Sequence>
+        <KeepRunningUntilFailure name="UntilDone">
+          <Fallback name="RobustSearch" memory="false">
+            <RobustSearchFinished search="{search}" state="{state}" status="{status}"/>
+            <Sequence name="CommitBeforeTimeout" memory="false">
+              <FinalSurveyDue search="{search}" state="{state}" status="{status}" around="{final_around}"/>
+              <FlyFinalSurvey search="{search}" state="{state}" around="{final_around}" course="{course}"/>
+            </Sequence>
+            <Sequence name="RefineMaximum" memory="false">
+              <PickRobustMaximum search="{search}" state="{state}" status="{status}" maximum="{maximum}"/>
+              <CloseContour search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
+              <RefineFromTrailHead search="{search}" maximum="{maximum}" refine_at="{refine_at}"/>
+              <FlyNestedLawnmower search="{search}" state="{state}" maximum="{refine_at}" course="{course}"/>
+            </Sequence>
+            <Sequence name="SurveyQuadrants" memory="false">
+              <PlumeDetected search="{search}"/>
+              <EndLinesRelative search="{search}"/>
+              <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
+            </Sequence>
+            <FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>
+          </Fallback>
+        </KeepRunningUntilFailure>
+      </Selector>
+    </Sequence>
+  </BehaviorTree>
+</root>
