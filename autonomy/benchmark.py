@@ -486,10 +486,11 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
         rs = [r for r in rows if r["strategy"] == name]
         ok = [r for r in rs if r.get("outcome") != "crashed"]
         wins = sum(bool(r["success"]) for r in rs)
-        fig: dict[str, Any] = {"missions": len(rs), "success_rate": round(wins / max(1, len(rs)), 4),
-               "success_ci95": success_interval(wins, len(rs)),
-               "success_within_timeout_rate": round(sum(bool(r.get("success_within_timeout")) for r in rs) / max(1, len(rs)), 4),
-               "timeouts": sum(bool(r.get("timed_out")) for r in rs), "crashed": len(rs) - len(ok)}
+        fig: dict[str, Any] = {
+            "missions": len(rs), "success_rate": round(wins / max(1, len(rs)), 4),
+            "success_ci95": success_interval(wins, len(rs)),
+            "success_within_timeout_rate": round(sum(bool(r.get("success_within_timeout")) for r in rs) / max(1, len(rs)), 4),
+            "timeouts": sum(bool(r.get("timed_out")) for r in rs), "crashed": len(rs) - len(ok)}
         for key, label in (("error_m", "error_m"), ("distance_m", "distance_m"), ("sim_time_s", "sim_time_s"),
                            ("energy_wh", "energy_wh")):
             vals = [r.get(key) for r in ok]

@@ -317,8 +317,10 @@ def trail_head(s: SearchState, maximum: BinKey, fraction: float = 0.5, reach_bin
         x, y = s.bins.centre(k)
         return x * up[0] + y * up[1]
 
-    heads = [k for k in core if k == maximum or (k not in refined and (
-        reach_bins <= 0 or max(abs(k[1] - maximum[1]), abs(k[2] - maximum[2])) <= reach_bins))]
+    def within_reach(k: BinKey) -> bool:
+        return reach_bins <= 0 or max(abs(k[1] - maximum[1]), abs(k[2] - maximum[2])) <= reach_bins
+
+    heads = [k for k in core if k == maximum or (k not in refined and within_reach(k))]
     head = max(heads, key=lambda k: (along(k), s.bins.stats[k].max, k))
     return head if along(head) - along(maximum) >= 0.5 * s.bins.spacing(maximum[0]) else maximum
 
