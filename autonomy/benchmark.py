@@ -518,7 +518,7 @@ def aggregate(rows: list[dict], strategies: list[str]) -> dict:
                 for key in ("distance_m", "sim_time_s"):
                     a, b = out["nested"][f"median_{key}"], out[base][f"median_{key}"]
                     ratios[f"nested/{base} {key}"] = round(a / b, 3) if a and b else None
-        for name in ("robust", "robust_adaptive"):  # the check: no more than 1.5x the paper's distance
+        for name in ("robust", "robust_trail_head"):  # the check: no more than 1.5x the paper's distance
             if name in out:
                 a, b = out[name]["median_distance_m"], out["nested"]["median_distance_m"]
                 ratios[f"{name}/nested distance_m"] = round(a / b, 3) if a and b else None

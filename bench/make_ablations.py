@@ -1,10 +1,9 @@
 """Write trees/ablation/robust_no_*.xml: trees/robust_search.xml without one ingredient each,
-trees/robust_adaptive.xml: the robust tree made depth-adaptive, and trees/robust_trail_head.xml:
-the robust tree refining from the trail's head.
+and trees/robust_trail_head.xml: the robust tree refining from the trail's head.
 
 Run after editing the robust tree (python bench/make_ablations.py); the test suite checks that
-every ablation is the robust tree with exactly its ingredient taken out, and that the
-depth-adaptive tree is generated from the robust tree as it is.
+every ablation is the robust tree with exactly its ingredient taken out, and that the trail-head
+variant is generated from the robust tree as it is.
 """
 
 from __future__ import annotations
@@ -47,8 +46,26 @@ def _attribute(tag: str, attr: str):
     return edit
 
 
+def _fixed_depth(xml: str) -> str:
+    """Without FollowPlumeDepth: its node and its DepthAdaptive sequence gone (the search's steps
+    one level up again), and the surveys back at the depth fixed at first contact."""
+    m = re.search(r'\n( *)<Sequence name="DepthAdaptive"[^\n]*>\n *<FollowPlumeDepth\b[^\n]*/>(.*?)\n\1</Sequence>',
+                  xml, flags=re.S)
+    assert m, "DepthAdaptive sequence"
+    inner = m.group(2).replace("\n  ", "\n")
+    out = xml[:m.start()] + inner + xml[m.end():]
+    out, n = re.subn(r' depth="\{undulation_depth\}"', "", out)
+    assert n == len(SURVEYS_AT_DEPTH), "the surveys' depth ports"
+    return out
+
+
+#: the surveys that fly the depth FollowPlumeDepth writes
+SURVEYS_AT_DEPTH = ("CloseContour", "FlyNestedLawnmower", "FlyNextDynamicLawnmower")
+
 #: ablation name -> (what it takes out, in words; the edit)
 ABLATIONS = {
+    "depth_following": ("FollowPlumeDepth (the surveys stay at the depth of first contact, as the paper's do)",
+                        _fixed_depth),
     "relative_lines": ("EndLinesRelative", _drop_line("EndLinesRelative")),
     "closed_contours": ("CloseContour", _drop_line("CloseContour")),
     "time_planning": ("FinalSurveyDue (the CommitBeforeTimeout sequence)", _drop_block("Sequence", "CommitBeforeTimeout")),
@@ -74,49 +91,6 @@ def ablation(name: str, robust_xml: str) -> str:
             "     Generated from it by bench/make_ablations.py; measures that ingredient (docs/benchmark.md). -->\n")
     body = body.replace("?>\n", "?>\n" + head, 1)
     return edit(body)
-
-
-ADAPTIVE_HEADER = """<!--
-  The robust search (robust_search.xml, bench strategy "robust") made depth-adaptive (strategy
-  "robust_adaptive"): FollowPlumeDepth, as in nested_adaptive.xml, is ticked before the search's
-  steps, and the dynamic lawnmowers, the contour closing and the nested lawnmowers fly the depth it
-  writes ({undulation_depth}). While they fly, the vehicle undulates through a band around the
-  survey depth (three profile bins either side) and moves the survey depth half way toward the
-  depth of the strongest readings after every descent and ascent. Every reading within the band
-  is survey data: the bins and the top estimate take them all.
-
-  For a plume layer that tilts away from the depth fixed at first contact (isopycnals tilted by a
-  front or a slope current; the paper's section VII): on trees/tilted_2019.toml (5 m deeper per km)
-  it succeeds in 30 of 30 missions, the robust tree in none. On the generated family and the
-  particle worlds it is about even with the robust tree (docs/benchmark.md, "Dropping the
-  quadrant order").
-
-  Every other node, port and blackboard key as in robust_search.xml, from which
-  bench/make_ablations.py generates this file.
--->
-"""
-
-#: the surveys that fly the depth FollowPlumeDepth writes
-ADAPTIVE_SURVEYS = ("CloseContour", "FlyNestedLawnmower", "FlyNextDynamicLawnmower")
-
-
-def depth_adaptive(robust_xml: str) -> str:
-    """The robust tree's text with FollowPlumeDepth ticked before the search's steps (the
-    ``RobustSearch`` fallback, one level deeper inside a ``DepthAdaptive`` sequence) and
-    :data:`ADAPTIVE_SURVEYS` flying its ``{undulation_depth}``."""
-    body = re.sub(r"<!--.*?-->\n", ADAPTIVE_HEADER, robust_xml, count=1, flags=re.S)
-    body = body.replace('"RobustSearch">', '"RobustSearchDepthAdaptive">', 2)
-    m = re.search(r'\n( *)<Fallback name="RobustSearch".*?\n\1</Fallback>', body, flags=re.S)
-    assert m, "RobustSearch fallback"
-    pad = m.group(1)
-    inner = m.group(0).replace("\n", "\n  ")
-    wrapped = (f'\n{pad}<Sequence name="DepthAdaptive" memory="false">'
-               f'\n{pad}  <FollowPlumeDepth search="{{search}}" state="{{state}}" band_m="0" '
-               f'undulation_depth="{{undulation_depth}}"/>{inner}\n{pad}</Sequence>')
-    body = body[:m.start()] + wrapped + body[m.end():]
-    for tag in ADAPTIVE_SURVEYS:
-        body = _set_depth(tag, body)
-    return body
 
 
 TRAIL_HEAD_HEADER = """<!--
@@ -152,22 +126,15 @@ def trail_head_variant(robust_xml: str) -> str:
     return body[:m.start()] + node + f'\n{pad}{m.group(2)}"{{refine_at}}"' + body[m.end():]
 
 
-def _set_depth(tag: str, xml: str) -> str:
-    out, n = re.subn(rf'(<{tag}\b[^\n]*?)( course=)', r'\1 depth="{undulation_depth}"\2', xml)
-    assert n == 1, tag
-    return out
-
-
 def main() -> None:
     robust = (TREES / "robust_search.xml").read_text()
     for name in ABLATIONS:
         path = TREES / "ablation" / f"robust_no_{name}.xml"
         path.write_text(ablation(name, robust))
         print(path.relative_to(TREES.parent))
-    for path, text in ((TREES / "robust_adaptive.xml", depth_adaptive(robust)),
-                       (TREES / "robust_trail_head.xml", trail_head_variant(robust))):
-        path.write_text(text)
-        print(path.relative_to(TREES.parent))
+    path = TREES / "robust_trail_head.xml"
+    path.write_text(trail_head_variant(robust))
+    print(path.relative_to(TREES.parent))
 
 
 if __name__ == "__main__":

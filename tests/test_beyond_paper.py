@@ -120,24 +120,28 @@ def test_paper_method_loses_a_tilted_plume_that_the_depth_adaptive_search_follow
     assert adaptive["survey_depth_m"] > fixed["survey_depth_m"] + 1.0  # the band deepens toward the source
 
 
-def test_the_robust_tree_is_the_depth_adaptive_robust_tree_without_its_depth_following():
-    robust, adaptive = _kinds("robust_search.xml"), _kinds("robust_adaptive.xml")
-    assert sorted(set(adaptive) - set(robust)) == ["FollowPlumeDepth"] and not set(robust) - set(adaptive)
+def test_the_robust_tree_follows_the_plume_depth_and_its_ablation_does_not():
+    robust, fixed = _kinds("robust_search.xml"), _kinds("ablation/robust_no_depth_following.xml")
+    assert sorted(set(robust) - set(fixed)) == ["FollowPlumeDepth"] and not set(fixed) - set(robust)
     import xml.etree.ElementTree as ET
 
-    flying = [e for e in ET.parse(TREES / "robust_adaptive.xml").getroot().iter()
-              if e.tag in ("FlyNextDynamicLawnmower", "CloseContour", "FlyNestedLawnmower")]
-    assert len(flying) == 3 and all(e.get("depth") == "{undulation_depth}" for e in flying)
+    def flying(tree: str) -> list:
+        return [e for e in ET.parse(TREES / tree).getroot().iter()
+                if e.tag in ("FlyNextDynamicLawnmower", "CloseContour", "FlyNestedLawnmower")]
+
+    assert len(flying("robust_search.xml")) == 3
+    assert all(e.get("depth") == "{undulation_depth}" for e in flying("robust_search.xml"))
+    assert not any(e.get("depth") for e in flying("ablation/robust_no_depth_following.xml"))
 
 
-def test_the_robust_tree_loses_a_tilted_plume_that_its_depth_adaptive_form_localizes():
+def test_the_robust_tree_localizes_a_tilted_plume_that_it_loses_at_a_fixed_depth():
     m = load_mission(TREES / "tilted_2019.toml")
-    fixed = run_mission(m, tree_path=TREES / "robust_search.xml")
-    adaptive = run_mission(m, tree_path=TREES / "robust_adaptive.xml")
+    fixed = run_mission(m, tree_path=TREES / "ablation" / "robust_no_depth_following.xml")
+    robust = run_mission(m, tree_path=TREES / "robust_search.xml")
     assert fixed["error_m"] > 100.0 and not fixed["final_survey_contains_vent"]
-    assert adaptive["outcome"] == "localized" and adaptive["final_survey_contains_vent"]
-    assert adaptive["error_m"] <= 2 * m.search.final_spacing  # the bench's success radius, 50 m
-    assert adaptive["survey_depth_m"] > fixed["survey_depth_m"] + 1.0
+    assert robust["outcome"] == "localized" and robust["final_survey_contains_vent"]
+    assert robust["error_m"] <= 2 * m.search.final_spacing  # the bench's success radius, 50 m
+    assert robust["survey_depth_m"] > fixed["survey_depth_m"] + 1.0
 
 
 def test_multi_source_goes_on_after_the_first_localization():

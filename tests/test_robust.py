@@ -263,8 +263,6 @@ def test_the_robust_tree_and_its_ablations_check_and_differ_by_one_ingredient():
             f"{t.name} is stale: run python bench/make_ablations.py"
         assert len(t.read_text().splitlines()) < len(robust.splitlines()) or "=\"0\"" in t.read_text() \
             or "false" in t.read_text()
-    assert (ROOT / "trees" / "robust_adaptive.xml").read_text() == gen.depth_adaptive(robust), \
-        "robust_adaptive.xml is stale: run python bench/make_ablations.py"
     variant = ROOT / "trees" / "robust_trail_head.xml"
     assert variant.read_text() == gen.trail_head_variant(robust), \
         "robust_trail_head.xml is stale: run python bench/make_ablations.py"

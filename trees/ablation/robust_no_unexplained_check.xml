@@ -19,24 +19,27 @@
           <ReturnToRecovery state="{state}" status="{status}" course="{course}"/>
         </Sequence>
         <KeepRunningUntilFailure name="UntilDone">
-          <Fallback name="RobustSearch" memory="false">
-            <RobustSearchFinished search="{search}" state="{state}" status="{status}" check_unexplained="false"/>
-            <Sequence name="CommitBeforeTimeout" memory="false">
-              <FinalSurveyDue search="{search}" state="{state}" status="{status}" around="{final_around}"/>
-              <FlyFinalSurvey search="{search}" state="{state}" around="{final_around}" course="{course}"/>
-            </Sequence>
-            <Sequence name="RefineMaximum" memory="false">
-              <PickRobustMaximum search="{search}" state="{state}" status="{status}" maximum="{maximum}"/>
-              <CloseContour search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
-              <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
-            </Sequence>
-            <Sequence name="SurveyQuadrants" memory="false">
-              <PlumeDetected search="{search}"/>
-              <EndLinesRelative search="{search}"/>
-              <FlyNextDynamicLawnmower search="{search}" state="{state}" course="{course}"/>
-            </Sequence>
-            <FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>
-          </Fallback>
+          <Sequence name="DepthAdaptive" memory="false">
+            <FollowPlumeDepth search="{search}" state="{state}" band_m="0" undulation_depth="{undulation_depth}"/>
+            <Fallback name="RobustSearch" memory="false">
+              <RobustSearchFinished search="{search}" state="{state}" status="{status}" check_unexplained="false"/>
+              <Sequence name="CommitBeforeTimeout" memory="false">
+                <FinalSurveyDue search="{search}" state="{state}" status="{status}" around="{final_around}"/>
+                <FlyFinalSurvey search="{search}" state="{state}" around="{final_around}" course="{course}"/>
+              </Sequence>
+              <Sequence name="RefineMaximum" memory="false">
+                <PickRobustMaximum search="{search}" state="{state}" status="{status}" maximum="{maximum}"/>
+                <CloseContour search="{search}" state="{state}" maximum="{maximum}" depth="{undulation_depth}" course="{course}"/>
+                <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" depth="{undulation_depth}" course="{course}"/>
+              </Sequence>
+              <Sequence name="SurveyQuadrants" memory="false">
+                <PlumeDetected search="{search}"/>
+                <EndLinesRelative search="{search}"/>
+                <FlyNextDynamicLawnmower search="{search}" state="{state}" depth="{undulation_depth}" course="{course}"/>
+              </Sequence>
+              <FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>
+            </Fallback>
+          </Sequence>
         </KeepRunningUntilFailure>
       </Selector>
     </Sequence>
