@@ -909,7 +909,10 @@ def test_ctrl_c_to_a_run_on_the_iver2_link_sends_a_surfacing_oms_and_writes_the_
                              em.url + "?oms_timeout=15", "--summary", str(summary), "--quiet"], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
     try:
-        wait_wall(lambda: em.mode == "A" and em.vehicle.body.depth > 0.5 and em.time_s > 60.0, 30.0)
+        # under way, and the backseat heard: the emulator's clock runs on its own thread, so on a
+        # loaded machine it can pass 60 s before the backseat has sent much
+        wait_wall(lambda: em.mode == "A" and em.vehicle.body.depth > 0.5 and em.time_s > 60.0
+                  and em.stats["osd"] + em.stats["oms"] > 10, 30.0)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=20)
         assert proc.returncode == 130, err.decode()[-2000:]
