@@ -7,12 +7,13 @@
   bins reading at least half of it joined to it through one another; the nested survey is
   centred there.
 
-  For a pulsing source in a steady current, where a burst passing down the trail outreads the
-  source's own bin: on the particle worlds (bench/particle_worlds.py) it succeeds in 53 of 160
-  against the robust tree's 39. Not for tidal water with detached patches: on the default world
-  from any side it localizes a patch 280-390 m off in 9 of 100 missions the robust tree gets
-  right (85 % against 94 %), and on the family it is even with it (265 against 272 of 520;
-  docs/benchmark.md, "Refining from the trail's head").
+  For a compact, pulsing vent, where a burst passing down the trail outreads the source's own
+  bin: on the particle worlds (bench/particle_worlds.py) it succeeds in 44 of 160 against the
+  robust tree's 38 (53 against 39 when both kept the depth of first contact). Not for broad
+  sources, whose up-current edge is no source, nor for tidal water with detached patches: on the
+  default world from any side it localizes a patch in 10 of 100 missions the robust tree gets
+  right (85 % against 95 %), and on the family it was even with the robust tree (265 against 272
+  of 520, at the depth of first contact; docs/benchmark.md, "Refining from the trail's head").
 
   Every other node, port and blackboard key as in robust_search.xml, from which
   bench/make_ablations.py generates this file.
