@@ -46,6 +46,10 @@ def _attribute(tag: str, attr: str):
     return edit
 
 
+#: the surveys that fly the depth FollowPlumeDepth writes
+SURVEYS_AT_DEPTH = ("CloseContour", "FlyNestedLawnmower", "FlyNextDynamicLawnmower")
+
+
 def _fixed_depth(xml: str) -> str:
     """Without FollowPlumeDepth: its node and its DepthAdaptive sequence gone (the search's steps
     one level up again), and the surveys back at the depth fixed at first contact."""
@@ -54,13 +58,12 @@ def _fixed_depth(xml: str) -> str:
     assert m, "DepthAdaptive sequence"
     inner = m.group(2).replace("\n  ", "\n")
     out = xml[:m.start()] + inner + xml[m.end():]
-    out, n = re.subn(r' depth="\{undulation_depth\}"', "", out)
-    assert n == len(SURVEYS_AT_DEPTH), "the surveys' depth ports"
+    for tag in SURVEYS_AT_DEPTH:
+        out, n = re.subn(rf'(<{tag}\b[^\n]*?) depth="\{{undulation_depth\}}"', r"\1", out)
+        assert n == 1, tag
+    assert "{undulation_depth}" not in out, "a survey not in SURVEYS_AT_DEPTH flies the undulation depth"
     return out
 
-
-#: the surveys that fly the depth FollowPlumeDepth writes
-SURVEYS_AT_DEPTH = ("CloseContour", "FlyNestedLawnmower", "FlyNextDynamicLawnmower")
 
 #: ablation name -> (what it takes out, in words; the edit)
 ABLATIONS = {
