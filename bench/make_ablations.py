@@ -106,11 +106,12 @@ TRAIL_HEAD_HEADER = """<!--
 
   For a compact, pulsing vent, where a burst passing down the trail outreads the source's own
   bin: on the particle worlds (bench/particle_worlds.py) it succeeds in 44 of 160 against the
-  robust tree's 38 (53 against 39 when both kept the depth of first contact). Not for broad
-  sources, whose up-current edge is no source, nor for tidal water with detached patches: on the
-  default world from any side it localizes a patch in 10 of 100 missions the robust tree gets
-  right (85 % against 95 %), and on the family it was even with the robust tree (265 against 272
-  of 520, at the depth of first contact; docs/benchmark.md, "Refining from the trail's head").
+  robust tree's 38 (53 against 39 when both kept the depth of first contact). It gains nothing
+  on broad sources, whose up-current edge is no source, and loses in tidal water with detached
+  patches: on the default world it localizes a patch in 10 of 100 missions from any side and 10
+  of 50 from the south that the robust tree gets right (85 against 95, 40 against 50). On the
+  family it is even with the robust tree within chance (213 against 207 of 400 worlds;
+  docs/benchmark.md, "Refining from the trail's head").
 
   Every other node, port and blackboard key as in robust_search.xml, from which
   bench/make_ablations.py generates this file.
