@@ -129,8 +129,8 @@ def test_the_robust_tree_follows_the_plume_depth_and_its_ablation_does_not():
         return [e for e in ET.parse(TREES / tree).getroot().iter()
                 if e.tag in ("FlyNextDynamicLawnmower", "CloseContour", "FlyNestedLawnmower")]
 
-    assert len(flying("robust_search.xml")) == 3
-    assert all(e.get("depth") == "{undulation_depth}" for e in flying("robust_search.xml"))
+    surveys = flying("robust_search.xml")
+    assert len(surveys) == 3 and all(e.get("depth") == "{undulation_depth}" for e in surveys)
     assert not any(e.get("depth") for e in flying("ablation/robust_no_depth_following.xml"))
 
 
