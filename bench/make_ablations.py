@@ -1,5 +1,5 @@
 """Write trees/ablation/robust_no_*.xml: trees/robust_search.xml without one ingredient each,
-and trees/robust_trail_head.xml: the robust tree refining from the trail's head.
+and trees/robust_trail_head.xml: the robust tree with its trail head unbound (no reach_bins).
 
 Run after editing the robust tree (python bench/make_ablations.py); the test suite checks that
 every ablation is the robust tree with exactly its ingredient taken out, and that the trail-head
@@ -65,8 +65,19 @@ def _fixed_depth(xml: str) -> str:
     return out
 
 
+def _head_dropped(xml: str) -> str:
+    """Without RefineFromTrailHead: its node gone and FlyNestedLawnmower refining ``{maximum}``."""
+    out, n = re.subn(r"\n[ \t]*<RefineFromTrailHead\b[^\n]*/>", "", xml)
+    assert n == 1, "RefineFromTrailHead"
+    out, n = re.subn(r'(<FlyNestedLawnmower\b[^\n]*?maximum=)"\{refine_at\}"', r'\1"{maximum}"', out)
+    assert n == 1, "FlyNestedLawnmower maximum={refine_at}"
+    assert "{refine_at}" not in out, "a node still reads the trail head's refine_at"
+    return out
+
+
 #: ablation name -> (what it takes out, in words; the edit)
 ABLATIONS = {
+    "trail_head": ("RefineFromTrailHead (each maximum refined where it lies)", _head_dropped),
     "depth_following": ("FollowPlumeDepth (the surveys stay at the depth of first contact, as the paper's do)",
                         _fixed_depth),
     "relative_lines": ("EndLinesRelative", _drop_line("EndLinesRelative")),
@@ -97,20 +108,17 @@ def ablation(name: str, robust_xml: str) -> str:
 
 
 TRAIL_HEAD_HEADER = """<!--
-  The robust search (robust_search.xml) refining each coarse maximum from the up-current head of
-  its plume (bench strategy "robust_trail_head"): RefineFromTrailHead, between CloseContour and
-  FlyNestedLawnmower, replaces a 150 m maximum chosen before the first localization by the most
-  up-current bin (against the mean current measured over the mission) of its strong core, the
-  bins reading at least half of it joined to it through one another; the nested survey is
-  centred there.
+  The robust search (robust_search.xml) with its trail head let reach as far up the core as it
+  goes (bench strategy "robust_trail_head"): RefineFromTrailHead without reach_bins, so a 150 m
+  maximum chosen before the first localization is replaced by the most up-current bin (against
+  the mean current measured over the mission) of its whole strong core, the bins reading at
+  least half of it joined to it through one another, however far that lies.
 
-  For a compact, pulsing vent, where a burst passing down the trail outreads the source's own
-  bin: on the particle worlds (bench/particle_worlds.py) it succeeds in 44 of 160 against the
-  robust tree's 38 (53 against 39 when both kept the depth of first contact). It gains nothing
-  on broad sources, whose up-current edge is no source, and loses in tidal water with detached
-  patches: on the default world it localizes a patch in 10 of 100 missions from any side and 10
-  of 50 from the south that the robust tree gets right (85 against 95, 40 against 50). On the
-  family it is even with the robust tree within chance (213 against 207 of 400 worlds;
+  For a compact, pulsing vent whose trail runs bins long: on the particle worlds
+  (bench/particle_worlds.py) it succeeded in 44 of 160 where the robust tree without a trail head
+  succeeded in 38 (the bound head of robust_search.xml: 43). It loses in tidal water with
+  detached patches: on the default world it localizes a patch in 10 of 100 missions from any
+  side and 10 of 50 from the south that the bound head gets right (85 against 95, 40 against 50;
   docs/benchmark.md, "Refining from the trail's head").
 
   Every other node, port and blackboard key as in robust_search.xml, from which
@@ -120,15 +128,12 @@ TRAIL_HEAD_HEADER = """<!--
 
 
 def trail_head_variant(robust_xml: str) -> str:
-    """The robust tree's text with RefineFromTrailHead before its FlyNestedLawnmower, which then
-    refines ``{refine_at}``."""
+    """The robust tree's text with its RefineFromTrailHead unbound (no ``reach_bins``)."""
     body = re.sub(r"<!--.*?-->\n", TRAIL_HEAD_HEADER, robust_xml, count=1, flags=re.S)
     body = body.replace('"RobustSearch">', '"RobustSearchFromTrailHead">', 2)
-    m = re.search(r'\n( *)(<FlyNestedLawnmower\b[^\n]*?maximum=)"\{maximum\}"', body)
-    assert m, "FlyNestedLawnmower maximum={maximum}"
-    pad = m.group(1)
-    node = f'\n{pad}<RefineFromTrailHead search="{{search}}" maximum="{{maximum}}" refine_at="{{refine_at}}"/>'
-    return body[:m.start()] + node + f'\n{pad}{m.group(2)}"{{refine_at}}"' + body[m.end():]
+    body, n = re.subn(r'(<RefineFromTrailHead\b[^\n]*?) reach_bins="[^"]*"', r"\1", body)
+    assert n == 1, "RefineFromTrailHead reach_bins"
+    return body
 
 
 def main() -> None:

@@ -267,7 +267,10 @@ def test_the_robust_tree_and_its_ablations_check_and_differ_by_one_ingredient():
     assert variant.read_text() == gen.trail_head_variant(robust), \
         "robust_trail_head.xml is stale: run python bench/make_ablations.py"
     check_tree(variant)
-    assert "RefineFromTrailHead" not in robust and 'maximum="{refine_at}"' in variant.read_text()
+    assert 'reach_bins="1"' in robust and 'maximum="{refine_at}"' in robust     # the bound head refines
+    assert "<RefineFromTrailHead" in variant.read_text() and "reach_bins=" not in variant.read_text()
+    without = (ROOT / "trees" / "ablation" / "robust_no_trail_head.xml").read_text()
+    assert "<RefineFromTrailHead" not in without and "{refine_at}" not in without
 
 
 def _final_survey(s: SearchState, x: float, y: float):

@@ -12,6 +12,10 @@
     EndLinesRelative          a track line also ends past the plume's core, below half the
                               strongest section seen (for plumes above plume_t everywhere)
     CloseContour              survey a maximum's unsampled neighbours before refining it
+    RefineFromTrailHead       before the first localization, refine a 150 m maximum from the
+                              up-current head of its strong core (bins reading half of it, joined
+                              to it), kept within one bin of it (reach_bins 1): a burst passing
+                              down a pulsing trail outreads the source's own bin
     FinalSurveyDue            when only a final survey still fits before the timeout, fly it
                               around the best maximum: a mission with a candidate does not time out
     PickRobustMaximum         maxima within the sensor noise are ranked by their mean; after the
@@ -73,7 +77,8 @@
               <Sequence name="RefineMaximum" memory="false">
                 <PickRobustMaximum search="{search}" state="{state}" status="{status}" maximum="{maximum}"/>
                 <CloseContour search="{search}" state="{state}" maximum="{maximum}" depth="{undulation_depth}" course="{course}"/>
-                <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" depth="{undulation_depth}" course="{course}"/>
+                <RefineFromTrailHead search="{search}" maximum="{maximum}" refine_at="{refine_at}" reach_bins="1"/>
+                <FlyNestedLawnmower search="{search}" state="{state}" maximum="{refine_at}" depth="{undulation_depth}" course="{course}"/>
               </Sequence>
               <Sequence name="SurveyQuadrants" memory="false">
                 <PlumeDetected search="{search}"/>

@@ -1,19 +1,16 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  The robust search (robust_search.xml) refining each coarse maximum from the up-current head of
-  its plume (bench strategy "robust_trail_head"): RefineFromTrailHead, between CloseContour and
-  FlyNestedLawnmower, replaces a 150 m maximum chosen before the first localization by the most
-  up-current bin (against the mean current measured over the mission) of its strong core, the
-  bins reading at least half of it joined to it through one another; the nested survey is
-  centred there.
+  The robust search (robust_search.xml) with its trail head let reach as far up the core as it
+  goes (bench strategy "robust_trail_head"): RefineFromTrailHead without reach_bins, so a 150 m
+  maximum chosen before the first localization is replaced by the most up-current bin (against
+  the mean current measured over the mission) of its whole strong core, the bins reading at
+  least half of it joined to it through one another, however far that lies.
 
-  For a compact, pulsing vent, where a burst passing down the trail outreads the source's own
-  bin: on the particle worlds (bench/particle_worlds.py) it succeeds in 44 of 160 against the
-  robust tree's 38 (53 against 39 when both kept the depth of first contact). It gains nothing
-  on broad sources, whose up-current edge is no source, and loses in tidal water with detached
-  patches: on the default world it localizes a patch in 10 of 100 missions from any side and 10
-  of 50 from the south that the robust tree gets right (85 against 95, 40 against 50). On the
-  family it is even with the robust tree within chance (213 against 207 of 400 worlds;
+  For a compact, pulsing vent whose trail runs bins long: on the particle worlds
+  (bench/particle_worlds.py) it succeeded in 44 of 160 where the robust tree without a trail head
+  succeeded in 38 (the bound head of robust_search.xml: 43). It loses in tidal water with
+  detached patches: on the default world it localizes a patch in 10 of 100 missions from any
+  side and 10 of 50 from the south that the bound head gets right (85 against 95, 40 against 50;
   docs/benchmark.md, "Refining from the trail's head").
 
   Every other node, port and blackboard key as in robust_search.xml, from which

@@ -28,7 +28,8 @@
             <Sequence name="RefineMaximum" memory="false">
               <PickRobustMaximum search="{search}" state="{state}" status="{status}" maximum="{maximum}"/>
               <CloseContour search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
-              <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" course="{course}"/>
+              <RefineFromTrailHead search="{search}" maximum="{maximum}" refine_at="{refine_at}" reach_bins="1"/>
+              <FlyNestedLawnmower search="{search}" state="{state}" maximum="{refine_at}" course="{course}"/>
             </Sequence>
             <Sequence name="SurveyQuadrants" memory="false">
               <PlumeDetected search="{search}"/>

@@ -30,7 +30,8 @@
               <Sequence name="RefineMaximum" memory="false">
                 <PickRobustMaximum search="{search}" state="{state}" status="{status}" maximum="{maximum}"/>
                 <CloseContour search="{search}" state="{state}" maximum="{maximum}" depth="{undulation_depth}" course="{course}"/>
-                <FlyNestedLawnmower search="{search}" state="{state}" maximum="{maximum}" depth="{undulation_depth}" course="{course}"/>
+                <RefineFromTrailHead search="{search}" maximum="{maximum}" refine_at="{refine_at}" reach_bins="1"/>
+                <FlyNestedLawnmower search="{search}" state="{state}" maximum="{refine_at}" depth="{undulation_depth}" course="{course}"/>
               </Sequence>
               <Sequence name="SurveyQuadrants" memory="false">
                 <PlumeDetected search="{search}"/>
