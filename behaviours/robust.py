@@ -127,14 +127,16 @@ class RefineFromTrailHead(Node):
                          "fraction": port(float, "a bin of the plume is its head when it reads at least this "
                                                  "fraction of the maximum's max", 0.5, at_least=0, at_most=1),
                          "reach_bins": port(int, "the head lies at most this many bins from the maximum (0: "
-                                                 "anywhere on the core)", 0, at_least=0)}
+                                                 "anywhere on the core)", 0, at_least=0),
+                         "levels": port(int, "the levels it acts on, from the coarsest (1: the coarsest only)", 1,
+                                        at_least=1)}
     OUTPUT_PORTS: dict = {"refine_at": port(tuple, "the bin (level, i, j) to refine the maximum from")}
 
     def update(self) -> S:
         s: SearchState = self.read("search")
         maximum = tuple(int(v) for v in self.read("maximum"))
         result = robust.refine_from_trail_head(s, maximum, float(self.read("fraction")),  # type: ignore[arg-type]
-                                               int(self.read("reach_bins")))
+                                               int(self.read("reach_bins")), int(self.read("levels")))
         self.feedback_message = result.feedback
         self._set_output("refine_at", s.robust["refine_at"][maximum])
         return STATUS[result.status]

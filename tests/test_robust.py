@@ -576,3 +576,21 @@ def test_refining_from_the_trail_head_is_decided_once_and_only_before_localizing
     _trail(loc, {(2, 1): 45.0, (3, 1): 60.0, (4, 1): 80.0}, (0.03, 0.0))
     robust.refine_from_trail_head(loc, (0, 4, 1))
     assert loc.robust["refine_at"][(0, 4, 1)] == (0, 4, 1)                 # an unexplained check: as it is
+
+
+def test_the_trail_head_acts_at_finer_levels_only_when_asked():
+    from autonomy.search import robust
+
+    s = _state()
+    s.bins.partition((0, 2, 4))                          # the 50 m bins over coarse (1..3, 3..5)
+    for (i, j), v in {(6, 13): 40.0, (7, 13): 70.0, (8, 13): 90.0}.items():   # a trail carried east
+        x, y = 50.0 * i + 25.0, 50.0 * j + 25.0
+        s.bins.add_sample(x, y, v)
+        s.observations.append((float(len(s.observations)), x, y, 3.0, v, 0.03, 0.0))
+    robust.refine_from_trail_head(s, (1, 8, 13))
+    assert s.robust["refine_at"][(1, 8, 13)] == (1, 8, 13)                  # the coarsest level only
+    robust.refine_from_trail_head(s, (1, 8, 12), levels=2)                  # a bin that read nothing
+    assert s.robust["refine_at"][(1, 8, 12)] == (1, 8, 12)
+    s.robust["refine_at"].clear()
+    robust.refine_from_trail_head(s, (1, 8, 13), reach_bins=1, levels=2)
+    assert s.robust["refine_at"][(1, 8, 13)] == (1, 7, 13)                  # one 50 m bin up the trail

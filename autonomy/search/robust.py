@@ -325,15 +325,17 @@ def trail_head(s: SearchState, maximum: BinKey, fraction: float = 0.5, reach_bin
     return head if along(head) - along(maximum) >= 0.5 * s.bins.spacing(maximum[0]) else maximum
 
 
-def refine_from_trail_head(s: SearchState, maximum: BinKey, fraction: float = 0.5, reach_bins: int = 0):
-    """Before the first source is localized, a coarsest-level ``maximum`` chosen for refinement is
-    refined from its plume's :func:`trail_head` (decided once per maximum; the maximum then counts
-    as visited). SUCCESS always, with ``s.robust["refine_at"][maximum]`` the bin to refine."""
+def refine_from_trail_head(s: SearchState, maximum: BinKey, fraction: float = 0.5, reach_bins: int = 0,
+                           levels: int = 1):
+    """Before the first source is localized, a ``maximum`` chosen for refinement on one of the
+    ``levels`` coarsest levels (1: the coarsest only) is refined from its plume's
+    :func:`trail_head` (decided once per maximum; the maximum then counts as visited). SUCCESS
+    always, with ``s.robust["refine_at"][maximum]`` the bin to refine."""
     st = _steps()
     chosen = s.robust.setdefault("refine_at", {})
     if maximum not in chosen:
         head = maximum
-        if maximum[0] == 0 and not s.localized and s.bins.get(maximum) is not None:
+        if maximum[0] < levels and not s.localized and s.bins.get(maximum) is not None:
             head = trail_head(s, maximum, fraction, reach_bins)
         chosen[maximum] = head
         if head != maximum:
