@@ -1,5 +1,5 @@
 """Study: in the missions where a tree localized a decoy, what had it seen of the vent, and how
-much time had it left? (docs/benchmark.md, "Where it stands".)
+much time had it left? (docs/robust-search-log.md, "The robust tree's failures, read closely".)
 
     nestsearch bench --family trees/world_family.toml --worlds 200 --seed 2 --strategies robust --json s2.json
     python bench/study_decoys.py s2.json [--strategy robust] [--out DIR]

@@ -1,6 +1,6 @@
 """Study: would repeated passes over the final survey, read for where the plume *persists*, place
-the source better than the robust tree's top estimate of one pass? (docs/benchmark.md, "Tried and
-dropped"; the answer so far is no.)
+the source better than the robust tree's top estimate of one pass? (docs/robust-search-log.md,
+"Tried and dropped"; the answer so far is no.)
 
     python bench/study_persistence.py [--seed 1] [--worlds 40]
     python bench/study_persistence.py --particle 1        # the cached particle worlds of seed 1

@@ -1,5 +1,5 @@
 """Study: does a transport model fitted to a mission's readings place the source better than the
-robust tree's top estimate? (docs/benchmark.md, "Tried and dropped"; the answer so far is no.)
+robust tree's top estimate? (docs/robust-search-log.md, "Tried and dropped"; the answer so far is no.)
 
     python bench/study_transport_fit.py [--seed 1] [--worlds 40] [--window-s S] [--along-current]
     python bench/study_transport_fit.py --seed 1 --profiles 5,8,23,25

@@ -80,11 +80,12 @@ def test_every_link_between_pages_lands(page):
     assert not broken, "\n".join(broken)
 
 
-def test_the_benchmark_pages_contents_list_every_section_in_order():
-    page = ROOT / "docs" / "benchmark.md"
+@pytest.mark.parametrize("name", ["benchmark.md", "robust-search-log.md"])
+def test_the_long_pages_contents_list_every_section_in_order(name: str):
+    page = ROOT / "docs" / name
     lines = _prose(page.read_text(encoding="utf-8"))
     headings = [slug(m.group(2)) for _, line in lines if (m := re.match(r"^(#{2,3})\s+(.*)$", line))]
     listed = [t[1:] for _, line in lines if re.match(r"^\s*- \[", line)
               for t in [LINK.search(line).group(1)] if t.startswith("#")]  # type: ignore[union-attr]
     contents = listed[:len(headings)]
-    assert contents == headings, "docs/benchmark.md: the contents at the top and the sections differ"
+    assert contents == headings, f"docs/{name}: the contents at the top and the sections differ"

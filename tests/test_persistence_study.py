@@ -1,6 +1,6 @@
 """The per-bin persistence reading of bench/study_persistence.py: a burst that passes through one
-pass must not outrank the place the plume stays, or the study's figures (docs/benchmark.md, "Tried
-and dropped") say nothing about reading persistence."""
+pass must not outrank the place the plume stays, or the study's figures (docs/robust-search-log.md,
+"Tried and dropped") say nothing about reading persistence."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The transport-model fit of bench/study_transport_fit.py: it must invert its own model, or the
-study's figures (docs/benchmark.md, "Tried and dropped") say nothing about the method."""
+study's figures (docs/robust-search-log.md, "Tried and dropped") say nothing about the method."""
 
 from __future__ import annotations
 

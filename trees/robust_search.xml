@@ -43,8 +43,8 @@
 
   The dynamic lawnmowers fly in the paper's order (the last pushed first). An evidence-first order
   (the node OrderQuadrantsByEvidence, still in the library) was an ingredient until it measured no
-  better than the fixed order anywhere it was flown (docs/benchmark.md, "The quadrant order on the
-  paper's region").
+  better than the fixed order anywhere it was flown (docs/robust-search-log.md, "The quadrant order
+  on the paper's region").
 
   Blackboard keys and the safety subtree as in nested_search.xml.
 -->

@@ -11,7 +11,7 @@
   succeeded in 38 (the bound head of robust_search.xml: 43). It loses in tidal water with
   detached patches: on the default world it localizes a patch in 10 of 100 missions from any
   side and 10 of 50 from the south that the bound head gets right (85 against 95, 40 against 50;
-  docs/benchmark.md, "Refining from the trail's head").
+  docs/robust-search-log.md, "Refining from the trail's head").
 
   Every other node, port and blackboard key as in robust_search.xml, from which
   bench/make_ablations.py generates this file.

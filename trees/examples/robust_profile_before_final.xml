@@ -7,7 +7,7 @@
   were all read at one depth. A layer that tilts leaves the detection's depth off the plume at
   the vent.
 
-  Flown and not kept (docs/benchmark.md, "How the robust tree was built"). It gained on synth's
+  Flown and not kept (docs/robust-search-log.md, "How the robust tree was built"). It gained on synth's
   worlds (69 against 67 of the 120 development worlds, 68 against 66 of the 160 unseen) and lost
   on the particle worlds (17 against 22 of 80): there one profile reads whichever burst passes.
   It keeps the robust tree as it was then, with the evidence-first quadrant order
