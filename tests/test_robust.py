@@ -259,16 +259,17 @@ def test_the_robust_tree_and_its_ablations_check_and_differ_by_one_ingredient():
     check_tree(ROOT / "trees" / "robust_search.xml")
     for t in trees:
         check_tree(t)
-        assert t.read_text() == gen.ablation(t.stem.removeprefix("robust_no_"), robust), \
+        text = t.read_text()
+        assert text == gen.ablation(t.stem.removeprefix("robust_no_"), robust), \
             f"{t.name} is stale: run python bench/make_ablations.py"
-        assert len(t.read_text().splitlines()) < len(robust.splitlines()) or "=\"0\"" in t.read_text() \
-            or "false" in t.read_text()
+        assert len(text.splitlines()) < len(robust.splitlines()) or "=\"0\"" in text or "false" in text
     variant = ROOT / "trees" / "robust_trail_head.xml"
-    assert variant.read_text() == gen.trail_head_variant(robust), \
+    unbound = variant.read_text()
+    assert unbound == gen.trail_head_variant(robust), \
         "robust_trail_head.xml is stale: run python bench/make_ablations.py"
     check_tree(variant)
     assert 'reach_bins="1"' in robust and 'maximum="{refine_at}"' in robust     # the bound head refines
-    assert "<RefineFromTrailHead" in variant.read_text() and "reach_bins=" not in variant.read_text()
+    assert "<RefineFromTrailHead" in unbound and "reach_bins=" not in unbound
     without = (ROOT / "trees" / "ablation" / "robust_no_trail_head.xml").read_text()
     assert "<RefineFromTrailHead" not in without and "{refine_at}" not in without
 
