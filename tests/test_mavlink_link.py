@@ -132,6 +132,23 @@ def test_pilot_input_times_out_after_3_s_in_alt_hold(fs_pilot_input):
         em.stop()
 
 
+def test_a_pause_after_arming_at_50x_keeps_the_pilot_input_flowing():
+    # ArduSub's 3 s pilot-input timeout is 60 ms of wall time at 50x: building the tree and opening
+    # the recorders after arming take longer, and the driver's thread must cover that pause from
+    # the first moment, before it has measured how fast the vehicle's clock runs
+    em = emulator(warp=50.0)  # the default rules: FS_PILOT_TIMEOUT 3 s, FS_PILOT_INPUT 2 (disarm)
+    drv = open_vehicle(em.url + "?arm=1&connect_timeout=5", frame=FRAME, plume=None, sensor="vehicle",
+                       say=lambda text: None)
+    try:
+        time.sleep(0.5)  # 25 s of vehicle time without a tick
+        assert em.armed and em.stats["pilot_failsafes"] == 0
+        s = drv.wait_for_tick(1.0)
+        assert s.accepts_commands and s.faults == ()
+    finally:
+        drv.close()
+        em.stop()
+
+
 def test_a_vehicle_armed_with_the_joystick_off_is_cleared_not_an_emergency():
     """Booted with no pilot input, ArduSub's pilot-input failsafe has acted (disarmed: nothing to
     do) and holds the vehicle CRITICAL; the operator arms anyway. The backseat's neutral inputs

@@ -129,6 +129,11 @@ class VehicleClock:
         self._last_out = max(t, self._last_out)
         return self._last_out
 
+    @property
+    def rate_measured(self) -> bool:
+        """True once two stamps far enough apart have measured the vehicle clock's rate."""
+        return self._rate_measured
+
     def wall_seconds(self, vehicle_s: float) -> float:
         """Wall seconds that ``vehicle_s`` of vehicle time take at the measured rate."""
         return vehicle_s / self.rate

@@ -96,6 +96,10 @@ PILOT_FAILSAFE_CLEAR_S = 2.5
 #: a thread sends the neutral input too, looking every this many wall seconds at most, when the
 #: tick loop has sent none for PILOT_KEEPALIVE_S (a slow start, a long pause between ticks)...
 BRIDGE_PERIOD_WALL_S = 0.25
+#: until the vehicle clock's rate is measured, the neutral input goes out this often (wall s),
+#: and the thread looks this often: an emulator's clock may run 50 times the wall clock, and
+#: its 3 s pilot-input timeout is then 60 ms of wall time
+UNMEASURED_KEEPALIVE_WALL_S = 0.02
 #: ...but only while the tick loop called the driver within this many wall seconds: a backseat
 #: that hangs longer lets the vehicle's own failsafe act
 MAX_BRIDGE_WALL_S = 10.0
@@ -722,8 +726,9 @@ class MavlinkVehicle:
                     return
             elif self._in_control and self.control == "manual" and self._course is not None:
                 return  # _send_targets sends the driver's own MANUAL_CONTROL every refresh_s
+            wall_keepalive = PILOT_KEEPALIVE_S if self.clock.rate_measured else UNMEASURED_KEEPALIVE_WALL_S
             if self._vehicle_now(now) - self._pilot_sent_t < PILOT_KEEPALIVE_S and \
-                    now - self._pilot_sent_wall < PILOT_KEEPALIVE_S:
+                    now - self._pilot_sent_wall < wall_keepalive:
                 return
             self._emit(self.mav.manual_control_encode(self.system_id, *NEUTRAL_INPUTS, 0))
             self._note_pilot_input(now)
@@ -732,11 +737,16 @@ class MavlinkVehicle:
     def _bridge_pilot_input(self) -> None:
         """The thread behind :meth:`_keep_pilot_input`: between the tick loop's calls (building the
         tree, opening recorders, a slow tick) the neutral input still goes out in wall time."""
-        period = BRIDGE_PERIOD_WALL_S
-        while not self._closing.wait(period):
-            # half a keepalive of vehicle time, in wall time (a vehicle clock that runs fast: an emulator)
-            period = max(0.005, min(BRIDGE_PERIOD_WALL_S, self.clock.wall_seconds(0.5 * PILOT_KEEPALIVE_S)))
+        while not self._closing.wait(self._bridge_period()):
             self._keep_pilot_input(wall_clock(), bridging=True)
+
+    def _bridge_period(self) -> float:
+        """How long (wall s) the bridging thread waits between looks: half a keepalive of vehicle
+        time in wall time (a vehicle clock that runs fast: an emulator), at most
+        :data:`BRIDGE_PERIOD_WALL_S`; :data:`UNMEASURED_KEEPALIVE_WALL_S` while the rate is unknown."""
+        if not self.clock.rate_measured:
+            return UNMEASURED_KEEPALIVE_WALL_S
+        return max(0.005, min(BRIDGE_PERIOD_WALL_S, self.clock.wall_seconds(0.5 * PILOT_KEEPALIVE_S)))
 
     def _vehicle_now(self, now: float) -> float:
         """Mission time (s) by the vehicle's clock, never behind the newest stamp heard: before its
