@@ -600,6 +600,31 @@ def test_a_frame_dropped_for_its_values_does_not_move_the_vehicle_clock():
         drv.close()
 
 
+def test_only_answers_to_the_drivers_own_commands_count_as_refusals():
+    drv = _offline_driver()
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def ack(command: int, result: int, target: tuple[int, int]) -> None:
+        drv.handle_bytes(bytes(m.command_ack_encode(command, result, 0, 0, *target).pack(m)), wall=1.0)
+
+    try:
+        drv.handle_bytes(bytes(m.heartbeat_encode(12, 3, 129, 2, 4).pack(m)), wall=0.0)
+        drv._command_long(mavlink2.MAV_CMD_DO_SET_MODE, 1, MODE_ALT_HOLD)  # asked by the driver
+        denied = mavlink2.MAV_RESULT_DENIED
+        # MAVProxy (255/230) asked for the home position and was refused: not the driver's question
+        ack(mavlink2.MAV_CMD_GET_HOME_POSITION, mavlink2.MAV_RESULT_UNSUPPORTED, (255, 230))
+        # the same command the driver sent, but asked and answered for MAVProxy's component
+        ack(mavlink2.MAV_CMD_DO_SET_MODE, denied, (255, 230))
+        assert drv._command_errors == {} and drv.link_status.rejected_commands == 0
+        assert drv.link_status.extra["others_acks"] == 2
+        ack(mavlink2.MAV_CMD_DO_SET_MODE, denied, (255, mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER))  # ours
+        ack(mavlink2.MAV_CMD_DO_SET_MODE, denied, (0, 0))  # MAVLink 1 names no target: taken as ours
+        assert drv._command_errors == {mavlink2.MAV_CMD_DO_SET_MODE: denied}
+        assert drv.link_status.rejected_commands == 2
+    finally:
+        drv.close()
+
+
 def test_plausibility_no_origin_jumps_a_fix_at_depth_battery_percent_and_warnings():
     drv = _offline_driver()
     m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -861,11 +886,14 @@ def _free_udp_port() -> int:
 class MavproxyBridge:
     """``mavproxy.py`` headless: master = the emulator (udpout to its port), out = the driver's port."""
 
-    def __init__(self, emulator_port: int, driver_port: int, workdir: Path) -> None:
+    def __init__(self, emulator_port: int, driver_port: int, workdir: Path, as_installed: bool = False) -> None:
+        # as_installed: MAVProxy's default modules and stream rates, as the guide runs it; they ask
+        # the vehicle things of their own (home position, parameters) and its answers reach the driver
+        quiet = [] if as_installed else ["--default-modules=", "--streamrate=-1"]
         self.proc = subprocess.Popen(
             [sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{emulator_port}",
-             f"--out=udpout:127.0.0.1:{driver_port}", "--non-interactive", "--default-modules=",
-             "--streamrate=-1", f"--state-basedir={workdir}"],
+             f"--out=udpout:127.0.0.1:{driver_port}", "--non-interactive", *quiet,
+             f"--state-basedir={workdir}"],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, cwd=workdir)
 
     def close(self) -> str:
@@ -920,7 +948,8 @@ def compact_mission(tmp_path_factory):
     return mission
 
 
-def fly(mission, warp: float, via_mavproxy: Path | None = None, control: str = "manual") -> tuple[dict, MavlinkSubEmulator]:
+def fly(mission, warp: float, via_mavproxy: Path | None = None, control: str = "manual",
+        mavproxy_as_installed: bool = False) -> tuple[dict, MavlinkSubEmulator]:
     from autonomy.mission import make_sim_vehicle, run_mission
 
     em = MavlinkSubEmulator(make_sim_vehicle(mission, None), frame=mission.frame, time_warp=warp,
@@ -935,7 +964,7 @@ def fly(mission, warp: float, via_mavproxy: Path | None = None, control: str = "
                                sensor="model", stale_after_s=mission.safety.link_stale_s, say=lambda text: None)
         else:
             port = _free_udp_port()
-            bridge = MavproxyBridge(em.port, port, via_mavproxy)
+            bridge = MavproxyBridge(em.port, port, via_mavproxy, as_installed=mavproxy_as_installed)
             drv = open_vehicle(f"mavlink+udpin://127.0.0.1:{port}?battery_wh=580&connect_timeout=30&arm=1"
                                f"&control={control}",
                                frame=mission.frame, plume=mission.plume(), sensor="model",
@@ -962,9 +991,13 @@ def test_a_whole_mission_through_the_mavlink_link_localizes_the_source(compact_m
 def test_a_whole_mission_still_flies_with_mavproxy_in_the_middle(compact_mission, tmp_path):
     # 60x: MAVProxy's tens of ms of wall latency stay under a second of vehicle time, which the
     # driver's ALT_HOLD heading loop and the 3 s heartbeat timeout tolerate (at 150x they do not)
-    summary, em = fly(compact_mission, warp=60.0, via_mavproxy=tmp_path)
+    # MAVProxy as installed: its modules ask the vehicle for its home position (command 410), and
+    # the refusal ArduPilot sends back to MAVProxy's ids reaches the driver, which must not take it
+    # for a refusal of its own
+    summary, em = fly(compact_mission, warp=60.0, via_mavproxy=tmp_path, mavproxy_as_installed=True)
     assert summary["outcome"] == "localized", summary["events"][-5:]
     assert summary["final_survey_contains_vent"] is True
+    assert summary["link"]["refused"] == 0
 
 
 def test_a_pilot_takeover_mid_mission_ends_the_run_cleanly(compact_mission, tmp_path):

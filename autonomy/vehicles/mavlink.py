@@ -270,7 +270,7 @@ class MavlinkVehicle:
         self.frame = frame
         self.stale_after_s = stale_after_s
         self.system_id, self.component_id = system_id, component_id
-        self.own_system_id = own_system_id
+        self.own_system_id, self.own_component_id = own_system_id, own_component_id
         self.sensor_name = sensor_name
         self.battery_capacity_wh = battery_capacity_wh
         self.control = control
@@ -318,6 +318,7 @@ class MavlinkVehicle:
         self._jumps = 0
         self._acks: dict[int, int] = {}
         self._command_errors: dict[int, int] = {}
+        self._commands_sent: set[int] = set()  # the COMMAND_LONG ids this driver has sent
         self.statustext: list[str] = []
         self._messages: list[str] = []
         # control
@@ -582,6 +583,9 @@ class MavlinkVehicle:
                 self._reading, self._reading_t = float(m.value), t
             return
         elif kind == "COMMAND_ACK":
+            if not self._ack_is_ours(m):
+                self._count("others_acks")  # a ground station beside us asked: its answer, not ours
+                return
             self._acks[m.command] = m.result
             if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
                 if m.result != mavlink2.MAV_RESULT_ACCEPTED:
@@ -604,6 +608,16 @@ class MavlinkVehicle:
             return
         self._last_heard_t = max(self._last_heard_t, t)
         self._telemetry_wall = wall
+
+    def _ack_is_ours(self, m: Any) -> bool:
+        """A COMMAND_ACK answers this driver: its command is one the driver sent, and the target
+        ids ArduPilot fills in (the asker's system and component; 0 0 in MAVLink 1, where the
+        fields do not exist) are the driver's own. A ground station on the same link (MAVProxy
+        asks for the home position, command 410) gets its answers forwarded here too."""
+        if m.command not in self._commands_sent:
+            return False
+        target = (int(getattr(m, "target_system", 0) or 0), int(getattr(m, "target_component", 0) or 0))
+        return target == (0, 0) or target == (self.own_system_id, self.own_component_id)
 
     def _heartbeat(self, armed: bool, mode: int, system_status: int, t: float) -> None:
         """A vehicle heartbeat: an uncommanded disarm or mode change while steering is the pilot."""
@@ -806,6 +820,7 @@ class MavlinkVehicle:
 
     def _command_long(self, command: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))
+        self._commands_sent.add(command)
         self._emit(self.mav.command_long_encode(self.system_id, self.component_id, command, 0, *p))
 
     def _emit(self, msg: Any) -> None:
