@@ -57,8 +57,16 @@ class Recorders:
             r.on_tick(run, state, course)
 
     def on_end(self, run: MissionRun, summary: dict) -> None:
+        """Every recorder ends, even after one fails (a viewer gone must not cost the mission log
+        its last lines); the first failure is raised after all have ended."""
+        failed: BaseException | None = None
         for r in self.recorders:
-            r.on_end(run, summary)
+            try:
+                r.on_end(run, summary)
+            except Exception as e:  # noqa: BLE001  (re-raised below, once the others have ended)
+                failed = failed or e
+        if failed is not None:
+            raise failed
 
 
 def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:

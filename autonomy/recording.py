@@ -182,6 +182,19 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def viewer_listening(url: str, timeout_s: float = 1.0) -> bool:
+    """True when something accepts a TCP connection at a rerun gRPC ``url``'s host and port
+    (rerun+http://host:port/proxy; port 9876 when none is given)."""
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "http://", 1))
+    try:
+        with socket.create_connection((parts.hostname or "127.0.0.1", parts.port or 9876), timeout=timeout_s):
+            return True
+    except (OSError, ValueError):
+        return False
+
+
 def _port_free(port: int) -> bool:
     with socket.socket() as s:
         try:
@@ -353,6 +366,10 @@ class RerunRecorder:
                 print(f"nestsearch: cannot spawn the rerun viewer: {e}", file=sys.stderr)
             sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy"))
         if self.connect:
+            if not viewer_listening(self.connect):
+                print(f"nestsearch: --connect {self.connect}: no rerun viewer is listening there now; the "
+                      "recording waits in memory and goes to one that starts before the mission ends",
+                      file=sys.stderr)
             sinks.append(rr.GrpcSink(self.connect))
         if self.serve:
             sinks.append(rr.GrpcSink(self._start_server()))
@@ -1326,6 +1343,14 @@ scrub (timeline `sim_time`, the vehicle's clock). Every view follows the time cu
             changing = []
         self.rec.send_blueprint(self._blueprint(changing or None, len(self._nodes) - len(changing) if changing else 0),
                                 make_active=True, make_default=True)
-        self.rec.flush(timeout_sec=30.0)
+        # a viewer still not there: no use waiting half a minute for it
+        wait_s = 2.0 if self.connect and not viewer_listening(self.connect) else 30.0
+        try:
+            self.rec.flush(timeout_sec=wait_s)
+        except RuntimeError as e:  # a viewer that never came or went away: the flight is still the user's
+            where = f" at {self.connect}" if self.connect else ""
+            print(f"nestsearch: the recording did not reach the rerun viewer{where} ({e}); the summary "
+                  "and the other outputs are complete" + ("" if self.rrd else "; add --rrd FILE to keep a recording"),
+                  file=sys.stderr)
         if self._server is None:
             self.rec.disconnect()

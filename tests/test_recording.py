@@ -6,6 +6,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import itertools
+import json
 import math
 import os
 import re
@@ -284,6 +285,51 @@ def test_serve_stops_quietly_on_ctrl_c(tmp_path):
     text = "".join(err) + rest
     assert p.returncode == 0, text
     assert "ERROR" not in text and "Traceback" not in text, text
+
+
+def test_a_viewer_that_never_listens_costs_no_output(tmp_path):
+    """--connect to a port nobody listens on: warned at the start, the flight, its summary, its
+    .rrd and its mission log all complete, exit 0 (not a traceback after the flight)."""
+    import socket
+    import subprocess
+    import sys
+
+    from test_bad_inputs import mission_text
+
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens there
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    m = tmp_path / "short.toml"
+    m.write_text(mission_text(("timeout_s = 12600", "timeout_s = 300")))
+    p = subprocess.run([sys.executable, "-m", "autonomy.cli", "run", str(m), "--connect",
+                        f"rerun+http://127.0.0.1:{port}/proxy", "--rrd", "r.rrd", "--summary", "s.json",
+                        "--log", "m.jsonl"], cwd=tmp_path, capture_output=True, text=True, timeout=120, check=False)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "Traceback" not in p.stderr and "no rerun viewer is listening" in p.stderr, p.stderr[-2000:]
+    assert "did not reach the rerun viewer" in p.stderr, p.stderr[-2000:]
+    assert "sim time" in p.stdout  # the summary is printed
+    assert json.loads((tmp_path / "s.json").read_text())["sim_time_s"] > 0
+    assert Readback(tmp_path / "r.rrd").rows["/world/vehicle"] > 100
+    assert (tmp_path / "m.jsonl").read_text().rstrip().splitlines()[-1].startswith("{")
+
+
+def test_recorders_all_end_when_one_fails():
+    from autonomy.mission import Recorders
+
+    class Broken:
+        def on_end(self, run, summary):
+            raise RuntimeError("viewer gone")
+
+    class Log:
+        ended = False
+
+        def on_end(self, run, summary):
+            self.ended = True
+
+    log = Log()
+    with pytest.raises(RuntimeError, match="viewer gone"):
+        Recorders([Broken(), log]).on_end(None, {})
+    assert log.ended
 
 
 def test_every_section_mean_is_logged_when_its_section_ends(flight):
