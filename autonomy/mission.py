@@ -320,7 +320,11 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
     summary["speedup"] = round(flown_s / summary["wall_time_s"], 1) if summary["wall_time_s"] > 0 else None
     summary["resumable"] = pending is not None  # the run died rather than ended: --resume continues it
     if recorder is not None:
-        recorder.on_end(run, summary)
+        try:
+            recorder.on_end(run, summary)
+        except Exception as e:  # a recorder failing at the end: the flight's summary is still the user's
+            e.summary = summary  # type: ignore[attr-defined]  # the CLI still writes and prints it
+            raise
     if pending is not None:
         pending.summary = summary  # type: ignore[attr-defined]  # the CLI still writes it
         raise pending

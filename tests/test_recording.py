@@ -330,6 +330,12 @@ def test_recorders_all_end_when_one_fails():
     with pytest.raises(RuntimeError, match="viewer gone"):
         Recorders([Broken(), log]).on_end(None, {})
     assert log.ended
+    # and a mission whose recorder fails at the end still hands its summary to the caller
+    mission = load_mission(None)
+    short = dataclasses.replace(mission, safety=dataclasses.replace(mission.safety, max_mission_s=120.0))
+    with pytest.raises(RuntimeError) as failed:
+        run_mission(short, recorder=Recorders([Broken()]))
+    assert failed.value.summary["sim_time_s"] > 60  # type: ignore[attr-defined]
 
 
 def test_every_section_mean_is_logged_when_its_section_ends(flight):
