@@ -317,6 +317,12 @@ def test_recorders_all_end_when_one_fails():
     from autonomy.mission import Recorders
 
     class Broken:
+        def on_start(self, run):
+            pass
+
+        def on_tick(self, run, state, course):
+            pass
+
         def on_end(self, run, summary):
             raise RuntimeError("viewer gone")
 
