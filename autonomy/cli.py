@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -204,7 +205,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         for path in paths:
             print(path)
         if paths:
-            print(f"fly one: nestsearch run {paths[0]} --tree trees/robust_search.xml --plot world.png", file=sys.stderr)
+            from autonomy.config import PACKAGE_TREES
+
+            robust = os.path.relpath(PACKAGE_TREES / "robust_search.xml")  # short from the project...
+            if robust.startswith(".."):
+                robust = str(PACKAGE_TREES / "robust_search.xml")  # ...and whole from anywhere else
+            print(f"fly one: nestsearch run {paths[0]} --tree {robust} --plot world.png", file=sys.stderr)
         return 0
     if args.command == "compare":
         from autonomy.compare import compare_files

@@ -59,9 +59,11 @@ def test_a_written_world_flies_as_the_bench_flew_it(tmp_path, monkeypatch, capsy
 def test_only_the_worlds_asked_for_are_written(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     fam = TREES / "world_family.toml"
+    monkeypatch.chdir(tmp_path)  # not the project: the hint's paths must still name real files
     assert main(["family", str(fam), "--seed", "4", "--worlds", "40", "--world", "7", "--out", str(tmp_path)]) == 0
     assert [p.name for p in tmp_path.glob("*.toml")] == ["chesapeake-family-s4-007.toml"]
-    assert "fly one: nestsearch run" in capsys.readouterr().err
+    hint = capsys.readouterr().err.split("fly one: nestsearch run ", 1)[1].split()
+    assert Path(hint[0]).is_file() and hint[1] == "--tree" and Path(hint[2]).is_file(), hint
 
 
 @pytest.mark.parametrize("args, message", [
