@@ -25,7 +25,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from autonomy.errors import UserError
+from autonomy.errors import UserError, did_you_mean
 
 TREES = Path(__file__).resolve().parent.parent / "trees"
 #: strategies flown without the mission timeout and energy limit: their full cost is measured
@@ -59,7 +59,8 @@ def strategy_tree(name: str) -> Path:
         return p
     f = TREES / (ALIASES.get(name, name) + ".xml")
     if not f.exists() or not _whole_tree(f):
-        raise UserError(f"--strategies: unknown strategy {name!r}; known: {', '.join(known_strategies())} "
+        raise UserError(f"--strategies: unknown strategy {name!r}{did_you_mean(name, known_strategies())}; "
+                        f"known: {', '.join(known_strategies())} "
                         "(or give a tree .xml)")
     return f
 

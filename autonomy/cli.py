@@ -72,7 +72,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--samples", metavar="PATH.nc", help="write the samples as a CF trajectory netCDF")
     r.add_argument("--fault", action="append", default=[], metavar="KIND@T[+DUR][:VALUE]",
                    help="inject a fault in simulation (repeatable), e.g. battery_drop@3600:300")
-    r.add_argument("--quiet", action="store_true", help="print only the outcome line")
+    r.add_argument("-q", "--quiet", action="store_true", help="print only the outcome line")
     r.add_argument("--progress", type=_seconds, metavar="S",
                    help="print a progress line every S s of vehicle time (default 60 on a vehicle link "
                         "unless --quiet, off in simulation; 0 turns it off)")
@@ -514,7 +514,8 @@ def format_summary(s: dict, quiet: bool = False) -> str:
              f"distance {s['distance_m'] / 1000:.2f} km, {s['ticks']} ticks{resumed} in {s['wall_time_s']:.2f} s wall "
              f"({s.get('speedup') or 0:.0f}x real time)"),
              (f"  tree tick median {s['tick_ms']['median']:.3f} ms, p99 {s['tick_ms']['p99']:.3f} ms; "
-             f"surfacings {s['surfacings']}; energy {s.get('energy_used_wh')} Wh")]
+             f"surfacings {s['surfacings']}; " + (f"energy {energy} Wh" if (energy := s.get('energy_used_wh')) is not None
+                                                  else "energy not reported by the vehicle"))]
     if s.get("time_by_survey_s"):
         lines.append("  time: " + ", ".join(f"{k.replace('_', ' ')} {v / 60:.0f} min"
                                             for k, v in s["time_by_survey_s"].items()))

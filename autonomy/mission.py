@@ -374,6 +374,17 @@ def outcome_of(run: MissionRun, aborted: bool) -> str:
     return "aborted"
 
 
+def _return_reason(run: MissionRun) -> str | None:
+    """Why a guard sent the vehicle home before the search concluded (None: none did): the
+    battery reserve, or any other guard's reason (a sensor watch, ...) with what it noted."""
+    why = run.status.returning
+    if why is None or why == "timeout":
+        return None
+    if why == "battery":
+        return "the battery reserve was reached: returned to recovery"
+    return next((e.detail for e in reversed(run.status.events) if e.kind == why), f"{why}: returned to recovery")
+
+
 def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_why: str | None) -> dict:
     """The mission summary (JSON-ready); keys documented in docs/summary.md."""
     m, search = run.mission, run.search
@@ -452,9 +463,7 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "survey_depth_m": search.survey_depth,
         "samples_binned": search.samples_binned,
         "sensor_nan": run.status.sensor_nan,
-        "abort_reason": aborted_why or ("the battery reserve was reached: returned to recovery"
-                                        if outcome_of(run, False) == "aborted" and run.status.returning == "battery"
-                                        else None),
+        "abort_reason": aborted_why or (_return_reason(run) if outcome_of(run, False) == "aborted" else None),
         "sources": sources,
         "true_sources": [{"x": round(x, 2), "y": round(y, 2)} for x, y in truths],
         "sources_found_fraction": found,

@@ -49,7 +49,7 @@ def progress_line(run: Any, state: VehicleState, course: DesiredCourse) -> str:
     events = run.status.events
     last = f"; last event: {events[-1].detail}" if events else ""
     return (f"{state.time_s:8.0f} s  ({state.x:.0f}, {state.y:.0f}) depth {state.depth:.1f} m "
-            f"heading {math.degrees(state.heading):.0f} deg speed {state.speed:.1f} m/s, {battery}; "
+            f"heading {round(math.degrees(state.heading)) % 360:.0f} deg speed {state.speed:.1f} m/s, {battery}; "
             f"asked depth {course.depth:.1f} m speed {course.speed:.1f} m/s; "
             f"link rx {link.get('received', 0)} tx {link.get('sent', 0)} refused {link.get('refused', 0)}"
             f"{'; faults ' + ','.join(state.faults) if state.faults else ''}{last}")

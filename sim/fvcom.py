@@ -589,6 +589,9 @@ class Placement:
     def from_section(cls, section: dict, where: str = "[plume]") -> Placement:
         """Parse and check the placement keys of a [plume] table (others are ignored here)."""
         outside = section.get("time_outside")
+        if outside is None:
+            raise UserError(f"{where}: time_outside is missing: set it to \"clamp\" or \"loop\" "
+                            "(what the plume does before the first or after the last record)")
         if outside not in TIME_OUTSIDE_CHOICES:
             raise UserError(f"{where}: time_outside = {outside!r}: expected \"clamp\" or \"loop\" "
                             "(what the plume does before the first or after the last record)")

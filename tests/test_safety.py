@@ -152,6 +152,16 @@ def test_a_current_push_out_of_the_region_is_answered_by_going_back_in():
     assert s["outcome"] == "localized"
 
 
+def test_a_guard_of_ones_own_that_sends_the_vehicle_home_names_itself_in_the_abort_reason():
+    from pathlib import Path
+
+    trees = Path(__file__).resolve().parents[1] / "trees"
+    s = run_mission(with_faults(Fault("sensor_dropout", 1500.0, 900.0)),
+                    tree_path=trees / "examples" / "sensor_watch.xml")
+    assert s["outcome"] == "aborted" and s["abort_reason"] == "sensor: returning to recovery"
+    assert [e for e in s["events"] if e["kind"] == "sensor"]
+
+
 def test_sensor_dropout_is_counted_and_never_read_as_zero():
     m = with_faults(Fault("sensor_dropout", 3200.0, 400.0))
     run = prepare(m)
