@@ -391,7 +391,7 @@ def test_missing_file_names_it(tmp_path):
 
 def test_time_outside_must_be_chosen(tiny):
     path, _ = tiny
-    with pytest.raises(UserError, match="time_outside"):
+    with pytest.raises(UserError, match="time_outside is missing"):
         open_fvcom_plume({"file": path.name}, path.parent, ORIGIN)
     with pytest.raises(UserError, match="time_outside = 'wrap'"):
         open_tiny(path, time_outside="wrap")
