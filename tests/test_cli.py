@@ -115,3 +115,28 @@ def test_missing_and_invalid_mission_files(tmp_path, capsys):
     assert rc == 2 and "not valid TOML" in err
     rc, _, err = run_cli(capsys, "run", "--tree", str(tmp_path / "missing.xml"))
     assert rc == 2 and "tree file not found" in err
+
+
+def test_progress_lines_name_each_safety_event_once():
+    import io
+    import types
+
+    from autonomy.progress import ProgressPrinter
+    from autonomy.safety import SafetyEvent
+    from autonomy.vehicles.base import DesiredCourse, VehicleState
+
+    events: list = []
+    run = types.SimpleNamespace(status=types.SimpleNamespace(events=events), vehicle=None)
+    out = io.StringIO()
+    printer = ProgressPrinter(60.0, out=out)
+    printer.on_start(run)
+    course = DesiredCourse(0.0, 2.0, 1.0)
+    for t in range(0, 300, 10):
+        if t in (50, 130, 140):
+            events.append(SafetyEvent(float(t), "gps_surfacing", f"surfacing at {t} s"))
+        printer.on_tick(run, VehicleState(time_s=float(t), x=0.0, y=0.0, depth=2.0, heading=0.0, speed=1.0), course)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 5
+    assert ["event" in line for line in lines] == [False, True, False, True, False]
+    assert "new event: surfacing at 50 s" in lines[1]
+    assert "new event: surfacing at 140 s (and 1 before it)" in lines[3]
