@@ -517,7 +517,7 @@ def format_summary(s: dict, quiet: bool = False) -> str:
              f"surfacings {s['surfacings']}; " + (f"energy {energy} Wh" if (energy := s.get('energy_used_wh')) is not None
                                                   else "energy not reported by the vehicle"))]
     if s.get("time_by_survey_s"):
-        lines.append("  time: " + ", ".join(f"{k.replace('_', ' ')} {v / 60:.0f} min"
+        lines.append("  time: " + ", ".join(f"{k.replace('_', ' ')} " + (f"{v / 60:.0f} min" if v >= 59.5 else f"{v:.0f} s")
                                             for k, v in s["time_by_survey_s"].items()))
     if s.get("vent"):
         lines.append(f"  true source ({s['vent']['x']:.0f}, {s['vent']['y']:.0f})")
