@@ -375,6 +375,10 @@ def _run_mission(args: argparse.Namespace) -> int:
                                system_id=args.system_id, component_id=args.component_id)
     else:
         attach_world(mission)  # a bad plume file is the user's mistake: say so before flying
+        if mission.plume() is None:
+            print('nestsearch: warning: [plume] kind = "none" in simulation: the simulated vehicle flies '
+                  "through no plume and its sensor reads nothing, so no plume can be detected; give the "
+                  "mission a plume to fly it here, or --vehicle URL for a real vehicle's sensor", file=sys.stderr)
     if mission.sensor == "model":
         for note in getattr(mission.plume(), "notes", []):
             print(f"nestsearch: warning: {note}", file=sys.stderr)

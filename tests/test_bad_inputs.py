@@ -249,8 +249,10 @@ def test_a_plume_of_kind_none_takes_no_other_key(tmp_path, capsys):
     p.write_text(mission_text(vehicle_sensor, plume=ANALYTIC.replace('kind = "analytic"', 'kind = "none"')))
     rc, _, err = run_cli(capsys, "run", p, "--quiet")
     assert rc == 2 and '[plume] blobs: a plume of kind "none" takes no other key' in one_message(err)
-    p.write_text(mission_text(vehicle_sensor, plume='[plume]\nkind = "none"\n'))
+    p.write_text(mission_text(vehicle_sensor, ("timeout_s = 12600", "timeout_s = 300"), plume='[plume]\nkind = "none"\n'))
     assert load_mission(p).sensor == "vehicle"
+    rc, _, err = run_cli(capsys, "run", p, "--quiet")  # in simulation it flies blind: said, not refused
+    assert rc == 0 and 'warning: [plume] kind = "none" in simulation' in err, err
 
 
 def test_a_plume_of_kind_none_is_refused_for_the_model_sensor(tmp_path, capsys):
