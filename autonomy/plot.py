@@ -16,7 +16,7 @@ from a :class:`TrackRecorder` that flew along (the mission loop's ``Recorder`` p
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -78,6 +78,41 @@ def _envelope(t: np.ndarray, v: np.ndarray, n: int = 700) -> tuple[np.ndarray, n
 
 #: short labels for the decision lines of the time series
 _DECISION_TAGS = {"detection": "detected", "refine": "refine", "localized": "localized", "exhausted": "exhausted"}
+
+
+Corner = Literal["upper left", "upper right", "lower left", "lower right"]
+
+
+def emptiest_corner(ax: Any, width: float = 0.42, height: float = 0.3) -> Corner:
+    """The corner of ``ax`` ("upper left", ...) whose box of ``width`` x ``height`` (fractions of
+    the axes) covers the least of what is drawn: the path and the markers by their points, the
+    survey bins and blocks by their area. Ties go to the upper left."""
+    import numpy as np
+
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    fx, fy = np.linspace(0.0, 1.0, 41), np.linspace(0.0, 1.0, 41)
+    gx, gy = np.meshgrid(x0 + fx * (x1 - x0), y0 + fy * (y1 - y0))
+    ink = np.zeros(gx.shape)  # how much is drawn over each point of a grid across the axes
+    boxes = [patch.get_extents().transformed(ax.transData.inverted()) for patch in ax.patches]
+    for coll in ax.collections:  # the survey bins, drawn as collections of rectangles in data units
+        if coll.get_transform() == ax.transData:
+            boxes += [path.get_extents() for path in coll.get_paths()]
+    for b in boxes:
+        if b.width < 0.9 * (x1 - x0) or b.height < 0.9 * (y1 - y0):  # not the operating region's frame
+            ink += (gx >= b.x0) & (gx <= b.x1) & (gy >= b.y0) & (gy <= b.y1)
+    for line in ax.lines:
+        xy = np.asarray(line.get_xydata(), dtype=float)
+        xy = xy[np.all(np.isfinite(xy), axis=1)]
+        if len(xy):
+            i = np.clip(((xy[:, 0] - x0) / (x1 - x0) * 40).round().astype(int), 0, 40)
+            j = np.clip(((xy[:, 1] - y0) / (y1 - y0) * 40).round().astype(int), 0, 40)
+            np.add.at(ink, (j, i), 3.0)
+    corners: dict[Corner, tuple[float, float]] = {"upper left": (0.0, 1.0 - height), "upper right": (1.0 - width, 1.0 - height),
+               "lower left": (0.0, 0.0), "lower right": (1.0 - width, 0.0)}
+    cover = {name: float(ink[(fy[:, None] >= cy) & (fy[:, None] <= cy + height)
+                             & (fx[None, :] >= cx) & (fx[None, :] <= cx + width)].sum())
+             for name, (cx, cy) in corners.items()}
+    return min(corners, key=lambda name: (cover[name], name != "upper left"))
 
 
 def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackRecorder | None = None) -> Path:
@@ -175,7 +210,6 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
     uniq = dict(zip(labels, handles))
     for h in extra:
         uniq[h.get_label()] = h
-    ax.legend(uniq.values(), uniq.keys(), loc="upper left", fontsize=7.5, framealpha=0.85)
     ax.set_aspect("equal")
     ax.autoscale_view()
     if mission.region is not None:
@@ -183,6 +217,7 @@ def plot_mission(summary: dict, mission: Any, path: str | Path, track: TrackReco
         pad = 0.03 * max(np.ptp(v[:, 0]), np.ptp(v[:, 1]))
         ax.set_xlim(v[:, 0].min() - pad, v[:, 0].max() + pad)
         ax.set_ylim(v[:, 1].min() - pad, v[:, 1].max() + pad)
+    ax.legend(uniq.values(), uniq.keys(), loc=emptiest_corner(ax), fontsize=7.5, framealpha=0.85)
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
     err = summary.get("error_m")

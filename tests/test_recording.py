@@ -480,3 +480,28 @@ def test_lane_colours_are_fixed_by_kind_and_level(flight):
     out = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
     assert out == {f"{lane_colour('FlyNestedLawnmower')} {lane_colour('x y')}\n"}
+
+
+def test_the_static_pictures_legend_goes_where_least_is_drawn():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    from autonomy.plot import emptiest_corner
+
+    fig, ax = plt.subplots()
+    try:
+        ax.set_xlim(0, 1500)
+        ax.set_ylim(0, 1500)
+        ax.add_patch(Rectangle((0, 0), 1500, 1500, fill=False))  # the operating region: not counted
+        assert emptiest_corner(ax) == "upper left"  # nothing drawn: the usual place
+        ax.add_collection(PatchCollection([Rectangle((100, 1100), 300, 300)]))  # survey bins, upper left
+        ax.plot([1200, 1300, 1400], [1300, 1350, 1400])  # the path, upper right
+        assert emptiest_corner(ax) == "lower left"
+        ax.add_patch(Rectangle((50, 50), 400, 300))  # a block, lower left
+        assert emptiest_corner(ax) == "lower right"
+    finally:
+        plt.close(fig)
