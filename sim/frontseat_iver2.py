@@ -331,7 +331,7 @@ class Iver2Frontseat(TimeWarpedEmulator):
         if self.mode not in ("W", "A", "N") and self.error == "N":  # parked or stopped: in control
             self.stats["oms_ignored"] += 1
             return
-        valid = (0.0 <= rec.heading_deg <= 360.0 and rec.depth_ft >= 0.0 and 0.0 <= rec.speed_kn
+        valid = (0.0 <= rec.heading_deg < 360.0 and rec.depth_ft >= 0.0 and 0.0 <= rec.speed_kn
                  <= self.rules.max_speed_kn and 0.0 < rec.max_pitch_deg <= 90.0 and rec.timeout_s > 0)
         if not valid:
             self.stats["oms_refused"] += 1

@@ -114,6 +114,9 @@ class SubRules:
     gcs_sysid: int = 255
     #: FS_PILOT_INPUT: 0 disabled, 1 warn only, 2 disarm (ArduSub's default)
     fs_pilot_input: int = 2
+    #: how fast a disarmed vehicle rises, motors off (m/s): the emulator's choice of an ROV trimmed
+    #: slightly buoyant, so that it floats up when its power or its autopilot stops
+    disarmed_rise_mps: float = 0.1
 
 
 class _Sink:
@@ -330,10 +333,10 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         x, _, z, yaw_in = self.pilot if t - self._pilot_t <= r.pilot_timeout_s else NEUTRAL_PILOT
         b = v.body
         heading, speed = b.heading, 0.0
-        if not self.armed:
-            self._depth_target = b.depth
+        if not self.armed:  # motors off: it drifts where it is and floats up
+            self._depth_target = max(0.0, b.depth - r.disarmed_rise_mps * dt)
             self._heading_hold = b.heading
-            course = DesiredCourse(b.heading, b.depth, 0.0)  # motors off: it drifts where it is
+            course = DesiredCourse(b.heading, self._depth_target, 0.0)
         elif self.mode == MODE_SURFACE:
             self._depth_target = 0.0
             course = DesiredCourse(self._heading_hold, 0.0, 0.0)
@@ -481,6 +484,8 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
                 return
             self.stats["manual_control"] += 1
             self.pilot = (float(msg.x), float(msg.y), float(msg.z), float(msg.r))
+            # ArduPilot takes the GCS's MANUAL_CONTROL as a heartbeat for the GCS failsafe too
+            self._gcs_heard_t, self._gcs_warned = self.vehicle.time_s, False
             self._pilot_t = self._pilot_input_t = self.vehicle.time_s
             if self._arm_when_heard is not None:
                 mode, self._arm_when_heard = self._arm_when_heard, None
@@ -488,7 +493,10 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         elif kind == "COMMAND_LONG":
             self._command(msg)
         elif kind == "SET_MODE":
-            self._set_mode(int(msg.custom_mode))
+            # ArduPilot answers the message with a COMMAND_ACK for "command" 11 (the message's
+            # id), with no target ids, and like DO_SET_MODE takes only custom modes
+            result = self._mode_result(float(msg.base_mode), int(msg.custom_mode))
+            self._emit(self.mav.command_ack_encode(mavlink2.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, 0, 0))
         elif kind in ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED"):
             self._position_target(kind, msg)
         elif kind == "SET_ATTITUDE_TARGET":
@@ -582,6 +590,14 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         self._emit(self.mav.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(),
                                                msg.get_srcComponent()))
 
+    def _mode_result(self, base_mode: float, custom_mode: int) -> int:
+        """ArduPilot's answer to a mode request: only with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in
+        the base mode (param1 = 1) is the custom mode set (FAILED if it cannot be); without
+        it the request is DENIED."""
+        if not int(base_mode) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return mavlink2.MAV_RESULT_DENIED
+        return mavlink2.MAV_RESULT_ACCEPTED if self._set_mode(custom_mode) else mavlink2.MAV_RESULT_FAILED
+
     def _set_mode(self, mode: int) -> bool:
         if mode not in ARDUSUB_MODES:
             return False
@@ -613,8 +629,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         telemetry = c in (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAV_CMD_REQUEST_MESSAGE)
         self.stats["telemetry_requests" if telemetry else "commands"] += 1
         if c == mavlink2.MAV_CMD_DO_SET_MODE:
-            ok = self._set_mode(int(msg.param2))
-            self._ack(msg, mavlink2.MAV_RESULT_ACCEPTED if ok else mavlink2.MAV_RESULT_FAILED)
+            self._ack(msg, self._mode_result(msg.param1, int(msg.param2)))
         elif c == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
             if msg.param1 >= 0.5:
                 ok = self._arm()

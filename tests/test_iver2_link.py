@@ -172,6 +172,8 @@ def test_the_emulator_ignores_an_oms_while_in_control_and_refuses_one_after_a_sa
         assert em.mode == "P" and em._oms_course is None and em.stats["oms_ignored"] == 1
         em.mode = "W"
         assert answers(oms)[0] == nmea.build_ack(9, 0, 0).strip() and em.mode == "A"
+        # a heading of 360.0 is outside the protocol's [0, 360): bad OMS values
+        assert answers(nmea.frame("OMS,360.0,6.0,45.0,2.0,5"))[0] == nmea.build_ack(9, 1, 20).strip()
         em._abort("Stl")  # a safety rule stopped the mission: commands are refused with error 26
         assert answers(oms)[0] == nmea.build_ack(9, 1, 26).strip() and em.mode == "S"
     finally:
@@ -607,6 +609,21 @@ def test_vehicle_clock_measures_the_time_warp_and_never_runs_backwards():
     outs = [clock.observe(1000.0 + 50.0 * i, wall=0.01 * i) for i in range(50)]
     assert clock.rate == pytest.approx(5000.0, rel=1e-6) and outs[0] == 0.0
     assert clock.now(0.495) == pytest.approx(2475.0)
+
+
+def test_whole_second_stamps_read_once_a_second_measure_the_rate_within_a_few_per_cent():
+    # a frontseat's $GPRMC in whole seconds, cached and read at each $OSD poll (1 Hz, any phase)
+    for seed in range(10):
+        rng = random.Random(seed)
+        clock = VehicleClock()
+        phase = rng.random()
+        rates = []
+        for k in range(120):
+            wall = k + phase + rng.uniform(0.0, 0.15)
+            clock.observe(1000.0 + math.floor(wall), wall)
+            if k >= 40:
+                rates.append(clock.rate)
+        assert max(abs(r - 1.0) for r in rates) < 0.05, seed
 
 
 def test_only_a_real_reboot_rebases_the_vehicle_clock():

@@ -132,6 +132,96 @@ def test_pilot_input_times_out_after_3_s_in_alt_hold(fs_pilot_input):
         em.stop()
 
 
+class BareGcs:
+    """A ground station of a few lines on UDP: frames from system 255 to the emulator, and its
+    answers (the emulator replies to the last sender) parsed."""
+
+    def __init__(self, em: MavlinkSubEmulator, component: int = 190) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.01)
+        self.mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=component)
+        self.mav.robust_parsing = True
+        self.addr = ("127.0.0.1", em.port)
+        self.heard: list = []
+
+    def send(self, msg) -> None:
+        self.sock.sendto(bytes(msg.pack(self.mav)), self.addr)
+
+    def listen(self, wall_s: float) -> None:
+        end = time.monotonic() + wall_s
+        while time.monotonic() < end:
+            try:
+                data = self.sock.recv(65536)
+            except OSError:
+                continue
+            self.heard += [m for m in (self.mav.parse_buffer(data) or []) if m is not None]
+
+    def acks(self, command: int) -> list[int]:
+        return [m.result for m in self.heard if m.get_type() == "COMMAND_ACK" and m.command == command]
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def test_mode_requests_are_answered_as_ardupilot_answers_them():
+    # GCS_Common.cpp: only a base mode with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED sets the custom mode,
+    # otherwise DENIED; the SET_MODE message is answered by a COMMAND_ACK for "command" 11
+    em = emulator()
+    gcs = BareGcs(em)
+    try:
+        def ask(msg, command: int) -> int:
+            gcs.heard.clear()
+            gcs.send(msg)
+            gcs.listen(0.3)
+            assert len(gcs.acks(command)) == 1, gcs.heard
+            return gcs.acks(command)[0]
+
+        do_set_mode = mavlink2.MAV_CMD_DO_SET_MODE
+        start_mode = em.mode
+        assert ask(gcs.mav.command_long_encode(1, 1, do_set_mode, 0, 0, MODE_ALT_HOLD, 0, 0, 0, 0, 0),
+                   do_set_mode) == mavlink2.MAV_RESULT_DENIED and em.mode == start_mode
+        assert ask(gcs.mav.command_long_encode(1, 1, do_set_mode, 0, 1, MODE_ALT_HOLD, 0, 0, 0, 0, 0),
+                   do_set_mode) == mavlink2.MAV_RESULT_ACCEPTED and em.mode == MODE_ALT_HOLD
+        assert ask(gcs.mav.command_long_encode(1, 1, do_set_mode, 0, 1, 77, 0, 0, 0, 0, 0),
+                   do_set_mode) == mavlink2.MAV_RESULT_FAILED and em.mode == MODE_ALT_HOLD  # no mode 77
+        set_mode = mavlink2.MAVLINK_MSG_ID_SET_MODE
+        assert ask(gcs.mav.set_mode_encode(1, 1, MODE_MANUAL), set_mode) == mavlink2.MAV_RESULT_ACCEPTED
+        assert em.mode == MODE_MANUAL
+        assert ask(gcs.mav.set_mode_encode(1, 0, MODE_ALT_HOLD), set_mode) == mavlink2.MAV_RESULT_DENIED
+        assert em.mode == MODE_MANUAL
+    finally:
+        gcs.close()
+        em.stop()
+
+
+def test_manual_control_is_a_gcs_heartbeat_and_a_disarmed_vehicle_floats_up():
+    em = emulator(rules=SubRules(max_depth_m=20.0))
+    gcs = BareGcs(em)
+    try:
+        def fly_for(vehicle_s: float, x: int = 0) -> None:  # the pilot's input only, never a HEARTBEAT
+            end = em.time_s + vehicle_s
+            while em.time_s < end:
+                gcs.send(gcs.mav.manual_control_encode(1, x, 0, 500, 0, 0))
+                gcs.listen(0.005)
+
+        fly_for(1.0)
+        em.pilot_arm(MODE_ALT_HOLD)
+        fly_for(1.0)  # armed: from now on a depth target holds
+        gcs.send(gcs.mav.set_position_target_global_int_encode(
+            0, 1, 1, mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0xDFB, 0, 0, -4.0, 0, 0, 0, 0, 0, 0, 0, 0))
+        fly_for(30.0, x=500)  # down to 4 m
+        assert em.armed and em.vehicle.body.depth > 3.5
+        assert "GCS heartbeat lost" not in em.statustext  # ArduPilot counts MANUAL_CONTROL as one
+        em.pilot_disarm()
+        deep = em.vehicle.body.depth
+        fly_for(10.0, x=500)  # the input goes on, but with the motors off nothing drives it
+        assert 0.5 < deep - em.vehicle.body.depth < 1.5  # it rises (0.1 m/s)
+    finally:
+        gcs.close()
+        em.stop()
+
+
 def test_a_pause_after_arming_at_50x_keeps_the_pilot_input_flowing():
     # ArduSub's 3 s pilot-input timeout is 60 ms of wall time at 50x: building the tree and opening
     # the recorders after arming take longer, and the driver's thread must cover that pause from

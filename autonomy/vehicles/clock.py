@@ -39,10 +39,12 @@ class VehicleClock:
     A stamp more than :data:`JUMP_TOLERANCE_S` ahead of where the clock can be changes nothing
     either (``jumped_stamps`` counts it; :meth:`observe` then returns the time as if it had not
     come) unless the same proof shows the vehicle's clock was set forward: then it is re-based
-    like a reboot (``jumps`` counts those).
+    like a reboot (``jumps`` counts those). The rate is measured over the last ``window_wall_s``
+    of wall time: 30 s, so that stamps in whole seconds (a GPS receiver's $GPRMC) read at 1 Hz
+    give it within a few per cent.
     """
 
-    def __init__(self, window_wall_s: float = 5.0) -> None:
+    def __init__(self, window_wall_s: float = 30.0) -> None:
         self.window_wall_s = window_wall_s
         self.rate = 1.0
         self.stamps_seen = 0
