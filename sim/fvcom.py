@@ -114,7 +114,9 @@ def _snap_float32_times(rel: np.ndarray, quantum_s: float) -> np.ndarray:
     must span several of those steps (the caller refuses others): a grid is never made up from
     records that do not tell the interval."""
     step_est = (rel[-1] - rel[0]) / (len(rel) - 1)
-    for step in sorted(_OUTPUT_STEPS_S, key=lambda s: abs(s - step_est)):
+    usual = sorted(_OUTPUT_STEPS_S, key=lambda s: abs(s - step_est))
+    whole = round(step_est / 60.0) * 60.0  # failing those, any whole minutes (2 or 3 min output, ...)
+    for step in usual + ([whole] if whole > 0 else []):
         grid = rel[0] + step * np.arange(len(rel))
         if np.all(np.abs(grid - rel) <= quantum_s):
             return grid
@@ -162,25 +164,29 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
         if len(bad):
             raise UserError(f"{path}: variables Itime/Itime2 have no value at record(s) {bad.tolist()}")
         units = getattr(v["Itime"], "units", "")
-        epoch = _itime_epoch(units)
-        if epoch is None:
-            raise UserError(f"{path}: variable Itime: expected units like 'days since 1858-11-17 00:00:00', "
-                            f"got {units!r}")
+        # FVCOM without real-world time (USE_REAL_WORLD_TIME false, an idealized run) writes
+        # "days since 0.0": model days from the start, with no date
+        ideal = isinstance(units, str) and re.search(r"since\s+0+(\.0*)?\s*$", units) is not None
+        epoch = None if ideal else _itime_epoch(units)
+        if epoch is None and not ideal:
+            raise UserError(f"{path}: variable Itime: expected units like 'days since 1858-11-17 00:00:00' "
+                            f"(or 'days since 0.0' for an idealized run), got {units!r}")
         i = _first_out_of_range(np.asarray(raw_d, dtype=np.float64).ravel() * 86400.0
                                 + np.asarray(raw_ms, dtype=np.float64).ravel() / 1000.0, epoch)
         if i is not None:
+            since = f"since {epoch:%Y-%m-%d}" if epoch is not None else "of model time"
             raise UserError(f"{path}: variables Itime/Itime2: record {i} ({raw_d.ravel()[i]} days + "
-                            f"{raw_ms.ravel()[i]} ms since {epoch:%Y-%m-%d}) is out of range: dates must "
+                            f"{raw_ms.ravel()[i]} ms {since}) is out of range: dates must "
                             "lie in years 1-9999")
         fd = np.asarray(raw_d, dtype=np.float64).ravel()
         if np.any(fd != np.round(fd)):  # FVCOM's Itime is whole days; some writers keep the fraction there
             ms = np.asarray(raw_ms, dtype=np.float64).ravel()
             rel = np.round((fd - fd[0]) * 86400.0 + (ms - ms[0]) / 1000.0, 3)
-            return rel, epoch + timedelta(days=float(fd[0]), milliseconds=float(ms[0]))
+            return rel, None if epoch is None else epoch + timedelta(days=float(fd[0]), milliseconds=float(ms[0]))
         days = np.asarray(raw_d, dtype=np.int64).ravel()
         msec = np.asarray(raw_ms, dtype=np.int64).ravel()
         rel = (days - days[0]) * 86400.0 + (msec - msec[0]) / 1000.0
-        return rel, epoch + timedelta(days=int(days[0]), milliseconds=int(msec[0]))
+        return rel, None if epoch is None else epoch + timedelta(days=int(days[0]), milliseconds=int(msec[0]))
     if "Times" in v:
         raw = v["Times"][:]
         try:
@@ -228,6 +234,12 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
                                 f"{quantum:.3g} s)")
             if len(rel) > 2:
                 rel = _snap_float32_times(rel, quantum)
+            if len(rel) > 1 and np.any(np.diff(rel) <= 0):
+                i = int(np.flatnonzero(np.diff(rel) <= 0)[0])
+                raise UserError(f"{path}: variable time is float32, which holds these times to about {quantum:.3g} s, "
+                                f"and its records are not on a regular grid (records {i} and {i + 1} read "
+                                f"{t[i]:.9g} and {t[i + 1]:.9g} {units}); the exact times would come from Itime/Itime2 "
+                                "or Times, which this file does not have")
         return rel, None if ref is None else ref + timedelta(seconds=float(t[0] * factor))
     if n == 1:
         return np.zeros(1), None
@@ -413,12 +425,23 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     values = np.ascontiguousarray(values.reshape(n_time, -1, n_node))
 
     record_s, start = _record_times(ds, path)
-    if len(record_s) != n_time or (n_time > 1 and np.any(np.diff(record_s) <= 0)):
-        raise UserError(f"{path}: record times must increase strictly (got {record_s[:5]} ...)")
+    if len(record_s) != n_time:
+        raise UserError(f"{path}: {len(record_s)} record times for {n_time} records")
+    if n_time > 1 and np.any(np.diff(record_s) <= 0):
+        i = int(np.flatnonzero(np.diff(record_s) <= 0)[0])
+        raise UserError(f"{path}: record times must increase strictly: record {i + 1} is at {record_s[i + 1]:g} s "
+                        f"after the first, record {i} at {record_s[i]:g} s"
+                        + (f" ({start + timedelta(seconds=float(record_s[i + 1])):%Y-%m-%d %H:%M:%S} "
+                           f"against {start + timedelta(seconds=float(record_s[i])):%Y-%m-%d %H:%M:%S})"
+                           if start is not None else ""))
     notes: list[str] = []
     empty = ~np.isfinite(values[:, :, used]).any(axis=(1, 2))
     if empty.any():  # all records empty was refused above
-        last = int(np.flatnonzero(~empty)[-1])
+        first, last = int(np.flatnonzero(~empty)[0]), int(np.flatnonzero(~empty)[-1])
+        if first > 0:
+            raise UserError(f"{path}: variable {variable!r} holds no data at record(s) {_records(np.arange(first))} of "
+                            f"{n_time} (all NaN or _FillValue), before the first record that does ({first}); the plume "
+                            f"cannot be read there: drop those records (e.g. ncks -d time,{first}, IN OUT)")
         inner = np.flatnonzero(empty[:last])
         if len(inner):
             raise UserError(f"{path}: variable {variable!r} holds no data at record(s) {_records(inner)} of {n_time} "

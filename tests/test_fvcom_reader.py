@@ -678,6 +678,68 @@ def test_float32_records_faster_than_its_resolution_are_put_on_their_grid(tmp_pa
     np.testing.assert_allclose(rel, np.arange(121) * 300.0, atol=1e-6)
 
 
+@pytest.mark.parametrize("step_s", [120.0, 180.0])
+def test_float32_output_every_few_minutes_is_put_on_its_grid(tmp_path, step_s):
+    """Two- and three-minute output is not one of the usual intervals: its whole minutes are."""
+    from sim.fvcom import _record_times
+
+    path = tmp_path / "few_min32.nc"
+    n = int(3 * 3600 / step_s) + 1
+    with netCDF4.Dataset(path, "w") as ds:
+        ds.createDimension("time", n)
+        tv = ds.createVariable("time", "f4", ("time",))
+        tv.units = "days since 1858-11-17 00:00:00"
+        tv[:] = (58000.0 + np.arange(n) * step_s / 86400.0).astype(np.float32)
+    with netCDF4.Dataset(path) as ds:
+        rel, _ = _record_times(ds, path)
+    np.testing.assert_allclose(rel, np.arange(n) * step_s, atol=1e-6)
+
+
+def test_float32_records_on_no_grid_are_refused_naming_float32(tmp_path):
+    from sim.fvcom import _record_times
+
+    path = tmp_path / "ragged32.nc"
+    with netCDF4.Dataset(path, "w") as ds:
+        ds.createDimension("time", 40)
+        tv = ds.createVariable("time", "f4", ("time",))
+        tv.units = "days since 1858-11-17 00:00:00"
+        offsets = np.cumsum(np.r_[0.0, np.tile([100.0, 500.0, 50.0, 700.0], 10)[:39]])
+        tv[:] = (58000.0 + offsets / 86400.0).astype(np.float32)
+    with netCDF4.Dataset(path) as ds, pytest.raises(UserError, match="float32.*not on a regular grid.*Itime"):
+        _record_times(ds, path)
+
+
+def test_idealized_runs_itime_in_days_since_0_is_model_time(tmp_path):
+    """FVCOM without real-world time writes Itime/Itime2 as "days since 0.0": no date, model days."""
+    path = tmp_path / "ideal.nc"
+    write_tiny(path, time_style="itime")
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["Itime"].units = "days since 0.0"
+        ds["Itime"][:] = [0, 0, 0]
+        ds["Itime2"][:] = [0, 3_600_000, 7_200_000]
+    data = read_fvcom(path)
+    np.testing.assert_allclose(data.record_s, [0.0, STEP_S, 2 * STEP_S])
+    assert data.start is None
+
+
+def test_a_repeated_record_late_in_the_file_is_named(tmp_path):
+    path = tmp_path / "dup.nc"
+    write_tiny(path, time_style="itime")
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["Itime2"][2] = ds["Itime2"][1]
+    with pytest.raises(UserError, match=r"record 2 is at 3600 s after the first, record 1 at 3600 s"):
+        read_fvcom(path)
+
+
+def test_empty_records_before_the_first_with_data_are_named_as_such(tmp_path):
+    path = tmp_path / "late_start.nc"
+    write_tiny(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["DYE"][0] = np.full(ds["DYE"].shape[1:], np.nan)
+    with pytest.raises(UserError, match=r"no data at record\(s\) 0 of 3 .*before the first record that does \(1\)"):
+        read_fvcom(path)
+
+
 # -- real FVCOM output ----------------------------------------------------------------------
 
 needs_sfbofs = pytest.mark.skipif(not SFBOFS.is_file(), reason=f"real FVCOM sample absent: {SFBOFS} "
