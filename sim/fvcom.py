@@ -97,6 +97,55 @@ def _array(ds, name: str) -> np.ndarray:
     return np.asarray(data, dtype=np.float64)
 
 
+def available_memory_bytes() -> int | None:
+    """Bytes this process may still allocate: the system's MemAvailable, and under an address
+    space limit (ulimit -v) what is left of it; None where neither can be read."""
+    limits = []
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    limits.append(int(line.split()[1]) * 1024)
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/status") as f:
+                used = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmSize:"))
+            limits.append(max(0, soft - used))
+    except (ImportError, OSError, ValueError, StopIteration):
+        pass
+    return min(limits) if limits else None
+
+
+#: bytes the placed field costs per triangle of its mesh beyond the values (the point locator,
+#: the triangle lists), and per byte of float64 values (the values, their masks while read)
+BYTES_PER_TRIANGLE, BYTES_PER_VALUE_BYTE = 1000, 1.5
+
+
+def _read_values(ds, name: str, path: Path, n_triangles: int) -> np.ndarray:
+    """A record variable as float64 with NaN where masked, read one record at a time, so that it
+    costs its own size and one record's; refused, naming the sizes, when the field placed from
+    it (its values and a mesh of ``n_triangles``) would need more than this process can allocate."""
+    var = ds.variables[name]
+    shape = tuple(int(n) for n in var.shape)
+    size = 8 * int(np.prod(shape, dtype=np.int64))
+    need = BYTES_PER_VALUE_BYTE * size + BYTES_PER_TRIANGLE * n_triangles
+    free = available_memory_bytes()
+    if free is not None and need > free:
+        raise UserError(f"{path}: variable {name!r} is {' x '.join(map(str, shape))} values ({size / 2**30:.1f} GiB as "
+                        f"float64) on {n_triangles} triangles, about {need / 2**30:.1f} GiB to read and place, and this "
+                        f"process can allocate about {free / 2**30:.1f} GiB more: cut the file to the records, layers "
+                        "and area the mission needs first (e.g. ncks -d time,0,11 IN OUT)")
+    out = np.empty(shape, dtype=np.float64)
+    for k in range(shape[0]):
+        out[k] = np.ma.filled(np.ma.asarray(var[k], dtype=np.float64), np.nan)
+    return out
+
+
 #: record intervals (s) a model's output is written at, for rebuilding float32 times
 _OUTPUT_STEPS_S = (1.0, 60.0, 300.0, 600.0, 900.0, 1200.0, 1800.0, 3600.0, 7200.0, 10800.0, 21600.0, 43200.0, 86400.0)
 
@@ -277,6 +326,12 @@ def read_fvcom(path: Path, variable: str = "DYE", coordinates: str = "auto") -> 
         return _read_open(ds, path, variable, coordinates)
     except UserError:
         raise
+    except MemoryError:
+        free = available_memory_bytes()
+        raise UserError(f"{path}: not enough memory to read this FVCOM file"
+                        + (f" (about {free / 2**30:.1f} GiB left to this process)" if free is not None else "")
+                        + "; cut it to the records, layers and area the mission needs first "
+                        "(e.g. ncks -d time,0,11 IN OUT)") from None
     except (OSError, RuntimeError, ValueError, IndexError, KeyError) as err:
         raise UserError(f"{path}: could not read FVCOM data ({type(err).__name__}: {err}); "
                         "the file may be truncated or damaged") from None
@@ -414,7 +469,7 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     zeta = _array(ds, "zeta") if "zeta" in v else np.zeros((n_time, n_node))
     zeta = np.where(np.isfinite(zeta), zeta, 0.0).reshape(n_time, n_node)
 
-    values = _array(ds, variable)
+    values = _read_values(ds, variable, path, len(triangles))
     if vdims == ("time", "node", "siglay"):  # a writer that kept Fortran's order of the last two
         values = values.transpose(0, 2, 1)
     if not np.any(np.isfinite(values)):
@@ -435,7 +490,7 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
                            f"against {start + timedelta(seconds=float(record_s[i])):%Y-%m-%d %H:%M:%S})"
                            if start is not None else ""))
     notes: list[str] = []
-    empty = ~np.isfinite(values[:, :, used]).any(axis=(1, 2))
+    empty = np.array([not np.isfinite(values[k][:, used]).any() for k in range(n_time)])
     if empty.any():  # all records empty was refused above
         first, last = int(np.flatnonzero(~empty)[0]), int(np.flatnonzero(~empty)[-1])
         if first > 0:
@@ -922,8 +977,12 @@ def plume_from_file(path: Path, variable: str, coordinates: str, placement: Plac
     """Open (or reuse, when the file is unchanged) the placed field of ``variable`` in ``path``."""
     path = Path(path).resolve()
     st = path.stat()
-    return _cached_plume(path, (st.st_mtime_ns, st.st_size), variable, coordinates, placement,
-                         (float(origin_latlon[0]), float(origin_latlon[1])))
+    try:
+        return _cached_plume(path, (st.st_mtime_ns, st.st_size), variable, coordinates, placement,
+                             (float(origin_latlon[0]), float(origin_latlon[1])))
+    except MemoryError:
+        raise UserError(f"{path}: not enough memory to place this FVCOM field for the mission; cut the file to the "
+                        "records, layers and area the mission needs first (e.g. ncks -d time,0,11 IN OUT)") from None
 
 
 def open_fvcom_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float]) -> FvcomPlume:

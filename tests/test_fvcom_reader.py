@@ -740,6 +740,34 @@ def test_empty_records_before_the_first_with_data_are_named_as_such(tmp_path):
         read_fvcom(path)
 
 
+def test_a_file_too_big_for_the_memory_left_is_refused_naming_its_size(tmp_path, monkeypatch):
+    import sim.fvcom as fv
+
+    path = tmp_path / "big.nc"
+    write_tiny(path)
+    monkeypatch.setattr(fv, "available_memory_bytes", lambda: 1000)  # 1 kB left
+    with pytest.raises(UserError, match=r"'DYE' is 3 x 4 x 16 values .* 18 triangles.*ncks"):
+        read_fvcom(path)
+    monkeypatch.setattr(fv, "available_memory_bytes", lambda: None)  # unknown: read, and fail as it may
+
+    def out_of_memory(*args):
+        raise MemoryError
+
+    monkeypatch.setattr(fv, "_read_open", out_of_memory)
+    with pytest.raises(UserError, match="not enough memory to read this FVCOM file"):
+        read_fvcom(path)
+
+
+def test_the_memory_left_is_read_from_the_system():
+    from sim.fvcom import available_memory_bytes
+
+    free = available_memory_bytes()
+    if Path("/proc/meminfo").exists():  # Linux: MemAvailable is there to read
+        assert free is not None and 2**20 < free < 2**50
+    else:
+        assert free is None or free > 0
+
+
 # -- real FVCOM output ----------------------------------------------------------------------
 
 needs_sfbofs = pytest.mark.skipif(not SFBOFS.is_file(), reason=f"real FVCOM sample absent: {SFBOFS} "
