@@ -457,13 +457,16 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     else:  # a (time, node) variable: one layer, any depth
         sigma_down = np.full((1, n_node), 0.5)
     h = _array(ds, "h").ravel()
-    if h.shape != (n_node,) or not np.all(np.isfinite(h[used])):
-        raise UserError(f"{path}: h (bathymetry) is missing values or has the wrong shape")
-    if not np.any(h[used] > 0):
-        raise UserError(f"{path}: h (bathymetry) is {float(h[used].max()):.6g} m or less at every node the triangles "
+    if h.shape != (n_node,):
+        raise UserError(f"{path}: h (bathymetry) has shape {h.shape}; expected ({n_node},), one per node")
+    no_h = used & ~np.isfinite(h)  # settled once the variable is read: land where it is empty too
+    if no_h.all():
+        raise UserError(f"{path}: h (bathymetry) is missing at every node the triangles use")
+    if not np.any(h[used & ~no_h] > 0):
+        raise UserError(f"{path}: h (bathymetry) is {float(h[used & ~no_h].max()):.6g} m or less at every node the triangles "
                         "use; FVCOM's h is the depth of the seabed below the reference level, positive down (a file "
                         "with positive-up elevations needs h = -elevation)")
-    h = np.where(used, h, h[used][0])
+    h = np.where(used & ~no_h, h, h[used & ~no_h][0])
     if "zeta" in v and tuple(v["zeta"].dimensions) != ("time", "node"):
         raise UserError(f"{path}: zeta has dimensions {tuple(v['zeta'].dimensions)}; expected (time, node)")
     zeta = _array(ds, "zeta") if "zeta" in v else np.zeros((n_time, n_node))
@@ -474,6 +477,17 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
         values = values.transpose(0, 2, 1)
     if not np.any(np.isfinite(values)):
         raise UserError(f"{path}: variable {variable!r} holds no data (all NaN or _FillValue)")
+    if no_h.any():
+        wet = np.isfinite(values).reshape(n_time, -1, n_node).any(axis=(0, 1))  # any data at a node, ever
+        bad = np.flatnonzero(no_h & wet)
+        if len(bad):
+            raise UserError(f"{path}: h (bathymetry) is missing at {len(bad)} node(s) the triangles use where "
+                            f"{variable!r} has data (node numbers, 1-based: {', '.join(str(i + 1) for i in bad[:5])}"
+                            f"{', ...' if len(bad) > 5 else ''})")
+        notes_h = (f"{path}: h (bathymetry) is missing at {int(no_h.sum())} node(s) where {variable!r} holds no data "
+                   "either (land): readings there are missing data")
+    else:
+        notes_h = None
     if values.ndim == 2:
         values = values[:, None, :]
         sigma_down = np.full((1, n_node), 0.5)
@@ -489,7 +503,7 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
                         + (f" ({start + timedelta(seconds=float(record_s[i + 1])):%Y-%m-%d %H:%M:%S} "
                            f"against {start + timedelta(seconds=float(record_s[i])):%Y-%m-%d %H:%M:%S})"
                            if start is not None else ""))
-    notes: list[str] = []
+    notes: list[str] = [notes_h] if notes_h else []
     empty = np.array([not np.isfinite(values[k][:, used]).any() for k in range(n_time)])
     if empty.any():  # all records empty was refused above
         first, last = int(np.flatnonzero(~empty)[0]), int(np.flatnonzero(~empty)[-1])

@@ -740,6 +740,21 @@ def test_empty_records_before_the_first_with_data_are_named_as_such(tmp_path):
         read_fvcom(path)
 
 
+def test_bathymetry_missing_on_land_is_land_and_missing_under_data_is_refused(tmp_path):
+    path = tmp_path / "land_h.nc"
+    write_tiny(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["h"][0] = np.nan               # node 1: a corner, land
+        ds["DYE"][:, :, 0] = np.nan       # and the variable holds nothing there either
+    data = read_fvcom(path)
+    assert np.isfinite(data.h).all() and any("missing at 1 node(s)" in n and "(land)" in n for n in data.notes)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["h"][5] = np.nan               # node 6: under data
+    with pytest.raises(UserError, match=r"h \(bathymetry\) is missing at 1 node\(s\) .* where 'DYE' has data "
+                                        r"\(node numbers, 1-based: 6\)"):
+        read_fvcom(path)
+
+
 def test_a_file_too_big_for_the_memory_left_is_refused_naming_its_size(tmp_path, monkeypatch):
     import sim.fvcom as fv
 
