@@ -81,6 +81,9 @@ class FvcomData:
     current_north: np.ndarray | None = None
     #: what the reader changed and a user should hear of (trailing records without data dropped)
     notes: list[str] = field(default_factory=list)
+    #: (lon min, lon max, lat min, lat max) of the used nodes by the file's lon/lat, when it has
+    #: them but ``coordinates`` placed the mesh by x/y
+    unused_lonlat_extent: tuple[float, float, float, float] | None = None
 
 
 def _inventory(ds) -> str:
@@ -528,8 +531,15 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
     cur_e, cur_n = _depth_mean_current(ds, len(dims["time"]), triangles)
     if cur_e is not None and cur_n is not None:
         cur_e, cur_n = cur_e[:n_time], cur_n[:n_time]
+    lonlat_extent = None
+    if coordinates == "xy" and has_ll:
+        lon = wrap_longitude(_array(ds, "lon").ravel())[used]
+        lat = _array(ds, "lat").ravel()[used]
+        if np.isfinite(lon).any() and np.isfinite(lat).any():
+            lonlat_extent = (float(np.nanmin(lon)), float(np.nanmax(lon)), float(np.nanmin(lat)), float(np.nanmax(lat)))
     return FvcomData(path, variable, coordinates, node_model, triangles, sigma_down, h, zeta, values,
-                     np.asarray(record_s, dtype=float), start, model_source, attrs, cur_e, cur_n, notes)
+                     np.asarray(record_s, dtype=float), start, model_source, attrs, cur_e, cur_n, notes,
+                     lonlat_extent)
 
 
 def _records(idx: np.ndarray) -> str:
@@ -798,6 +808,8 @@ class FvcomPlume:
         self.notes = list(data.notes)
         # where the data lies on the globe, when the placement leaves it where the file has it
         # (a far-away mesh is not round-tripped through the mission's tangent plane)
+        #: where the file's own lon/lat put the mesh, when x/y placed it instead
+        self.unused_lonlat_extent = data.unused_lonlat_extent
         self.data_lonlat_extent: tuple[float, float, float, float] | None = None
         if data.coordinates == "lonlat" and placement.source_at is None and placement.scale_xy == 1.0:
             lon, lat = data.node_model[:, 0], data.node_model[:, 1]

@@ -236,6 +236,16 @@ def coverage_warning(mission: Any, plume: PlumeField | None, n: int = 25) -> str
         return None
     where = "nowhere near it"
     advice = "Check [mission] origin and the [plume] placement (source_at, scale_xy)"
+    other = getattr(plume, "unused_lonlat_extent", None)
+    if other is not None:  # x/y placed the mesh: would the file's own lon/lat have put it here?
+        from autonomy.geo import wrap_longitude
+
+        lat, lon = mission.frame.to_geodetic(np.array([x0, x1, x0, x1]), np.array([y0, y0, y1, y1]))
+        lon = wrap_longitude(lon)
+        if other[0] <= float(np.max(lon)) and float(np.min(lon)) <= other[1] \
+                and other[2] <= float(np.max(lat)) and float(np.min(lat)) <= other[3]:
+            advice = ("The file's x/y placed the mesh, but its lon/lat reach the operating region: its x/y are "
+                      "not this mission's metres. Set [plume] coordinates = \"lonlat\"")
     nodes = getattr(plume, "node_xy", None)
     if nodes is not None and len(nodes):
         nx, ny = np.asarray(nodes)[:, 0], np.asarray(nodes)[:, 1]

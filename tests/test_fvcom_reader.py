@@ -755,6 +755,27 @@ def test_bathymetry_missing_on_land_is_land_and_missing_under_data_is_refused(tm
         read_fvcom(path)
 
 
+def test_x_y_that_miss_the_region_while_lon_lat_reach_it_get_the_coordinates_advice(tmp_path):
+    import types
+
+    from autonomy.geo import LocalFrame
+    from autonomy.search.geometry import Region
+    from sim.worlds import coverage_warning
+
+    path = tmp_path / "offset_xy.nc"
+    write_tiny(path, coords="xy+lonlat")  # lon/lat put the mesh 2-2.3 km east of ORIGIN
+    with netCDF4.Dataset(path, "a") as ds:
+        ds["x"][:] = ds["x"][:] + 40_000.0  # a local grid of its own: 40 km off as mission metres
+    plume = open_tiny(path)
+    mission = types.SimpleNamespace(
+        path="m.toml", frame=LocalFrame(*ORIGIN), start=(2100.0, 100.0),
+        region=Region([(1900.0, 0.0), (2500.0, 0.0), (2500.0, 400.0), (1900.0, 400.0)]),
+        search=types.SimpleNamespace(profile_min_depth=0.5, profile_max_depth=5.0))
+    warning = coverage_warning(mission, plume)
+    assert warning is not None and 'coordinates = "lonlat"' in warning
+    assert coverage_warning(mission, open_tiny(path, coordinates="lonlat")) is None  # and that is the cure
+
+
 def test_a_file_too_big_for_the_memory_left_is_refused_naming_its_size(tmp_path, monkeypatch):
     import sim.fvcom as fv
 
