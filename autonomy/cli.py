@@ -136,6 +136,12 @@ def _parser() -> argparse.ArgumentParser:
                     help="write only world I (0-based, as in its name NAME-sS-III); repeatable")
     fm.add_argument("--out", required=True, metavar="DIR", help="folder to write NAME.toml into")
     fm.add_argument("--workers", type=_positive_int, help="processes generating worlds (default: one per core)")
+    fv = sub.add_parser("fvcom", help="what the reader makes of an FVCOM file: mesh, layers, times, variables, "
+                                      "and a [plume] table to start a mission from")
+    fv.add_argument("file", metavar="FILE.nc", help="FVCOM output (netCDF)")
+    fv.add_argument("--variable", help="the variable to read (default DYE, else the file's first layered one)")
+    fv.add_argument("--coordinates", default="auto", choices=("auto", "xy", "lonlat"),
+                    help="how the mesh is placed, as [plume] coordinates (default auto)")
     sy = sub.add_parser("synth", help="generate a synthetic FVCOM-format plume", add_help=False)
     sy.add_argument("rest", nargs=argparse.REMAINDER)
     fs = sub.add_parser("frontseat", help="start a vehicle emulator (iver2 | mavlink)", add_help=False)
@@ -196,6 +202,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _run(args)
     if args.command == "tree":
         return _tree(args)
+    if args.command == "fvcom":
+        from sim.fvcom import describe_fvcom
+
+        print(describe_fvcom(Path(args.file), args.variable, args.coordinates))
+        return 0
     if args.command == "family":
         from autonomy.benchmark import write_family_missions
         from autonomy.outputs import check_output_folder

@@ -1024,3 +1024,78 @@ def open_fvcom_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, 
         raise UserError(f"{where}: coordinates = {coordinates!r}: expected \"auto\", \"xy\" or \"lonlat\"")
     placement = Placement.from_section(section, where)
     return plume_from_file(path, variable, coordinates, placement, origin_latlon)
+
+
+def describe_fvcom(path: Path, variable: str | None = None, coordinates: str = "auto") -> str:
+    """What the reader makes of an FVCOM file, for a user about to write a mission for it: the
+    mesh and where it lies, the layers and depths, the records and their times, the variables a
+    mission may name, ``variable``'s range and strongest point (None: DYE, else the file's first
+    layered node variable), the reader's notes, and a ``[plume]`` table and ``[mission] origin``
+    to start from. UserError as :func:`read_fvcom`."""
+    import netCDF4
+
+    path = Path(path)
+    if variable is None:
+        variable = "DYE"
+        if path.is_file():
+            try:
+                with netCDF4.Dataset(path, "r") as ds:
+                    layered = [k for k, var in ds.variables.items() if tuple(var.dimensions) == ("time", "siglay", "node")]
+                    if "DYE" not in ds.variables and layered:
+                        variable = layered[0]
+            except OSError:
+                pass  # read_fvcom names what is wrong with the file
+    data = read_fvcom(path, variable, coordinates)
+    with netCDF4.Dataset(path, "r") as ds:
+        v = ds.variables
+        time_from = ("Itime/Itime2" if "Itime" in v and "Itime2" in v else "Times" if "Times" in v
+                     else "time" if "time" in v else "none (one record)")
+        node_vars = sorted(k for k, var in v.items() if var.dimensions[-1:] in (("node",), ("siglay",))
+                           and "time" in var.dimensions and "node" in var.dimensions)
+        units = {k: str(getattr(v[k], "units", "")) for k in node_vars}
+        fmt, source = ds.data_model, str(getattr(ds, "source", "")) or "no source attribute"
+    nodes = data.node_model[np.unique(data.triangles)]
+    lines = [f"{path}: {fmt}, {source}"]
+    if data.coordinates == "lonlat":
+        lon0, lon1, lat0, lat1 = nodes[:, 0].min(), nodes[:, 0].max(), nodes[:, 1].min(), nodes[:, 1].max()
+        centre = (0.5 * (lat0 + lat1), 0.5 * (lon0 + lon1))
+        frame = LocalFrame(*centre)
+        east, _ = frame.to_local(np.array([centre[0]] * 2), np.array([lon0, lon1]))
+        _, north = frame.to_local(np.array([lat0, lat1]), np.array([centre[1]] * 2))
+        lines.append(f"  mesh: {len(nodes)} nodes, {len(data.triangles)} triangles, placed by lon/lat: lon "
+                     f"{lon0:.5f}..{lon1:.5f}, lat {lat0:.5f}..{lat1:.5f} (about {abs(east[1] - east[0]) / 1000:.1f} "
+                     f"x {abs(north[1] - north[0]) / 1000:.1f} km)")
+        origin = f"origin = {{ lat = {centre[0]:.5f}, lon = {centre[1]:.5f} }}   # the mesh's centre"
+    else:
+        x0, x1, y0, y1 = nodes[:, 0].min(), nodes[:, 0].max(), nodes[:, 1].min(), nodes[:, 1].max()
+        lines.append(f"  mesh: {len(nodes)} nodes, {len(data.triangles)} triangles, placed by x/y as mission metres: "
+                     f"x {x0:.0f}..{x1:.0f} m, y {y0:.0f}..{y1:.0f} m")
+        if data.unused_lonlat_extent is not None:
+            e = data.unused_lonlat_extent
+            lines.append(f"  (its lon/lat, not used: lon {e[0]:.5f}..{e[1]:.5f}, lat {e[2]:.5f}..{e[3]:.5f}; "
+                         "coordinates = \"lonlat\" places it by them)")
+        origin = "origin = { lat = <deg>, lon = <deg> }   # where the file's x = 0, y = 0 lies"
+    n_time, n_layer, _ = data.values.shape
+    h = data.h[np.unique(data.triangles)]
+    lines.append(f"  layers: {n_layer} (sigma); seabed h {h.min():.2f}..{h.max():.2f} m; surface elevation "
+                 f"zeta {np.nanmin(data.zeta):.2f}..{np.nanmax(data.zeta):.2f} m")
+    span = float(data.record_s[-1])
+    step = span / (n_time - 1) if n_time > 1 else 0.0
+    when = f"from {data.start:%Y-%m-%d %H:%M:%S}" if data.start is not None else "in model time (no date)"
+    lines.append(f"  time: {n_time} record(s) {when}, {span / 3600:.2f} h"
+                 + (f", every {step:.0f} s on average" if n_time > 1 else "") + f" (read from {time_from})")
+    lines.append("  variables a mission may name: " + ", ".join(
+        f"{k}{' [' + units[k] + ']' if units[k] else ''}" for k in node_vars))
+    vals = data.values
+    finite = np.isfinite(vals)
+    k = int(np.nanargmax(np.where(finite, vals, -np.inf)))
+    t, lay, node = np.unravel_index(k, vals.shape)
+    where = data.node_model[node]
+    at = (f"lat {where[1]:.5f}, lon {where[0]:.5f}" if data.coordinates == "lonlat" else f"x {where[0]:.0f}, y {where[1]:.0f} m")
+    lines.append(f"  {variable}: {np.nanmin(vals):.4g}..{np.nanmax(vals):.4g}, missing {100 * (1 - finite.mean()):.1f} %; "
+                 f"strongest at {at}, layer {lay}, record {t}")
+    lines += [f"  note: {n}" for n in data.notes]
+    lines += ["", "A mission to start from (docs/mission-file.md, docs/plume-worlds.md):", "  [mission]", f"  {origin}",
+              "  [plume]", '  kind = "fvcom"', f'  file = "{path.resolve()}"', f'  variable = "{variable}"',
+              '  time_outside = "clamp"     # or "loop": what the plume does outside its records']
+    return "\n".join(lines)

@@ -894,3 +894,19 @@ def test_a_layered_current_is_averaged_by_layer_thickness_as_fvcom_forms_ua(tmp_
     expected = 0.25 if levels == "none" else float((per_layer * -np.diff(lev)).sum())   # 0.30 weighted
     assert east == pytest.approx(expected, rel=1e-5)
     assert north == pytest.approx(-0.05, rel=1e-5)
+
+
+def test_the_fvcom_command_says_what_the_reader_makes_of_a_file(tmp_path, capsys):
+    from autonomy.cli import main
+
+    path = tmp_path / "tiny.nc"
+    write_tiny(path, coords="lonlat")
+    assert main(["fvcom", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "mesh: 16 nodes, 18 triangles, placed by lon/lat" in out
+    assert "layers: 4 (sigma)" in out and "time: 3 record(s) from 2020-01-01 06:00:00, 2.00 h" in out
+    assert "variables a mission may name: DYE" in out and 'kind = "fvcom"' in out and f'file = "{path}"' in out
+    lat = float(out.split("origin = { lat = ")[1].split(",")[0])
+    assert abs(lat - ORIGIN[0]) < 0.01  # the mesh's centre, near where write_tiny put it
+    assert main(["fvcom", str(path), "--variable", "nope"]) == 2
+    assert "no variable 'nope'" in capsys.readouterr().err
