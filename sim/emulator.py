@@ -63,6 +63,10 @@ class TimeWarpedEmulator:
                 # than jumping ahead past command timeouts the backseat had no chance to meet
                 wall0 += (lag - MAX_CATCH_UP_S) / self.time_warp
                 due = self.vehicle.time_s + MAX_CATCH_UP_S
+            if due - self.vehicle.time_s >= 2 * self.step_s:
+                # behind (a busy machine): first take what came meanwhile, at the time it was sent
+                # for, so a command waiting in the socket is not timed out by the catch-up
+                self._io(0.0)
             while self.vehicle.time_s + self.step_s <= due + 1e-9:
                 self._step()
             with self._lock:

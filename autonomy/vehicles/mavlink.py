@@ -740,7 +740,9 @@ class MavlinkVehicle:
                     return
             elif self._in_control and self.control == "manual" and self._course is not None:
                 return  # _send_targets sends the driver's own MANUAL_CONTROL every refresh_s
-            wall_keepalive = PILOT_KEEPALIVE_S if self.clock.rate_measured else UNMEASURED_KEEPALIVE_WALL_S
+            # a keepalive of vehicle time in wall time (20 ms at 50x), once the rate is known
+            wall_keepalive = (min(PILOT_KEEPALIVE_S, self.clock.wall_seconds(PILOT_KEEPALIVE_S))
+                              if self.clock.rate_measured else UNMEASURED_KEEPALIVE_WALL_S)
             if self._vehicle_now(now) - self._pilot_sent_t < PILOT_KEEPALIVE_S and \
                     now - self._pilot_sent_wall < wall_keepalive:
                 return
