@@ -677,7 +677,12 @@ def cli_main(argv: list[str]) -> int:
     parser.add_argument("--fs-pilot-input", type=int, choices=(0, 1, 2), default=2,
                         help="FS_PILOT_INPUT: what 3 s without MANUAL_CONTROL does: 0 nothing, 1 warn, 2 disarm "
                              "(ArduSub's default)")
+    parser.add_argument("--pilot-timeout", type=float, default=3.0, metavar="S",
+                        help="FS_PILOT_TIMEOUT, s of vehicle time (ArduSub's default 3; at a high --time-warp on a "
+                             "busy machine, more gives the backseat slack)")
     args = parser.parse_args(argv)
+    if not args.pilot_timeout > 0:
+        parser.error(f"--pilot-timeout {args.pilot_timeout}: expected seconds > 0")
     try:
         from pathlib import Path
 
@@ -685,7 +690,8 @@ def cli_main(argv: list[str]) -> int:
 
         key = read_signing_key(Path(args.signing_key)) if args.signing_key else None
         plume = load_plume(args.plume_mission)
-        rules = SubRules(max_depth_m=args.max_depth, fs_pilot_input=args.fs_pilot_input)
+        rules = SubRules(max_depth_m=args.max_depth, fs_pilot_input=args.fs_pilot_input,
+                         pilot_timeout_s=args.pilot_timeout)
         emulator = MavlinkSubEmulator(SimVehicle(plume, args.start, seed=args.seed),
                                       frame=LocalFrame(args.lat0, args.lon0), time_warp=args.time_warp,
                                       listen=args.listen, host=args.host, port=args.port,

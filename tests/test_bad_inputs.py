@@ -341,6 +341,7 @@ def test_synth_checks_its_output_before_generating(tmp_path, capsys):
     (["frontseat", "iver2", "--port", "99999"], "--port: expected a port number 0..65535, got 99999"),
     (["frontseat", "mavlink", "--port", "-1"], "--port: expected a port number 0..65535, got -1"),
     (["frontseat", "iver2", "--time-warp", "0"], "--time-warp: expected a positive number"),
+    (["frontseat", "mavlink", "--pilot-timeout", "0"], "--pilot-timeout 0.0: expected seconds > 0"),
     (["run", "--system-id", "300"], "--system-id: expected a MAVLink system id 1..255, got 300"),
     (["run", "--component-id", "0"], "--component-id: expected a MAVLink component id 1..255, got 0"),
     (["run", "--progress", "nan"], "--progress: expected a number of seconds >= 0, got nan"),
