@@ -87,8 +87,6 @@ def emptiest_corner(ax: Any, width: float = 0.42, height: float = 0.3) -> Corner
     """The corner of ``ax`` ("upper left", ...) whose box of ``width`` x ``height`` (fractions of
     the axes) covers the least of what is drawn: the path and the markers by their points, the
     survey bins and blocks by their area. Ties go to the upper left."""
-    import numpy as np
-
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     fx, fy = np.linspace(0.0, 1.0, 41), np.linspace(0.0, 1.0, 41)
     gx, gy = np.meshgrid(x0 + fx * (x1 - x0), y0 + fy * (y1 - y0))

@@ -41,17 +41,17 @@ class ProgressPrinter:
         print(line, file=self.out or sys.stdout, flush=True)
 
 
-def progress_line(run: Any, state: VehicleState, course: DesiredCourse, since: int | None = None) -> str:
+def progress_line(run: Any, state: VehicleState, course: DesiredCourse, since: int = 0) -> str:
     """One line: vehicle time, position, depth, heading, speed, battery, what the tree asks,
-    the link's counters, the faults, and the newest safety event: of those after the first
-    ``since`` events (the ones the previous line saw), or of all when None."""
+    the link's counters, the faults, and the newest of the safety events after the first
+    ``since`` (the ones the previous line saw)."""
     battery = (f"{state.battery_wh:.0f} Wh" if math.isfinite(state.battery_wh)
                else f"{state.battery_pct:.0f} %" if math.isfinite(state.battery_pct) else "battery ?")
     link = link_counters(run.vehicle) or {}
     events = run.status.events
-    new = events if since is None else events[since:]
-    last = (f"; {'new' if since is not None else 'last'} event: {new[-1].detail}"
-            + (f" (and {len(new) - 1} before it)" if since is not None and len(new) > 1 else "")) if new else ""
+    new = events[since:]
+    last = (f"; new event: {new[-1].detail}" + (f" (and {len(new) - 1} before it)" if len(new) > 1 else "")
+            if new else "")
     return (f"{state.time_s:8.0f} s  ({state.x:.0f}, {state.y:.0f}) depth {state.depth:.1f} m "
             f"heading {round(math.degrees(state.heading)) % 360:.0f} deg speed {state.speed:.1f} m/s, {battery}; "
             f"asked depth {course.depth:.1f} m speed {course.speed:.1f} m/s; "

@@ -100,6 +100,10 @@ def _array(ds, name: str) -> np.ndarray:
     return np.asarray(data, dtype=np.float64)
 
 
+#: what to do with a file too big to read: said by every refusal for its size
+CUT_FILE_ADVICE = "cut it to the records, layers and area the mission needs first (e.g. ncks -d time,0,11 IN OUT)"
+
+
 def available_memory_bytes() -> int | None:
     """Bytes this process may still allocate: the system's MemAvailable, and under an address
     space limit (ulimit -v) what is left of it; None where neither can be read."""
@@ -141,8 +145,7 @@ def _read_values(ds, name: str, path: Path, n_triangles: int) -> np.ndarray:
     if free is not None and need > free:
         raise UserError(f"{path}: variable {name!r} is {' x '.join(map(str, shape))} values ({size / 2**30:.1f} GiB as "
                         f"float64) on {n_triangles} triangles, about {need / 2**30:.1f} GiB to read and place, and this "
-                        f"process can allocate about {free / 2**30:.1f} GiB more: cut the file to the records, layers "
-                        "and area the mission needs first (e.g. ncks -d time,0,11 IN OUT)")
+                        f"process can allocate about {free / 2**30:.1f} GiB more: {CUT_FILE_ADVICE}")
     out = np.empty(shape, dtype=np.float64)
     for k in range(shape[0]):
         out[k] = np.ma.filled(np.ma.asarray(var[k], dtype=np.float64), np.nan)
@@ -333,8 +336,7 @@ def read_fvcom(path: Path, variable: str = "DYE", coordinates: str = "auto") -> 
         free = available_memory_bytes()
         raise UserError(f"{path}: not enough memory to read this FVCOM file"
                         + (f" (about {free / 2**30:.1f} GiB left to this process)" if free is not None else "")
-                        + "; cut it to the records, layers and area the mission needs first "
-                        "(e.g. ncks -d time,0,11 IN OUT)") from None
+                        + f"; {CUT_FILE_ADVICE}") from None
     except (OSError, RuntimeError, ValueError, IndexError, KeyError) as err:
         raise UserError(f"{path}: could not read FVCOM data ({type(err).__name__}: {err}); "
                         "the file may be truncated or damaged") from None
@@ -1007,8 +1009,7 @@ def plume_from_file(path: Path, variable: str, coordinates: str, placement: Plac
         return _cached_plume(path, (st.st_mtime_ns, st.st_size), variable, coordinates, placement,
                              (float(origin_latlon[0]), float(origin_latlon[1])))
     except MemoryError:
-        raise UserError(f"{path}: not enough memory to place this FVCOM field for the mission; cut the file to the "
-                        "records, layers and area the mission needs first (e.g. ncks -d time,0,11 IN OUT)") from None
+        raise UserError(f"{path}: not enough memory to place this FVCOM field for the mission; {CUT_FILE_ADVICE}") from None
 
 
 def open_fvcom_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, float]) -> FvcomPlume:
