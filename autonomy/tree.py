@@ -5,8 +5,9 @@ mistake (malformed XML, an unknown node, an unknown attribute, a port value of t
 out of range, a required port left unwired, a key nothing writes, a subtree that contains itself)
 ends in one message naming the file, the line and the node. BehaviorTree.CPP v4's forms that mean
 the same here (Groot2's palette and metadata, reactive composites, its decorators and counts,
-``_autoremap``, ``{=}``) are rewritten as the parser reads them; the ones that cannot (scripts,
-wall-clock timers) are refused by name. See docs/editing-trees.md.
+``_autoremap``, ``{=}``, its timers on the vehicle's clock) are rewritten as the parser reads them;
+the ones that cannot (scripts, a Sleep that would steer nothing) are refused by name. See
+docs/editing-trees.md.
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ DECORATORS: dict[str, tuple[type, str | None]] = {
     "SuccessIsRunning": (_D.SuccessIsRunning, None), "FailureIsSuccess": (_D.FailureIsSuccess, None),
     "FailureIsRunning": (_D.FailureIsRunning, None), "RunningIsFailure": (_D.RunningIsFailure, None),
     "RunningIsSuccess": (_D.RunningIsSuccess, None), "PassThrough": (_D.PassThrough, None),
+    "Timeout": (builtin.Timeout, None), "Delay": (builtin.Delay, None),
 }
 for _tag, (_cls, _) in DECORATORS.items():  # py_trees' parser matches decorator tags in lower case
     btxml.DECORATOR_NODES[_tag.lower()] = _cls
@@ -64,15 +66,17 @@ for _tag, (_cls, _) in DECORATORS.items():  # py_trees' parser matches decorator
 #: BT.CPP's leaves that mean the same here
 BUILTIN_LEAVES: dict[str, type] = {"AlwaysSuccess": builtin.AlwaysSuccess, "AlwaysFailure": builtin.AlwaysFailure}
 
-_CLOCK = ("counts wall-clock time, but a mission runs on the vehicle's clock (in simulation many times faster "
-          "than real time): bound the mission with [safety] timeout_s (the MissionTimedOut guard), or a step "
-          "with a condition on mission time")
+_SLEEP = ("would wait steering nothing, so the vehicle would hold whatever course it was last given: wrap the "
+          "step that should wait in <Delay delay_msec=\"N\">, which counts the vehicle's clock")
+#: the timers, which count the vehicle's clock (behaviours.builtin.mission_time_s): tag -> their
+#: time attributes, exactly one of which is given (ms, or py_trees' seconds)
+TIMERS: dict[str, tuple[str, ...]] = {"Timeout": ("msec", "duration"), "Delay": ("delay_msec",)}
 _SCRIPT = "runs BT.CPP scripts, which are not supported"
 _BRANCH = "write a Fallback of Sequences, each a condition then its branch"
 _BLACKBOARD = "nodes exchange data through their ports only: wire an output port to the key instead"
 #: BT.CPP v4 built-ins (and py_trees decorators) a tree may not use, with what to write instead
 UNSUPPORTED = {
-    "Timeout": _CLOCK, "Delay": _CLOCK, "Sleep": _CLOCK,
+    "Sleep": _SLEEP,
     "Script": f"{_SCRIPT}; {_BLACKBOARD}", "ScriptCondition": f"{_SCRIPT}; use a condition node",
     "Precondition": f"{_SCRIPT}; put a condition node before the child in a Sequence",
     "SetBlackboard": _BLACKBOARD, "UnsetBlackboard": _BLACKBOARD,
@@ -474,7 +478,10 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
         if tag in DECORATORS:
             if len(elem) != 1:
                 raise UserError(f"{where}: a decorator takes exactly one child, found {len(elem)}")
-            _check_decorator(where, elem, DECORATORS[tag][1])
+            if tag in TIMERS:
+                _check_timer(where, elem, TIMERS[tag])
+            else:
+                _check_decorator(where, elem, DECORATORS[tag][1])
             continue
         if tag in UNSUPPORTED:
             raise UserError(f"{where}: {tag} is not supported here: {UNSUPPORTED[tag]} (docs/editing-trees.md)")
@@ -595,6 +602,33 @@ def _check_decorator(where: str, elem: ET.Element, count: str | None) -> None:
         n = 0
     if not (n >= 1 or (forever and n == -1)):
         raise UserError(f"{where}: {count}={value!r} must be a whole number >= 1" + (" or -1 (for ever)" if forever else ""))
+
+
+def _check_timer(where: str, elem: ET.Element, attrs: tuple[str, ...]) -> None:
+    """A timer's attributes: exactly one of ``attrs``, a number of ms (BT.CPP) >= 1 for a Timeout
+    and >= 0 for a Delay, or py_trees' ``duration`` in seconds > 0."""
+    _check_attrs(where, elem, {"name", *attrs})
+    given = [a for a in attrs if a in elem.attrib]
+    if len(given) != 1:
+        names = " or ".join(attrs)
+        raise UserError(f"{where}: give {names}" + (", not both" if given else f"; e.g. {attrs[0]}=\"60000\" (60 s "
+                        "of mission time)"))
+    key, value = given[0], elem.attrib[given[0]]
+    if key == "duration":
+        try:
+            ok = float(value) > 0 and float(value) < float("inf")
+        except ValueError:
+            ok = False
+        if not ok:
+            raise UserError(f"{where}: duration={value!r} must be a number of seconds > 0")
+        return
+    least = 0 if key == "delay_msec" else 1
+    try:
+        ok = int(value) >= least
+    except ValueError:
+        ok = False
+    if not ok:
+        raise UserError(f"{where}: {key}={value!r} must be a whole number of milliseconds >= {least}")
 
 
 def _simple(t: object) -> bool:

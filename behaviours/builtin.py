@@ -8,9 +8,13 @@ types, not strings (no ``from __future__ import annotations``): py_trees' parser
 attributes by them.
 """
 
-import py_trees
+import math
+from collections.abc import Iterator
 
-from behaviours.base import Node, S
+import py_trees
+from py_trees.blackboard import Blackboard
+
+from behaviours.base import Node, S, settle
 
 
 class AlwaysSuccess(Node):
@@ -62,3 +66,84 @@ class Repeat(py_trees.decorators.Repeat):
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, num_cycles: int):
         super().__init__(name=name, child=child, num_success=int(num_cycles))
+
+
+#: where the mission loop puts the state it read from the vehicle each tick (autonomy.mission.tick)
+VEHICLE_STATE_KEY = "/vehicle_state"
+
+
+def mission_time_s() -> float:
+    """The vehicle's clock (s): the time of the state the mission loop read this tick. BT.CPP's
+    timers count the system clock; here they count this one, so a timer means the same at 50x in
+    simulation as on the water."""
+    state = Blackboard.storage.get(VEHICLE_STATE_KEY)
+    if state is None:
+        raise RuntimeError(f"a timer was ticked with no {VEHICLE_STATE_KEY} on the blackboard: "
+                           "trees run through the mission loop (autonomy.mission), which writes it each tick")
+    return float(state.time_s)
+
+
+def _duration_s(what: str, msec: int | None, duration: float | None) -> float:
+    if (msec is None) == (duration is None):
+        raise ValueError(f"{what} takes msec (BT.CPP, ms) or duration (py_trees, s), one of them")
+    return msec / 1000.0 if msec is not None else float(duration or 0.0)
+
+
+class Timeout(py_trees.decorators.Decorator):
+    """BT.CPP's Timeout on the vehicle's clock: the child runs as usual, but once it has been
+    RUNNING for ``msec`` ms of mission time (or py_trees' ``duration``, s) it is halted and the
+    decorator FAILS. The clock starts when the decorator starts; a branch preempted by a higher
+    priority (a GPS fix, say) starts its timeout again when it resumes, as BT.CPP's halt does.
+    """
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, msec: int | None = None,
+                 duration: float | None = None):
+        super().__init__(name=name, child=child)
+        self.duration_s = _duration_s("Timeout", msec, duration)
+        self.deadline_s = math.inf
+
+    def initialise(self) -> None:
+        self.deadline_s = mission_time_s() + self.duration_s
+        self.feedback_message = ""
+
+    def update(self) -> S:
+        child = self.decorated.status
+        if child == S.RUNNING and mission_time_s() >= self.deadline_s:
+            self.feedback_message = f"timed out after {self.duration_s:g} s of mission time"
+            self.decorated.stop(S.INVALID)
+            return S.FAILURE
+        if child == S.RUNNING:
+            self.feedback_message = f"{self.deadline_s - mission_time_s():.0f} s left"
+        return child
+
+
+class Delay(py_trees.decorators.Decorator):
+    """BT.CPP's Delay on the vehicle's clock: RUNNING for ``delay_msec`` ms of mission time
+    without ticking the child, then the child's status. When the child ends (or the decorator is
+    halted) the next start waits again."""
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, delay_msec: int):
+        super().__init__(name=name, child=child)
+        self.delay_s = int(delay_msec) / 1000.0
+        self.until_s = -math.inf
+
+    def initialise(self) -> None:
+        self.until_s = mission_time_s() + self.delay_s
+        self.feedback_message = ""
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != S.RUNNING:
+            self.initialise()
+        left = self.until_s - mission_time_s()
+        if left > 0:
+            self.feedback_message = f"waiting {left:.0f} s more"
+            self.status = S.RUNNING
+            yield self
+            return
+        yield from self.decorated.tick()
+        self.feedback_message = ""
+        settle(self, self.decorated.status)
+        yield self
+
+    def update(self) -> S:
+        return self.decorated.status

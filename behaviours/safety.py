@@ -59,6 +59,26 @@ class MissionTimedOut(Guard):
 
 
 @node
+class MissionTimePassed(Node):
+    """SUCCESS once the mission clock has reached ``seconds`` (s since the mission started),
+    FAILURE before: a phase bounded in mission time, which no preemption restarts (a Timeout
+    starts again when a GPS fix interrupts its branch)."""
+
+    NODE_KIND = "Condition"
+
+    INPUT_PORTS = {"state": STATE, "seconds": port(float, "mission time at which this succeeds, s", at_least=0)}
+    OUTPUT_PORTS: dict = {}
+
+    def update(self) -> S:
+        t, limit = self.read("state").time_s, self.read("seconds")
+        if t >= limit:
+            self.feedback_message = f"mission time {t:.0f} s >= {limit:g} s"
+            return S.SUCCESS
+        self.feedback_message = f"{limit - t:.0f} s to mission time {limit:g} s"
+        return S.FAILURE
+
+
+@node
 class BatteryBelowReserve(Guard):
     """SUCCESS once the energy left, less the reserve, would no longer get the vehicle home
     (then stays so: the return it starts is not undone by a better estimate)."""

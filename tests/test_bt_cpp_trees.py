@@ -137,10 +137,15 @@ def test_bt_cpp_explicit_node_form_is_the_node(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("body, expected", [
-    ('<Timeout msec="5000">{g}</Timeout>', "Timeout is not supported here: counts wall-clock time"),
-    ('<Timeout duration="5">{g}</Timeout>', "Timeout is not supported here: counts wall-clock time"),
-    ('<Delay delay_msec="100">{g}</Delay>', "Delay is not supported here: counts wall-clock time"),
-    ('<Sequence><Sleep msec="100"/>{g}</Sequence>', "Sleep is not supported here: counts wall-clock time"),
+    ('<Sequence><Sleep msec="100"/>{g}</Sequence>', "Sleep is not supported here: would wait steering nothing"),
+    ('<Timeout>{g}</Timeout>', 'give msec or duration; e.g. msec="60000" (60 s of mission time)'),
+    ('<Timeout msec="5000" duration="5">{g}</Timeout>', "give msec or duration, not both"),
+    ('<Timeout msec="0">{g}</Timeout>', "msec='0' must be a whole number of milliseconds >= 1"),
+    ('<Timeout msec="1.5">{g}</Timeout>', "msec='1.5' must be a whole number of milliseconds >= 1"),
+    ('<Timeout duration="-2">{g}</Timeout>', "duration='-2' must be a number of seconds > 0"),
+    ('<Timeout duration="nan">{g}</Timeout>', "duration='nan' must be a number of seconds > 0"),
+    ('<Delay delay_msec="-1">{g}</Delay>', "delay_msec='-1' must be a whole number of milliseconds >= 0"),
+    ('<Delay msec="100">{g}</Delay>', "unknown attribute 'msec'; this node takes delay_msec, name"),
     ('<Sequence><Script code="x:=1"/>{g}</Sequence>', "Script is not supported here: runs BT.CPP scripts"),
     ('<SequenceWithMemory>{g}</SequenceWithMemory>', "use Sequence (it resumes at the running child)"),
     ('<IfThenElse>{g}{g}</IfThenElse>', "write a Fallback of Sequences"),
@@ -158,6 +163,82 @@ def test_built_ins_that_cannot_mean_here_what_they_mean_in_bt_cpp_are_refused(tm
     p = write(tmp_path, f'<BehaviorTree ID="M">\n{body.format(g=GUARD)}\n</BehaviorTree>')
     line = refused(p, capsys)
     assert line.startswith(f"nestsearch: error: {p}:4: <") and expected in line, line
+
+
+def ticks_at(path: Path, times: list[float]) -> list[str]:
+    """The root's status after a tick at each mission time in ``times`` (s): the mission loop
+    puts the vehicle's state on the blackboard before it ticks."""
+    from autonomy.vehicles.base import VehicleState
+    from behaviours.direct_tick import tick_tree
+
+    root = load_tree(path)
+    bb = py_trees.blackboard.Client(name="test")
+    bb.register_key(key="/vehicle_state", access=py_trees.common.Access.WRITE)
+    out = []
+    for t in times:
+        bb.set("/vehicle_state", VehicleState(time_s=t, x=0.0, y=0.0, depth=0.0))
+        out.append(tick_tree(root).name)
+    return out
+
+
+FOREVER = "<KeepRunningUntilFailure><AlwaysSuccess/></KeepRunningUntilFailure>"
+NAMED_FOREVER = '<KeepRunningUntilFailure name="K"><AlwaysSuccess/></KeepRunningUntilFailure>'
+
+
+@pytest.mark.parametrize("body, times, expected", [
+    # a child still running 3 s after the Timeout started is halted, and the Timeout fails
+    (f'<Timeout msec="3000">{FOREVER}</Timeout>', [0, 1, 2, 3, 4], ["RUNNING"] * 3 + ["FAILURE", "RUNNING"]),
+    (f'<Timeout duration="3">{FOREVER}</Timeout>', [0, 1, 2, 3], ["RUNNING"] * 3 + ["FAILURE"]),
+    # the vehicle's clock, not the ticks: 10 s between ticks times out at the second
+    (f'<Timeout msec="5000">{FOREVER}</Timeout>', [100, 110], ["RUNNING", "FAILURE"]),
+    ('<Timeout msec="3000"><AlwaysSuccess/></Timeout>', [0, 50], ["SUCCESS", "SUCCESS"]),
+    ('<Timeout msec="3000"><AlwaysFailure/></Timeout>', [0], ["FAILURE"]),
+    # a Delay waits without ticking its child, then gives the child's status, then waits again
+    ('<Delay delay_msec="2000"><AlwaysFailure/></Delay>', [0, 1, 2, 3, 4, 5], ["RUNNING", "RUNNING", "FAILURE"] * 2),
+    ('<Delay delay_msec="2000"><AlwaysSuccess/></Delay>', [7, 8.5, 9], ["RUNNING", "RUNNING", "SUCCESS"]),
+    ('<Delay delay_msec="0"><AlwaysSuccess/></Delay>', [0, 1], ["SUCCESS", "SUCCESS"]),
+    (f'<Delay delay_msec="1000">{FOREVER}</Delay>', [0, 1, 2, 3], ["RUNNING"] * 4),
+])
+def test_timers_count_the_vehicles_clock_as_bt_cpp_counts_the_system_clock(tmp_path, body, times, expected):
+    p = write(tmp_path, f'<BehaviorTree ID="M">{body}</BehaviorTree>')
+    assert ticks_at(p, times) == expected
+
+
+def test_a_timeout_halts_its_running_child_and_a_delay_never_ticks_it_early(tmp_path):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence name="S" memory="false"><Delay name="D" delay_msec="5000">'
+                        f'<Timeout name="T" msec="2000">{NAMED_FOREVER}</Timeout></Delay></Sequence></BehaviorTree>')
+    root = load_tree(p)
+    from autonomy.vehicles.base import VehicleState
+    from behaviours.direct_tick import tick_tree
+
+    bb = py_trees.blackboard.Client(name="test")
+    bb.register_key(key="/vehicle_state", access=py_trees.common.Access.WRITE)
+    byname = {short_name(n): n for n in root.iterate()}
+    seen = []
+    for t in range(9):
+        bb.set("/vehicle_state", VehicleState(time_s=float(t), x=0.0, y=0.0, depth=0.0))
+        tick_tree(root)
+        seen.append((byname["D"].status.name, byname["T"].status.name, byname["K"].status.name))
+    assert [s[1] for s in seen[:5]] == ["INVALID"] * 5  # the Timeout's clock does not start during the delay
+    assert seen[5] == ("RUNNING", "RUNNING", "RUNNING") and seen[6] == ("RUNNING", "RUNNING", "RUNNING")
+    assert seen[7] == ("FAILURE", "FAILURE", "INVALID")  # 2 s after t = 5: halted, and the failure passes up
+    assert seen[8] == ("RUNNING", "INVALID", "INVALID")  # and the delay starts again
+
+
+@pytest.mark.parametrize("seconds, times, expected", [
+    ("60", [0, 59.9, 60, 61], ["FAILURE", "FAILURE", "SUCCESS", "SUCCESS"]),
+    ("0", [0], ["SUCCESS"]),
+])
+def test_mission_time_passed_succeeds_from_its_mission_time_on(tmp_path, seconds, times, expected):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}<MissionTimePassed state="{{state}}" '
+                        f'seconds="{seconds}"/></Sequence></BehaviorTree>')
+    from autonomy.config import load_mission
+    from autonomy.mission import new_status
+
+    bb = py_trees.blackboard.Client(name="test-status")
+    bb.register_key(key="/status", access=py_trees.common.Access.WRITE)
+    bb.set("/status", new_status(load_mission(TREES / "chesapeake_2019.toml")))
+    assert ticks_at(p, times) == expected
 
 
 @pytest.mark.parametrize("attrs, policy", [

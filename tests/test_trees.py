@@ -156,3 +156,18 @@ def test_the_robust_profile_edit_profiles_only_before_a_final_survey():
     assert all(any(p < f for p in profiles) for f in finals)
     coarse = [i for i, text in refines if "nested survey at 50.0 m" in text]
     assert coarse and all(p > coarse[0] for p in profiles)   # none before the coarse refinement
+
+
+def test_the_give_up_edit_goes_home_at_75_minutes_without_a_plume_though_gps_fixes_interrupt_the_spiral():
+    tree = TREES / "examples" / "give_up_undetected.xml"
+    faint = analytic_mission([{"x": 800, "y": 900, "depth": 3.3, "peak": 3, "sigma_xy": 150, "sigma_z": 1.5}])
+    s = run_mission(faint, tree_path=tree)   # the plume never reaches plume_t 5
+    fixes = [e["t"] for e in s["events"] if e["kind"] == "gps_fix"]
+    gave_up = [e for e in s["events"] if e["kind"] == "no plume detected in 75 min"]
+    assert s["outcome"] == "aborted" and s["abort_reason"].startswith("no plume detected in 75 min")
+    assert len(gave_up) == 1 and gave_up[0]["t"] == 4500.0
+    assert sum(t < 4500 for t in fixes) >= 6    # a fix every 10 min did not restart the count
+    assert s["sim_time_s"] < 4500 + 1200        # then straight home
+    strong = analytic_mission([{"x": 800, "y": 900, "depth": 3.3, "peak": 90, "sigma_xy": 150, "sigma_z": 1.5}])
+    s = run_mission(strong, tree_path=tree)
+    assert s["outcome"] == "localized" and s["sim_time_s"] > 4500   # a detected plume is searched past 75 min
