@@ -67,6 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--connect", metavar="URL", help="stream to a running rerun viewer (gRPC URL)")
     r.add_argument("--serve", action="store_true", help="serve a web viewer on loopback")
     r.add_argument("--plot", metavar="PATH.png", help="write a picture of the mission")
+    r.add_argument("--geojson", metavar="PATH.geojson", help="write what was flown as GeoJSON, for a chart or GIS "
+                   "(region, track with depth, GPS fixes, survey blocks, candidates)")
     r.add_argument("--log", metavar="PATH.jsonl", help="write the mission log (flushed every tick)")
     r.add_argument("--resume", metavar="LOG", help="continue the mission in this log (appends to it)")
     r.add_argument("--samples", metavar="PATH.nc", help="write the samples as a CF trajectory netCDF")
@@ -142,6 +144,12 @@ def _parser() -> argparse.ArgumentParser:
     fv.add_argument("--variable", help="the variable to read (default DYE, else the file's first layered one)")
     fv.add_argument("--coordinates", default="auto", choices=("auto", "xy", "lonlat"),
                     help="how the mesh is placed, as [plume] coordinates (default auto)")
+    pl = sub.add_parser("plan", help="what a mission asks of the vehicle, from the mission file alone: region and "
+                                     "points in lat/lon, the spiral, time, GPS, depth and range")
+    pl.add_argument("mission", nargs="?", help="mission .toml (default: trees/chesapeake_2019.toml)")
+    pl.add_argument("--tree", help="behaviour tree .xml to check (default: the mission's)")
+    pl.add_argument("--geojson", metavar="PATH.geojson", help="also write the region, start, recovery and planned "
+                    "spiral as GeoJSON")
     sy = sub.add_parser("synth", help="generate a synthetic FVCOM-format plume", add_help=False)
     sy.add_argument("rest", nargs=argparse.REMAINDER)
     fs = sub.add_parser("frontseat", help="start a vehicle emulator (iver2 | mavlink)", add_help=False)
@@ -202,6 +210,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _run(args)
     if args.command == "tree":
         return _tree(args)
+    if args.command == "plan":
+        return _plan(args)
     if args.command == "fvcom":
         from sim.fvcom import describe_fvcom
 
@@ -278,9 +288,33 @@ def _check_run_outputs(args: argparse.Namespace) -> None:
                                         ("--plot", args.plot, "the picture", PLOT_FORMATS),
                                         ("--log", args.log, "the mission log", None),
                                         ("--samples", args.samples, "the samples file", None),
-                                        ("--rrd", args.rrd, "the recording", None)):
+                                        ("--rrd", args.rrd, "the recording", None),
+                                        ("--geojson", args.geojson, "the GeoJSON", None)):
         if path:
             check_output(path, what, option, formats)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    """``nestsearch plan``: the mission's plan, checked and printed; optionally as GeoJSON."""
+    from autonomy import geojson
+    from autonomy.config import DEFAULT_MISSION, load_mission
+    from autonomy.outputs import check_output
+    from autonomy.plan import describe_plan, spiral_plan
+    from autonomy.tree import check_tree
+    from sim.iver2 import params_from_table
+
+    if args.geojson:
+        check_output(args.geojson, "the GeoJSON", "--geojson")
+    mission = load_mission(args.mission or DEFAULT_MISSION)
+    tree = Path(args.tree or mission.tree)
+    check_tree(tree, mission_tree=True)
+    _check_hard_stop(mission, args.tree)
+    endurance = params_from_table(mission.sim.iver2, f"{mission.path}: [vehicle] iver2").endurance_m()
+    print(describe_plan(mission, str(tree), endurance))
+    if args.geojson:
+        geojson.write(geojson.plan_features(mission, spiral_plan(mission)), args.geojson)
+        print(f"  GeoJSON: {args.geojson}")
+    return 0
 
 
 def _check_hard_stop(mission, tree_arg: str | None) -> None:
@@ -422,7 +456,7 @@ def _run_mission(args: argparse.Namespace) -> int:
         rerun_recorder = RerunRecorder(rrd=args.rrd, spawn=args.spawn, connect=args.connect, serve=args.serve)
         recorders.append(rerun_recorder)
     track = None
-    if args.plot:
+    if args.plot or args.geojson:
         from autonomy.plot import TrackRecorder
 
         track = TrackRecorder()
@@ -438,6 +472,10 @@ def _run_mission(args: argparse.Namespace) -> int:
         partial = getattr(e, "summary", None)
         if partial is not None:
             _write_summary(args.summary, partial)
+            if args.geojson:  # what was flown before it ended is still worth a chart
+                from autonomy import geojson
+
+                geojson.write(geojson.flown_features(partial, mission, track, run.search), args.geojson)
             print(format_summary(partial, quiet=args.quiet))
         if isinstance(e, Terminated):
             print("nestsearch: terminated (SIGTERM)", file=sys.stderr)
@@ -448,6 +486,10 @@ def _run_mission(args: argparse.Namespace) -> int:
         from autonomy.plot import plot_mission
 
         plot_mission(summary, mission, args.plot, track=track)
+    if args.geojson:
+        from autonomy import geojson
+
+        geojson.write(geojson.flown_features(summary, mission, track, run.search), args.geojson)
     print(format_summary(summary, quiet=args.quiet))
     if rerun_recorder is not None:
         rerun_recorder.finish()  # --serve: keep the web viewer up until Ctrl-C

@@ -1,0 +1,81 @@
+"""``nestsearch plan``: what a mission will ask of the vehicle, read before it goes to sea.
+
+Everything here follows from the mission file alone (no plume is read, no vehicle opened): the
+region and the points in latitude and longitude, the spiral the search starts with, the time
+and GPS budget, the depth envelope against the profiles, and the range the region needs. The
+same geometry can be written as GeoJSON (:mod:`autonomy.geojson`) to check on a chart.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from autonomy.search.state import SearchState
+
+Point = tuple[float, float]
+
+
+def spiral_plan(mission: Any) -> list[Point]:
+    """The spiral's waypoints (m), the very ones a flight's search state plans from the start."""
+    return SearchState(mission.search, mission.start, mission.region).spiral.planned_path()
+
+
+def _length_m(pts: list[Point]) -> float:
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(pts, pts[1:]))
+
+
+def _latlon(mission: Any, p: Point) -> str:
+    lat, lon = mission.frame.to_geodetic([p[0]], [p[1]])
+    la, lo = float(lat[0]), (float(lon[0]) + 180.0) % 360.0 - 180.0
+    return f"{abs(la):.6f} {'N' if la >= 0 else 'S'}, {abs(lo):.6f} {'E' if lo >= 0 else 'W'}"
+
+
+def _area_m2(vertices: tuple[Point, ...]) -> float:
+    v = list(vertices)
+    return abs(sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(v, v[1:] + v[:1]))) / 2.0
+
+
+def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
+    """The plan as text: one fact a line, units said."""
+    p, s = mission.search, mission.safety
+    out = [f"{mission.name} ({mission.path})",
+           f"  origin (0, 0): {_latlon(mission, (0.0, 0.0))}"]
+    if mission.region is not None:
+        v = mission.region.vertices
+        xs, ys = [q[0] for q in v], [q[1] for q in v]
+        out.append(f"  region: {len(v)} vertices, {(max(xs) - min(xs)) / 1000:.3g} x {(max(ys) - min(ys)) / 1000:.3g} km "
+                   f"across, {_area_m2(v) / 1e6:.3g} km2")
+        out += [f"    ({q[0]:.0f}, {q[1]:.0f}) m = {_latlon(mission, q)}" for q in v]
+    else:
+        out.append("  region: none (no operating-region guard)")
+    for name, q in (("start", mission.start), ("recovery", mission.recovery)):
+        inside = "" if mission.region is None else (", inside the region" if mission.region.contains(*q)
+                                                    else ", OUTSIDE the region")
+        out.append(f"  {name}: ({q[0]:.0f}, {q[1]:.0f}) m = {_latlon(mission, q)}{inside}")
+    spiral = spiral_plan(mission)
+    reach = max((math.hypot(x - mission.start[0], y - mission.start[1]) for x, y in spiral), default=0.0)
+    length = _length_m([mission.start, *spiral])
+    out.append(f"  spiral: arms {p.spiral_spacing:g} m apart, out to {reach:.0f} m from the start inside the region, "
+               f"{length / 1000:.3g} km of track, {length / p.speed / 3600:.2f} h at {p.speed:g} m/s "
+               "(before its profiles and GPS fixes; it stops at the first detection)")
+    if length / p.speed > s.timeout_s:
+        out.append(f"    longer than the {s.timeout_s / 3600:.2f} h timeout: at most {s.timeout_s * p.speed / 1000:.3g} km "
+                   "of it fits (less with profiles and GPS fixes), so a plume beyond that is not met")
+    envelope = [f"max depth {s.max_depth:g} m" if s.max_depth else "no max depth",
+                f"min altitude {s.min_altitude:g} m" if s.min_altitude else "no min altitude"]
+    out.append(f"  profiles {p.profile_min_depth:g}-{p.profile_max_depth:g} m; depth envelope: {', '.join(envelope)}"
+               + (" (the profiles reach below it)" if s.max_depth and p.profile_max_depth > s.max_depth else ""))
+    surfacings = int(s.timeout_s // s.gps_period_s) if s.gps_period_s else 0
+    out.append(f"  timeout {s.timeout_s / 3600:.2f} h; a GPS fix every {s.gps_period_s / 60:g} min "
+               f"(about {surfacings} surfacings before the timeout, each up to {s.gps_max_surface_s:g} s)")
+    out.append(f"  search: plume_t {p.plume_t:g}; lawnmowers {p.spacing0:g} m, final survey {p.final_spacing:g} m")
+    if mission.region is not None:
+        far = max(math.hypot(x - mission.start[0], y - mission.start[1])
+                  + math.hypot(x - mission.recovery[0], y - mission.recovery[1]) for x, y in mission.region.vertices)
+        line = f"  range: start to the region's far corner and on to recovery {far / 1000:.3g} km"
+        if endurance_m:
+            line += f", of the simulated Iver2's {endurance_m / 1000:.3g} km on a full battery"
+        out.append(line)
+    out.append(f"  tree: {tree} (checked)")
+    return "\n".join(out)
