@@ -14,7 +14,7 @@ from typing import Any, NoReturn, cast
 
 from autonomy.errors import UserError, did_you_mean, read_toml
 from autonomy.geo import LocalFrame
-from autonomy.search.geometry import Point, Region
+from autonomy.search.geometry import Point, Region, segments_touch
 from autonomy.search.params import ParamError, SearchParams
 
 PACKAGE_TREES = Path(__file__).resolve().parent.parent / "trees"
@@ -426,26 +426,11 @@ def _check_region(m: _Reader, key: str, region: Region, given: list[Point]) -> N
 def first_self_intersection(v: tuple[Point, ...] | list[Point]) -> tuple[int, int] | None:
     """The first pair of non-adjacent edges (by index) of polygon ``v`` that touch or cross."""
     n = len(v)
-
-    def orient(p: Point, q: Point, r: Point) -> float:
-        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
-
-    def on_segment(p: Point, q: Point, r: Point) -> bool:
-        return min(p[0], r[0]) <= q[0] <= max(p[0], r[0]) and min(p[1], r[1]) <= q[1] <= max(p[1], r[1])
-
-    def touch(p1: Point, p2: Point, q1: Point, q2: Point) -> bool:
-        d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
-        d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
-        if ((d1 > 0) != (d2 > 0) and d1 != 0 and d2 != 0) and ((d3 > 0) != (d4 > 0) and d3 != 0 and d4 != 0):
-            return True
-        return ((d1 == 0 and on_segment(q1, p1, q2)) or (d2 == 0 and on_segment(q1, p2, q2))
-                or (d3 == 0 and on_segment(p1, q1, p2)) or (d4 == 0 and on_segment(p1, q2, p2)))
-
     for a in range(n):
         for b in range(a + 1, n):
             if b == a + 1 or (a == 0 and b == n - 1):
                 continue  # neighbours share a vertex
-            if touch(v[a], v[(a + 1) % n], v[b], v[(b + 1) % n]):
+            if segments_touch(v[a], v[(a + 1) % n], v[b], v[(b + 1) % n]):
                 return a, b
     return None
 

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from autonomy.guidance import cross_track_error, follow
-from autonomy.search.geometry import Region, pattern_to_compass, spiral_waypoints
+from autonomy.search.geometry import Region, inside_route, pattern_to_compass, segment_inside, spiral_waypoints
 from autonomy.search.plans import Target
 from autonomy.search.profile import Profile, plume_height
 
@@ -53,6 +53,30 @@ def test_spiral_clipped_to_region():
     square = Region(((0, 0), (500, 0), (500, 500), (0, 500)))
     pts = spiral_waypoints((250.0, 100.0), 100.0, 800.0, region=square)
     assert pts and all(square.contains(*p) for p in pts)
+
+
+L_SHAPE = ((0, 0), (1500, 0), (1500, 700), (700, 700), (700, 1500), (0, 1500))
+
+
+@pytest.mark.parametrize("vertices", [L_SHAPE, L_SHAPE[::-1]])   # either winding
+def test_a_spiral_in_a_region_that_is_not_convex_goes_round_its_inward_corner(vertices):
+    region = Region(vertices)
+    pts = spiral_waypoints((300.0, 300.0), 200.0, 2000.0, region=region)
+    legs = list(zip(pts, pts[1:]))
+    assert all(segment_inside(region, a, b) for a, b in legs)   # no leg crosses the notch
+    assert sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in legs) > 15000
+    inset = (700 - 30 / math.sqrt(2), 700 - 30 / math.sqrt(2))   # 30 m inside the corner (700, 700)
+    assert sum(math.dist(p, inset) < 1e-6 for p in pts) >= 3      # turned at on several arms
+
+
+def test_the_way_inside_a_region_is_straight_when_it_can_be_and_none_when_there_is_none():
+    region = Region(L_SHAPE)
+    assert inside_route(region, (100, 100), (1400, 600)) == []
+    route = inside_route(region, (1400, 600), (600, 1400))
+    assert route is not None and len(route) == 1 and math.dist(route[0], (700, 700)) == pytest.approx(30.0)
+    assert inside_route(region, (100, 100), (1400, 1400)) is None     # (1400, 1400) lies outside
+    square = Region(((0, 0), (500, 0), (500, 500), (0, 500)))
+    assert inside_route(square, (10, 10), (490, 490)) == []
 
 
 def test_region_exit_distance_and_containment():

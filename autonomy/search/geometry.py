@@ -89,23 +89,115 @@ def _segment_distance(p: Point, a: Point, b: Point) -> float:
     return math.hypot(p[0] - a[0] - t * ax, p[1] - a[1] - t * ay)
 
 
+def _orient(p: Point, q: Point, r: Point) -> float:
+    return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+
+def _on_segment(p: Point, q: Point, r: Point) -> bool:
+    return min(p[0], r[0]) <= q[0] <= max(p[0], r[0]) and min(p[1], r[1]) <= q[1] <= max(p[1], r[1])
+
+
+def segments_touch(p1: Point, p2: Point, q1: Point, q2: Point) -> bool:
+    """Whether the segments p1-p2 and q1-q2 cross or touch (an end on the other, or overlap)."""
+    d1, d2 = _orient(q1, q2, p1), _orient(q1, q2, p2)
+    d3, d4 = _orient(p1, p2, q1), _orient(p1, p2, q2)
+    if ((d1 > 0) != (d2 > 0) and d1 != 0 and d2 != 0) and ((d3 > 0) != (d4 > 0) and d3 != 0 and d4 != 0):
+        return True
+    return ((d1 == 0 and _on_segment(q1, p1, q2)) or (d2 == 0 and _on_segment(q1, p2, q2))
+            or (d3 == 0 and _on_segment(p1, q1, p2)) or (d4 == 0 and _on_segment(p1, q2, p2)))
+
+
+def segment_inside(region: Region, p: Point, q: Point) -> bool:
+    """Whether the straight segment p-q (m) lies inside ``region``: both ends inside and no edge
+    of the region touched on the way."""
+    if not (region.contains(*p) and region.contains(*q)):
+        return False
+    v = region.vertices
+    return not any(segments_touch(p, q, v[k], v[(k + 1) % len(v)]) for k in range(len(v)))
+
+
+def _turning_points(region: Region, inset_m: float) -> list[Point]:
+    """The region's reflex (inward-pointing) corners, each moved ``inset_m`` into the region:
+    where a shortest way inside a simple polygon can bend."""
+    v = list(region.vertices)
+    n = len(v)
+    ccw = sum(v[k][0] * v[(k + 1) % n][1] - v[(k + 1) % n][0] * v[k][1] for k in range(n)) > 0
+    out = []
+    for k in range(n):
+        a, b, c = v[k - 1], v[k], v[(k + 1) % n]
+        turn = _orient(a, b, c)
+        if (turn < 0) if ccw else (turn > 0):  # a right turn on a counter-clockwise ring: reflex
+            ua = (a[0] - b[0], a[1] - b[1])
+            uc = (c[0] - b[0], c[1] - b[1])
+            la, lc = math.hypot(*ua), math.hypot(*uc)
+            bx, by = ua[0] / la + uc[0] / lc, ua[1] / la + uc[1] / lc  # into the outside wedge
+            lb = math.hypot(bx, by) or 1.0
+            for sign in (-1.0, 1.0):
+                q = (b[0] + sign * inset_m * bx / lb, b[1] + sign * inset_m * by / lb)
+                if region.contains(*q):
+                    out.append(q)
+                    break
+    return out
+
+
+def inside_route(region: Region, p: Point, q: Point, inset_m: float = 30.0) -> list[Point] | None:
+    """The corners (m) to turn at on the shortest way from p to q that stays inside ``region``,
+    bending ``inset_m`` inside its reflex corners: [] when the straight segment stays inside,
+    None when no such way is found. In a convex region every segment stays inside."""
+    if segment_inside(region, p, q):
+        return []
+    nodes = [p, *_turning_points(region, inset_m), q]
+    n = len(nodes)
+    dist = [math.inf] * n
+    prev = [-1] * n
+    dist[0] = 0.0
+    done = [False] * n
+    for _ in range(n):  # Dijkstra over the few corners; segments tested as they are reached
+        k = min((i for i in range(n) if not done[i]), key=lambda i: dist[i])
+        if dist[k] == math.inf or k == n - 1:
+            break
+        done[k] = True
+        for j in range(n):
+            if not done[j] and j != k:
+                d = dist[k] + math.hypot(nodes[j][0] - nodes[k][0], nodes[j][1] - nodes[k][1])
+                if d < dist[j] and segment_inside(region, nodes[k], nodes[j]):
+                    dist[j], prev[j] = d, k
+    if dist[n - 1] == math.inf:
+        return None
+    route = []
+    k = prev[n - 1]
+    while k > 0:
+        route.append(nodes[k])
+        k = prev[k]
+    return route[::-1]
+
+
 def spiral_waypoints(centre: Point, arm_spacing: float, max_radius: float,
                      step: float = 20.0, region: Region | None = None) -> list[Point]:
     """Archimedean spiral r = arm_spacing * theta / (2 pi) outward from ``centre``.
 
     Waypoints every ~``step`` m of arc up to ``max_radius``; with a region, points outside it
-    are dropped (the path then follows chords across the outside part).
+    are dropped and the path goes from the last point inside to the next one inside along the
+    shortest way that stays inside the region (:func:`inside_route`; a straight chord in a convex
+    region, round its inward corners in one that is not).
     """
     pts: list[Point] = []
     b = arm_spacing / (2 * math.pi)
     theta = 0.0
+    dropped = False
     while True:
         r = b * theta
         if r > max_radius:
             break
         p = (centre[0] + r * math.cos(theta), centre[1] + r * math.sin(theta))
         if region is None or region.contains(*p):
+            if dropped and pts:
+                route = inside_route(region, pts[-1], p) if region is not None else []
+                pts.extend(route or [])  # no way found inside: the chord, as a convex region has
             pts.append(p)
+            dropped = False
+        else:
+            dropped = True
         # arc length per d(theta) is ~ sqrt(r^2 + b^2)
         theta += step / max(math.hypot(r, b), step / (2 * math.pi) * 4)
     return pts
