@@ -226,9 +226,12 @@ def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | N
 
 
 def failure_reason(root: py_trees.behaviour.Behaviour) -> str:
-    """Why the tree failed this tick: the failed leaves' names and feedback messages."""
+    """Why the tree failed this tick: the failed leaves' (and timed-out Timeouts') names and
+    feedback messages."""
+    from behaviours.builtin import Timeout
+
     why = [f"{short_name(n)}: {n.feedback_message}" if n.feedback_message else short_name(n)
-           for n in root.iterate() if not n.children and n.status == S.FAILURE]
+           for n in root.iterate() if (not n.children or isinstance(n, Timeout)) and n.status == S.FAILURE]
     return "the tree failed: no branch could run (" + "; ".join(why[-4:]) + ")" if why else \
         "the tree failed: no branch could run"
 

@@ -66,8 +66,9 @@ for _tag, (_cls, _) in DECORATORS.items():  # py_trees' parser matches decorator
 #: BT.CPP's leaves that mean the same here
 BUILTIN_LEAVES: dict[str, type] = {"AlwaysSuccess": builtin.AlwaysSuccess, "AlwaysFailure": builtin.AlwaysFailure}
 
-_SLEEP = ("would wait steering nothing, so the vehicle would hold whatever course it was last given: wrap the "
-          "step that should wait in <Delay delay_msec=\"N\">, which counts the vehicle's clock")
+_SLEEP = ("is a leaf that steers nothing, so the vehicle would hold whatever course it was last given: to start "
+          "a step later wrap it in <Delay delay_msec=\"N\"> (the vehicle holds its last course while it waits), or "
+          "act once a mission time has passed with <MissionTimePassed seconds=\"S\">")
 #: the timers, which count the vehicle's clock (behaviours.builtin.mission_time_s): tag -> their
 #: time attributes, exactly one of which is given (ms, or py_trees' seconds)
 TIMERS: dict[str, tuple[str, ...]] = {"Timeout": ("msec", "duration"), "Delay": ("delay_msec",)}
@@ -604,9 +605,14 @@ def _check_decorator(where: str, elem: ET.Element, count: str | None) -> None:
         raise UserError(f"{where}: {count}={value!r} must be a whole number >= 1" + (" or -1 (for ever)" if forever else ""))
 
 
+#: the longest timer a tree may set, ms (30 days: longer than any mission the simulator may fly)
+MAX_TIMER_MS = 30 * 86400 * 1000
+
+
 def _check_timer(where: str, elem: ET.Element, attrs: tuple[str, ...]) -> None:
-    """A timer's attributes: exactly one of ``attrs``, a number of ms (BT.CPP) >= 1 for a Timeout
-    and >= 0 for a Delay, or py_trees' ``duration`` in seconds > 0."""
+    """A timer's attributes: exactly one of ``attrs``, a whole number of ms (BT.CPP; 0 is "no
+    timeout" for a Timeout and "at once" for a Delay) or py_trees' ``duration`` in seconds > 0, at
+    most :data:`MAX_TIMER_MS`; a literal, since a timer reads no port."""
     _check_attrs(where, elem, {"name", *attrs})
     given = [a for a in attrs if a in elem.attrib]
     if len(given) != 1:
@@ -614,21 +620,25 @@ def _check_timer(where: str, elem: ET.Element, attrs: tuple[str, ...]) -> None:
         raise UserError(f"{where}: give {names}" + (", not both" if given else f"; e.g. {attrs[0]}=\"60000\" (60 s "
                         "of mission time)"))
     key, value = given[0], elem.attrib[given[0]]
+    if value.strip().startswith("{"):
+        raise UserError(f"{where}: {key}={value!r}: a timer's time is a number written in the tree; it reads no "
+                        "blackboard key")
+    most = f"at most {MAX_TIMER_MS:.0f} ms (30 days)"
     if key == "duration":
         try:
-            ok = float(value) > 0 and float(value) < float("inf")
+            ok = 0 < float(value) <= MAX_TIMER_MS / 1000
         except ValueError:
             ok = False
         if not ok:
-            raise UserError(f"{where}: duration={value!r} must be a number of seconds > 0")
+            raise UserError(f"{where}: duration={value!r} must be a number of seconds > 0 and {most}")
         return
-    least = 0 if key == "delay_msec" else 1
     try:
-        ok = int(value) >= least
+        ok = 0 <= int(value) <= MAX_TIMER_MS
     except ValueError:
         ok = False
     if not ok:
-        raise UserError(f"{where}: {key}={value!r} must be a whole number of milliseconds >= {least}")
+        raise UserError(f"{where}: {key}={value!r} must be a whole number of milliseconds from 0 to {MAX_TIMER_MS:.0f} "
+                        "(30 days)")
 
 
 def _simple(t: object) -> bool:

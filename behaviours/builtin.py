@@ -92,8 +92,10 @@ def _duration_s(what: str, msec: int | None, duration: float | None) -> float:
 class Timeout(py_trees.decorators.Decorator):
     """BT.CPP's Timeout on the vehicle's clock: the child runs as usual, but once it has been
     RUNNING for ``msec`` ms of mission time (or py_trees' ``duration``, s) it is halted and the
-    decorator FAILS. The clock starts when the decorator starts; a branch preempted by a higher
-    priority (a GPS fix, say) starts its timeout again when it resumes, as BT.CPP's halt does.
+    decorator FAILS, without ticking the child again (BT.CPP's timer halts it between ticks).
+    ``msec="0"`` never times out, as in BT.CPP. The clock starts when the decorator starts; a
+    branch preempted by a higher priority (a GPS fix, say) starts its timeout again when it
+    resumes, as BT.CPP's halt does.
     """
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, msec: int | None = None,
@@ -103,18 +105,27 @@ class Timeout(py_trees.decorators.Decorator):
         self.deadline_s = math.inf
 
     def initialise(self) -> None:
-        self.deadline_s = mission_time_s() + self.duration_s
+        self.deadline_s = mission_time_s() + self.duration_s if self.duration_s > 0 else math.inf
         self.feedback_message = ""
 
-    def update(self) -> S:
-        child = self.decorated.status
-        if child == S.RUNNING and mission_time_s() >= self.deadline_s:
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != S.RUNNING:
+            self.initialise()
+        elif mission_time_s() >= self.deadline_s:
             self.feedback_message = f"timed out after {self.duration_s:g} s of mission time"
-            self.decorated.stop(S.INVALID)
-            return S.FAILURE
+            settle(self, S.FAILURE)  # halts the running child
+            yield self
+            return
+        yield from self.decorated.tick()
+        child = self.decorated.status
         if child == S.RUNNING:
-            self.feedback_message = f"{self.deadline_s - mission_time_s():.0f} s left"
-        return child
+            left = self.deadline_s - mission_time_s()
+            self.feedback_message = f"{left:.0f} s left" if math.isfinite(left) else "no time limit"
+        settle(self, child)
+        yield self
+
+    def update(self) -> S:
+        return self.decorated.status
 
 
 class Delay(py_trees.decorators.Decorator):

@@ -137,14 +137,17 @@ def test_bt_cpp_explicit_node_form_is_the_node(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("body, expected", [
-    ('<Sequence><Sleep msec="100"/>{g}</Sequence>', "Sleep is not supported here: would wait steering nothing"),
+    ('<Sequence><Sleep msec="100"/>{g}</Sequence>', "Sleep is not supported here: is a leaf that steers nothing"),
     ('<Timeout>{g}</Timeout>', 'give msec or duration; e.g. msec="60000" (60 s of mission time)'),
     ('<Timeout msec="5000" duration="5">{g}</Timeout>', "give msec or duration, not both"),
-    ('<Timeout msec="0">{g}</Timeout>', "msec='0' must be a whole number of milliseconds >= 1"),
-    ('<Timeout msec="1.5">{g}</Timeout>', "msec='1.5' must be a whole number of milliseconds >= 1"),
+    ('<Timeout msec="-5">{g}</Timeout>', "msec='-5' must be a whole number of milliseconds from 0 to 2592000000"),
+    ('<Timeout msec="1.5">{g}</Timeout>', "msec='1.5' must be a whole number of milliseconds from 0"),
+    ('<Timeout msec="99999999999999">{g}</Timeout>', "must be a whole number of milliseconds from 0 to 2592000000 (30"),
+    ('<Timeout msec="{{t}}">{g}</Timeout>', "a timer's time is a number written in the tree; it reads no blackboard key"),
     ('<Timeout duration="-2">{g}</Timeout>', "duration='-2' must be a number of seconds > 0"),
     ('<Timeout duration="nan">{g}</Timeout>', "duration='nan' must be a number of seconds > 0"),
-    ('<Delay delay_msec="-1">{g}</Delay>', "delay_msec='-1' must be a whole number of milliseconds >= 0"),
+    ('<Timeout duration="1e308">{g}</Timeout>', "duration='1e308' must be a number of seconds > 0 and at most"),
+    ('<Delay delay_msec="-1">{g}</Delay>', "delay_msec='-1' must be a whole number of milliseconds from 0"),
     ('<Delay msec="100">{g}</Delay>', "unknown attribute 'msec'; this node takes delay_msec, name"),
     ('<Sequence><Script code="x:=1"/>{g}</Sequence>', "Script is not supported here: runs BT.CPP scripts"),
     ('<SequenceWithMemory>{g}</SequenceWithMemory>', "use Sequence (it resumes at the running child)"),
@@ -193,6 +196,7 @@ NAMED_FOREVER = '<KeepRunningUntilFailure name="K"><AlwaysSuccess/></KeepRunning
     (f'<Timeout msec="5000">{FOREVER}</Timeout>', [100, 110], ["RUNNING", "FAILURE"]),
     ('<Timeout msec="3000"><AlwaysSuccess/></Timeout>', [0, 50], ["SUCCESS", "SUCCESS"]),
     ('<Timeout msec="3000"><AlwaysFailure/></Timeout>', [0], ["FAILURE"]),
+    (f'<Timeout msec="0">{FOREVER}</Timeout>', [0, 1e5, 1e6], ["RUNNING"] * 3),   # BT.CPP: 0 is no timeout
     # a Delay waits without ticking its child, then gives the child's status, then waits again
     ('<Delay delay_msec="2000"><AlwaysFailure/></Delay>', [0, 1, 2, 3, 4, 5], ["RUNNING", "RUNNING", "FAILURE"] * 2),
     ('<Delay delay_msec="2000"><AlwaysSuccess/></Delay>', [7, 8.5, 9], ["RUNNING", "RUNNING", "SUCCESS"]),
@@ -487,3 +491,19 @@ def test_a_file_two_includes_both_include_is_read_once(tmp_path, capsys):
     (tmp_path / "c.xml").write_text('<root BTCPP_format="4"><BehaviorTree ID="Safety"><AlwaysSuccess/>'
                                     '</BehaviorTree><BehaviorTree ID="C"><AlwaysSuccess/></BehaviorTree></root>')
     assert "defines BehaviorTree 'Safety' again" in refused(p, capsys)  # another file's tree of that ID
+
+
+def test_a_timeout_fails_at_its_deadline_without_ticking_its_child_again(tmp_path):
+    """BT.CPP's timer halts the child between ticks: a child that would succeed on the tick the
+    deadline passes does not get the chance."""
+    from autonomy.config import load_mission
+    from autonomy.mission import new_status
+
+    done_at_3 = (f'<ReactiveFallback><MissionTimePassed state="{{state}}" seconds="3"/>{FOREVER}</ReactiveFallback>')
+    bb = py_trees.blackboard.Client(name="test-status")
+    bb.register_key(key="/status", access=py_trees.common.Access.WRITE)
+    bb.set("/status", new_status(load_mission(TREES / "chesapeake_2019.toml")))
+    for msec, expected in (("3000", ["RUNNING", "RUNNING", "FAILURE"]), ("4000", ["RUNNING", "RUNNING", "SUCCESS"])):
+        p = write(tmp_path, f'<BehaviorTree ID="M"><ReactiveSequence>{UPDATE}<Timeout msec="{msec}">{done_at_3}'
+                            '</Timeout></ReactiveSequence></BehaviorTree>')
+        assert ticks_at(p, [0, 1.5, 3]) == expected

@@ -171,3 +171,15 @@ def test_the_give_up_edit_goes_home_at_75_minutes_without_a_plume_though_gps_fix
     strong = analytic_mission([{"x": 800, "y": 900, "depth": 3.3, "peak": 90, "sigma_xy": 150, "sigma_z": 1.5}])
     s = run_mission(strong, tree_path=tree)
     assert s["outcome"] == "localized" and s["sim_time_s"] > 4500   # a detected plume is searched past 75 min
+
+
+def test_a_tree_that_fails_because_a_timeout_fired_says_so(tmp_path):
+    text = (TREES / "nested_search.xml").read_text().replace('path="safety.xml"', f'path="{TREES / "safety.xml"}"')
+    spiral = '<FlySpiralWithProfiles search="{search}" state="{state}" survey_depth="{survey_depth}" course="{course}"/>'
+    assert spiral in text
+    tree = tmp_path / "t.xml"
+    tree.write_text(text.replace(spiral, f'<Timeout msec="300000">{spiral}</Timeout>'))
+    faint = analytic_mission([{"x": 800, "y": 900, "depth": 3.3, "peak": 3, "sigma_xy": 150, "sigma_z": 1.5}])
+    s = run_mission(faint, tree_path=tree)
+    assert s["abort_reason"].startswith("the tree failed") and "Timeout: timed out after 300 s of mission time" in \
+        s["abort_reason"] and 300 <= s["sim_time_s"] <= 302

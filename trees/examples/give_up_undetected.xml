@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  Worked edit 3 (docs/editing-trees.md): the paper's tree, made to go home when no plume has been
+  Worked edit 4 (docs/editing-trees.md): the paper's tree, made to go home when no plume has been
   detected after 75 minutes of mission time, instead of spiralling on until the timeout. Added:
   the GiveUpUndetected branch, after the safety subtree and before the search. MissionTimePassed
   counts the vehicle's clock from the start of the mission, so the GPS fixes that interrupt the
