@@ -83,12 +83,14 @@ def _parser() -> argparse.ArgumentParser:
     tsub = t.add_subparsers(dest="tree_command", required=True)
     ts = tsub.add_parser("show", help="print a tree; with --at, its statuses and feedback at that time")
     ts.add_argument("tree", nargs="?", help="tree .xml (default: trees/nested_search.xml)")
+    ts.add_argument("--tree", dest="tree_option", metavar="TREE", help="the same, as run and plan name it")
     ts.add_argument("--at", type=_seconds, metavar="SECONDS",
                     help="fly the mission in simulation to this mission time and show each node's status "
                          "and feedback message then")
     ts.add_argument("--mission", help="mission .toml for --at (default: trees/chesapeake_2019.toml)")
     tc = tsub.add_parser("check", help="check a tree and say what is wrong")
-    tc.add_argument("tree", help="tree .xml to check (and the files it includes)")
+    tc.add_argument("tree", nargs="?", help="tree .xml to check (and the files it includes)")
+    tc.add_argument("--tree", dest="tree_option", metavar="TREE", help="the same, as run and plan name it")
     tn = tsub.add_parser("nodes", help="list the nodes a tree may use, with their ports")
     tn.add_argument("--groot", metavar="FILE", help="write the node palette as a Groot2 <TreeNodesModel> to FILE")
 
@@ -290,7 +292,7 @@ def _check_run_outputs(args: argparse.Namespace) -> None:
                                         ("--samples", args.samples, "the samples file", None),
                                         ("--rrd", args.rrd, "the recording", None),
                                         ("--geojson", args.geojson, "the GeoJSON", None)):
-        if path:
+        if path is not None:  # an empty name is a mistake, not "no file"
             check_output(path, what, option, formats)
 
 
@@ -303,7 +305,7 @@ def _plan(args: argparse.Namespace) -> int:
     from autonomy.tree import check_tree
     from sim.iver2 import params_from_table
 
-    if args.geojson:
+    if args.geojson is not None:
         check_output(args.geojson, "the GeoJSON", "--geojson")
     mission = load_mission(args.mission or DEFAULT_MISSION)
     tree = Path(args.tree or mission.tree)
@@ -506,6 +508,13 @@ def _tree(args: argparse.Namespace) -> int:
     from autonomy.config import DEFAULT_TREE
     from autonomy.tree import describe_nodes, groot_model, lint_tree, load_tree, render, show_tree
 
+    given = getattr(args, "tree_option", None)
+    if given is not None:
+        if args.tree is not None and args.tree != given:
+            raise UserError(f"tree {args.tree_command}: two trees given ({args.tree} and --tree {given}); give one")
+        args.tree = given
+    if args.tree_command == "check" and args.tree is None:
+        raise UserError("tree check: which tree? e.g. nestsearch tree check trees/nested_search.xml")
     if args.tree_command == "show":
         if args.at is None:
             print(show_tree(args.tree or DEFAULT_TREE))

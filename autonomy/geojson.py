@@ -2,7 +2,9 @@
 
 GIS tools, web maps and most ground stations read GeoJSON, where the local frame's metres mean
 nothing. Positions are written as [longitude, latitude] in WGS 84 degrees, rounded to 1e-7 (about
-1 cm); a track's third coordinate is the altitude, minus the depth (m). Polygons wind
+1 cm); a track's third coordinate is the altitude, minus the depth (m). Longitudes run on
+continuously from the origin's, so a mission across the antimeridian keeps its shapes whole
+(179.99 is followed by 180.01, not -179.99). Polygons wind
 counter-clockwise, closed, as the RFC asks. Every feature's ``kind`` property says what it is
 (region, start, recovery, spiral_plan, track, gps_fix, survey_block, detection, candidate,
 true_source), so a map can style by it. See docs/recording.md ("On a map: GeoJSON").
@@ -15,6 +17,8 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from autonomy.geo import LocalFrame, wrap_longitude
 
@@ -29,7 +33,8 @@ def _lonlat(frame: LocalFrame, pts: Sequence[Point]) -> list[list[float]]:
     if not pts:
         return []
     lat, lon = frame.to_geodetic([p[0] for p in pts], [p[1] for p in pts])
-    lon = wrap_longitude(lon)
+    lon0 = float(wrap_longitude(frame.lon0))
+    lon = lon0 + wrap_longitude(np.asarray(lon) - lon0)  # continuous about the origin's longitude
     return [[round(float(a), DIGITS), round(float(b), DIGITS)] for a, b in zip(lon, lat)]
 
 
@@ -112,9 +117,16 @@ def flown_features(summary: dict, mission: Any, track: Any = None, search: Any =
 
 
 def write(doc: dict, path: str | Path) -> Path:
-    """Write a GeoJSON document (atomically: a reader never sees half a file)."""
+    """Write a GeoJSON document, making its folder (atomically: a reader never sees half a file).
+    UserError naming the file if it cannot be written."""
+    from autonomy.errors import UserError
+
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
-    tmp.replace(p)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
+        tmp.replace(p)
+    except OSError as e:
+        raise UserError(f"{p}: cannot write the GeoJSON: {e.strerror}") from None
     return p

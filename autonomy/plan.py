@@ -56,7 +56,9 @@ def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
     spiral = spiral_plan(mission)
     reach = max((math.hypot(x - mission.start[0], y - mission.start[1]) for x, y in spiral), default=0.0)
     length = _length_m([mission.start, *spiral])
-    out.append(f"  spiral: arms {p.spiral_spacing:g} m apart, out to {reach:.0f} m from the start inside the region, "
+    where = ("inside the region" if mission.region is not None
+             else "(no region: spiral_max_radius, else 1500 m)")
+    out.append(f"  spiral: arms {p.spiral_spacing:g} m apart, out to {reach:.0f} m from the start {where}, "
                f"{length / 1000:.3g} km of track, {length / p.speed / 3600:.2f} h at {p.speed:g} m/s "
                "(before its profiles and GPS fixes; it stops at the first detection)")
     if length / p.speed > s.timeout_s:
@@ -68,7 +70,7 @@ def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
                + (" (the profiles reach below it)" if s.max_depth and p.profile_max_depth > s.max_depth else ""))
     surfacings = int(s.timeout_s // s.gps_period_s) if s.gps_period_s else 0
     out.append(f"  timeout {s.timeout_s / 3600:.2f} h; a GPS fix every {s.gps_period_s / 60:g} min "
-               f"(about {surfacings} surfacings before the timeout, each up to {s.gps_max_surface_s:g} s)")
+               f"(up to {surfacings} surfacings before the timeout, each up to {s.gps_max_surface_s:g} s)")
     out.append(f"  search: plume_t {p.plume_t:g}; lawnmowers {p.spacing0:g} m, final survey {p.final_spacing:g} m")
     if mission.region is not None:
         far = max(math.hypot(x - mission.start[0], y - mission.start[1])

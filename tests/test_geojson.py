@@ -41,7 +41,7 @@ def test_plan_prints_the_mission_in_lat_lon_and_writes_the_spiral_a_flight_plans
     m = load_mission(MISSION)
     assert "start: (750, 320) m = 38.697882 N, 76.518379 W, inside the region" in text
     assert "range: start to the region's far corner and on to recovery 3.06 km" in text
-    assert "about 21 surfacings before the timeout" in text and "(checked)" in text
+    assert "up to 21 surfacings before the timeout" in text and "(checked)" in text
     doc = json.loads(out.read_text())
     assert doc["type"] == "FeatureCollection"
     kinds = by_kind(doc)
@@ -93,3 +93,18 @@ def test_a_geojson_path_that_cannot_be_written_is_refused_before_anything_flies(
     err = capsys.readouterr().err
     assert f"--geojson {tmp_path}: is a folder; expected a file name for the GeoJSON" in err
     assert "Traceback" not in err
+
+
+def test_a_mission_across_the_antimeridian_keeps_its_shapes_whole(tmp_path):
+    text = MISSION.read_text().replace("origin = { lat = 38.6950, lon = -76.5270 }", "origin = { lat = -17.0, lon = 179.995 }")
+    mission = tmp_path / "fiji.toml"
+    mission.write_text(text)
+    out = tmp_path / "fiji.geojson"
+    assert main(["plan", str(mission), "--geojson", str(out)]) == 0
+    kinds = by_kind(json.loads(out.read_text()))
+    ring = kinds["region"][0]["geometry"]["coordinates"][0]
+    lons = [p[0] for p in ring] + [p[0] for p in kinds["spiral_plan"][0]["geometry"]["coordinates"]]
+    assert min(lons) >= 179.99 and max(lons) > 180.0 and max(lons) - min(lons) < 0.05   # continuous past 180
+    assert signed_area(ring) > 0
+    m = load_mission(mission)
+    assert np.allclose(local(m, ring[:-1]), m.region.vertices, atol=0.01)
