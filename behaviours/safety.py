@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 from autonomy.safety import MissionStatus
+from autonomy.search.geometry import router_for
 from autonomy.vehicles.base import DesiredCourse, VehicleState
 from behaviours.base import Node, S, node, port
 
@@ -165,7 +166,9 @@ class ReturnToRecovery(Node):
             self.steer(DesiredCourse.stop())
             self.feedback_message = f"at the recovery point, surfacing ({state.depth:.1f} m)"
             return S.SUCCESS if state.depth < 1.0 else S.RUNNING
-        heading = math.atan2(rx - state.x, ry - state.y) % (2 * math.pi)
+        region = status.region.region
+        tx, ty = router_for(region).next_point((state.x, state.y), (rx, ry)) if region is not None else (rx, ry)
+        heading = math.atan2(tx - state.x, ty - state.y) % (2 * math.pi)  # round the region's inward corners
         self.steer(DesiredCourse(heading, self.read("depth"), status.return_speed))
         self.feedback_message = f"returning{' (' + reason + ')' if reason else ''}: {d:.0f} m to the recovery point"
         return S.RUNNING

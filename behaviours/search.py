@@ -10,11 +10,13 @@ nothing and the next tick the tree resumes the same step. The *order* of the ste
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 from autonomy.guidance import follow
 from autonomy.search import steps
 from autonomy.search.bins import BinKey
+from autonomy.search.geometry import router_for
 from autonomy.search.plans import Observation
 from autonomy.search.state import SearchState
 from autonomy.vehicles.base import DesiredCourse, VehicleState
@@ -76,7 +78,10 @@ class SearchStep(Node):
         result = self.step(s, obs)
         self.feedback_message = result.feedback
         if result.target is not None:
-            self.steer(follow(result.target, obs.x, obs.y))
+            target = result.target
+            if target.a is None and s.region is not None:  # a transit: round the region's inward corners
+                target = replace(target, b=router_for(s.region).next_point((obs.x, obs.y), target.b))
+            self.steer(follow(target, obs.x, obs.y))
         elif result.status == steps.RUNNING:  # nothing to fly toward: hold depth, stop
             self.steer(DesiredCourse(self.read("state").heading, obs.depth, 0.0))
         return STATUS[result.status]

@@ -5,7 +5,14 @@ import math
 import pytest
 
 from autonomy.guidance import cross_track_error, follow
-from autonomy.search.geometry import Region, inside_route, pattern_to_compass, segment_inside, spiral_waypoints
+from autonomy.search.geometry import (
+    InsideRouter,
+    Region,
+    inside_route,
+    pattern_to_compass,
+    segment_inside,
+    spiral_waypoints,
+)
 from autonomy.search.plans import Target
 from autonomy.search.profile import Profile, plume_height
 
@@ -77,6 +84,16 @@ def test_the_way_inside_a_region_is_straight_when_it_can_be_and_none_when_there_
     assert inside_route(region, (100, 100), (1400, 1400)) is None     # (1400, 1400) lies outside
     square = Region(((0, 0), (500, 0), (500, 500), (0, 500)))
     assert inside_route(square, (10, 10), (490, 490)) == []
+
+
+def test_a_transit_heads_for_the_inward_corner_until_the_goal_is_in_sight():
+    router = InsideRouter(Region(L_SHAPE))
+    corner = (700 - 30 / math.sqrt(2), 700 - 30 / math.sqrt(2))
+    assert router.next_point((1200, 300), (300, 1300)) == pytest.approx(corner)   # across the notch
+    assert router.next_point((650, 650), (300, 1300)) == (300, 1300)             # round it: straight on
+    assert router.next_point((1200, 300), (300, 300)) == (300, 300)              # inside all the way
+    square = InsideRouter(Region(((0, 0), (500, 0), (500, 500), (0, 500))))
+    assert square.convex and square.next_point((10, 10), (490, 490)) == (490, 490)
 
 
 def test_region_exit_distance_and_containment():

@@ -12,6 +12,7 @@ import time
 import netCDF4
 import numpy as np
 import pytest
+from conftest import analytic_mission
 
 from autonomy.config import load_mission
 from autonomy.mission import Recorders, prepare, resume, run_mission
@@ -269,3 +270,15 @@ def test_samples_netcdf_is_a_cf_trajectory(tmp_path):
         assert 38.6 < float(lat.min()) and float(lat.max()) < 38.8 and -76.6 < float(lon.min())
         assert np.all(np.diff(d["time"][:]) > 0)
         assert "lat_true" in d.variables
+
+
+def test_in_an_l_shaped_region_the_vehicle_goes_round_the_corner_to_search_and_to_come_home():
+    """The source in one arm of the L, the recovery point in the other: every straight way
+    between them crosses the notch, where the region guard would turn the vehicle back."""
+    region = ((0, 0), (1500, 0), (1500, 700), (700, 700), (700, 1500), (0, 1500))
+    m = analytic_mission([{"x": 1300, "y": 300, "depth": 3, "peak": 80, "sigma_xy": 150, "sigma_z": 1.5}],
+                         region=Region(region), start=(300.0, 300.0), recovery=(300.0, 1300.0))
+    s = run_mission(m)
+    kinds = [e["kind"] for e in s["events"]]
+    assert s["outcome"] == "localized" and s["abort_reason"] is None, s["abort_reason"]
+    assert "region_exit" not in kinds

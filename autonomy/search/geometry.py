@@ -7,6 +7,7 @@ counter-clockwise, in radians here. Compass headings (0 = north, clockwise) are 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -170,6 +171,36 @@ def inside_route(region: Region, p: Point, q: Point, inset_m: float = 30.0) -> l
         route.append(nodes[k])
         k = prev[k]
     return route[::-1]
+
+
+def is_convex(region: Region) -> bool:
+    """Whether the region has no inward (reflex) corner."""
+    return not _turning_points(region, 0.0)
+
+
+class InsideRouter:
+    """Straight transits kept inside a region that is not convex: :meth:`next_point` says where
+    to head for now on the way to a goal (the goal itself whenever the straight way stays inside,
+    so always in a convex region)."""
+
+    def __init__(self, region: Region, inset_m: float = 30.0) -> None:
+        self.region = region
+        self.inset_m = inset_m
+        self.convex = is_convex(region)
+
+    def next_point(self, here: Point, goal: Point) -> Point:
+        """The goal, or the first corner (m) of the shortest way to it inside the region; the goal
+        too when there is no such way (from outside the region, say: the region guard's job)."""
+        if self.convex or segment_inside(self.region, here, goal):
+            return goal
+        route = inside_route(self.region, here, goal, self.inset_m)
+        return route[0] if route else goal
+
+
+@functools.lru_cache(maxsize=8)
+def router_for(region: Region) -> InsideRouter:
+    """One router per region (a mission's region does not change while it flies)."""
+    return InsideRouter(region)
 
 
 def spiral_waypoints(centre: Point, arm_spacing: float, max_radius: float,
