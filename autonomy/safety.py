@@ -7,10 +7,9 @@ behaviour, and a mission timeout. Times are vehicle time (s), never the wall clo
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
-from autonomy.search.geometry import Point, Region
+from autonomy.search.geometry import Point, Region, way_m
 from autonomy.vehicles.base import VehicleState
 
 
@@ -152,9 +151,10 @@ class RegionMonitor:
 
 
 def energy_to_return_wh(state: VehicleState, recovery: Point, speed: float, hotel_w: float,
-                        propulsion_w_per_m3s3: float) -> float:
-    """Energy (Wh) to transit from the navigated position to ``recovery`` at ``speed`` m/s."""
-    d = math.hypot(recovery[0] - state.x, recovery[1] - state.y)
+                        propulsion_w_per_m3s3: float, region: Region | None = None) -> float:
+    """Energy (Wh) to transit from the navigated position to ``recovery`` at ``speed`` m/s (the
+    way round the inward corners of a ``region`` that is not convex)."""
+    d = way_m(region, (state.x, state.y), recovery)
     power = hotel_w + propulsion_w_per_m3s3 * speed**3
     return d / max(speed, 0.1) * power / 3600.0
 
@@ -204,7 +204,8 @@ class MissionStatus:
         that reports only a percentage (no capacity known) is low at ``reserve_pct``."""
         if state.battery_wh != state.battery_wh:
             return state.battery_pct <= self.reserve_pct  # False for NaN: nothing reported
-        need = energy_to_return_wh(state, self.recovery, self.return_speed, self.hotel_w, self.propulsion_w_per_m3s3)
+        need = energy_to_return_wh(state, self.recovery, self.return_speed, self.hotel_w, self.propulsion_w_per_m3s3,
+                                   self.region.region)
         return state.battery_wh - self.reserve_wh <= need * 1.1
 
     def link_stale(self, state: VehicleState) -> bool:

@@ -96,6 +96,24 @@ def test_a_transit_heads_for_the_inward_corner_until_the_goal_is_in_sight():
     assert square.convex and square.next_point((10, 10), (490, 490)) == (490, 490)
 
 
+def test_the_way_home_is_timed_round_the_inward_corner():
+    from autonomy.safety import energy_to_return_wh
+    from autonomy.search.geometry import way_m
+    from autonomy.vehicles.base import VehicleState
+
+    region = Region(L_SHAPE)
+    corner = (700 - 30 / math.sqrt(2), 700 - 30 / math.sqrt(2))
+    here, home = (1200.0, 300.0), (300.0, 1300.0)
+    assert way_m(region, here, home) == pytest.approx(math.dist(here, corner) + math.dist(corner, home))
+    assert way_m(region, here, (300.0, 300.0)) == pytest.approx(900.0)     # in sight: straight
+    assert way_m(None, here, home) == pytest.approx(math.dist(here, home))
+    st = VehicleState(time_s=0.0, x=here[0], y=here[1], depth=0.0)
+    straight = energy_to_return_wh(st, home, 1.3, 40.0, 22.8)
+    round_corner = energy_to_return_wh(st, home, 1.3, 40.0, 22.8, region)
+    assert round_corner / straight == pytest.approx(way_m(region, here, home) / math.dist(here, home))
+    assert round_corner > 1.2 * straight
+
+
 def test_region_exit_distance_and_containment():
     square = Region(((0, 0), (100, 0), (100, 100), (0, 100)))
     assert square.contains(50, 50) and not square.contains(150, 50)

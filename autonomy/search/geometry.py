@@ -196,6 +196,21 @@ class InsideRouter:
         route = inside_route(self.region, here, goal, self.inset_m)
         return route[0] if route else goal
 
+    def distance_m(self, here: Point, goal: Point) -> float:
+        """Length (m) of the way from here to the goal that :meth:`next_point` steers: straight
+        when that stays inside, else round the inward corners."""
+        if self.convex or segment_inside(self.region, here, goal):
+            return math.dist(here, goal)
+        route = inside_route(self.region, here, goal, self.inset_m) or []
+        pts = [here, *route, goal]
+        return sum(math.dist(a, b) for a, b in zip(pts, pts[1:]))
+
+
+def way_m(region: Region | None, here: Point, goal: Point) -> float:
+    """Distance (m) from here to the goal as the vehicle will go: straight, or round the inward
+    corners of a region that is not convex."""
+    return math.dist(here, goal) if region is None else router_for(region).distance_m(here, goal)
+
 
 @functools.lru_cache(maxsize=8)
 def router_for(region: Region) -> InsideRouter:

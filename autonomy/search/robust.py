@@ -31,7 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from autonomy.search.geometry import Point, unit
+from autonomy.search.geometry import Point, unit, way_m
 from autonomy.search.params import reaches_final
 from autonomy.search.plans import NestedLawnmower
 
@@ -372,7 +372,7 @@ def unexplained_key(s, now_s: float, timeout_s: float, fraction: float = 0.8, ho
             centre = s.bins.centre(key)
             if key in s.visited or s.explained(*centre, sep) or s.bins.stats[key].max < fraction * strongest:
                 continue
-            back_s = 0.0 if home is None else math.dist(centre, home) / (home_speed or p.speed)
+            back_s = 0.0 if home is None else way_m(s.region, centre, home) / (home_speed or p.speed)
             if time_needed_s(chain_length_m(spacing, p.final_spacing) + math.dist(s.xy, centre), p.speed) + back_s <= left:
                 return key
     return None
@@ -467,7 +467,7 @@ def estimate_inside(s: SearchState, now_s: float, timeout_s: float, home: Point 
     if not legs:
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; its block is all surveyed")
     survey_s = survey_time_s([(a, b) for a, b, _ in legs], s.xy, p.speed)
-    home_m = 0.0 if home is None else math.dist(legs[-1][1], home)
+    home_m = 0.0 if home is None else way_m(s.region, legs[-1][1], home)
     if not plan_fits(now_s, timeout_s, survey_s, home_m, p.speed, home_speed=home_speed):
         return st.Step(st.SUCCESS, f"estimate {margin:.0f} m from the block edge; no time to re-centre "
                                    f"({len(legs)} lines, {survey_s:.0f} s)")
@@ -593,7 +593,7 @@ def explore_open_edges(s: SearchState, obs, now_s: float, timeout_s: float, home
         final_key = s.final_survey_key(*at)
         final = s.nested_survey(final_key)
         legs = [(a, b) for a, b, _ in final.legs]
-        home_m = 0.0 if home is None or not legs else math.dist(legs[-1][1], home)
+        home_m = 0.0 if home is None or not legs else way_m(s.region, legs[-1][1], home)
         if not legs or not plan_fits(now_s, timeout_s, survey_time_s(legs, s.xy, p.speed), home_m, p.speed,
                                      home_speed=home_speed):
             continue
@@ -615,7 +615,7 @@ def explore_open_edges(s: SearchState, obs, now_s: float, timeout_s: float, home
         if not legs:
             ex["closed"].add(key)
             continue
-        far_m = 0.0 if home is None else math.dist(legs[-1][1], home)
+        far_m = 0.0 if home is None else way_m(s.region, legs[-1][1], home)
         if not plan_fits(now_s, timeout_s, survey_time_s(legs, s.xy, p.speed) + final_s, far_m, p.speed,
                          home_speed=home_speed):
             continue
