@@ -111,7 +111,8 @@ def test_the_way_home_is_timed_round_the_inward_corner():
     straight = energy_to_return_wh(st, home, 1.3, 40.0, 22.8)
     round_corner = energy_to_return_wh(st, home, 1.3, 40.0, 22.8, region)
     assert round_corner / straight == pytest.approx(way_m(region, here, home) / math.dist(here, home))
-    assert round_corner > 1.2 * straight
+    far, near = VehicleState(time_s=0.0, x=1400.0, y=650.0, depth=0.0), (650.0, 1400.0)   # across the notch
+    assert energy_to_return_wh(far, near, 1.3, 40.0, 22.8, region) > 1.3 * energy_to_return_wh(far, near, 1.3, 40.0, 22.8)
 
 
 def test_region_exit_distance_and_containment():
