@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from autonomy.search.state import SearchState
+from autonomy.search.geometry import inset_vertices, is_convex, way_m
+from autonomy.search.state import EDGE_MARGIN_M, SearchState
 
 Point = tuple[float, float]
 
@@ -73,9 +74,13 @@ def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
                f"(up to {surfacings} surfacings before the timeout, each up to {s.gps_max_surface_s:g} s)")
     out.append(f"  search: plume_t {p.plume_t:g}; lawnmowers {p.spacing0:g} m, final survey {p.final_spacing:g} m")
     if mission.region is not None:
-        far = max(math.hypot(x - mission.start[0], y - mission.start[1])
-                  + math.hypot(x - mission.recovery[0], y - mission.recovery[1]) for x, y in mission.region.vertices)
+        convex = is_convex(mission.region)  # else the corners a way inside can reach, 15 m in
+        corners = mission.region.vertices if convex else inset_vertices(mission.region, EDGE_MARGIN_M)
+        far = max(way_m(mission.region, mission.start, q) + way_m(mission.region, q, mission.recovery)
+                  for q in corners)
         line = f"  range: start to the region's far corner and on to recovery {far / 1000:.3g} km"
+        if not convex:
+            line += " (round its inward corners)"
         if endurance_m:
             line += f", of the simulated Iver2's {endurance_m / 1000:.3g} km on a full battery"
         out.append(line)

@@ -9,6 +9,7 @@ from autonomy.search.geometry import (
     InsideRouter,
     Region,
     inside_route,
+    is_convex,
     pattern_to_compass,
     segment_inside,
     spiral_waypoints,
@@ -113,6 +114,43 @@ def test_the_way_home_is_timed_round_the_inward_corner():
     assert round_corner / straight == pytest.approx(way_m(region, here, home) / math.dist(here, home))
     far, near = VehicleState(time_s=0.0, x=1400.0, y=650.0, depth=0.0), (650.0, 1400.0)   # across the notch
     assert energy_to_return_wh(far, near, 1.3, 40.0, 22.8, region) > 1.3 * energy_to_return_wh(far, near, 1.3, 40.0, 22.8)
+
+
+U_SHAPE = ((0, 0), (1500, 0), (1500, 1500), (1100, 1500), (1100, 400), (400, 400), (400, 1500), (0, 1500))
+RIVER = ((0, 0), (3000, 0), (3000, 2000), (2700, 2000), (2700, 300), (0, 300))   # a bend, 300 m wide
+
+
+def test_going_back_in_aims_inside_a_region_whose_centroid_is_outside():
+    u = Region(U_SHAPE)
+    assert not u.contains(750, 850)   # the centroid lies in the gap
+    for p in [(750, 850), (1090, 900), (-20, 700), (1550, 1200)]:
+        q = u.nearest_inside(*p, 10.0)
+        assert u.contains(*q) and u.distance_inside(*q) >= 10.0 and math.dist(p, q) < 400
+    assert u.nearest_inside(1090, 900, 10.0) == pytest.approx((1115.0, 900.0))   # square to the edge
+    river = Region(RIVER)
+    assert river.nearest_inside(2698, 1759, 10.0) == pytest.approx((2715.0, 1759.0))
+
+
+def test_a_reflex_corner_is_found_by_its_turn_whatever_the_point_test_says_of_the_vertex():
+    river = Region(RIVER)
+    assert not is_convex(river) and is_convex(Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500))))
+    corner = (2700 + 30 / math.sqrt(2), 300 - 30 / math.sqrt(2))
+    assert InsideRouter(river).next_point((2744, 1789), (150, 150)) == pytest.approx(corner)
+
+
+def test_nested_rows_are_split_where_they_would_cross_a_notch():
+    from autonomy.config import load_mission
+    from autonomy.search.state import SearchState
+
+    notch = Region(((0, 0), (1500, 0), (1500, 1500), (850, 1500), (850, 500), (750, 500), (750, 1500), (0, 1500)))
+    params = load_mission(__import__("conftest").ROOT / "trees" / "chesapeake_2019.toml").search
+    s = SearchState(params, (600.0, 1000.0), notch)
+    key = (0, *s.bins.index(0, 800.0, 1000.0))      # a 150 m bin over the 100 m notch
+    rows = s.nested_rows(key)
+    assert rows and all(segment_inside(notch, a, b) for a, b, _ in rows)
+    assert len({round(a[1]) for a, _, _ in rows}) < len(rows)   # some rows are two lines, one each side
+    square = SearchState(params, (600.0, 1000.0), Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500))))
+    assert len(square.nested_rows(key)) == 9                  # one line a row where nothing is in the way
 
 
 def test_region_exit_distance_and_containment():

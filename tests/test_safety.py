@@ -272,12 +272,18 @@ def test_samples_netcdf_is_a_cf_trajectory(tmp_path):
         assert "lat_true" in d.variables
 
 
-def test_in_an_l_shaped_region_the_vehicle_goes_round_the_corner_to_search_and_to_come_home():
-    """The source in one arm of the L, the recovery point in the other: every straight way
-    between them crosses the notch, where the region guard would turn the vehicle back."""
-    region = ((0, 0), (1500, 0), (1500, 700), (700, 700), (700, 1500), (0, 1500))
-    m = analytic_mission([{"x": 1300, "y": 300, "depth": 3, "peak": 80, "sigma_xy": 150, "sigma_z": 1.5}],
-                         region=Region(region), start=(300.0, 300.0), recovery=(300.0, 1300.0))
+@pytest.mark.parametrize("region, source, start, recovery", [
+    # an L: the source in one arm, the recovery point in the other
+    (((0, 0), (1500, 0), (1500, 700), (700, 700), (700, 1500), (0, 1500)), (1300, 300), (300, 300), (300, 1300)),
+    # a river's bend, 300 m wide: the vertex average lies outside, where going back in used to aim
+    (((0, 0), (3000, 0), (3000, 2000), (2700, 2000), (2700, 300), (0, 300)), (2850, 1700), (150, 150), (150, 150)),
+])
+def test_in_a_region_that_is_not_convex_the_vehicle_goes_round_its_corners_to_search_and_to_come_home(
+        region, source, start, recovery):
+    """Every straight way between the source and the recovery point leaves the region, where the
+    region guard would turn the vehicle back."""
+    m = analytic_mission([{"x": source[0], "y": source[1], "depth": 3, "peak": 80, "sigma_xy": 150, "sigma_z": 1.5}],
+                         region=Region(region), start=tuple(map(float, start)), recovery=tuple(map(float, recovery)))
     s = run_mission(m)
     kinds = [e["kind"] for e in s["events"]]
     assert s["outcome"] == "localized" and s["abort_reason"] is None, s["abort_reason"]

@@ -73,7 +73,11 @@ class Region:
         return d if self.contains(x, y) else -d
 
     def nearest_inside(self, x: float, y: float, margin: float) -> Point:
-        """A point at least ``margin`` m inside, near (x, y): toward the centroid until inside."""
+        """A point at least ``margin`` m inside, near (x, y). In a convex region: toward the
+        centroid until inside. In one that is not (whose centroid may lie outside, in an L's
+        notch or a U's gap): the nearest point of its edges, moved in square to that edge."""
+        if _reflex_corners(self):
+            return self._nearest_inside_by_edges(x, y, margin)
         cx = sum(p[0] for p in self.vertices) / len(self.vertices)
         cy = sum(p[1] for p in self.vertices) / len(self.vertices)
         for f in (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0):
@@ -81,6 +85,33 @@ class Region:
             if self.contains(px, py) and self.distance_inside(px, py) >= margin:
                 return px, py
         return cx, cy
+
+    def _nearest_inside_by_edges(self, x: float, y: float, margin: float) -> Point:
+        """(x, y) itself when it is ``margin`` inside; else, edge by edge from the nearest, the
+        foot of (x, y) on the edge moved ``margin`` + 5 m square to it, into the region (or along
+        the corner's bisector when the foot is a corner), the first that is ``margin`` inside."""
+        if self.contains(x, y) and self.distance_inside(x, y) >= margin:
+            return x, y
+        v = self.vertices
+        n = len(v)
+        ccw = sum(v[k][0] * v[(k + 1) % n][1] - v[(k + 1) % n][0] * v[k][1] for k in range(n)) > 0
+        feet = []
+        for k in range(n):
+            (ax, ay), (bx, by) = v[k], v[(k + 1) % n]
+            ex, ey = bx - ax, by - ay
+            L2 = ex * ex + ey * ey or 1.0
+            t = max(0.0, min(1.0, ((x - ax) * ex + (y - ay) * ey) / L2))
+            fx, fy = ax + t * ex, ay + t * ey
+            L = math.sqrt(L2)
+            nx, ny = (-ey / L, ex / L) if ccw else (ey / L, -ex / L)  # the inward normal
+            feet.append((math.hypot(x - fx, y - fy), fx, fy, nx, ny))
+        feet.sort()
+        for _, fx, fy, nx, ny in feet:
+            for step in (margin + 5.0, 2 * margin + 10.0):
+                px, py = fx + nx * step, fy + ny * step
+                if self.contains(px, py) and self.distance_inside(px, py) >= margin:
+                    return px, py
+        return feet[0][1] + feet[0][3] * margin, feet[0][2] + feet[0][4] * margin
 
 
 def _segment_distance(p: Point, a: Point, b: Point) -> float:
@@ -117,27 +148,37 @@ def segment_inside(region: Region, p: Point, q: Point) -> bool:
     return not any(segments_touch(p, q, v[k], v[(k + 1) % len(v)]) for k in range(len(v)))
 
 
-def _turning_points(region: Region, inset_m: float) -> list[Point]:
-    """The region's reflex (inward-pointing) corners, each moved ``inset_m`` into the region:
-    where a shortest way inside a simple polygon can bend."""
-    v = list(region.vertices)
+def _reflex_corners(region: Region) -> list[int]:
+    """Indices of the region's reflex (inward-pointing) corners, from the turn at each vertex."""
+    v = region.vertices
     n = len(v)
     ccw = sum(v[k][0] * v[(k + 1) % n][1] - v[(k + 1) % n][0] * v[k][1] for k in range(n)) > 0
     out = []
     for k in range(n):
-        a, b, c = v[k - 1], v[k], v[(k + 1) % n]
-        turn = _orient(a, b, c)
+        turn = _orient(v[k - 1], v[k], v[(k + 1) % n])
         if (turn < 0) if ccw else (turn > 0):  # a right turn on a counter-clockwise ring: reflex
-            ua = (a[0] - b[0], a[1] - b[1])
-            uc = (c[0] - b[0], c[1] - b[1])
-            la, lc = math.hypot(*ua), math.hypot(*uc)
-            bx, by = ua[0] / la + uc[0] / lc, ua[1] / la + uc[1] / lc  # into the outside wedge
-            lb = math.hypot(bx, by) or 1.0
-            for sign in (-1.0, 1.0):
-                q = (b[0] + sign * inset_m * bx / lb, b[1] + sign * inset_m * by / lb)
-                if region.contains(*q):
-                    out.append(q)
-                    break
+            out.append(k)
+    return out
+
+
+def _turning_points(region: Region, inset_m: float) -> list[Point]:
+    """The region's reflex corners, each moved ``inset_m`` into the region: where a shortest way
+    inside a simple polygon can bend."""
+    v = region.vertices
+    n = len(v)
+    out = []
+    for k in _reflex_corners(region):
+        a, b, c = v[k - 1], v[k], v[(k + 1) % n]
+        ua = (a[0] - b[0], a[1] - b[1])
+        uc = (c[0] - b[0], c[1] - b[1])
+        la, lc = math.hypot(*ua), math.hypot(*uc)
+        bx, by = ua[0] / la + uc[0] / lc, ua[1] / la + uc[1] / lc  # into the outside wedge
+        lb = math.hypot(bx, by) or 1.0
+        for sign in (-1.0, 1.0):
+            q = (b[0] + sign * inset_m * bx / lb, b[1] + sign * inset_m * by / lb)
+            if region.contains(*q):
+                out.append(q)
+                break
     return out
 
 
@@ -173,9 +214,27 @@ def inside_route(region: Region, p: Point, q: Point, inset_m: float = 30.0) -> l
     return route[::-1]
 
 
+def inset_vertices(region: Region, margin_m: float) -> list[Point]:
+    """Each vertex of the region moved ``margin_m`` into it (along its corner's bisector): the
+    corners a vehicle keeping off the edge can reach. A vertex whose moved point is not inside
+    is kept as it is."""
+    v = region.vertices
+    n = len(v)
+    out = []
+    for k in range(n):
+        a, b, c = v[k - 1], v[k], v[(k + 1) % n]
+        ua, uc = (a[0] - b[0], a[1] - b[1]), (c[0] - b[0], c[1] - b[1])
+        la, lc = math.hypot(*ua) or 1.0, math.hypot(*uc) or 1.0
+        bx, by = ua[0] / la + uc[0] / lc, ua[1] / la + uc[1] / lc
+        lb = math.hypot(bx, by) or 1.0
+        moved = [(b[0] + sgn * margin_m * bx / lb, b[1] + sgn * margin_m * by / lb) for sgn in (1.0, -1.0)]
+        out.append(next((q for q in moved if region.contains(*q)), b))
+    return out
+
+
 def is_convex(region: Region) -> bool:
     """Whether the region has no inward (reflex) corner."""
-    return not _turning_points(region, 0.0)
+    return not _reflex_corners(region)
 
 
 class InsideRouter:
@@ -189,10 +248,12 @@ class InsideRouter:
         self.convex = is_convex(region)
 
     def next_point(self, here: Point, goal: Point) -> Point:
-        """The goal, or the first corner (m) of the shortest way to it inside the region; the goal
-        too when there is no such way (from outside the region, say: the region guard's job)."""
+        """The goal, or the first corner (m) of the shortest way to it inside the region; from
+        outside the region, the nearest point inside it; the goal when no way is found."""
         if self.convex or segment_inside(self.region, here, goal):
             return goal
+        if not self.region.contains(*here):  # back in first, square to the nearest edge
+            return self.region.nearest_inside(here[0], here[1], self.inset_m / 2)
         route = inside_route(self.region, here, goal, self.inset_m)
         return route[0] if route else goal
 
@@ -219,11 +280,11 @@ def router_for(region: Region) -> InsideRouter:
 
 
 def spiral_waypoints(centre: Point, arm_spacing: float, max_radius: float,
-                     step: float = 20.0, region: Region | None = None) -> list[Point]:
+                     step: float = 20.0, region: Region | None = None, margin_m: float = 0.0) -> list[Point]:
     """Archimedean spiral r = arm_spacing * theta / (2 pi) outward from ``centre``.
 
     Waypoints every ~``step`` m of arc up to ``max_radius``; with a region, points outside it
-    are dropped and the path goes from the last point inside to the next one inside along the
+    (or within ``margin_m`` of its edge) are dropped and the path goes from the last point inside to the next one inside along the
     shortest way that stays inside the region (:func:`inside_route`; a straight chord in a convex
     region, round its inward corners in one that is not).
     """
@@ -236,7 +297,7 @@ def spiral_waypoints(centre: Point, arm_spacing: float, max_radius: float,
         if r > max_radius:
             break
         p = (centre[0] + r * math.cos(theta), centre[1] + r * math.sin(theta))
-        if region is None or region.contains(*p):
+        if region is None or (region.contains(*p) and (margin_m <= 0 or region.distance_inside(*p) >= margin_m)):
             if dropped and pts:
                 route = inside_route(region, pts[-1], p) if region is not None else []
                 pts.extend(route or [])  # no way found inside: the chord, as a convex region has

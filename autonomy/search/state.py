@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from autonomy.search.bins import BinKey, SurveyBins, bin_label
-from autonomy.search.geometry import Point, Region, spiral_waypoints
+from autonomy.search.geometry import Point, Region, segment_inside, spiral_waypoints
 from autonomy.search.params import SearchParams
 from autonomy.search.plans import (
     DYNAMIC_LAWNMOWER,
@@ -39,6 +39,9 @@ if TYPE_CHECKING:
 
     from autonomy.search.baselines import ExhaustiveLawnmower
 
+#: how far inside the region's edge (m) a survey keeps its line ends and spiral waypoints: room
+#: to turn, and to drift, before the region guard sees the vehicle outside
+EDGE_MARGIN_M = 15.0
 #: the paper's four quadrants as (along-track, across-track) pattern angles, in push order: the
 #: last is flown first (Algorithm 1 pushes them on a stack)
 QUADRANTS: tuple[tuple[float, float], ...] = ((90.0, 0.0), (-90.0, 0.0), (-90.0, 180.0), (90.0, 180.0))
@@ -155,7 +158,8 @@ class SearchState:
         self.bins = SurveyBins(p.spacing0, p.grid_origin)
         self.xy = self.start
         radius = p.spiral_max_radius or self.far_radius()
-        self.spiral = SpiralWithProfiles(spiral_waypoints(self.start, p.spiral_spacing, radius, region=self.region),
+        self.spiral = SpiralWithProfiles(spiral_waypoints(self.start, p.spiral_spacing, radius, region=self.region,
+                                                          margin_m=EDGE_MARGIN_M),
                                          p.spiral_spacing, p.profile_min_depth, p.profile_max_depth, p.speed)
 
     def far_radius(self) -> float:
@@ -315,7 +319,7 @@ class SearchState:
         return self.survey_depth if self.survey_depth is not None else self.default_depth()
 
     # -- plans built from the bins ----------------------------------------------------------
-    def inside(self, x: float, y: float, margin_m: float = 15.0) -> bool:
+    def inside(self, x: float, y: float, margin_m: float = EDGE_MARGIN_M) -> bool:
         """Inside the region with room to turn (a line end this close to the edge overshoots it)."""
         return self.region is None or (self.region.contains(x, y) and self.region.distance_inside(x, y) >= margin_m)
 
@@ -348,9 +352,23 @@ class SearchState:
             if not keys:
                 continue
             ys = self.bins.centre(keys[0])[1]
-            xw, xe = self._clip(self.bins.corner(keys[0])[0], self.bins.corner(keys[-1])[0] + s, ys, s / 4)
-            rows.append(((xw, ys), (xe, ys), keys))
+            for run in self._inside_runs(keys):
+                xw, xe = self._clip(self.bins.corner(run[0])[0], self.bins.corner(run[-1])[0] + s, ys, s / 4)
+                rows.append(((xw, ys), (xe, ys), run))
         return rows
+
+    def _inside_runs(self, keys: list[BinKey]) -> list[list[BinKey]]:
+        """A row's bins (west to east) split where the way from one bin's centre to the next
+        leaves the region (a notch or a bay across the row): each run is flown as a line of its
+        own, and the way between runs is a transit, routed round the region's corners. One run in
+        a convex region."""
+        runs = [[keys[0]]]
+        for k in keys[1:]:
+            if self.region is None or segment_inside(self.region, self.bins.centre(runs[-1][-1]), self.bins.centre(k)):
+                runs[-1].append(k)
+            else:
+                runs.append([k])
+        return runs
 
     def survey_under_way(self, key: BinKey, closing: bool = False) -> NestedLawnmower | None:
         """The nested survey under way over ``key``: its refinement, or with ``closing`` its
@@ -374,11 +392,12 @@ class SearchState:
         s = self.bins.spacing(level)
         rows = []
         for j in sorted({k[2] for k in keys}):
-            row = sorted(k for k in keys if k[2] == j)
-            yc = self.bins.centre(row[0])[1]
-            xw, xe = self._clip(self.bins.corner(row[0])[0], self.bins.corner(row[-1])[0] + s, yc, s / 4)
-            if xe - xw > s / 4:
-                rows.append(((xw, yc), (xe, yc), row))
+            whole = sorted(k for k in keys if k[2] == j)
+            yc = self.bins.centre(whole[0])[1]
+            for row in self._inside_runs(whole):
+                xw, xe = self._clip(self.bins.corner(row[0])[0], self.bins.corner(row[-1])[0] + s, yc, s / 4)
+                if xe - xw > s / 4:
+                    rows.append(((xw, yc), (xe, yc), row))
         x0, y0 = self.bins.corner((level, key[1] - 1, key[2] - 1))
         return NestedLawnmower(key, list(keys), (x0, y0), 3 * s, rows, self.current_depth(), self.params.speed,
                                self.xy, closing=True, spacing=s)
