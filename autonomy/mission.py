@@ -304,6 +304,11 @@ def run_mission(mission: Mission, vehicle: VehicleInterface | None = None, *,
             if state.time_s >= hard_stop or run.ticks - start_ticks >= max_ticks:
                 aborted_why = f"hard stop at {state.time_s:.0f} s (max_mission_s)"
                 break
+            if state.battery_wh <= 0.0:  # (False for NaN: a vehicle that reports no energy)
+                aborted_why = (f"the battery is empty at {state.time_s:.0f} s ({round(state.battery_wh, 1) + 0.0:.1f} Wh), "
+                               f"{math.hypot(state.x - mission.recovery[0], state.y - mission.recovery[1]):.0f} m "
+                               "from the recovery point")
+                break
     except ControlYielded as e:  # the pilot has the vehicle: end at once, command nothing more
         aborted_why = str(e)
     except BaseException as e:  # noqa: BLE001 - Ctrl-C, SIGTERM, an internal error: stop safely, re-raise

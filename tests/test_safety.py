@@ -288,3 +288,16 @@ def test_in_a_region_that_is_not_convex_the_vehicle_goes_round_its_corners_to_se
     kinds = [e["kind"] for e in s["events"]]
     assert s["outcome"] == "localized" and s["abort_reason"] is None, s["abort_reason"]
     assert "region_exit" not in kinds
+
+
+def test_a_simulated_battery_that_runs_flat_ends_the_mission_saying_so(tmp_path):
+    """A drop leaves less than the way home needs: the reserve guard turns for home, the battery
+    empties on the way, and the mission ends there (it used to fly on below 0 Wh and report
+    "returned to recovery")."""
+    from autonomy.cli import main
+
+    out = tmp_path / "s.json"
+    assert main(["run", "-q", "--fault", "battery_drop@1800:530", "--summary", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert s["outcome"] == "aborted" and s["abort_reason"].startswith("the battery is empty at ")
+    assert "m from the recovery point" in s["abort_reason"] and s["sim_time_s"] < 2100
