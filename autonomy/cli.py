@@ -556,6 +556,11 @@ def _write_summary(where: str | None, summary: dict) -> None:
         raise UserError(f"{path}: cannot write the summary: {e.strerror}") from None
 
 
+#: a best candidate this close to the region's edge (m, plus its bin's side) gets a note: the
+#: search keeps 15 m inside, so a maximum there may be the edge of a plume that runs on beyond it
+EDGE_NOTE_M = 20.0
+
+
 def format_summary(s: dict, quiet: bool = False) -> str:
     """A readable account of a mission summary."""
     localized = s["outcome"] == "localized"
@@ -563,7 +568,8 @@ def format_summary(s: dict, quiet: bool = False) -> str:
         head = (f"{s['mission']}: localized"
                 + (f", error {s['error_m']:.1f} m" if s.get("error_m") is not None else "")
                 + (f", final survey {'contains' if s['final_survey_contains_vent'] else 'misses'} the source"
-                   if s.get("final_survey_contains_vent") is not None else ""))
+                   if s.get("final_survey_contains_vent") is not None else "")
+                + (f"; then aborted: {s['abort_reason']}" if s.get("abort_reason") else ""))
     else:
         why = {"timeout": "the mission timeout sent it home", "exhausted": "every survey ended without a source",
                "aborted": s.get("abort_reason") or "aborted"}.get(s["outcome"], s["outcome"])
@@ -590,6 +596,10 @@ def format_summary(s: dict, quiet: bool = False) -> str:
     for i, c in enumerate(s["candidates"][:3]):
         lines.append(f"  candidate {i + 1}: ({c['x']:.0f}, {c['y']:.0f}) = {c['lat']:.6f}, {c['lon']:.6f}, "
                      f"depth {c['depth']} m, value {c['value']:.2f} at {c['spacing']:.1f} m bins")
+    edge = s.get("candidate_edge_m")
+    if s["candidates"] and edge is not None and edge <= EDGE_NOTE_M + s["candidates"][0]["spacing"]:
+        lines.append(f"  note: the best candidate is {edge:.0f} m inside the region's edge; the plume may be "
+                     "strongest beyond it, where the search may not go")
     lines.append("  decisions:")
     for d in s["decisions"]:
         lines.append(f"    {d['t']:8.0f} s  {d['text']}")

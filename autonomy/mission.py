@@ -453,6 +453,8 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "outcome": outcome_of(run, aborted_why is not None),
         "final_survey_contains_vent": contains,
         "candidates": cands,
+        "candidate_edge_m": (round(m.region.distance_inside(cands[0]["x"], cands[0]["y"]), 1)
+                             if cands and m.region is not None else None),
         "vent": None if vent is None else {"x": round(vent[0], 2), "y": round(vent[1], 2)},
         "error_m": error,
         "sim_time_s": round(sim_time, 2),

@@ -149,6 +149,14 @@ def test_nested_rows_are_split_where_they_would_cross_a_notch():
     rows = s.nested_rows(key)
     assert rows and all(segment_inside(notch, a, b) for a, b, _ in rows)
     assert len({round(a[1]) for a, _, _ in rows}) < len(rows)   # some rows are two lines, one each side
+    # a block whose east side lies in the notch, its wall on a bin's centre: no piece of a row is
+    # left that clips to nothing beyond the wall (the vehicle was sent there, and back in, until
+    # the not-following guard ended the mission)
+    wall = Region(((0, 0), (1500, 0), (1500, 1500), (875, 1500), (875, 500), (725, 500), (725, 1500), (0, 1500)))
+    s2 = SearchState(params, (550.0, 900.0), wall)
+    fine = (1, *s2.bins.index(1, 700.0, 1000.0))
+    for a, b, _ in s2.nested_rows(fine):
+        assert wall.distance_inside(*a) >= 15.0 - 1e-9 and wall.distance_inside(*b) >= 15.0 - 1e-9, (a, b)
     square = SearchState(params, (600.0, 1000.0), Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500))))
     assert len(square.nested_rows(key)) == 9                  # one line a row where nothing is in the way
 

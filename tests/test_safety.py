@@ -301,3 +301,19 @@ def test_a_simulated_battery_that_runs_flat_ends_the_mission_saying_so(tmp_path)
     s = json.loads(out.read_text())
     assert s["outcome"] == "aborted" and s["abort_reason"].startswith("the battery is empty at ")
     assert "m from the recovery point" in s["abort_reason"] and s["sim_time_s"] < 2100
+
+
+def test_a_best_candidate_at_the_regions_edge_is_flagged_and_a_localized_abort_says_so():
+    from autonomy.cli import format_summary
+
+    notch = ((0, 0), (1500, 0), (1500, 1500), (875, 1500), (875, 500), (725, 500), (725, 1500), (0, 1500))
+    m = analytic_mission([{"x": 1000, "y": 1000, "depth": 3, "peak": 80, "sigma_xy": 150, "sigma_z": 1.5}],
+                         region=Region(notch), start=(550.0, 900.0), recovery=(550.0, 800.0))
+    s = run_mission(m)   # the source lies beyond the notch: the search can only reach its wall
+    assert s["candidate_edge_m"] is not None and s["candidate_edge_m"] < 20.0
+    text = format_summary(s)
+    assert f"note: the best candidate is {s['candidate_edge_m']:.0f} m inside the region's edge" in text
+    assert "note:" not in format_summary(run_mission(analytic_mission(
+        [{"x": 800, "y": 900, "depth": 3, "peak": 80, "sigma_xy": 150, "sigma_z": 1.5}])))
+    quiet = format_summary({**s, "outcome": "localized", "abort_reason": "vehicle not following: x"}, quiet=True)
+    assert quiet.endswith("; then aborted: vehicle not following: x")

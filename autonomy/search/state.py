@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from autonomy.search.bins import BinKey, SurveyBins, bin_label
-from autonomy.search.geometry import Point, Region, segment_inside, spiral_waypoints
+from autonomy.search.geometry import Point, Region, spiral_waypoints
 from autonomy.search.params import SearchParams
 from autonomy.search.plans import (
     DYNAMIC_LAWNMOWER,
@@ -354,7 +354,8 @@ class SearchState:
             ys = self.bins.centre(keys[0])[1]
             for run in self._inside_runs(keys):
                 xw, xe = self._clip(self.bins.corner(run[0])[0], self.bins.corner(run[-1])[0] + s, ys, s / 4)
-                rows.append(((xw, ys), (xe, ys), run))
+                if len(run) == len(keys) or xe - xw > s / 4:  # a piece that clips to nothing is not flown
+                    rows.append(((xw, ys), (xe, ys), run))
         return rows
 
     def _inside_runs(self, keys: list[BinKey]) -> list[list[BinKey]]:
@@ -364,7 +365,9 @@ class SearchState:
         a convex region."""
         runs = [[keys[0]]]
         for k in keys[1:]:
-            if self.region is None or segment_inside(self.region, self.bins.centre(runs[-1][-1]), self.bins.centre(k)):
+            (xa, y), (xb, _) = self.bins.centre(runs[-1][-1]), self.bins.centre(k)
+            steps = max(2, int(math.ceil((xb - xa) / 5.0)))  # every 5 m or less, ends excluded
+            if self.region is None or all(self.region.contains(xa + (xb - xa) * i / steps, y) for i in range(1, steps)):
                 runs[-1].append(k)
             else:
                 runs.append([k])
