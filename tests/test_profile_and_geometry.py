@@ -157,6 +157,17 @@ def test_nested_rows_are_split_where_they_would_cross_a_notch():
     fine = (1, *s2.bins.index(1, 700.0, 1000.0))
     for a, b, _ in s2.nested_rows(fine):
         assert wall.distance_inside(*a) >= 15.0 - 1e-9 and wall.distance_inside(*b) >= 15.0 - 1e-9, (a, b)
+    # a star's narrow tip, where a row has no point 15 m inside: the row is not flown (its end lay
+    # on the edge, and the way to it outside)
+    star = Region(((800.0, 1550.0), (707.3, 1085.3), (359.2, 1406.8), (557.3, 976.3), (86.7, 1031.8), (500.0, 800.0),
+                   (86.7, 568.2), (557.3, 623.7), (359.2, 193.2), (707.3, 514.7), (800.0, 50.0), (892.7, 514.7),
+                   (1240.8, 193.2), (1042.7, 623.7), (1513.3, 568.2), (1100.0, 800.0), (1513.3, 1031.8),
+                   (1042.7, 976.3), (1240.8, 1406.8), (892.7, 1085.3)))
+    s3 = SearchState(params, (800.0, 1400.0), star)
+    tip = (1, *s3.bins.index(1, 287.5, 1000.0))
+    rows = s3.nested_rows(tip)
+    assert rows and all(star.distance_inside(*a) >= 15.0 - 1e-9 and star.distance_inside(*b) >= 15.0 - 1e-9
+                        for a, b, _ in rows)
     square = SearchState(params, (600.0, 1000.0), Region(((0, 0), (1500, 0), (1500, 1500), (0, 1500))))
     assert len(square.nested_rows(key)) == 9                  # one line a row where nothing is in the way
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from autonomy.search.bins import BinKey, SurveyBins, bin_label
-from autonomy.search.geometry import Point, Region, spiral_waypoints
+from autonomy.search.geometry import Point, Region, is_convex, spiral_waypoints
 from autonomy.search.params import SearchParams
 from autonomy.search.plans import (
     DYNAMIC_LAWNMOWER,
@@ -354,9 +354,15 @@ class SearchState:
             ys = self.bins.centre(keys[0])[1]
             for run in self._inside_runs(keys):
                 xw, xe = self._clip(self.bins.corner(run[0])[0], self.bins.corner(run[-1])[0] + s, ys, s / 4)
-                if len(run) == len(keys) or xe - xw > s / 4:  # a piece that clips to nothing is not flown
+                # a row that clips to nothing is not flown where the region is not convex: its
+                # point lies at the edge, and the way to it outside (in a convex region it is
+                # flown, as it always was)
+                if xe - xw > s / 4 or (len(run) == len(keys) and self._convex()):
                     rows.append(((xw, ys), (xe, ys), run))
         return rows
+
+    def _convex(self) -> bool:
+        return self.region is None or is_convex(self.region)
 
     def _inside_runs(self, keys: list[BinKey]) -> list[list[BinKey]]:
         """A row's bins (west to east) split where the way from one bin's centre to the next
