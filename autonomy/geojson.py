@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from autonomy.geo import LocalFrame, wrap_longitude
+from autonomy.search.geometry import signed_area_m2
 
 Point = tuple[float, float]
 
@@ -41,8 +42,7 @@ def _lonlat(frame: LocalFrame, pts: Sequence[Point]) -> list[list[float]]:
 def _ring(frame: LocalFrame, vertices: Sequence[Point]) -> list[list[float]]:
     """A closed, counter-clockwise linear ring of local vertices (m), as [lon, lat]."""
     v = list(vertices)
-    twice_area = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(v, v[1:] + v[:1]))
-    if twice_area < 0:
+    if signed_area_m2(v) < 0:
         v.reverse()
     ring = _lonlat(frame, v)
     return ring + ring[:1]

@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from autonomy.search.geometry import inset_vertices, is_convex, way_m
+from autonomy.geo import wrap_longitude
+from autonomy.search.geometry import inset_vertices, signed_area_m2, way_m
 from autonomy.search.state import EDGE_MARGIN_M, SearchState
 
 Point = tuple[float, float]
@@ -28,13 +29,8 @@ def _length_m(pts: list[Point]) -> float:
 
 def _latlon(mission: Any, p: Point) -> str:
     lat, lon = mission.frame.to_geodetic([p[0]], [p[1]])
-    la, lo = float(lat[0]), (float(lon[0]) + 180.0) % 360.0 - 180.0
+    la, lo = float(lat[0]), float(wrap_longitude(lon[0]))
     return f"{abs(la):.6f} {'N' if la >= 0 else 'S'}, {abs(lo):.6f} {'E' if lo >= 0 else 'W'}"
-
-
-def _area_m2(vertices: tuple[Point, ...]) -> float:
-    v = list(vertices)
-    return abs(sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(v, v[1:] + v[:1]))) / 2.0
 
 
 def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
@@ -46,7 +42,7 @@ def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
         v = mission.region.vertices
         xs, ys = [q[0] for q in v], [q[1] for q in v]
         out.append(f"  region: {len(v)} vertices, {(max(xs) - min(xs)) / 1000:.3g} x {(max(ys) - min(ys)) / 1000:.3g} km "
-                   f"across, {_area_m2(v) / 1e6:.3g} km2")
+                   f"across, {abs(signed_area_m2(v)) / 1e6:.3g} km2")
         out += [f"    ({q[0]:.0f}, {q[1]:.0f}) m = {_latlon(mission, q)}" for q in v]
     else:
         out.append("  region: none (no operating-region guard)")
@@ -74,7 +70,7 @@ def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
                f"(up to {surfacings} surfacings before the timeout, each up to {s.gps_max_surface_s:g} s)")
     out.append(f"  search: plume_t {p.plume_t:g}; lawnmowers {p.spacing0:g} m, final survey {p.final_spacing:g} m")
     if mission.region is not None:
-        convex = is_convex(mission.region)  # else the corners a way inside can reach, 15 m in
+        convex = mission.region.convex  # else the corners a way inside can reach, 15 m in
         corners = mission.region.vertices if convex else inset_vertices(mission.region, EDGE_MARGIN_M)
         far = max(way_m(mission.region, mission.start, q) + way_m(mission.region, q, mission.recovery)
                   for q in corners)

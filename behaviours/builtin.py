@@ -121,10 +121,11 @@ class Timeout(py_trees.decorators.Decorator):
         if child == S.RUNNING:
             left = self.deadline_s - mission_time_s()
             self.feedback_message = f"{left:.0f} s left" if math.isfinite(left) else "no time limit"
-        settle(self, child)
+        settle(self, self.update())
         yield self
 
     def update(self) -> S:
+        """The child's status (the deadline is checked before the child is ticked)."""
         return self.decorated.status
 
 
@@ -153,8 +154,9 @@ class Delay(py_trees.decorators.Decorator):
             return
         yield from self.decorated.tick()
         self.feedback_message = ""
-        settle(self, self.decorated.status)
+        settle(self, self.update())
         yield self
 
     def update(self) -> S:
+        """The child's status, once the wait is over."""
         return self.decorated.status

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 Point = tuple[float, float]
@@ -34,6 +35,16 @@ class Region:
     """A simple polygon (m, local frame) the vehicle must stay inside; vertices in order."""
 
     vertices: tuple[Point, ...]
+
+    @functools.cached_property
+    def convex(self) -> bool:
+        """Whether the region has no inward (reflex) corner (worked out once)."""
+        return not _reflex_corners(self)
+
+    @functools.cached_property
+    def router(self) -> InsideRouter:
+        """Its :class:`InsideRouter`, made once."""
+        return InsideRouter(self)
 
     def contains(self, x: float, y: float) -> bool:
         """Point-in-polygon by ray casting (boundary counts as inside for convex use)."""
@@ -76,7 +87,7 @@ class Region:
         """A point at least ``margin`` m inside, near (x, y). In a convex region: toward the
         centroid until inside. In one that is not (whose centroid may lie outside, in an L's
         notch or a U's gap): the nearest point of its edges, moved in square to that edge."""
-        if _reflex_corners(self):
+        if not self.convex:
             return self._nearest_inside_by_edges(x, y, margin)
         cx = sum(p[0] for p in self.vertices) / len(self.vertices)
         cy = sum(p[1] for p in self.vertices) / len(self.vertices)
@@ -94,7 +105,7 @@ class Region:
             return x, y
         v = self.vertices
         n = len(v)
-        ccw = sum(v[k][0] * v[(k + 1) % n][1] - v[(k + 1) % n][0] * v[k][1] for k in range(n)) > 0
+        ccw = signed_area_m2(v) > 0
         feet = []
         for k in range(n):
             (ax, ay), (bx, by) = v[k], v[(k + 1) % n]
@@ -119,6 +130,12 @@ def _segment_distance(p: Point, a: Point, b: Point) -> float:
     L2 = ax * ax + ay * ay
     t = 0.0 if L2 == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * ax + (p[1] - a[1]) * ay) / L2))
     return math.hypot(p[0] - a[0] - t * ax, p[1] - a[1] - t * ay)
+
+
+def signed_area_m2(vertices: Sequence[Point]) -> float:
+    """The area (m2) a ring of vertices encloses: positive when they run counter-clockwise."""
+    v = list(vertices)
+    return sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(v, v[1:] + v[:1])) / 2.0
 
 
 def _orient(p: Point, q: Point, r: Point) -> float:
@@ -152,7 +169,7 @@ def _reflex_corners(region: Region) -> list[int]:
     """Indices of the region's reflex (inward-pointing) corners, from the turn at each vertex."""
     v = region.vertices
     n = len(v)
-    ccw = sum(v[k][0] * v[(k + 1) % n][1] - v[(k + 1) % n][0] * v[k][1] for k in range(n)) > 0
+    ccw = signed_area_m2(v) > 0
     out = []
     for k in range(n):
         turn = _orient(v[k - 1], v[k], v[(k + 1) % n])
@@ -161,25 +178,28 @@ def _reflex_corners(region: Region) -> list[int]:
     return out
 
 
+def _corner_moved_in(region: Region, k: int, inset_m: float, signs: tuple[float, float] = (-1.0, 1.0)) -> Point | None:
+    """Vertex ``k`` moved ``inset_m`` along its corner's bisector, into the region, trying the
+    ways along it in the order of ``signs`` (-1: away from the edges' wedge, the way in at a
+    reflex corner); None when neither lands inside."""
+    v = region.vertices
+    a, b, c = v[k - 1], v[k], v[(k + 1) % len(v)]
+    ua, uc = (a[0] - b[0], a[1] - b[1]), (c[0] - b[0], c[1] - b[1])
+    la, lc = math.hypot(*ua) or 1.0, math.hypot(*uc) or 1.0
+    bx, by = ua[0] / la + uc[0] / lc, ua[1] / la + uc[1] / lc
+    lb = math.hypot(bx, by) or 1.0
+    for sign in signs:
+        q = (b[0] + sign * inset_m * bx / lb, b[1] + sign * inset_m * by / lb)
+        if region.contains(*q):
+            return q
+    return None
+
+
 def _turning_points(region: Region, inset_m: float) -> list[Point]:
     """The region's reflex corners, each moved ``inset_m`` into the region: where a shortest way
     inside a simple polygon can bend."""
-    v = region.vertices
-    n = len(v)
-    out = []
-    for k in _reflex_corners(region):
-        a, b, c = v[k - 1], v[k], v[(k + 1) % n]
-        ua = (a[0] - b[0], a[1] - b[1])
-        uc = (c[0] - b[0], c[1] - b[1])
-        la, lc = math.hypot(*ua), math.hypot(*uc)
-        bx, by = ua[0] / la + uc[0] / lc, ua[1] / la + uc[1] / lc  # into the outside wedge
-        lb = math.hypot(bx, by) or 1.0
-        for sign in (-1.0, 1.0):
-            q = (b[0] + sign * inset_m * bx / lb, b[1] + sign * inset_m * by / lb)
-            if region.contains(*q):
-                out.append(q)
-                break
-    return out
+    moved = (_corner_moved_in(region, k, inset_m) for k in _reflex_corners(region))
+    return [q for q in moved if q is not None]
 
 
 def inside_route(region: Region, p: Point, q: Point, inset_m: float = 30.0) -> list[Point] | None:
@@ -218,23 +238,12 @@ def inset_vertices(region: Region, margin_m: float) -> list[Point]:
     """Each vertex of the region moved ``margin_m`` into it (along its corner's bisector): the
     corners a vehicle keeping off the edge can reach. A vertex whose moved point is not inside
     is kept as it is."""
-    v = region.vertices
-    n = len(v)
-    out = []
-    for k in range(n):
-        a, b, c = v[k - 1], v[k], v[(k + 1) % n]
-        ua, uc = (a[0] - b[0], a[1] - b[1]), (c[0] - b[0], c[1] - b[1])
-        la, lc = math.hypot(*ua) or 1.0, math.hypot(*uc) or 1.0
-        bx, by = ua[0] / la + uc[0] / lc, ua[1] / la + uc[1] / lc
-        lb = math.hypot(bx, by) or 1.0
-        moved = [(b[0] + sgn * margin_m * bx / lb, b[1] + sgn * margin_m * by / lb) for sgn in (1.0, -1.0)]
-        out.append(next((q for q in moved if region.contains(*q)), b))
-    return out
+    return [_corner_moved_in(region, k, margin_m, (1.0, -1.0)) or v for k, v in enumerate(region.vertices)]
 
 
 def is_convex(region: Region) -> bool:
     """Whether the region has no inward (reflex) corner."""
-    return not _reflex_corners(region)
+    return region.convex
 
 
 class InsideRouter:
@@ -245,7 +254,7 @@ class InsideRouter:
     def __init__(self, region: Region, inset_m: float = 30.0) -> None:
         self.region = region
         self.inset_m = inset_m
-        self.convex = is_convex(region)
+        self.convex = region.convex
 
     def next_point(self, here: Point, goal: Point) -> Point:
         """The goal, or the first corner (m) of the shortest way to it inside the region; from
@@ -273,10 +282,9 @@ def way_m(region: Region | None, here: Point, goal: Point) -> float:
     return math.dist(here, goal) if region is None else router_for(region).distance_m(here, goal)
 
 
-@functools.lru_cache(maxsize=8)
 def router_for(region: Region) -> InsideRouter:
-    """One router per region (a mission's region does not change while it flies)."""
-    return InsideRouter(region)
+    """The region's router, made once (a mission's region does not change while it flies)."""
+    return region.router
 
 
 def spiral_waypoints(centre: Point, arm_spacing: float, max_radius: float,

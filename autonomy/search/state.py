@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from autonomy.search.bins import BinKey, SurveyBins, bin_label
-from autonomy.search.geometry import Point, Region, is_convex, spiral_waypoints
+from autonomy.search.geometry import Point, Region, spiral_waypoints
 from autonomy.search.params import SearchParams
 from autonomy.search.plans import (
     DYNAMIC_LAWNMOWER,
@@ -357,12 +357,9 @@ class SearchState:
                 # a row that clips to nothing is not flown where the region is not convex: its
                 # point lies at the edge, and the way to it outside (in a convex region it is
                 # flown, as it always was)
-                if xe - xw > s / 4 or (len(run) == len(keys) and self._convex()):
+                if xe - xw > s / 4 or (len(run) == len(keys) and (self.region is None or self.region.convex)):
                     rows.append(((xw, ys), (xe, ys), run))
         return rows
-
-    def _convex(self) -> bool:
-        return self.region is None or is_convex(self.region)
 
     def _inside_runs(self, keys: list[BinKey]) -> list[list[BinKey]]:
         """A row's bins (west to east) split where the way from one bin's centre to the next
