@@ -24,7 +24,8 @@ import py_trees
 from autonomy.config import Mission
 from autonomy.errors import ControlYielded, Terminated, UserError
 from autonomy.safety import GpsSurfacing, MissionStatus, RegionMonitor
-from autonomy.search.state import SearchState
+from autonomy.search.geometry import far_corner_round_trip_m
+from autonomy.search.state import EDGE_MARGIN_M, SearchState
 from autonomy.tree import load_tree, short_name
 from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState, link_counters, safe_stop
 from behaviours.direct_tick import tick_tree
@@ -88,15 +89,12 @@ def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
 
 def check_range(mission: Mission, endurance_m: float, capacity_wh: float) -> None:
     """Refuse a region whose far corner the vehicle cannot reach from the start and come back
-    from to recovery on a full battery (``endurance_m`` at cruise speed); UserError naming the
+    from to recovery on a full battery (``endurance_m`` at cruise speed), counted the way the
+    vehicle goes (round the inward corners of a region that is not convex); UserError naming the
     mission, the key and the limit."""
     if mission.region is None:
         return
-    from autonomy.errors import UserError
-
-    far = max(math.hypot(x - mission.start[0], y - mission.start[1]) + math.hypot(x - mission.recovery[0],
-                                                                                  y - mission.recovery[1])
-              for x, y in mission.region.vertices)
+    far = far_corner_round_trip_m(mission.region, mission.start, mission.recovery, EDGE_MARGIN_M)
     if far > endurance_m:
         raise UserError(f"{mission.path}: [mission] region: out to its far corner and back to recovery is "
                         f"{far / 1000:.3g} km, beyond the vehicle's range of {endurance_m / 1000:.3g} km on a full "

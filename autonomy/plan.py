@@ -12,7 +12,7 @@ import math
 from typing import Any
 
 from autonomy.geo import wrap_longitude
-from autonomy.search.geometry import inset_vertices, signed_area_m2, way_m
+from autonomy.search.geometry import far_corner_round_trip_m, signed_area_m2
 from autonomy.search.state import EDGE_MARGIN_M, SearchState
 
 Point = tuple[float, float]
@@ -70,10 +70,8 @@ def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
                f"(up to {surfacings} surfacings before the timeout, each up to {s.gps_max_surface_s:g} s)")
     out.append(f"  search: plume_t {p.plume_t:g}; lawnmowers {p.spacing0:g} m, final survey {p.final_spacing:g} m")
     if mission.region is not None:
-        convex = mission.region.convex  # else the corners a way inside can reach, 15 m in
-        corners = mission.region.vertices if convex else inset_vertices(mission.region, EDGE_MARGIN_M)
-        far = max(way_m(mission.region, mission.start, q) + way_m(mission.region, q, mission.recovery)
-                  for q in corners)
+        convex = mission.region.convex
+        far = far_corner_round_trip_m(mission.region, mission.start, mission.recovery, EDGE_MARGIN_M)
         line = f"  range: start to the region's far corner and on to recovery {far / 1000:.3g} km"
         if not convex:
             line += " (round its inward corners)"

@@ -198,3 +198,23 @@ def test_guidance_steers_back_onto_the_track_line():
     assert cross_track_error(-20.0, 50.0, (0, 0), (0, 100)) == pytest.approx(20.0)
     direct = follow(Target(b=(100.0, 0.0), depth=1.0, speed=1.0), 0.0, 0.0)
     assert direct.heading == pytest.approx(math.pi / 2)
+
+
+def test_the_range_check_counts_the_way_round_a_u_to_its_far_arm():
+    from types import SimpleNamespace
+
+    from autonomy.errors import UserError
+    from autonomy.mission import check_range
+    from autonomy.search.geometry import far_corner_round_trip_m
+
+    u = Region(U_SHAPE)
+    start = (200.0, 1400.0)                        # the top of the west arm; (1500, 1500) tops the east arm
+    straight = 2 * max(math.dist(start, v) for v in U_SHAPE)
+    way = far_corner_round_trip_m(u, start, start, 15.0)
+    assert way > 1.5 * straight                    # to (1500, 1500): down the west arm, along the base, up the east
+    mission = SimpleNamespace(region=u, start=start, recovery=start, path="u.toml")
+    check_range(mission, way + 1.0, 40.0)          # in range
+    with pytest.raises(UserError, match="out to its far corner and back to recovery is 5"):
+        check_range(mission, 0.5 * (straight + way), 40.0)   # straight lines would fit; the way round does not
+    square = Region(((0, 0), (500, 0), (500, 500), (0, 500)))
+    assert far_corner_round_trip_m(square, (0.0, 0.0), (0.0, 0.0), 15.0) == pytest.approx(2 * math.hypot(500, 500))

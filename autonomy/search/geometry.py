@@ -282,6 +282,14 @@ def way_m(region: Region | None, here: Point, goal: Point) -> float:
     return math.dist(here, goal) if region is None else router_for(region).distance_m(here, goal)
 
 
+def far_corner_round_trip_m(region: Region, start: Point, recovery: Point, margin_m: float) -> float:
+    """Metres from the start out to the region's farthest corner and on to recovery, as the
+    vehicle would go: straight in a convex region; in one that is not, round its inward corners
+    to the corners a vehicle keeping ``margin_m`` off the edge can reach."""
+    corners = region.vertices if region.convex else inset_vertices(region, margin_m)
+    return max(way_m(region, start, q) + way_m(region, q, recovery) for q in corners)
+
+
 def router_for(region: Region) -> InsideRouter:
     """The region's router, made once (a mission's region does not change while it flies)."""
     return region.router
