@@ -2,9 +2,9 @@
 
 GIS tools, web maps and most ground stations read GeoJSON, where the local frame's metres mean
 nothing. Positions are written as [longitude, latitude] in WGS 84 degrees, rounded to 1e-7 (about
-1 cm); a track's third coordinate is the altitude, minus the depth (m). Longitudes run on
-continuously from the origin's, so a mission across the antimeridian keeps its shapes whole
-(179.99 is followed by 180.01, not -179.99). Polygons wind
+1 cm) in [-180, 180]; a track's third coordinate is the altitude, minus the depth (m). A line or
+polygon that crosses the antimeridian is cut there in two (a MultiLineString or MultiPolygon
+whose parts meet at 180 and -180), as RFC 7946 section 3.1.9 asks. Polygons wind
 counter-clockwise, closed, as the RFC asks. Every feature's ``kind`` property says what it is
 (region, start, recovery, spiral_plan, track, gps_fix, survey_block, detection, candidate,
 true_source), so a map can style by it. See docs/recording.md ("On a map: GeoJSON").
@@ -48,8 +48,84 @@ def _ring(frame: LocalFrame, vertices: Sequence[Point]) -> list[list[float]]:
     return ring + ring[:1]
 
 
+def _window(lon: float) -> int:
+    """Which 360-degree window a continuous longitude lies in: ``lon - 360 * k`` is in [-180, 180)."""
+    return math.floor((lon + 180.0) / 360.0)
+
+
+def _shifted(pts: list[list[float]], k: int) -> list[list[float]]:
+    return [[round(p[0] - 360.0 * k, DIGITS) + 0.0, *p[1:]] for p in pts]
+
+
+def _crossing(a: list[float], b: list[float], meridian: float) -> list[float]:
+    """The point where segment a-b meets a meridian (all coordinates interpolated, altitude too)."""
+    t = (meridian - a[0]) / (b[0] - a[0])
+    return [meridian, *(round(u + t * (v - u), DIGITS if i == 0 else 2) for i, (u, v) in
+                        enumerate(zip(a[1:], b[1:])))]
+
+
+def _cut_line(coords: list[list[float]]) -> list[list[list[float]]]:
+    """A line of continuous longitudes cut where it crosses the antimeridian, each part folded into
+    [-180, 180] (a km-scale mission's segment spans far less than 360 degrees)."""
+    parts: list[list[list[float]]] = [[coords[0]]]
+    for a, b in zip(coords, coords[1:]):
+        wa, wb = _window(a[0]), _window(b[0])
+        if wa != wb:
+            c = _crossing(a, b, 180.0 + 360.0 * min(wa, wb))
+            parts[-1].append(c)
+            parts.append([c])
+        parts[-1].append(b)
+    out = []
+    for part in parts:
+        if len(part) >= 2:
+            mid = [(u + v) / 2 for u, v in zip(part[0], part[1])]
+            out.append(_shifted(part, _window(mid[0])))
+    return out
+
+
+def _clip_ring(ring: list[list[float]], west: float, east: float) -> list[list[float]]:
+    """Sutherland-Hodgman: the open ring's part with west <= lon <= east (still open). A ring that
+    crosses a bound more than twice keeps its parts on one side joined along the bound."""
+    for inside, edge in ((lambda p: p[0] >= west, west), (lambda p: p[0] <= east, east)):
+        if not ring:
+            break
+        out = []
+        for a, b in zip(ring, ring[1:] + ring[:1]):
+            if inside(b):
+                if not inside(a):
+                    out.append(_crossing(a, b, edge))
+                out.append(b)
+            elif inside(a):
+                out.append(_crossing(a, b, edge))
+        ring = out
+    return ring
+
+
+def _fold(geometry: dict) -> dict:
+    """A geometry of continuous longitudes folded into [-180, 180], cut at the antimeridian."""
+    kind, coords = geometry["type"], geometry["coordinates"]
+    if kind == "Point":
+        return {"type": kind, "coordinates": _shifted([coords], _window(coords[0]))[0]}
+    if kind == "LineString":
+        parts = _cut_line(coords)
+        return ({"type": "LineString", "coordinates": parts[0]} if len(parts) == 1
+                else {"type": "MultiLineString", "coordinates": parts})
+    if kind == "Polygon":
+        ring = coords[0][:-1]
+        lo, hi = _window(min(p[0] for p in ring)), _window(max(p[0] for p in ring))
+        pieces = []
+        for k in range(lo, hi + 1):
+            piece = _clip_ring(ring, -180.0 + 360.0 * k, 180.0 + 360.0 * k) if lo != hi else ring
+            if len({(p[0], p[1]) for p in piece}) >= 3:
+                piece = _shifted(piece, k)
+                pieces.append([piece + piece[:1]])
+        return ({"type": "Polygon", "coordinates": pieces[0]} if len(pieces) == 1
+                else {"type": "MultiPolygon", "coordinates": pieces})
+    return geometry
+
+
 def _feature(geometry: dict, **props: Any) -> dict:
-    return {"type": "Feature", "geometry": geometry, "properties": props}
+    return {"type": "Feature", "geometry": _fold(geometry), "properties": props}
 
 
 def _point(frame: LocalFrame, p: Point, **props: Any) -> dict:

@@ -95,16 +95,63 @@ def test_a_geojson_path_that_cannot_be_written_is_refused_before_anything_flies(
     assert "Traceback" not in err
 
 
-def test_a_mission_across_the_antimeridian_keeps_its_shapes_whole(tmp_path):
+def test_a_mission_across_the_antimeridian_is_cut_there_as_the_rfc_asks(tmp_path):
     text = MISSION.read_text().replace("origin = { lat = 38.6950, lon = -76.5270 }", "origin = { lat = -17.0, lon = 179.995 }")
     mission = tmp_path / "fiji.toml"
     mission.write_text(text)
     out = tmp_path / "fiji.geojson"
     assert main(["plan", str(mission), "--geojson", str(out)]) == 0
-    kinds = by_kind(json.loads(out.read_text()))
-    ring = kinds["region"][0]["geometry"]["coordinates"][0]
-    lons = [p[0] for p in ring] + [p[0] for p in kinds["spiral_plan"][0]["geometry"]["coordinates"]]
-    assert min(lons) >= 179.99 and max(lons) > 180.0 and max(lons) - min(lons) < 0.05   # continuous past 180
-    assert signed_area(ring) > 0
+    doc = json.loads(out.read_text())
+    kinds = by_kind(doc)
+    for f in doc["features"]:
+        assert all(-180.0 <= c[0] <= 180.0 for c in _positions(f["geometry"]))
+    region = kinds["region"][0]["geometry"]
+    assert region["type"] == "MultiPolygon" and len(region["coordinates"]) == 2
+    west, east = (poly[0] for poly in sorted(region["coordinates"], key=lambda poly: -poly[0][0][0]))
+    assert max(p[0] for p in west) == 180.0 and min(p[0] for p in east) == -180.0
     m = load_mission(mission)
-    assert np.allclose(local(m, ring[:-1]), m.region.vertices, atol=0.01)
+    whole = [[p[0] % 360.0, p[1]] for ring in (west, east) for p in ring[:-1]]
+    for ring in (west, east):
+        assert ring[0] == ring[-1] and signed_area(ring) > 0      # each piece closed, counter-clockwise
+    unwrapped = [[[p[0] % 360.0, p[1]] for p in ring] for ring in (west, east)]
+    x, y = np.asarray(m.region.vertices).T
+    lat, lon = m.frame.to_geodetic(x, y)
+    original = [[float(a) % 360.0, float(b)] for a, b in zip(lon, lat)]
+    original += original[:1]
+    assert sum(signed_area(r) for r in unwrapped) == pytest.approx(abs(signed_area(original)), rel=1e-5)
+    back = local(m, whole)
+    for v in m.region.vertices:                                    # every corner is in one piece
+        assert np.min(np.hypot(*(back - v).T)) < 0.01
+    spiral = kinds["spiral_plan"][0]["geometry"]
+    assert spiral["type"] == "MultiLineString" and len(spiral["coordinates"]) >= 2
+    for a, b in zip(spiral["coordinates"], spiral["coordinates"][1:]):   # the parts meet at the cut
+        assert abs(a[-1][0]) == 180.0 and a[-1][0] == -b[0][0] and a[-1][1] == b[0][1]
+    start = kinds["start"][0]["geometry"]["coordinates"]
+    assert np.allclose(local(m, [[start[0] % 360.0, start[1]]]), [m.start], atol=0.01)
+
+
+def _positions(geometry: dict) -> list[list[float]]:
+    """Every position of a geometry, whatever its type."""
+    c = geometry["coordinates"]
+    depth = {"Point": 0, "LineString": 1, "Polygon": 2, "MultiLineString": 2, "MultiPolygon": 3}[geometry["type"]]
+    items = [c]
+    for _ in range(depth):
+        items = [q for it in items for q in it]
+    return items
+
+def test_a_track_flown_across_the_antimeridian_is_cut_with_its_depths(tmp_path):
+    text = MISSION.read_text().replace("origin = { lat = 38.6950, lon = -76.5270 }", "origin = { lat = -17.0, lon = 179.995 }")
+    text = text.replace('world = "chesapeake_world.toml"', f'world = "{ROOT / "trees" / "chesapeake_world.toml"}"')
+    mission = tmp_path / "fiji.toml"
+    mission.write_text(text)
+    out = tmp_path / "flown.geojson"
+    assert main(["run", str(mission), "--geojson", str(out)]) == 0
+    kinds = by_kind(json.loads(out.read_text()))
+    track = kinds["track"][0]["geometry"]
+    assert track["type"] == "MultiLineString" and len(track["coordinates"]) >= 2
+    for part in track["coordinates"]:
+        assert all(len(p) == 3 and -180.0 <= p[0] <= 180.0 and p[2] <= 0.0 for p in part)
+    for a, b in zip(track["coordinates"], track["coordinates"][1:]):
+        assert abs(a[-1][0]) == 180.0 and a[-1][0] == -b[0][0] and a[-1][2] == b[0][2]
+    for kind in ("gps_fix", "candidate", "true_source"):
+        assert all(-180.0 <= f["geometry"]["coordinates"][0] < 180.0 for f in kinds[kind])
