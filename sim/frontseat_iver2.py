@@ -9,9 +9,10 @@ safety rules, which refuse commands with ``$ACK,9,1,26`` ("safety rule engaged")
 * after ``time_limit_s`` of mission the vehicle aborts (error ``Stl``): it surfaces and stops,
   and every later command is refused.
 
-When ``$OMS`` stop arriving, control goes back to the frontseat: it parks at the surface for
-``park_time_s`` (mode ``P``) and then runs its own mission (mode ``W``: return to the launch
-point at the surface), or goes straight to its mission. In ``P``, and in ``S`` without a safety
+When ``$OMS`` stop arriving, control goes back to the frontseat's own mission (mode ``W``:
+return to the launch point at the surface), as the public drivers read the protocol; or, with
+``on_timeout="park"``, it first parks at the surface for ``park_time_s`` (mode ``P``), as a
+frontseat mission with a park waypoint would. In ``P``, and in ``S`` without a safety
 error, the frontseat is in control: an ``$OMS`` is not acted on and not answered (the notes give
 no answer for it; error 26 is for safety rules only).
 
@@ -72,14 +73,15 @@ OUT_BUFFER_LIMIT = 256 * 1024
 class FrontseatRules:
     """The frontseat's own rules. Depth in m, times in s of vehicle time.
 
-    ``on_timeout`` is what happens when ``$OMS`` lapse: "park" (surface and hold for
-    ``park_time_s``, then the frontseat mission) or "mission" (the frontseat mission at once).
+    ``on_timeout`` is what happens when ``$OMS`` lapse: "mission" (the frontseat's own mission
+    at once: what the Remote Helm notes describe) or "park" (surface and hold for
+    ``park_time_s``, then the frontseat mission).
     The frontseat mission returns to the launch point at ``home_speed_mps`` and holds there.
     """
 
     max_depth_m: float = 30.0
     time_limit_s: float = 4.0 * 3600.0
-    on_timeout: str = "park"
+    on_timeout: str = "mission"
     park_time_s: float = 60.0
     home_speed_mps: float = 1.0
     max_speed_kn: float = 5.0
@@ -456,9 +458,10 @@ def cli_main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="nestsearch frontseat iver2", description=__doc__.split("\n")[0])
     add_common_arguments(parser, default_port=10030)
     parser.add_argument("--pty", action="store_true", help="serve on a pseudo-terminal instead of TCP")
-    parser.add_argument("--on-timeout", choices=("park", "mission"), default="park",
-                        help="what the frontseat does when $OMS stop arriving")
-    parser.add_argument("--park-time", type=float, default=60.0, help="park duration, s")
+    parser.add_argument("--on-timeout", choices=("mission", "park"), default="mission",
+                        help="what the frontseat does when $OMS stop arriving: its own mission at once "
+                             "(as the Remote Helm notes say), or park first (default: mission)")
+    parser.add_argument("--park-time", type=float, default=60.0, help="park duration with --on-timeout park, s")
     parser.add_argument("--time-limit", type=float, default=4 * 3600.0, help="safety rule: mission time limit, s")
     args = parser.parse_args(argv)
     try:

@@ -41,7 +41,7 @@ def emulator(transport: str = "tcp", warp: float = WARP, **kw) -> Iver2Frontseat
 @pytest.fixture
 def link():
     """A running TCP emulator and a driver (vehicle sensor) connected to it."""
-    em = emulator(rules=FrontseatRules(max_depth_m=20.0, park_time_s=20.0))
+    em = emulator(rules=FrontseatRules(max_depth_m=20.0, on_timeout="park", park_time_s=20.0))
     # OMS timeout 15 s: 150 ms of wall time at 100x, slack for a busy machine
     drv = open_vehicle(em.url + "?oms_timeout=15", frame=FRAME, plume=None, sensor="vehicle")
     yield em, drv
@@ -123,6 +123,26 @@ def test_when_oms_stop_the_frontseat_parks_and_the_backseat_sends_nothing_until_
     assert any("$OMS resumed" in m for m in messages)
 
 
+def test_by_default_a_lapsed_oms_hands_the_vehicle_straight_to_the_frontseat_mission():
+    em = emulator(rules=FrontseatRules(max_depth_m=20.0))   # what the Remote Helm notes describe
+    drv = open_vehicle(em.url + "?oms_timeout=15", frame=FRAME, plume=None, sensor="vehicle")
+    try:
+        drv.wait_for_tick(1.0)
+        drv.command(DesiredCourse(math.radians(90.0), 2.0, 1.3))
+        wait_wall(lambda: em.mode == "A", 2.0)
+        modes: set[str] = set()
+        wait_wall(lambda: modes.add(em.mode) or em.mode == "W", 2.0)   # the backseat is silent
+        assert "P" not in modes and em.stats["handovers"] == 1
+        assert em._course().depth == 0.0                                 # its own mission, at the surface
+        drv.command(DesiredCourse(0.0, 2.5, 1.3))                          # the backseat is back
+        back = tick_until(drv, lambda s: em.mode == "A" and em._oms_course.depth == pytest.approx(2.5, abs=0.05),
+                          max_ticks=20, course=DesiredCourse(0.0, 2.5, 1.3))
+        assert back.accepts_commands
+    finally:
+        drv.close()
+        em.stop()
+
+
 def test_no_oms_goes_out_in_park_stopped_unknown_modes_or_on_the_safety_return_path():
     sent: list[bytes] = []
     drv = Iver2Vehicle(_NullLink(), frame=FRAME)
@@ -145,10 +165,48 @@ def test_no_oms_goes_out_in_park_stopped_unknown_modes_or_on_the_safety_return_p
     for mode, depth in (("P", 3.0), ("S", 3.5), ("X", 4.5), ("", 4.0)):
         assert oms_sent(nmea.build_osi(mode=mode, **base), depth) == [], mode
     assert oms_sent(nmea.build_osi(mode="W", **base)) == [13.1]  # the last course (4 m), at once
+    # a safety rule that fired leaves the vehicle to the frontseat whatever the mode letter says
+    for mode, error in (("W", "Srp"), ("N", "Sed"), ("A", "Stl")):
+        assert oms_sent(nmea.build_osi(mode=mode, error=error, **base), 2.0) == [], error
+        assert not drv._state(1.0, 0.0).accepts_commands
+    assert oms_sent(nmea.build_osi(mode="A", **base)) == [6.6]  # error N again: the course goes out
+    # an $OSI cut short after its mode cannot clear the error code it does not carry
+    drv.handle_bytes(nmea.build_osi(mode="A", error="Sed", **base), wall=0.0)
+    drv.handle_bytes(nmea.frame("OSI,8080808080,A"), wall=0.0)
+    assert drv._frontseat_error == "Sed" and drv.link_status.garbled >= 1
     drv.handle_bytes(nmea.build_osi(mode="P", **base), wall=0.0)
     sent.clear()
     drv.safe_stop("test")  # the frontseat is in control already: nothing to send
     assert not any(b"$OMS" in data for data in sent)
+
+
+def test_a_lagging_clock_estimate_cannot_stop_the_polls_nor_a_silent_frontseat_get_a_burst_of_oms():
+    """After a frontseat stall its stamps come back behind the driver's extrapolated clock: the
+    polls went by that clock alone, so none went out and no stamp came to correct it."""
+    sent: list[bytes] = []
+    drv = Iver2Vehicle(_NullLink(), frame=FRAME, oms_timeout_s=5)
+    drv.link.write = lambda data: sent.append(bytes(data)) or len(data)  # type: ignore[method-assign]
+    base = dict(lat=38.701, lon=-76.539, speed_kn=2.0, true_heading_deg=90.0, depth_ft=10.0)
+    w0 = time.monotonic()                         # (the driver stamps its sends on the wall clock)
+    drv.handle_bytes(nmea.build_osi(mode="A", **base), wall=w0 - 10.0)
+    drv._replies, drv._last_reply_t = 10, 100.0
+    drv.clock.now = lambda wall: 100.2            # type: ignore[method-assign]  # stuck behind
+    drv.clock.wall_seconds = lambda s: s / 50.0   # type: ignore[method-assign]  # a 50x warp
+    drv._poll_wall = w0
+    assert not drv._poll_due(w0 + 0.5, None) and drv._poll_due(w0 + 1.01, None)   # a poll each wall second
+    assert drv._next_service_in(w0 + 0.5, None) <= 0.5 + 1e-9
+    drv.command(DesiredCourse(0.0, 2.0, 1.0))
+    sent.clear()
+    w1 = time.monotonic()
+    for k in range(300):                          # 3 s of wall time, nothing heard for 10 s
+        drv._service(w1 + 0.01 * k, None)
+    oms = sum(data.count(b"$OMS,") for data in sent)
+    assert 2 <= oms <= 4                          # at 50x the refresh would be every 33 ms: 90
+    drv.handle_bytes(nmea.build_osi(mode="A", **base), wall=w1 + 3.0)
+    sent.clear()
+    for k in range(100):                          # heard again: the refresh runs at its own rate
+        drv._service(w1 + 3.0 + 0.01 * k, None)
+    assert sum(data.count(b"$OMS,") for data in sent) >= 20
 
 
 def test_the_emulator_ignores_an_oms_while_in_control_and_refuses_one_after_a_safety_abort():
@@ -259,7 +317,7 @@ def test_a_first_deep_depth_refused_is_probed_down_to_the_limit_not_flown_at_the
 
 
 def test_safe_stop_sends_a_surfacing_oms_then_lets_the_frontseat_take_over():
-    em = emulator(rules=FrontseatRules(park_time_s=30.0))
+    em = emulator(rules=FrontseatRules())
     drv = open_vehicle(em.url + "?oms_timeout=5", frame=FRAME, plume=None, sensor="vehicle")
     try:
         tick_until(drv, lambda s: s.depth > 1.5, course=DesiredCourse(math.radians(90.0), 2.5, 1.2))
@@ -268,7 +326,7 @@ def test_safe_stop_sends_a_surfacing_oms_then_lets_the_frontseat_take_over():
         wait_wall(lambda: em.stats["oms"] == oms + 1, 2.0)
         assert em._oms_course.depth == 0.0 and em._oms_course.speed == 0.0
         drv.command(DesiredCourse(0.0, 3.0, 1.0))  # after the stop nothing more is sent
-        wait_wall(lambda: em.mode == "P", 3.0)  # the OMS timeout passed: the frontseat parks
+        wait_wall(lambda: em.mode == "W", 3.0)  # the OMS timeout passed: the frontseat's own mission
         assert em.stats["oms"] == oms + 1 and em.vehicle.body.depth < 1.5
     finally:
         drv.close()

@@ -203,7 +203,8 @@ class SerialByteLink:
 
         self.close()
         try:
-            self.serial = serial.Serial(self.device, baudrate=self.baud, timeout=0, write_timeout=0)
+            self.serial = serial.Serial(self.device, baudrate=self.baud, bytesize=8, parity="N", stopbits=1,
+                                        timeout=0, write_timeout=0, exclusive=True)
         except (serial.SerialException, ValueError, OSError):
             return False
         return True
@@ -293,6 +294,7 @@ class Iver2Vehicle:
         self._returned_t = -math.inf
         self._poll_outstanding = False
         self._poll_wall = -math.inf
+        self._last_rx_wall = -math.inf  # wall time of the last good sentence
         self._last_reply_t = -math.inf
         self._replies = 0
         self._course: DesiredCourse | None = None
@@ -401,6 +403,7 @@ class Iver2Vehicle:
             self.link_status.garbled += 1
             return
         self.link_status.sentences_ok += 1
+        self._last_rx_wall = wall
 
     def _apply(self, rec: nmea.Sentence, wall: float) -> None:
         if isinstance(rec, nmea.Gprmc):
@@ -568,15 +571,18 @@ class Iver2Vehicle:
             self._oms_t = self._oms_wall = -math.inf
 
     def _may_command(self) -> bool:
-        """True while the frontseat takes ``$OMS``: an accepting OSI mode, no safety return path."""
-        return self._mode in ACCEPTING_MODES and not self._srp_active
+        """True while the frontseat takes ``$OMS``: an accepting OSI mode, no safety return path
+        and no safety error code (a rule that fired, such as ``Srp`` or ``Sed``, leaves the
+        vehicle to the frontseat whatever its mode letter says)."""
+        return self._mode in ACCEPTING_MODES and not self._srp_active and self._frontseat_error in ("", "N")
 
     def _note_control(self) -> None:
         """After an OSI: pause ``$OMS`` when the frontseat took control, resume when it hands back."""
         if self._may_command() == (not self._paused):
             return
         self._paused = not self._paused
-        why = f"mode {self._mode or '(none)'}" + (", safety return path" if self._srp_active else "")
+        why = (f"mode {self._mode or '(none)'}" + (", safety return path" if self._srp_active else "")
+               + (f", error {self._frontseat_error}" if self._frontseat_error not in ("", "N") else ""))
         if self._paused:
             self._count("oms_paused")
             self._messages.append(f"frontseat in control ({why}): $OMS withheld")
@@ -620,8 +626,13 @@ class Iver2Vehicle:
             self._send_osd(now)
         if self._oms is not None and self._may_command():
             refresh = self.oms_timeout_s / 3.0
-            if (self.clock.now(now) - self._oms_t >= refresh
-                    or now - self._oms_wall >= self.clock.wall_seconds(refresh)):
+            due = (self.clock.now(now) - self._oms_t >= refresh
+                   or now - self._oms_wall >= self.clock.wall_seconds(refresh))
+            if due and now - self._last_rx_wall >= self.resend_wall_s:
+                # the frontseat has not answered for a second: refresh no faster than the polls,
+                # so a stalled frontseat is not handed a burst of stale commands when it wakes
+                due = now - self._oms_wall >= self.resend_wall_s
+            if due:
                 self._send_oms(now)
 
     def _poll_due(self, now: float, target: float | None) -> bool:
@@ -629,6 +640,8 @@ class Iver2Vehicle:
             return now - self._poll_wall >= self.resend_wall_s  # reply lost: ask again
         if self._replies < PRIME_REPLIES:  # a few quick polls measure the clock rate
             return now - self._poll_wall >= PRIME_GAP_WALL_S
+        if now - self._poll_wall >= self.resend_wall_s:
+            return True  # on the wall clock too: a clock estimate that lags cannot stop the polls
         due_t = self._last_reply_t + self.poll_interval_s
         if target is not None:
             due_t = min(due_t, target)
@@ -643,7 +656,8 @@ class Iver2Vehicle:
             due_t = min(due_t, target)
         if self._oms is not None and self._may_command():
             due_t = min(due_t, self._oms_t + self.oms_timeout_s / 3.0)
-        return max(0.0005, self.clock.wall_seconds(due_t - self.clock.now(now)))
+        wait = min(self.clock.wall_seconds(due_t - self.clock.now(now)), self._poll_wall + self.resend_wall_s - now)
+        return max(0.0005, wait)
 
     def _send_osd(self, now: float) -> None:
         self._poll_outstanding = True
@@ -719,7 +733,7 @@ class Iver2Vehicle:
             battery_wh=self._battery_wh, battery_capacity_wh=self._battery_capacity_wh,
             gps_fix=self._gps_valid and fix_age <= 1.5 and self._depth <= GPS_SURFACE_DEPTH_M,
             gps_fix_age_s=fix_age, state_age_s=age,
-            accepts_commands=self._mode in ACCEPTING_MODES and age <= self.stale_after_s and not self._srp_active,
+            accepts_commands=self._may_command() and age <= self.stale_after_s,
             faults=tuple(faults), messages=messages)
 
     @property

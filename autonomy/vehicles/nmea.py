@@ -396,9 +396,14 @@ def parse_sentence(line: bytes | str) -> Sentence:
     return Unknown(talker, tuple(args))
 
 
+#: an ``$OSI`` carries at least the fields up to its error code (8: servo, mode, waypoint,
+#: lat, lon, speed, distance, error); the rest may be empty or missing
+OSI_MIN_FIELDS = 8
+
+
 def _parse_osi(a: list[str]) -> Osi:
-    if len(a) < 2:
-        raise SentenceError("OSI: too few fields")
+    if len(a) < OSI_MIN_FIELDS:  # a mode without its error code could clear a safety stop
+        raise SentenceError(f"OSI: {len(a)} fields; at least {OSI_MIN_FIELDS} expected (servo to error code)")
     park = _field(a, 9).strip()
     park_s = _num(park[1:], "OSI park time") if park.upper().startswith("P") else _num(park, "OSI park time")
     return Osi(
