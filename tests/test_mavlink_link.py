@@ -463,12 +463,34 @@ def test_heartbeat_loss_is_a_link_fault_and_the_tick_does_not_block(link):
     assert back.faults == ()
 
 
-def test_safe_stop_selects_surface_when_the_backseat_may_change_modes(link):
+def test_safe_stop_selects_surface_and_keeps_the_pilot_input_alive_until_the_surface(link):
     em, drv = link
-    tick_until(drv, lambda s: s.depth > 1.5, course=DesiredCourse(0.0, 2.5, 1.0))
+    said: list[str] = []
+    drv.say = said.append
+    tick_until(drv, lambda s: s.depth > 2.0, course=DesiredCourse(0.0, 3.0, 1.0))
+    failsafes = em.stats["pilot_failsafes"]
     drv.safe_stop("test")
+    # it returns once the vehicle is up: the pilot-input failsafe (3 s, which disarms) never
+    # acted on the way, so the vehicle was not left disarmed part-way up
     assert em.mode == MODE_SURFACE and em.armed and drv.yielded is None  # our own mode change
-    wait_wall(lambda: em.vehicle.body.depth < 0.3, 5.0)
+    assert em.vehicle.body.depth < 0.8 and em.stats["pilot_failsafes"] == failsafes
+    assert any("at the surface after" in m for m in said), said
+
+
+def test_without_arm_the_safe_stop_rises_in_the_operators_mode_with_its_input_kept_alive():
+    em = emulator(rules=SubRules(max_depth_m=20.0, fs_pilot_input=2))   # the failsafe disarms
+    em.pilot_arm_when_heard(MODE_ALT_HOLD)                               # the operator arms
+    said: list[str] = []
+    drv = open_vehicle(em.url + "?battery_wh=580&connect_timeout=5", frame=FRAME, plume=None,
+                       sensor="vehicle", say=said.append)
+    try:
+        tick_until(drv, lambda s: s.depth > 2.0, course=DesiredCourse(0.0, 3.0, 1.0), max_ticks=200)
+        drv.safe_stop("test")
+        assert em.mode == MODE_ALT_HOLD and em.armed and em.stats["pilot_failsafes"] == 0
+        assert em.vehicle.body.depth < 0.8 and any("at the surface after" in m for m in said), said
+    finally:
+        drv.close()
+        em.stop()
 
 
 def test_only_the_configured_ids_are_obeyed(link):

@@ -41,7 +41,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from autonomy.errors import ControlYielded, UserError
+from autonomy.errors import ControlYielded, Terminated, UserError
 from autonomy.geo import LocalFrame
 from autonomy.vehicles import units
 from autonomy.vehicles.base import DesiredCourse, LinkStatus, VehicleState
@@ -103,6 +103,10 @@ UNMEASURED_KEEPALIVE_WALL_S = 0.02
 #: ...but only while the tick loop called the driver within this many wall seconds: a backseat
 #: that hangs longer lets the vehicle's own failsafe act
 MAX_BRIDGE_WALL_S = 10.0
+#: after a safe stop below the surface, the driver keeps the pilot input alive (and without
+#: ``arm`` the depth-0 targets) for at most this much vehicle time (s) while the vehicle rises, so
+#: ArduSub's pilot-input failsafe does not disarm it part-way up; 300 s is 100 m at 0.33 m/s
+SURFACE_WAIT_S = 300.0
 #: a dropped TCP link is redialled this often (wall s)
 RECONNECT_EVERY_S = 1.0
 
@@ -325,6 +329,7 @@ class MavlinkVehicle:
         self._in_control = False
         self._yielded: str | None = None
         self._stopped = False
+        self._surfacing = False  # the safe stop waits for the surface: neutral input still goes out
         # scheduling
         self._tick_t: float | None = None
         self._returned_t = -math.inf
@@ -479,14 +484,43 @@ class MavlinkVehicle:
         self._course = DesiredCourse(self._heading if math.isfinite(self._heading) else 0.0, 0.0, 0.0)
         self._tokens = self.max_send_per_s  # the last frames must go out
         self._send_targets(now)
-        self._in_control = False  # from here on a mode change is ours, not the pilot's
         if self.arm:
+            self._in_control = False  # from here on a mode change is ours, not the pilot's
             self._command_long(mavlink2.MAV_CMD_DO_SET_MODE, 1, MODE_SURFACE)
             end = now + 1.0
             while self._custom_mode != MODE_SURFACE and wall_clock() < end:
                 self._pump(0.05)
         what = "SURFACE selected" if self.arm else "depth 0 and neutral thrust sent"
         self.say(f"safe stop ({reason or 'end of run'}): {what}; the vehicle is {self._describe()}")
+        if self._armed and math.isfinite(self._depth) and self._depth > GPS_SURFACE_DEPTH_M:
+            self.say(f"safe stop: {self._wait_for_surface(SURFACE_WAIT_S)}")
+        self._in_control = False
+
+    def _wait_for_surface(self, limit_s: float) -> str:
+        """Keep the link alive while the vehicle rises: heartbeats and neutral pilot input (so the
+        pilot-input failsafe does not disarm it at depth) and, without ``arm``, the depth-0
+        targets. Until it is within :data:`GPS_SURFACE_DEPTH_M` of the surface, disarmed or
+        taken over, for at most ``limit_s`` of vehicle (and wall) time, or a second Ctrl-C or
+        SIGTERM; returns how it ended."""
+        wall0 = wall_clock()
+        t0, depth0, mode = self.clock.now(wall0), self._depth, self._custom_mode
+        self._surfacing = True
+        try:
+            while True:
+                now = wall_clock()
+                waited = self.clock.now(now) - t0
+                if self._depth <= GPS_SURFACE_DEPTH_M:
+                    return f"at the surface after {waited:.0f} s (from {depth0:.1f} m)"
+                if not self._armed or self._yielded or self._custom_mode != mode:
+                    return f"stopped waiting for the surface at {self._depth:.1f} m: the vehicle is {self._describe()}"
+                if waited >= limit_s or now - wall0 >= limit_s:
+                    return f"still {self._depth:.1f} m deep after {limit_s:.0f} s: pilot input stops, the vehicle is left to its failsafes"
+                self._service(now)
+                self._pump(0.02)
+        except (KeyboardInterrupt, Terminated):
+            return f"interrupted again: left at {self._depth:.1f} m, {self._describe()}"
+        finally:
+            self._surfacing = False
 
     def close(self) -> None:
         """Close the socket (without ``safe_stop`` the vehicle keeps its last targets until
@@ -733,7 +767,7 @@ class MavlinkVehicle:
         ``bridging``: called by the thread between the tick loop's calls, which sends neutral input
         for at most :data:`MAX_BRIDGE_WALL_S` of the loop's silence, whatever scheme it steers."""
         with self._send_lock:  # the check and the send, atomic against the other caller's thread
-            if not self._heartbeats or self._yielded or self._stopped:
+            if not self._heartbeats or self._yielded or (self._stopped and not self._surfacing):
                 return
             if bridging:
                 if now - self._main_wall > MAX_BRIDGE_WALL_S or self.socket.down:
