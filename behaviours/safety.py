@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+from autonomy.linkwatch import Persistence
 from autonomy.safety import MissionStatus
 from autonomy.search.geometry import router_for
 from autonomy.vehicles.base import DesiredCourse, VehicleState
@@ -40,13 +41,24 @@ class Guard(Node):
 
 @node
 class LinkLost(Guard):
-    """SUCCESS while the vehicle state is older than the link's stale limit (link fault)."""
+    """SUCCESS while the vehicle state is older than the link's stale limit (link fault); after
+    ``limit_s`` of it without a break the mission ends (the reason in ``status.abort_reason``),
+    as a dead link's mission clock runs on past every guard below this one."""
+
+    INPUT_PORTS = {**Guard.INPUT_PORTS,
+                   "limit_s": port(float, "how long to hold at the surface before giving up, s", 600.0, above=0)}
 
     def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
         age = f"vehicle state {state.state_age_s:.1f} s old"
-        if status.link_stale(state):
-            return True, f"{age} > {status.link_stale_s:g} s"
-        return False, f"{age} <= {status.link_stale_s:g} s"
+        lost: Persistence = self.__dict__.setdefault("_lost", Persistence())
+        stale = status.link_stale(state)
+        for_s = lost.update(state.time_s, stale)
+        if not stale:
+            return False, f"{age} <= {status.link_stale_s:g} s"
+        if for_s >= self.read("limit_s") and status.abort_reason is None:
+            status.abort_reason = f"the link was lost for {for_s:.0f} s ({age})"
+            status.note(state.time_s, "link_abort", status.abort_reason + ": ending the mission")
+        return True, f"{age} > {status.link_stale_s:g} s, for {for_s:.0f} s"
 
 
 @node
@@ -177,7 +189,8 @@ class ReturnToRecovery(Node):
 @node
 class SurfaceAndHold(Node):
     """All-stop at the surface while the guard above holds (a lost link): notes ``link_lost``
-    when the hold starts and ``link_restored`` when the guard lets go."""
+    when the hold starts and ``link_restored`` when the guard lets go; SUCCESS (the mission
+    ends) once a guard gave up."""
 
     INPUT_PORTS = {"state": STATE, "status": STATUS}
     OUTPUT_PORTS = COURSE
@@ -192,7 +205,7 @@ class SurfaceAndHold(Node):
     def update(self) -> S:
         self.steer(DesiredCourse.stop())
         self.feedback_message = "holding at the surface"
-        return S.RUNNING
+        return S.SUCCESS if self.read("status").abort_reason else S.RUNNING  # a guard gave up: end
 
     def terminate(self, new_status: S) -> None:
         if new_status == S.INVALID and self.status == S.RUNNING:  # the guard let go

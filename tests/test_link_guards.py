@@ -83,6 +83,31 @@ def test_a_vehicle_that_never_takes_commands_again_ends_the_mission(mission):
     assert 1600.0 <= summary["sim_time_s"] < 1610.0
 
 
+def test_a_link_that_stays_dead_ends_the_mission_after_600_s_at_the_surface(mission):
+    """A dead link's state goes stale while mission time runs on: LinkLost sits above every guard
+    that ends a mission, so without its own limit it held at the surface until the hard stop."""
+    def stale(s: VehicleState) -> VehicleState:
+        return dataclasses.replace(s, state_age_s=s.time_s - 1000.0, faults=("link_stale",))
+
+    vehicle = Faulty(mission, 1000.0, math.inf, stale)
+    summary = run_mission(mission, vehicle)
+    assert summary["outcome"] == "aborted" and summary["abort_reason"].startswith("the link was lost for 600 s")
+    assert 1600.0 <= summary["sim_time_s"] < 1620.0
+    kinds = _kinds(summary)
+    assert kinds.index("link_lost") < kinds.index("link_abort")
+    held = [c for t, c in vehicle.courses if t >= 1000.0 + mission.safety.link_stale_s + 2.0]
+    assert held and all(c.speed == 0.0 and c.depth == 0.0 for c in held)
+
+
+def test_a_link_that_comes_back_within_the_limit_resumes_the_search(mission):
+    def stale(s: VehicleState) -> VehicleState:
+        return dataclasses.replace(s, state_age_s=s.time_s - 1000.0, faults=("link_stale",))
+
+    summary = run_mission(mission, Faulty(mission, 1000.0, 1500.0, stale))
+    assert summary["outcome"] == "localized"
+    assert "link_restored" in _kinds(summary) and "link_abort" not in _kinds(summary)
+
+
 def test_refusals_that_never_stop_end_the_mission_with_the_reason(mission):
     vehicle = Faulty(mission, 2000.0, math.inf, lambda s: dataclasses.replace(s, faults=("ack_error_26",)))
     summary = run_mission(mission, vehicle)
