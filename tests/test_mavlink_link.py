@@ -493,6 +493,48 @@ def test_without_arm_the_safe_stop_rises_in_the_operators_mode_with_its_input_ke
         em.stop()
 
 
+def test_after_the_vehicle_stalls_its_fresh_frames_count_and_the_pilot_input_keeps_flowing():
+    """A stalled vehicle (here the emulator, whose simulated time pauses with it) comes back with
+    stamps behind the driver's clock, which never goes back: by that clock alone fresh frames
+    looked old and the send budget, refilled on it, ran dry, so the pilot-input failsafe disarmed."""
+    # a 20 s pilot timeout (400 ms of wall time at 50x): slack for a busy machine, far short of
+    # the two seconds of wall time the starved budget sent nothing
+    em = emulator(rules=SubRules(max_depth_m=20.0, pilot_timeout_s=20.0))
+    drv = open_vehicle(em.url + "?arm=1&battery_wh=580&connect_timeout=5", frame=FRAME, plume=None,
+                       sensor="vehicle", say=lambda text: None)
+    try:
+        _fly_through_a_stall(em, drv)
+    finally:
+        drv.close()
+        em.stop()
+
+
+def _fly_through_a_stall(em, drv) -> None:
+    tick_until(drv, lambda s: s.depth > 1.0, course=DesiredCourse(0.0, 2.0, 1.0))
+    failsafes = em.stats["pilot_failsafes"]
+    real_io, stall = em._io, threading.Event()
+
+    def io(wait: float) -> None:
+        if stall.is_set():
+            stall.clear()
+            time.sleep(2.0)           # 100 s of vehicle time at 50x, frozen
+        real_io(wait)
+
+    em._io = io
+    stall.set()
+    wall0 = time.monotonic()
+    tick_until(drv, lambda s: time.monotonic() - wall0 > 1.0, course=DesiredCourse(0.0, 2.0, 1.0))
+    assert "heartbeat_lost" in drv.wait_for_tick(1.0).faults          # the stall is seen
+    wait_wall(lambda: not stall.is_set() and time.monotonic() - wall0 > 2.2, 5.0)
+    back = tick_until(drv, lambda s: not s.faults, max_ticks=40, course=DesiredCourse(0.0, 2.0, 1.0))
+    for _ in range(20):                                               # the clock is still held
+        s = drv.wait_for_tick(1.0)
+        drv.command(DesiredCourse(0.0, 2.0, 1.0))
+        assert not s.faults and s.accepts_commands, s.faults
+    assert back.state_age_s < 1.0
+    assert em.armed and em.stats["pilot_failsafes"] == failsafes and drv.yielded is None
+
+
 def test_only_the_configured_ids_are_obeyed(link):
     em, drv = link
     first = drv.wait_for_tick(1.0)

@@ -315,8 +315,10 @@ class MavlinkVehicle:
         self._heartbeats = 0
         self._last_hb_t = -math.inf
         self._last_heard_t = -math.inf
+        self._hb_wall = self._heard_wall = -math.inf  # wall times of the last heartbeat and frame
         self._position_stamp = -math.inf
         self._position_t = -math.inf  # vehicle time (s) of the last real position (-inf: none yet)
+        self._position_wall = -math.inf
         self._telemetry_wall = -math.inf  # wall time of the last telemetry frame
         self._asked_wall = -math.inf  # wall time telemetry was last asked for
         self._jumps = 0
@@ -342,6 +344,7 @@ class MavlinkVehicle:
         self._pilot_since_t: float | None = None  # vehicle time of the first pilot input sent
         self._tokens = max_send_per_s
         self._tokens_t: float | None = None
+        self._tokens_wall = 0.0
         # the pilot-input bridge (a thread): the tick loop's last call, and the lock every send takes
         self._send_lock = threading.RLock()
         self._main_wall = wall_clock()
@@ -585,13 +588,14 @@ class MavlinkVehicle:
         if kind == "HEARTBEAT":
             if m.autopilot == mavlink2.MAV_AUTOPILOT_INVALID:
                 return  # a ground station or companion sharing the ids, not the autopilot
+            self._hb_wall = wall
             self._heartbeat(bool(m.base_mode & ARMED_FLAG), int(m.custom_mode), int(m.system_status), t)
             return
         if kind == "GLOBAL_POSITION_INT":
             if late:
                 self._count("late_frames")  # an older position than the one we have
                 return
-            self._position(m, t)
+            self._position(m, t, wall)
         elif kind == "ATTITUDE":
             if math.isfinite(m.yaw) and not late:
                 self._heading = units.wrap_heading(m.yaw)
@@ -641,6 +645,7 @@ class MavlinkVehicle:
         else:
             return
         self._last_heard_t = max(self._last_heard_t, t)
+        self._heard_wall = wall
         self._telemetry_wall = wall
 
     def _ack_is_ours(self, m: Any) -> bool:
@@ -669,8 +674,9 @@ class MavlinkVehicle:
                 self._in_control = False
         self._armed, self._custom_mode, self._system_status = armed, mode, system_status
 
-    def _position(self, m: Any, t: float) -> None:
-        """A GLOBAL_POSITION_INT whose values :func:`_check_values` passed, at mission time ``t``."""
+    def _position(self, m: Any, t: float, wall: float) -> None:
+        """A GLOBAL_POSITION_INT whose values :func:`_check_values` passed, at mission time ``t``
+        (received at ``wall``)."""
         depth = -units.mm_to_m(m.relative_alt)
         speed = math.hypot(units.cms_to_mps(m.vx), units.cms_to_mps(m.vy))
         if m.lat == 0 and m.lon == 0:
@@ -694,6 +700,7 @@ class MavlinkVehicle:
                                       f"jump held for {self._jumps} reports")
         self._jumps = 0
         self._x, self._y, self._position_stamp, self._position_t = x, y, stamp, t
+        self._position_wall = wall
         self._depth = max(0.0, depth)
         self._speed = speed
         if m.hdg != 65535:
@@ -748,7 +755,9 @@ class MavlinkVehicle:
         if self._course is None or not self._in_control:
             return
         vehicle_now = self.clock.now(now)
-        if vehicle_now - self._targets_t >= self.refresh_s or now - self._targets_wall >= self.refresh_s:
+        wall_refresh = min(self.refresh_s, self.clock.wall_seconds(self.refresh_s)) if self.clock.rate_measured \
+            else self.refresh_s  # in wall time too, at the measured rate (a held clock after a stall)
+        if vehicle_now - self._targets_t >= self.refresh_s or now - self._targets_wall >= wall_refresh:
             self._send_targets(now)
 
     def _send_heartbeat(self, now: float, force: bool = False) -> None:
@@ -879,10 +888,14 @@ class MavlinkVehicle:
     def _take_token(self) -> bool:
         """Token bucket over vehicle time (and wall time before the clock runs): at most
         ``max_send_per_s`` frames a second, bursts of as many."""
-        now = self.clock.now(wall_clock())
+        wall = wall_clock()
+        now = self.clock.now(wall)
         if self._tokens_t is not None:
-            self._tokens = min(self.max_send_per_s, self._tokens + (now - self._tokens_t) * self.max_send_per_s)
-        self._tokens_t = now
+            # by the wall clock at the measured rate too: a clock held at its highest reading
+            # after a vehicle stall must not starve the heartbeat and the pilot input
+            elapsed = max(now - self._tokens_t, (wall - self._tokens_wall) * self.clock.rate)
+            self._tokens = min(self.max_send_per_s, self._tokens + elapsed * self.max_send_per_s)
+        self._tokens_t, self._tokens_wall = now, wall
         if self._tokens < 1.0:
             return False
         self._tokens -= 1.0
@@ -912,6 +925,14 @@ class MavlinkVehicle:
         """Why the pilot has control (None while the backseat steers)."""
         return self._yielded
 
+    def _age(self, t: float, heard_t: float, heard_wall: float) -> float:
+        """Vehicle seconds since something was heard: by the mission clock, or by the wall clock
+        at the measured rate if that is less. After a vehicle stall its stamps come back behind
+        the clock, which never goes back: fresh frames then look old by the clock alone."""
+        if heard_t == -math.inf:
+            return math.inf
+        return min(t - heard_t, max(0.0, wall_clock() - heard_wall) * self.clock.rate)
+
     def _pilot_failsafe_clearing(self) -> bool:
         """The last heartbeat's CRITICAL may be only the pilot-input failsafe the driver's first
         inputs are clearing: it came within :data:`PILOT_FAILSAFE_CLEAR_S` of them (or before them).
@@ -920,8 +941,8 @@ class MavlinkVehicle:
         return since is not None and self._last_hb_t < since + PILOT_FAILSAFE_CLEAR_S
 
     def _state(self, t: float, prev_t: float) -> VehicleState:
-        age = t - self._last_heard_t if self._last_heard_t > -math.inf else math.inf
-        hb_age = t - self._last_hb_t
+        age = self._age(t, self._last_heard_t, self._heard_wall)
+        hb_age = self._age(t, self._last_hb_t, self._hb_wall)
         faults = [f"command_{cmd}_result_{res}" for cmd, res in sorted(self._command_errors.items())]
         if hb_age > self.heartbeat_timeout_s:
             faults.append("heartbeat_lost")
@@ -932,7 +953,7 @@ class MavlinkVehicle:
             faults.append("vehicle_critical")
         if self.socket.down:
             faults.append("link_down")
-        position_age = t - self._position_t
+        position_age = self._age(t, self._position_t, self._position_wall)
         if self._heartbeats and not position_age <= self.stale_after_s:
             faults.append("no_position")  # none yet, or lat = lon = 0 / silence since: cannot navigate
         capacity = self.battery_capacity_wh
