@@ -311,8 +311,8 @@ def _plan(args: argparse.Namespace) -> int:
     tree = Path(args.tree or mission.tree)
     check_tree(tree, mission_tree=True)
     _check_hard_stop(mission, args.tree)
-    endurance = params_from_table(mission.sim.iver2, f"{mission.path}: [vehicle] iver2").endurance_m()
-    print(describe_plan(mission, str(tree), endurance))
+    iver2 = params_from_table(mission.sim.iver2, f"{mission.path}: [vehicle] iver2")
+    print(describe_plan(mission, str(tree), iver2.endurance_m(), iver2.max_speed))
     if args.geojson:
         geojson.write(geojson.plan_features(mission, spiral_plan(mission)), args.geojson)
         print(f"  GeoJSON: {args.geojson}")

@@ -78,6 +78,7 @@ def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
 
     params = params_from_table(mission.sim.iver2, f"{mission.path}: [vehicle] iver2")
     check_range(mission, params.endurance_m(), params.battery_capacity_wh)
+    check_speeds(mission, params.max_speed)
     sim = mission.sim
     faults = FaultSchedule([f if not isinstance(f, dict) else parse_fault_table(f, f"{mission.path}: [faults] events[{k}]")
                             for k, f in enumerate(mission.faults)])
@@ -85,6 +86,17 @@ def make_sim_vehicle(mission: Mission, plume: Any) -> VehicleInterface:
                       nav=NavErrorParams(sim.drift_fraction, sim.random_walk_m_per_sqrt_s, fix_delay_s=sim.fix_delay_s),
                       sensor=SensorParams(sim.sensor_noise), current=sim.current,
                       start_heading=math.radians(sim.start_heading_deg), seed=mission.seed)
+
+
+def check_speeds(mission: Mission, max_speed: float) -> None:
+    """Refuse a survey or return speed (m/s) the simulated vehicle cannot fly: it would be capped
+    at ``max_speed`` without a word, every plan and time check would count on the faster speed,
+    and the not-following guard would end the mission. UserError naming the mission and key."""
+    for table, key, value in (("search", "speed", mission.search.speed),
+                              ("safety", "return_speed", mission.safety.return_speed)):
+        if value > max_speed:
+            raise UserError(f"{mission.path}: [{table}] {key}: {value:g} m/s; the simulated Iver2 flies at most "
+                            f"{max_speed:g} m/s ([vehicle] iver2 max_speed)")
 
 
 def check_range(mission: Mission, endurance_m: float, capacity_wh: float) -> None:

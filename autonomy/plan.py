@@ -33,7 +33,7 @@ def _latlon(mission: Any, p: Point) -> str:
     return f"{abs(la):.6f} {'N' if la >= 0 else 'S'}, {abs(lo):.6f} {'E' if lo >= 0 else 'W'}"
 
 
-def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
+def describe_plan(mission: Any, tree: str, endurance_m: float | None, max_speed: float | None = None) -> str:
     """The plan as text: one fact a line, units said."""
     p, s = mission.search, mission.safety
     out = [f"{mission.name} ({mission.path})",
@@ -78,5 +78,10 @@ def describe_plan(mission: Any, tree: str, endurance_m: float | None) -> str:
         if endurance_m:
             line += f", of the simulated Iver2's {endurance_m / 1000:.3g} km on a full battery"
         out.append(line)
+    fast = [f"{key} {v:g} m/s" for key, v in (("speed", p.speed), ("return_speed", s.return_speed))
+            if max_speed is not None and v > max_speed]
+    if fast:
+        out.append(f"  note: {' and '.join(fast)} above the simulated Iver2's max_speed {max_speed:g} m/s: "
+                   "`run` on the simulator refuses it; a real vehicle must be able to fly it")
     out.append(f"  tree: {tree} (checked)")
     return "\n".join(out)

@@ -163,6 +163,17 @@ def test_bins_per_level_and_region_reach_are_bounded(tmp_path, capsys):
     assert "can go 10.5 km out and back" in line  # (12600 s + 1 h) x 1.3 m/s / 2
 
 
+@pytest.mark.parametrize("old, new, words", [
+    ("speed = 1.3", "speed = 2.5", "[search] speed: 2.5 m/s; the simulated Iver2 flies at most 2 m/s"),
+    ("[safety]", "[safety]\nreturn_speed = 4.5", "[safety] return_speed: 4.5 m/s; the simulated Iver2 flies at most 2 m/s")])
+def test_a_speed_beyond_the_simulated_vehicle_is_refused_before_it_flies(tmp_path, capsys, old, new, words):
+    p = tmp_path / "fast.toml"
+    p.write_text(mission_text((old, new)))
+    log = tmp_path / "l.jsonl"
+    rc, _, err = run_cli(capsys, "run", p, "--log", log)
+    assert rc == 2 and words in one_message(err) and not log.exists()
+
+
 def test_a_region_beyond_the_battery_range_is_refused(tmp_path, capsys):
     p = tmp_path / "range.toml"
     p.write_text(mission_text(("[vehicle]", "[vehicle]\niver2 = { battery_capacity_wh = 40 }")))
