@@ -190,7 +190,9 @@ def resolve_includes(path: Path, seen: tuple[Path, ...] = (),
         target = (path.parent / rel).resolve()
         at += f" path=\"{rel}\">"
         if target in seen or target == path.resolve():
-            raise UserError(f"{at}: includes itself (a cycle)")
+            chain = " -> ".join(q.name for q in (*seen, path.resolve(), target))
+            raise UserError(f"{at}: an include cycle ({chain})" if target != path.resolve()
+                            else f"{at}: includes itself")
         if not target.exists():
             raise UserError(f"{at}: no such file {target}")
         if target.is_dir():
@@ -531,7 +533,9 @@ def literal_problem(value: str, info: PortInformation) -> str | None:
     except (ValueError, TypeError):
         ok = False
     if not ok or not _simple(info.data_type):
-        return f"is not a {_type_name(info.data_type)}"
+        name = _type_name(info.data_type)
+        article = "an" if name[:1] in "aeiou" else "a"
+        return f"{'is empty; expected' if not value.strip() else 'is not'} {article} {name}"
     why = info.refuses(converted) if isinstance(info, BoundedPort) else None
     return f"{why} ({info.description})" if why else None
 

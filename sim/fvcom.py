@@ -301,6 +301,15 @@ def _record_times(ds, path: Path) -> tuple[np.ndarray, datetime | None]:
     raise UserError(f"{path}: no time variable (expected Itime+Itime2, Times or time); {_inventory(ds)}")
 
 
+def _looks_like_hdf5(path: Path) -> bool:
+    """Whether the file starts with the HDF5 signature (netCDF-4 files do)."""
+    try:
+        with open(path, "rb") as f:
+            return f.read(8) == b"\x89HDF\r\n\x1a\n"
+    except OSError:
+        return False
+
+
 def read_fvcom(path: Path, variable: str = "DYE", coordinates: str = "auto") -> FvcomData:
     """Read ``variable`` and the grid from FVCOM output at ``path``; UserError on anything amiss.
 
@@ -316,6 +325,9 @@ def read_fvcom(path: Path, variable: str = "DYE", coordinates: str = "auto") -> 
     try:
         ds = netCDF4.Dataset(path, "r")
     except (OSError, RuntimeError, ValueError) as err:
+        if _looks_like_hdf5(path):
+            raise UserError(f"{path}: a netCDF-4 (HDF5) file that cannot be read ({err}): most likely truncated "
+                            "or damaged, e.g. a copy or download that did not finish") from None
         raise UserError(f"{path}: not a readable netCDF file ({err}); expected FVCOM output") from None
     if ds.data_model in ("NETCDF3_CLASSIC", "NETCDF3_64BIT_OFFSET"):
         # netCDF-3 reads past the end of a cut file as zeros/fill: check the data are all there
@@ -450,8 +462,17 @@ def _read_open(ds, path: Path, variable: str, coordinates: str) -> FvcomData:
             siglay = siglay.T
         if siglay.shape == (n_layer, n_node):
             siglay[:, ~used] = siglay[:, used][:, :1]
-        if siglay.shape != (n_layer, n_node) or not np.all(np.isfinite(siglay)):
-            raise UserError(f"{path}: siglay has shape {siglay.shape} or missing values; expected (siglay, node) in [-1, 0]")
+        if siglay.shape != (n_layer, n_node):
+            raise UserError(f"{path}: siglay has shape {siglay.shape}; expected (siglay, node) = ({n_layer}, {n_node})")
+        if not np.all(np.isfinite(siglay)):
+            var = ds.variables["siglay"]
+            var.set_auto_mask(False)  # values outside valid_min/valid_max read as missing
+            raw = np.asarray(var[:], dtype=float)
+            var.set_auto_mask(True)
+            if np.all(np.isfinite(raw)) and (raw.min() < -1.0 - 1e-6 or raw.max() > 1e-6):
+                raise UserError(f"{path}: siglay runs from {raw.min():.4g} to {raw.max():.4g}, outside [-1, 0] "
+                                "(and its valid_min/valid_max): layer depths in metres are not sigma")
+            raise UserError(f"{path}: siglay has missing values; expected sigma levels in [-1, 0] at every node")
         lo, hi = float(siglay[:, used].min()), float(siglay[:, used].max())
         if lo < -1.0 - 1e-6 or hi > 1e-6:
             raise UserError(f"{path}: siglay runs {lo:.6g}..{hi:.6g}; sigma layers lie in [-1, 0] (0 the surface, "

@@ -299,7 +299,8 @@ def test_a_subtree_with_autoremap_shares_the_parents_keys(tmp_path, capsys):
     explicit = load_tree(TREES / "nested_search.xml")
     auto = load_tree(_with_safety(tmp_path, '<SubTree ID="Safety" _autoremap="true"/>'))
     guards = {k: v for k, v in _wiring(auto).items()
-              if k.split(".")[0] in {"GpsFixDue", "SurfaceForFix", "LinkLost"} and k.split(".")[1] != "speed"}
+              if k.split(".")[0] in {"GpsFixDue", "SurfaceForFix", "LinkLost"}
+              and k.split(".")[1] not in ("speed", "limit_s")}  # (defaults: private keys)
     assert guards == {k: v for k, v in _wiring(explicit).items() if k in guards}
     assert guards["GpsFixDue.state"] == "/state" and guards["SurfaceForFix.course"] == "/course"
 
@@ -345,6 +346,7 @@ def test_subtrees_that_cannot_be_inserted_are_refused(tmp_path, capsys, body, ex
     ('<CommandsRefused state="{state}" status="{status}" limit_s="inf"/>', "limit_s='inf' must be finite"),
     ('<EndLinesRelative search="{search}" fraction="7"/>', "fraction='7' must be <= 1"),
     ('<EndLinesRelative search="{search}" fraction="abc"/>', "fraction='abc' is not a float"),
+    ('<EndLinesRelative search="{search}" fraction=""/>', "fraction='' is empty; expected a float"),
     ('<PickRecentLocalMaximum search="{search}" maximum="{maximum}" half_life_s="0"/>', "half_life_s='0' must be > 0"),
     ('<ReturnToRecovery state="{state}" status="{status}" course="{course}" depth="-2"/>', "depth='-2' must be >= 0"),
     ('<EstimateInsideFinalSurvey search="{search}" state="{state}" status="{status}" max_recentres="-1"/>',

@@ -440,6 +440,13 @@ def test_truncated_and_non_netcdf_files(tiny, tmp_path):
     cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     with pytest.raises(UserError, match="cut.nc"):
         read_fvcom(cut)
+    for fraction in (0.5, 0.95):                 # a netCDF-4 copy that did not finish
+        short = tmp_path / f"short{fraction}.nc"
+        whole = tmp_path / "whole4.nc"
+        write_tiny(whole, fmt="NETCDF4")
+        short.write_bytes(whole.read_bytes()[: int(whole.stat().st_size * fraction)])
+        with pytest.raises(UserError, match=f"short{fraction}.nc: a netCDF-4 .HDF5. file that cannot be read .*most likely truncated"):
+            read_fvcom(short)
     text = tmp_path / "notes.nc"
     text.write_text("this is not netCDF\n")
     with pytest.raises(UserError, match="not a readable netCDF"):
@@ -910,3 +917,17 @@ def test_the_fvcom_command_says_what_the_reader_makes_of_a_file(tmp_path, capsys
     assert abs(lat - ORIGIN[0]) < 0.01  # the mesh's centre, near where write_tiny put it
     assert main(["fvcom", str(path), "--variable", "nope"]) == 2
     assert "no variable 'nope'" in capsys.readouterr().err
+
+
+def test_siglay_in_metres_is_named_even_where_its_valid_range_masks_it(tmp_path):
+    """FVCOM writes siglay with valid_min -1 and valid_max 0, so netCDF reads layer depths in
+    metres as missing values: the error must still say what is wrong."""
+    path = tmp_path / "metres.nc"
+    write_tiny(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        sig = ds["siglay"]
+        sig.valid_min, sig.valid_max = np.float32(-1.0), np.float32(0.0)
+        sig.set_auto_mask(False)
+        sig[:] = sig[:] * 10.0
+    with pytest.raises(UserError, match=r"siglay runs from -8.75 to -1.25, outside \[-1, 0\].*not sigma"):
+        read_fvcom(path)

@@ -40,7 +40,11 @@ def test_an_include_that_is_missing_or_circular_is_named(tmp_path):
         load_tree(a)
     (tmp_path / "b.xml").write_text('<root BTCPP_format="4"><include path="a.xml"/><BehaviorTree ID="B">'
                                     '<Sequence><Localized search="{search}"/></Sequence></BehaviorTree></root>')
-    with pytest.raises(UserError, match="cycle"):
+    with pytest.raises(UserError, match=r"an include cycle \(a.xml -> b.xml -> a.xml\)"):
+        load_tree(a)
+    a.write_text('<root BTCPP_format="4" main_tree_to_execute="A"><include path="a.xml"/>'
+                 '<BehaviorTree ID="A"><SubTree ID="B"/></BehaviorTree></root>')
+    with pytest.raises(UserError, match='include path="a.xml">: includes itself'):
         load_tree(a)
 
 

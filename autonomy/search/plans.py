@@ -342,7 +342,9 @@ class DynamicLawnmower(Plan):
         self.sections = []
         if self.line_max < self.plume_t:
             self.done = True
-            log("survey_end", f"{self.name}: complete, track {n} max {self.line_max:.2f} < plume_t {self.plume_t:g}", {})
+            seen = (f"max {self.line_max:.2f}" if math.isfinite(self.line_max)
+                    else "no valid reading (sensor silent)")
+            log("survey_end", f"{self.name}: complete, track {n} {seen} < plume_t {self.plume_t:g}", {})
             return
         self.line += 1
         if self.line >= self.max_lines:
