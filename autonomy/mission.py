@@ -477,6 +477,7 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
         "tick_ms": {"median": round(float(np.median(tt)), 4), "p99": round(float(np.percentile(tt, 99)), 4),
                     "max": round(float(tt.max()), 4)},
         "surfacings": run.status.gps.surfacings,
+        "gps_fixes": run.status.gps.fixes,
         "energy_used_wh": energy,
         "events": [e.as_dict() for e in run.status.events],
         "decisions": [{"t": round(d.t, 1), "kind": d.kind, "text": d.text} for d in search.decisions],

@@ -43,11 +43,15 @@ class GpsSurfacing:
         self.at_surface_since: float | None = None
         self.surfacings = 0
         self.failed = 0
+        self.fixes = 0  # fixes taken after the start, in a surfacing for GPS or not (at the end, say)
+        self._had_fix = True  # (the start's own fix is not counted)
 
     def observe(self, state: VehicleState) -> None:
         """Take this tick's state: a fix restarts the period."""
         if state.gps_fix:
             self.last_fix_s = state.time_s
+            self.fixes += not self._had_fix
+        self._had_fix = state.gps_fix
 
     def is_due(self, state: VehicleState) -> bool:
         """True while a surfacing is needed or under way (reads only)."""

@@ -84,7 +84,7 @@ def test_run_geojson_holds_the_track_with_depth_and_the_summarys_candidates(tmp_
     assert math.isclose(lon, s["candidates"][0]["lon"], abs_tol=1e-6)
     m = load_mission(MISSION)
     assert np.allclose(local(m, [kinds["true_source"][0]["geometry"]["coordinates"]]), [(800, 900)], atol=0.01)
-    assert len(kinds["gps_fix"]) >= s["surfacings"] - 1 and kinds["survey_block"]
+    assert len(kinds["gps_fix"]) == s["gps_fixes"] >= s["surfacings"] and kinds["survey_block"]
 
 
 @pytest.mark.parametrize("command", [["plan", str(MISSION)], ["run", str(MISSION)]])
