@@ -434,7 +434,13 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         millivolts = int(self.battery_voltage * 1000)
         centiamps = int(round(100.0 * watts / self.battery_voltage))
         if self._wanted(mavlink2.MAVLINK_MSG_ID_SYS_STATUS):
-            self._emit(m.sys_status_encode(SENSOR_BITS, SENSOR_BITS, SENSOR_BITS, 200, millivolts, centiamps,
+            # as ArduPilot: the geofence present and healthy (not breached) though not enabled
+            # (FENCE_ENABLE 0), the pre-arm checks enabled and healthy unless one fails
+            present = SENSOR_BITS | mavlink2.MAV_SYS_STATUS_GEOFENCE | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+            enabled = SENSOR_BITS | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+            health = SENSOR_BITS | mavlink2.MAV_SYS_STATUS_GEOFENCE | (
+                0 if self.prearm_failure else mavlink2.MAV_SYS_STATUS_PREARM_CHECK)
+            self._emit(m.sys_status_encode(present, enabled, health, 200, millivolts, centiamps,
                                            int(pct), 0, 0, 0, 0, 0, 0))
         used_wh = v.body.energy_used_wh
         cells = [millivolts] + [65535] * 9

@@ -633,6 +633,17 @@ def test_signing_matching_keys_fly_and_mismatches_are_refused(tmp_path):
         unsigned_vehicle.stop()
 
 
+def test_an_unsigned_driver_told_why_a_signing_vehicle_does_not_answer():
+    em = emulator(signing_key=KEY)
+    try:
+        with pytest.raises(UserError, match="refused by the autopilot .no answer; the vehicle signs its frames and "
+                                            "ignores unsigned commands: give its key with --signing-key"):
+            open_vehicle(em.url + "?connect_timeout=5&arm=1", frame=FRAME, plume=None, sensor="vehicle",
+                         say=lambda text: None)
+    finally:
+        em.stop()
+
+
 def test_vehicle_sensor_reads_named_value_float():
     plume = AnalyticPlume([Blob(x=760.0, y=320.0, depth=1.0, peak=50.0, sigma_xy=80.0, sigma_z=2.0)])
     em = emulator(plume=plume)

@@ -331,6 +331,7 @@ class MavlinkVehicle:
         self._in_control = False
         self._yielded: str | None = None
         self._stopped = False
+        self._vehicle_signs = False  # signed frames heard while this driver has no key
         self._surfacing = False  # the safe stop waits for the surface: neutral input still goes out
         # scheduling
         self._tick_t: float | None = None
@@ -407,6 +408,8 @@ class MavlinkVehicle:
         said = [t for t in self.statustext if t.lower().startswith(("prearm", "arm", "flight mode"))]
         if said:
             why += f": {said[-1]}"
+        if result is None and self._vehicle_signs:
+            why += "; the vehicle signs its frames and ignores unsigned commands: give its key with --signing-key"
         raise UserError(f"vehicle URL {self.url}: {doing} refused by the autopilot ({why})")
 
     def _wait_state(self, timeout_s: float, what: str, quiet: bool = False) -> None:
@@ -563,6 +566,9 @@ class MavlinkVehicle:
         if (msg.get_srcSystem(), msg.get_srcComponent()) != (self.system_id, self.component_id):
             self._count("foreign_ids")
             return
+        header = getattr(msg, "_header", None)
+        if not self.signed and getattr(header, "incompat_flags", 0) & mavlink2.MAVLINK_IFLAG_SIGNED:
+            self._vehicle_signs = True  # it will ignore this driver's unsigned commands
         try:
             self._apply(kind, msg, wall)
         except (ValueError, ArithmeticError, TypeError, AttributeError, IndexError):
