@@ -690,6 +690,11 @@ def short_name_of(name: str) -> str:
     return _UUID.sub("", name.rsplit(".", 1)[-1])
 
 
+#: the guards of trees/safety.xml a mission tree should hold (tree check warns of a missing one)
+SAFETY_GUARDS = ("VehicleEmergency", "LinkLost", "VehicleNotAccepting", "CommandsRefused", "VehicleNotFollowing",
+                 "DepthEnvelopeViolated", "BatteryBelowReserve", "OutsideRegion", "MissionTimedOut", "GpsFixDue")
+
+
 def lint_tree(root: py_trees.behaviour.Behaviour) -> list[str]:
     """Warnings, where the tree's shape tells, that its search can never reach an outcome."""
     kinds = {type(n).__name__ for n in root.iterate()}
@@ -710,6 +715,11 @@ def lint_tree(root: py_trees.behaviour.Behaviour) -> list[str]:
     if not kinds & {"SearchFinished", "Localized", "SearchExhausted", "RobustSearchFinished"} or "ReturnToRecovery" not in kinds:
         warnings.append("no branch ends the mission when the search is finished (SearchFinished then "
                         "ReturnToRecovery): the mission runs until its timeout or hard stop")
+    missing = [g for g in SAFETY_GUARDS if g not in kinds]
+    if missing:
+        warnings.append(f"no {', '.join(missing)} guard: nothing in the tree answers {'it' if len(missing) == 1 else 'them'} "
+                        "(on a vehicle, only the mission loop's hard stop remains); trees/safety.xml's Safety "
+                        "subtree holds every guard: <include path=\"safety.xml\"/> and <SubTree ID=\"Safety\" .../>")
     if not outcomes(root)[0]:
         warnings.append("the tree can never succeed (a ForceFailure, KeepRunningUntilFailure, Inverter or "
                         "AlwaysFailure decides its top): a mission ends when its tree succeeds, so this one can "

@@ -59,6 +59,14 @@ def _without(tmp_path, name, *nodes):
     return path
 
 
+def test_tree_check_warns_of_a_tree_without_its_safety_guards(tmp_path, capsys):
+    bare = _without(tmp_path, "bare.xml", "SubTree")           # the Safety subtree taken out
+    assert main(["tree", "check", str(bare)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: no VehicleEmergency, LinkLost" in err and "MissionTimedOut, GpsFixDue guard" in err
+    assert not [w for w in lint_tree(load_tree(TREES / "nested_search.xml")) if "guard" in w]
+
+
 def test_tree_check_warns_when_a_step_the_search_needs_is_missing(tmp_path, capsys):
     no_dl = _without(tmp_path, "no_dl.xml", "FlyNextDynamicLawnmower")
     assert any("no FlyNextDynamicLawnmower flies them" in w for w in lint_tree(load_tree(no_dl)))
