@@ -448,6 +448,10 @@ def _run_mission(args: argparse.Namespace) -> int:
         recorders.append(SamplesWriter(args.samples, rows=logged.samples if logged is not None else None))
     rerun_recorder = None
     if args.rrd or args.spawn or args.connect or args.serve:
+        if args.connect and "RUST_LOG" not in os.environ:
+            # the viewer's absence is said once, in our words: without this, rerun's gRPC client
+            # adds four ANSI-coloured WARN/ERROR lines of its own at exit (RUST_LOG still rules)
+            os.environ["RUST_LOG"] = "warn,re_grpc_client=off,re_sdk::recording_stream=off"
         from autonomy.recording import RerunRecorder
 
         if args.serve:

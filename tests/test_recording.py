@@ -307,6 +307,7 @@ def test_a_viewer_that_never_listens_costs_no_output(tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     assert "Traceback" not in p.stderr and "no rerun viewer is listening" in p.stderr, p.stderr[-2000:]
     assert "did not reach the rerun viewer" in p.stderr, p.stderr[-2000:]
+    assert "re_grpc_client" not in p.stderr and "\x1b[" not in p.stderr   # our words only, no rerun log lines
     assert "sim time" in p.stdout  # the summary is printed
     assert json.loads((tmp_path / "s.json").read_text())["sim_time_s"] > 0
     assert Readback(tmp_path / "r.rrd").rows["/world/vehicle"] > 100
