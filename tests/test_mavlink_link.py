@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import random
 import shutil
 import signal
 import socket
@@ -942,6 +943,33 @@ def test_a_cut_udp_datagram_does_not_swallow_the_frames_after_it():
             wait_wall(lambda n=n: (drv._pump(0.05), drv._heartbeats >= n + 2)[1], timeout_s=2.0)
     finally:
         out.close()
+        drv.close()
+
+
+@pytest.mark.parametrize("damage", ["stray magic", "cut frame", "bad crc", "junk with magic bytes"])
+def test_a_damaged_frame_inside_a_datagram_does_not_swallow_the_good_frames_after_it(damage):
+    """A frame start whose claimed length runs on past the frames after it (a stray 0xFD 0xFF, a
+    cut frame) took them with it, uncounted; they are found again and the damage is counted."""
+    m = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    lat, lon = FRAME.to_geodetic(*START)
+    beat = bytes(m.heartbeat_encode(12, 3, 129, 2, 4).pack(m))
+    pos = bytes(m.global_position_int_encode(2000, units.deg_to_degE7(float(lat)), units.deg_to_degE7(float(lon)),
+                                             -2000, -2000, 100, 0, 0, 9000).pack(m))
+    rng = random.Random(3)
+    junk = bytes(rng.randrange(256) for _ in range(300)) + b"\xfd\x05\xfe\x09"
+    bad = bytearray(pos)
+    bad[-1] ^= 0xFF
+    datagram = {"stray magic": b"\xfd\xff" + beat + pos, "cut frame": beat + pos[:15] + pos,
+                "bad crc": beat + bytes(bad) + pos, "junk with magic bytes": junk + beat + junk + pos + junk}[damage]
+    drv = _offline_driver()
+    try:
+        drv.handle_datagram(datagram, wall=0.0)
+        assert drv._heartbeats == 1 and drv._has_position and drv.link_status.sentences_ok == 2
+        damaged = drv.link_status.garbled + drv.link_status.checksum_errors
+        assert damaged >= 1
+        drv.handle_datagram(beat + pos, wall=0.1)            # a clean one: parsed as a stream, nothing counted
+        assert drv.link_status.sentences_ok == 4 and drv.link_status.garbled + drv.link_status.checksum_errors == damaged
+    finally:
         drv.close()
 
 

@@ -551,6 +551,59 @@ class MavlinkVehicle:
         for msg in messages:
             self.handle_message(msg, wall)
 
+    def handle_datagram(self, data: bytes, wall: float | None = None) -> None:
+        """A UDP datagram, which holds whole frames. Clean, it is parsed as a stream is. Where a
+        frame is bad (a CRC or signature that fails, junk, a stray 0xFD 0xFF, a cut frame), its
+        claimed length would swallow the good frames after it: the damage is counted as the
+        stream parser saw it, and the good frames are found again by trying every frame start."""
+        wall = wall_clock() if wall is None else wall
+        self.mav.buf = bytearray()
+        self.mav.buf_index = 0
+        try:
+            messages = self.mav.parse_buffer(data) or []
+            left = len(self.mav.buf) - self.mav.buf_index
+        except Exception:  # noqa: BLE001 - pymavlink may raise on hostile input
+            messages, left = [], 1
+        self.mav.buf = bytearray()
+        self.mav.buf_index = 0
+        bad = [m for m in messages if m.get_type() == "BAD_DATA"]
+        if not bad and left <= 0:
+            for msg in messages:
+                self.handle_message(msg, wall)
+            return
+        for msg in bad:
+            self.handle_message(msg, wall)  # counted: checksum, signature or garbled
+        if left > 0:
+            self.link_status.garbled += 1   # a frame start whose length ran past the datagram
+        for msg in self._frames_resynchronised(data):
+            self.handle_message(msg, wall)
+
+    def _frames_resynchronised(self, data: bytes) -> list[Any]:
+        """Every frame in a damaged datagram that decodes whole (its CRC and, with signing, its
+        signature good), tried at each 0xFD / 0xFE byte; a frame found is stepped over."""
+        found, i, n = [], 0, len(data)
+        while i < n:
+            if data[i] == 0xFD and i + 3 <= n:
+                length = 12 + data[i + 1] + (13 if data[i + 2] & mavlink2.MAVLINK_IFLAG_SIGNED else 0)
+            elif data[i] == 0xFE and i + 2 <= n:
+                length = 8 + data[i + 1]
+            else:
+                i += 1
+                continue
+            if i + length <= n:
+                try:
+                    msg = self.mav.decode(bytearray(data[i:i + length]))
+                except Exception:  # noqa: BLE001 - not a frame: a CRC, signature or id that fails
+                    msg = None
+                # (an unknown id has no CRC seed to check it by: junk decodes as one, so it is
+                # not stepped over)
+                if msg is not None and msg.get_type() != "BAD_DATA" and not isinstance(msg, mavlink2.MAVLink_unknown):
+                    found.append(msg)
+                    i += length
+                    continue
+            i += 1
+        return found
+
     def handle_message(self, msg: Any, wall: float) -> None:
         """One decoded message: filter by ids, apply. Never raises."""
         kind = msg.get_type()
@@ -739,15 +792,14 @@ class MavlinkVehicle:
                 return
             if not data:
                 return
-            if self.socket.mode != "tcp":
-                # a datagram holds whole frames: what a bad one left in the parser is not a frame start
-                self.mav.buf = bytearray()
-                self.mav.buf_index = 0
             if not self.signed and not self.socket.from_peer(addr):
                 self._count("foreign_address")  # the vehicle's ids from another address: not believed
                 continue
             before = self._heartbeats
-            self.handle_bytes(data)
+            if self.socket.mode == "tcp":
+                self.handle_bytes(data)
+            else:
+                self.handle_datagram(data)
             if addr is not None and self._heartbeats > before and (self.signed or not self.socket.locked):
                 self.socket.lock(addr)  # the vehicle's address (with signing: its latest)
 
