@@ -458,6 +458,10 @@ def _check_file(path: Path, known_ids: set[str]) -> None:
         if "name" in elem.attrib:
             where += f" name=\"{elem.attrib['name']}\""
         where += ">"
+        stray = [t.strip() for t in (elem.text, *(c.tail for c in elem)) if t and t.strip()]
+        if stray and tag not in ("root", "TreeNodesModel", "MetadataFields", "Metadata"):
+            raise UserError(f"{where}: stray text {stray[0][:40]!r} inside it; a node takes its values as "
+                            "attributes (name=\"value\"), and text is not read")
         scripted = sorted(SCRIPTED & set(elem.attrib))
         if scripted:
             raise UserError(f"{where}: {scripted[0]}=\"{elem.attrib[scripted[0]]}\": BT.CPP's pre- and post-condition "

@@ -509,3 +509,11 @@ def test_a_timeout_fails_at_its_deadline_without_ticking_its_child_again(tmp_pat
         p = write(tmp_path, f'<BehaviorTree ID="M"><ReactiveSequence>{UPDATE}<Timeout msec="{msec}">{done_at_3}'
                             '</Timeout></ReactiveSequence></BehaviorTree>')
         assert ticks_at(p, [0, 1.5, 3]) == expected
+
+
+@pytest.mark.parametrize("body", ['<Localized search="{search}">hello</Localized>',
+                                  '<Localized search="{search}"/> depth="3"'])
+def test_stray_text_in_a_tree_is_refused_not_ignored(tmp_path, capsys, body):
+    p = write(tmp_path, f'<BehaviorTree ID="M"><Sequence>{UPDATE}\n{body}</Sequence></BehaviorTree>')
+    line = refused(p, capsys)
+    assert f"{p}:" in line and "stray text" in line and "attributes" in line, line
