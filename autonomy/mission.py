@@ -406,7 +406,10 @@ def _return_reason(run: MissionRun) -> str | None:
 def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_why: str | None) -> dict:
     """The mission summary (JSON-ready); keys documented in docs/summary.md."""
     m, search = run.mission, run.search
-    vent = m.true_source() if m.sensor == "model" or m.vent_xy else None
+    # the truth is known where the plume is the world: the model sensor, the simulator (whose
+    # vehicle reads that plume whichever sensor it reports), or a vent the mission names
+    simulated = link_counters(run.vehicle) is None
+    vent = m.true_source() if m.sensor == "model" or simulated or m.vent_xy else None
     cands = []
     for c in search.candidates(5):
         lat, lon = m.frame.to_geodetic(c["x"], c["y"])

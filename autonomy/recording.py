@@ -476,10 +476,13 @@ class RerunRecorder:
         # one plane below everything flown carries the search state (bins, maxima, candidates,
         # source mark), so things at one place sit at one height whatever the survey depth
         self.z_map = self.z(max_depth) - 0.5 * self.vex
-        self.sim = m.sensor == "model" or m.vent_xy is not None
+        # the truth is drawn where it is known: the model sensor, the simulator (its vehicle reads
+        # the plume whatever sensor it reports: no link counters), or a vent the mission names
+        simulated = getattr(run.vehicle, "link_status", None) is None
+        self.sim = m.sensor == "model" or simulated or m.vent_xy is not None
         self.source = m.true_source() if self.sim else None
         self.plume = None
-        if m.sensor == "model":
+        if m.sensor == "model" or simulated:
             try:
                 self.plume = m.plume()
             except Exception:  # noqa: BLE001  (a recording never stops a flight: no field, no truth drawn)

@@ -65,3 +65,11 @@ def test_a_mission_that_never_meets_the_plume_times_out_and_returns():
     assert not any(d["kind"] == "detection" for d in s["decisions"])
     assert s["sim_time_s"] > 1800
     assert s["abort_reason"] is None
+
+
+def test_the_simulator_scores_a_vehicle_sensor_mission_against_its_own_plume():
+    """sensor = "vehicle" on the simulator: its vehicle reads the mission's plume, so the truth is
+    known and the error is scored (it was dropped, as for a real vehicle's own sensor)."""
+    blob = {"x": 800.0, "y": 900.0, "depth": 3.0, "peak": 60.0, "sigma_xy": 120.0, "sigma_z": 2.0}
+    s = run_mission(analytic_mission([blob], sensor="vehicle"))
+    assert s["vent"] == {"x": 800.0, "y": 900.0} and s["error_m"] is not None
