@@ -236,10 +236,15 @@ def resume(mission: Mission, log_path: str | Path, vehicle: VehicleInterface | N
 
 
 def failure_reason(root: py_trees.behaviour.Behaviour) -> str:
-    """Why the tree failed this tick: the failed leaves' (and timed-out Timeouts') names and
+    """Why the tree failed this tick: a decorator that turned a success into failure (a
+    ForceFailure, an Inverter), else the failed leaves' (and timed-out Timeouts') names and
     feedback messages."""
     from behaviours.builtin import Timeout
 
+    turned = [n for n in root.iterate() if len(n.children) == 1 and n.status == S.FAILURE
+              and n.children[0].status == S.SUCCESS]  # a ForceFailure, an Inverter over a success
+    if turned:
+        return f"the tree failed: {short_name(turned[0])} turned its child's success into failure"
     why = [f"{short_name(n)}: {n.feedback_message}" if n.feedback_message else short_name(n)
            for n in root.iterate() if (not n.children or isinstance(n, Timeout)) and n.status == S.FAILURE]
     return "the tree failed: no branch could run (" + "; ".join(why[-4:]) + ")" if why else \

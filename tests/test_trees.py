@@ -89,6 +89,17 @@ def test_a_mission_whose_tree_fails_ends_at_once_with_the_reason_and_exit_status
     assert "the tree failed" in capsys.readouterr().err
 
 
+def test_a_tree_whose_force_failure_turned_a_success_names_it_not_the_guards(tmp_path):
+    text = _without(tmp_path, "plain.xml").read_text()
+    start = text.index(">", text.index('<BehaviorTree ID="NestedSearchMission"')) + 1
+    end = text.index("</BehaviorTree>", start)
+    tree = tmp_path / "forced.xml"
+    tree.write_text(text[:start] + '<ForceFailure name="NeverDone">' + text[start:end] + "</ForceFailure>" + text[end:])
+    s = run_mission(analytic_mission([{"x": 800.0, "y": 900.0, "depth": 3.0, "peak": 60.0, "sigma_xy": 120.0,
+                                       "sigma_z": 2.0}]), tree_path=tree)
+    assert s["abort_reason"] == "the tree failed: NeverDone turned its child's success into failure", s["abort_reason"]
+
+
 def test_a_mission_whose_tree_succeeds_without_concluding_is_a_failed_tree(tmp_path, capsys):
     """A root that succeeds at once ended "aborted" with no reason and exit 0, as if flown."""
     tree = tmp_path / "done.xml"
