@@ -34,6 +34,7 @@ import sys
 import threading
 import time
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from autonomy.argtypes import bounded
@@ -100,7 +101,8 @@ class Iver2Frontseat(TimeWarpedEmulator):
                  rules: FrontseatRules = FrontseatRules(), step_s: float = 0.5,
                  epoch_utc_s: float = DEFAULT_EPOCH_UTC_S, plume: PlumeField | None = None,
                  sensor_name: str = "PLUME", declination_deg: float = -11.0,
-                 start_mode: str = "W") -> None:
+                 start_mode: str = "W", say: Callable[[str], None] | None = None) -> None:
+        self.say = say or (lambda text: None)  # the command line prints what happens to the link
         if transport not in ("tcp", "pty"):
             raise ValueError(f"transport must be tcp or pty, not {transport!r}")
         if not time_warp > 0 or not math.isfinite(time_warp):
@@ -123,7 +125,8 @@ class Iver2Frontseat(TimeWarpedEmulator):
         self.silent = False
         self.stats: dict[str, int] = {"osd": 0, "oms": 0, "oms_refused": 0, "oms_too_deep": 0, "oms_ignored": 0,
                                       "bad_checksum": 0,
-                                      "handovers": 0, "clients": 0, "dropped_out_bytes": 0}
+                                      "handovers": 0, "clients": 0, "dropped_out_bytes": 0,
+                                      "backseats_replaced": 0}
         self._mission_start_s = vehicle.time_s
         self._oms_course: DesiredCourse | None = None
         self._oms_deadline_s = -math.inf
@@ -223,11 +226,16 @@ class Iver2Frontseat(TimeWarpedEmulator):
     def _accept(self) -> None:
         assert self._listener is not None
         try:
-            client, _ = self._listener.accept()
+            client, addr = self._listener.accept()
         except OSError:
             return
-        if self._client is not None:
+        if self._client is not None:  # one backseat at a time, as on the serial port
+            self.stats["backseats_replaced"] += 1
+            self.say(f"iver2 frontseat emulator: a backseat connected from {addr[0]}:{addr[1]}; the one "
+                     "before it is dropped (one backseat at a time)")
             self._client.close()
+        else:
+            self.say(f"iver2 frontseat emulator: backseat connected from {addr[0]}:{addr[1]}")
         client.setblocking(False)
         client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._client = client
@@ -472,7 +480,7 @@ def cli_main(argv: list[str]) -> int:
         emulator = Iver2Frontseat(SimVehicle(plume, args.start, seed=args.seed), frame=frame,
                                   time_warp=args.time_warp, transport="pty" if args.pty else "tcp",
                                   host=args.host, port=args.port, rules=rules, plume=plume,
-                                  sensor_name=args.sensor_name)
+                                  sensor_name=args.sensor_name, say=lambda text: print(text, file=sys.stderr, flush=True))
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_status

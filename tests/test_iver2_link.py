@@ -844,6 +844,24 @@ def test_the_command_line_exits_2_for_an_unreachable_frontseat(capsys):
     assert url in err and err.count("\n") == 1
 
 
+def test_a_second_backseat_replaces_the_first_and_the_emulator_says_so():
+    said: list[str] = []
+    em = emulator(say=said.append)
+    first = socket.create_connection(("127.0.0.1", em.port))
+    try:
+        wait_wall(lambda: em.stats["clients"] == 1, 2.0)
+        second = socket.create_connection(("127.0.0.1", em.port))
+        wait_wall(lambda: em.stats["clients"] == 2, 2.0)
+        assert em.stats["backseats_replaced"] == 1
+        assert any("the one before it is dropped" in t for t in said), said
+        first.settimeout(2.0)
+        assert first.recv(100) == b""                  # the first is closed
+        second.close()
+    finally:
+        first.close()
+        em.stop()
+
+
 def test_frontseat_emulator_command_line_reports_a_busy_port(capsys):
     from sim.frontseat_iver2 import cli_main
 
