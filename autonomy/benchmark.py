@@ -16,6 +16,7 @@ import json
 import math
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -662,11 +663,18 @@ def run_local(jobs: list[tuple], workers: int, on_row: Callable[[dict], None],
             on_row(rows[-1])
         return rows
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
         futures = [pool.submit(fn, *j) for j in jobs]
         for f in as_completed(futures):
             rows.append(f.result())
             on_row(rows[-1])
+    except BaseException:  # Ctrl-C: the missions not yet flown are dropped, the workers stopped
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return rows
 
 
@@ -687,12 +695,32 @@ def run_dask(client: Any, jobs: list[tuple], on_row: Callable[[dict], None],
     """The same missions on a Dask cluster (a worker without the world in its cache generates it)."""
     from dask.distributed import as_completed as dask_completed
 
-    futures = [client.submit(fn or fly_one, *j, pure=False) for j in jobs]
+    futures = [client.submit(one_at_a_time, fn or fly_one, *j, pure=False) for j in jobs]
     rows = []
-    for f in dask_completed(futures):
-        rows.append(f.result())
-        on_row(rows[-1])
+    try:
+        for f in dask_completed(futures):
+            try:
+                rows.append(f.result())
+            except Exception as e:  # noqa: BLE001 - a worker that died (KilledWorker), a lost scheduler
+                raise UserError(f"--scheduler: a mission could not be flown on the cluster ({type(e).__name__}: "
+                                f"{str(e)[:300]}); the {len(rows)} flown so far are kept. Start the workers "
+                                "with one thread each: dask worker ADDRESS --nthreads 1 --nworkers N") from None
+            on_row(rows[-1])
+    except BaseException:
+        client.cancel(futures)
+        raise
     return rows
+
+
+#: one mission at a time in each process: the netCDF/HDF5 library a plume is read through is not
+#: thread-safe, and a Dask worker runs its tasks in threads (with two, every mission segfaulted)
+_ONE_MISSION = threading.Lock()
+
+
+def one_at_a_time(fn: Callable[..., dict], *job: Any) -> dict:
+    """``fn(*job)`` holding this process's mission lock (for Dask's worker threads)."""
+    with _ONE_MISSION:
+        return fn(*job)
 
 
 def format_table(result: dict) -> str:
@@ -824,23 +852,41 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
             jobs = [(mission_path, s, trees[s], v, radius) for v in variations for s in strategies]
             fn = fly_one
         progress = Progress([j[1] for j in jobs]) if not quiet else None
-        on_row = progress.step if progress else (lambda row: None)
+        show = progress.step if progress else (lambda row: None)
+        rows: list[dict] = []
+
+        def on_row(row: dict) -> None:
+            rows.append(row)
+            show(row)
+
         t0 = time.perf_counter()
-        if client is not None:
-            rows = run_dask(client, jobs, on_row, fn)
-        else:
-            rows = run_local(jobs, n_workers, on_row, fn)
-        wall = time.perf_counter() - t0
+        stopped: BaseException | None = None
+        try:
+            if client is not None:
+                run_dask(client, jobs, on_row, fn)
+            else:
+                run_local(jobs, n_workers, on_row, fn)
+        except (KeyboardInterrupt, UserError) as e:  # Ctrl-C, a cluster that failed: keep what flew
+            if not rows:
+                raise
+            stopped = e
+        wall = max(time.perf_counter() - t0, 1e-3)
     finally:
         if client is not None:
             client.close()
+    if stopped is not None:
+        print(f"\nnestsearch: bench stopped after {len(rows)} of {len(jobs)} missions; the tables and files "
+              "below hold those", file=sys.stderr)
     rows.sort(key=lambda r: (strategies.index(r["strategy"]), r["index"]))
     result = aggregate(rows, strategies)
     result["failure_classes"] = {name: {c: n for c in FAILURE_CLASSES
                                         if (n := sum(r.get("failure_class") == c for r in rows
                                                      if r["strategy"] == name))}
                                  for name in strategies}
-    per = len(jobs) // max(1, len(strategies))
+    per = len(jobs) // max(1, len(strategies)) if stopped is None else \
+        min(sum(r["strategy"] == n for r in rows) for n in strategies)
+    if stopped is not None:
+        result["stopped"] = f"after {len(rows)} of {len(jobs)} missions ({type(stopped).__name__})"
     result.update({"mission": mission_path, "seed": seed, "missions_per_strategy": per,
                    "success_radius_m": radius, "wall_time_s": round(wall, 1),
                    "missions_per_minute": round(len(rows) / wall * 60, 1)})
@@ -875,6 +921,8 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
                          for r in rows])
     if plot_path:
         plot_bench(result, plot_path)
+    if stopped is not None:
+        raise stopped  # (the CLI's exit status: 130 for Ctrl-C, 2 for a cluster that failed)
     return result
 
 

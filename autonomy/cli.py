@@ -106,7 +106,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--mission", "--world", dest="mission", metavar="FILE", help="mission .toml (default: the demo)")
     b.add_argument("--family", metavar="FAMILY.toml",
                    help="fly a family of generated worlds (e.g. trees/world_family.toml) instead of one world")
-    b.add_argument("--worlds", type=_worlds, default=20, help="with --family: how many worlds to draw (default 20)")
+    b.add_argument("--worlds", type=_worlds, default=None, help="with --family: how many worlds to draw (default 20)")
     b.add_argument("--seed", type=_seed, default=1, help="one seed fixes every variation (default 1)")
     b.add_argument("--decoys", type=_fraction, default=0.3, help="fraction of missions with a decoy patch (0.3)")
     b.add_argument("--decoy-strength", default="0.2,0.5", metavar="LO,HI",
@@ -271,13 +271,18 @@ def _dispatch(args: argparse.Namespace) -> int:
         names = [s.strip() for s in args.strategies.split(",") if s.strip()]
         if not names:
             raise UserError("--strategies: name at least one strategy")
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise UserError(f"--strategies names {', '.join(twice)} twice: each strategy flies every mission once")
+        if args.family is None and args.worlds is not None:
+            raise UserError("--worlds is for --family (worlds drawn from a family); for one world use --missions")
         try:
             lo, hi = (float(v) for v in args.decoy_strength.split(","))
         except ValueError:
             raise UserError(f"--decoy-strength: expected LO,HI like 0.2,0.5, got {args.decoy_strength!r}") from None
         bench(args.mission, names, args.missions, args.seed, args.json, args.csv, args.plot, args.scheduler,
               args.workers, decoy_fraction=args.decoys, decoy_strength=(lo, hi), family_path=args.family,
-              worlds=args.worlds if args.family else None, start_side=args.start_side)
+              worlds=(args.worlds or 20) if args.family else None, start_side=args.start_side)
         return 0
     return 0
 

@@ -511,3 +511,12 @@ def test_a_tree_without_a_timeout_guard_is_bounded_too(tmp_path, capsys):
     line = one_message(err)
     assert rc == 2 and "[mission] tick_s: 0.1 s up to the hard stop at 259200 s" in line and "2.59e+06 ticks" in line
     assert not log.exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--strategies", "nested,oracle,nested"], "--strategies names nested twice"),
+    (["--worlds", "3", "--strategies", "nested"], "--worlds is for --family"),
+])
+def test_bench_flags_that_would_do_nothing_or_double_a_sample_are_refused(capsys, argv, words):
+    rc, _, err = run_cli(capsys, "bench", "--missions", "1", *argv)
+    assert rc == 2 and words in one_message(err)

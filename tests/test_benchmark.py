@@ -161,7 +161,9 @@ def test_bench_writes_json_and_csv_with_the_documented_shape(tmp_path):
 
 def test_the_same_missions_on_a_dask_cluster_give_the_same_rows():
     distributed = pytest.importorskip("dask.distributed")
-    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+    # two threads, as `dask worker` starts on this machine: the netCDF library under the plume is
+    # not thread-safe, and with two missions at once in one worker every mission segfaulted
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1",
                                        dashboard_address=None)
     try:
         remote = bench(None, ["oracle"], 2, 4, None, None, None, cluster.scheduler_address, None)
@@ -172,6 +174,25 @@ def test_the_same_missions_on_a_dask_cluster_give_the_same_rows():
     local = bench(None, ["oracle"], 2, 4, None, None, None, None, workers=1)
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
     assert strip(remote["missions"]) == strip(local["missions"])
+
+
+def test_a_bench_stopped_by_ctrl_c_keeps_and_writes_the_missions_it_flew(tmp_path, monkeypatch, capsys):
+    real, flown = benchmark.fly_one, []
+
+    def until_the_third(*job):
+        if len(flown) == 2:
+            raise KeyboardInterrupt
+        flown.append(job)
+        return real(*job)
+
+    monkeypatch.setattr(benchmark, "fly_one", until_the_third)
+    out, csv_out = tmp_path / "b.json", tmp_path / "b.csv"
+    with pytest.raises(KeyboardInterrupt):
+        bench(None, ["oracle"], 5, 4, str(out), str(csv_out), None, None, workers=1, quiet=True)
+    data = json.loads(out.read_text())
+    assert len(data["missions"]) == 2 and data["stopped"] == "after 2 of 5 missions (KeyboardInterrupt)"
+    assert data["strategies"]["oracle"]["missions"] == 2 and len(csv_out.read_text().splitlines()) == 3
+    assert "bench stopped after 2 of 5 missions" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("kwargs,expected", [
