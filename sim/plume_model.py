@@ -418,9 +418,22 @@ def load_world(path: Path) -> World:
         if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9:
             raise UserError(f"{path}: [time] {key} = {getattr(params, key)}: expected a whole multiple of "
                             f"release_interval_s = {step}")
+    if params.tidal_minor_ratio > 1.0:
+        raise UserError(f"{path}: [currents] tidal_minor_ratio = {params.tidal_minor_ratio:g}: the minor axis of "
+                        "the tidal ellipse over its major, at most 1")
+    x0, y0 = params.primary.x_m, params.primary.y_m
+    for i, src in enumerate(params.sources):
+        if abs(src.x_m - x0) >= params.width_m / 2 or abs(src.y_m - y0) >= params.height_m / 2:
+            raise UserError(f"{path}: [[sources]] #{i + 1} at ({src.x_m:g}, {src.y_m:g}) m lies outside the "
+                            f"{params.width_m:g} x {params.height_m:g} m domain centred on the primary source "
+                            f"({x0:g}, {y0:g})")
     placement = doc.get("placement", {})
     if not isinstance(placement, dict):
         raise UserError(f"{path}: placement must be a table [placement]")
+    from sim.fvcom import PLACEMENT_KEYS, Placement, check_keys
+
+    check_keys(placement, PLACEMENT_KEYS, f"{path}: [placement]")   # now, not when a mission places it
+    Placement.from_section({"time_outside": "clamp", **placement}, f"{path}: [placement]")
     return World(path, params, placement)
 
 

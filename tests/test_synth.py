@@ -177,6 +177,21 @@ TOO_BIG = [
 ]
 
 
+@pytest.mark.parametrize("old, new, match", [
+    ("strength = 1.0\n", "strength = 1.0\n[[sources]]\nx_m = 90000.0\ny_m = 0.0\nstrength = 0.5\n",
+     r"\[\[sources\]\] #2 at \(90000, 0\) m lies outside the 4000 x 3000 m domain"),
+    ("mean_m_s = [0.02, -0.03]", "mean_m_s = [0.02, -0.03]\ntidal_minor_ratio = 7.0",
+     r"\[currents\] tidal_minor_ratio = 7: .* at most 1"),
+    ('time_outside = "clamp"', 'time_outside = "clamp"\nscale_xyz = 2.0', r"\[placement\]: unknown key\(s\) scale_xyz"),
+    ('time_outside = "clamp"', 'time_outside = "clamp"\nscale_xy = -1.0', r"\[placement\]: scale_xy"),
+])
+def test_impossible_sources_tides_and_placements_are_refused_when_the_world_loads(tiny_world, old, new, match):
+    assert old in TINY
+    tiny_world.write_text(TINY.replace(old, new, 1))
+    with pytest.raises(UserError, match="tiny_world.toml: " + match):
+        load_world(tiny_world)
+
+
 @pytest.mark.parametrize("edits, match", TOO_BIG)
 def test_a_world_too_big_to_generate_is_refused_when_loaded(tiny_world, edits, match):
     text = TINY
