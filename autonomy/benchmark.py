@@ -550,7 +550,7 @@ def _split_value(params: dict, key: str) -> float | None:
 def success_by_parameter(rows: list[dict], strategies: list[str], parts: int = 3) -> dict:
     """Each strategy's success in the worlds split by one drawn parameter at a time: into ``parts``
     equal-count ranges of its value over the worlds (the same split for every strategy), or by
-    value where it takes at most four values (a count). ``{parameter: [{"range": [lo, hi],
+    value where it is a count of at most four values (decoys) or takes fewer values than ``parts``. ``{parameter: [{"range": [lo, hi],
     "worlds": n, "success_rate": {strategy: rate}}, ...]}``; empty without family rows."""
     values: dict[str, dict[int, float]] = {}
     for r in rows:
@@ -564,8 +564,8 @@ def success_by_parameter(rows: list[dict], strategies: list[str], parts: int = 3
     for key, by_world in values.items():
         vals = np.array(list(by_world.values()))
         uniq = np.unique(vals)
-        if len(uniq) <= 4:
-            edges = [(float(u), float(u)) for u in uniq]
+        if len(uniq) < parts or (len(uniq) <= 4 and np.all(uniq == np.round(uniq))):
+            edges = [(float(u), float(u)) for u in uniq]  # a count (decoys), or too few worlds: by value
         else:
             cuts = np.quantile(vals, np.linspace(0.0, 1.0, parts + 1))
             edges = [(float(cuts[i]), float(cuts[i + 1])) for i in range(parts)]
@@ -907,7 +907,8 @@ def bench(mission_path: str | None, strategies: list[str], missions: int, seed: 
             print(by_survey)
         if result.get("success_by_parameter"):
             print()
-            print("success by drawn parameter (the worlds split into equal thirds of each value):")
+            print("success by drawn parameter (the worlds split into equal thirds of each value; a count, or a "
+                  "value over fewer than three worlds, by value):")
             print(format_by_parameter(result))
         print(f"{len(rows)} missions in {wall:.0f} s ({result['missions_per_minute']:.0f} missions/min)")
     if json_path:

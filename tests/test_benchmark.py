@@ -236,3 +236,13 @@ def test_the_bench_says_where_each_strategys_time_goes():
     assert table[0] == "| mean h per mission | a | b |"
     assert [ln.split(" | ")[0] for ln in table[2:]] == ["| spiral", "| nested", "| final survey", "| return", "| total"]
     assert table[2] == "| spiral | 0.75 (43%) | 0.20 (100%) |" and table[-1] == "| total | 1.75 | 0.20 |"
+
+
+def test_a_continuous_parameter_over_four_worlds_is_split_in_thirds_and_a_count_by_value():
+    from autonomy.benchmark import success_by_parameter
+
+    rows = [{"strategy": "robust", "index": i, "success": i % 2 == 0,
+             "params": {"radius_m": r, "decoys": [{}] * (i % 2)}} for i, r in enumerate((27.2, 41.0, 63.5, 90.1))]
+    split = success_by_parameter(rows, ["robust"])
+    assert len(split["radius_m"]) == 3 and sum(g["worlds"] for g in split["radius_m"]) == 4
+    assert [g["range"] for g in split["decoys"]] == [[0.0, 0.0], [1.0, 1.0]]
