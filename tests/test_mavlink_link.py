@@ -478,6 +478,18 @@ def test_safe_stop_selects_surface_and_keeps_the_pilot_input_alive_until_the_sur
     assert any("at the surface after" in m for m in said), said
 
 
+def test_a_safe_stop_on_a_silent_link_does_not_wait_for_a_surface_it_cannot_see(link):
+    em, drv = link
+    said: list[str] = []
+    drv.say = said.append
+    tick_until(drv, lambda s: s.depth > 2.0, course=DesiredCourse(0.0, 3.0, 1.0))
+    em.silent = True                              # the vehicle stops being heard
+    time.sleep(0.2)                               # 10 s of vehicle time at 50x: past the 3 s heartbeat
+    w = time.monotonic()
+    drv.safe_stop("test")
+    assert time.monotonic() - w < 2.0 and any("the vehicle is not heard" in m for m in said), said
+
+
 def test_without_arm_the_safe_stop_rises_in_the_operators_mode_with_its_input_kept_alive():
     em = emulator(rules=SubRules(max_depth_m=20.0, fs_pilot_input=2))   # the failsafe disarms
     em.pilot_arm_when_heard(MODE_ALT_HOLD)                               # the operator arms

@@ -519,6 +519,9 @@ class MavlinkVehicle:
                     return f"at the surface after {waited:.0f} s (from {depth0:.1f} m)"
                 if not self._armed or self._yielded or self._custom_mode != mode:
                     return f"stopped waiting for the surface at {self._depth:.1f} m: the vehicle is {self._describe()}"
+                if self._age(self.clock.now(now), self._last_hb_t, self._hb_wall) > self.heartbeat_timeout_s:
+                    return (f"the vehicle is not heard (last at {self._depth:.1f} m): not waiting for it to surface; "
+                            "it is left to its own failsafes")
                 if waited >= limit_s or now - wall0 >= limit_s:
                     return f"still {self._depth:.1f} m deep after {limit_s:.0f} s: pilot input stops, the vehicle is left to its failsafes"
                 self._service(now)
