@@ -435,8 +435,14 @@ class RerunRecorder:
         return -float(depth) * self.vex
 
     def _geo(self, xy: Any) -> np.ndarray:
+        """[lat, lon] of local points (m); longitudes continuous about the origin's, so a mission
+        across the antimeridian is not drawn as lines round the whole globe."""
+        from autonomy.geo import wrap_longitude
+
         xy = np.asarray(xy, float).reshape(-1, 2)
         lat, lon = self.frame.to_geodetic(xy[:, 0], xy[:, 1])
+        lon0 = float(wrap_longitude(self.frame.lon0))
+        lon = lon0 + wrap_longitude(np.asarray(lon, float) - lon0)
         return np.column_stack([np.asarray(lat, float), np.asarray(lon, float)])
 
     @staticmethod

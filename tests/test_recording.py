@@ -506,3 +506,13 @@ def test_the_static_pictures_legend_goes_where_least_is_drawn():
         assert emptiest_corner(ax) == "lower right"
     finally:
         plt.close(fig)
+
+
+def test_the_map_keeps_longitudes_continuous_across_the_antimeridian(tmp_path):
+    from autonomy.geo import LocalFrame
+
+    rec = RerunRecorder(rrd=str(tmp_path / "r.rrd"))
+    rec.frame = LocalFrame(-17.0, 179.995)
+    lat_lon = rec._geo([(-2000.0, 0.0), (0.0, 0.0), (2000.0, 0.0)])   # 2 km either side of 179.995
+    lons = lat_lon[:, 1]
+    assert lons[0] < 180.0 < lons[2] and np.all(np.diff(lons) > 0) and lons[2] - lons[0] < 0.05
