@@ -309,6 +309,9 @@ def restore_status(run: Any, logged: LoggedMission) -> None:
     if age is not None and math.isfinite(age):
         st.gps.last_fix_s = s["time_s"] - age
     st.gps.surfacings = sum(1 for e in st.events if e.kind == "gps_surfacing")
+    denied = [e.t for e in st.events if e.kind == "gps_denied"]
+    if denied:
+        st.gps.last_try_s = denied[-1]
     open_surfacing = False
     for e in st.events:
         if e.kind == "gps_surfacing":

@@ -7,6 +7,7 @@ behaviour, and a mission timeout. Times are vehicle time (s), never the wall clo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from autonomy.search.geometry import Point, Region, way_m
@@ -38,6 +39,7 @@ class GpsSurfacing:
         self.max_surface_s = max_surface_s
         self.surface_depth = surface_depth
         self.last_fix_s = 0.0
+        self.last_try_s = -math.inf  # when a surfacing last gave up without a fix
         self.active = False
         self.started_s = 0.0
         self.at_surface_since: float | None = None
@@ -54,8 +56,9 @@ class GpsSurfacing:
         self._had_fix = state.gps_fix
 
     def is_due(self, state: VehicleState) -> bool:
-        """True while a surfacing is needed or under way (reads only)."""
-        return self.active or state.time_s - self.last_fix_s >= self.period_s
+        """True while a surfacing is needed or under way (reads only): a period after the last
+        fix, or after the last surfacing that gave up without one."""
+        return self.active or state.time_s - max(self.last_fix_s, self.last_try_s) >= self.period_s
 
     def start(self, state: VehicleState, events: list[SafetyEvent]) -> None:
         """Begin a surfacing (once per period)."""
@@ -84,7 +87,7 @@ class GpsSurfacing:
         if state.time_s - self.at_surface_since >= self.max_surface_s:
             self.active = False
             self.failed += 1
-            self.last_fix_s = state.time_s  # try again one period later
+            self.last_try_s = state.time_s  # try again one period later (the fix is still as old)
             events.append(SafetyEvent(state.time_s, "gps_denied",
                                       f"no GPS fix in {self.max_surface_s:.0f} s at the surface; resuming without one"))
             return "gave_up"
@@ -217,7 +220,11 @@ class MissionStatus:
         return state.state_age_s > self.link_stale_s
 
     def start_return(self, state: VehicleState, reason: str, detail: str) -> None:
-        """Latch why the vehicle is heading home (the first reason wins) and note it."""
+        """Latch why the vehicle is heading home (the first reason wins) and note it; a second
+        reason met on the way (the battery reserve during a timeout's return) is noted once too."""
+        kind = reason if reason != "battery" else "battery_reserve"
         if self.returning is None:
             self.returning = reason
-            self.note(state.time_s, reason if reason != "battery" else "battery_reserve", detail)
+            self.note(state.time_s, kind, detail)
+        elif reason != self.returning and not any(e.kind == kind for e in self.events):
+            self.note(state.time_s, kind, f"{detail.split(':')[0]} while already returning ({self.returning})")

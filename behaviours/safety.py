@@ -133,10 +133,11 @@ class GpsFixDue(Guard):
     """SUCCESS while a periodic GPS surfacing is due or under way."""
 
     def check(self, state: VehicleState, status: MissionStatus) -> tuple[bool, str]:
-        since = state.time_s - status.gps.last_fix_s
-        if status.gps.is_due(state):
-            return True, f"GPS fix due: {since:.0f} s since last (period {status.gps.period_s:.0f} s)"
-        return False, f"next GPS fix in {status.gps.period_s - since:.0f} s"
+        gps = status.gps
+        since = state.time_s - gps.last_fix_s
+        if gps.is_due(state):
+            return True, f"GPS fix due: {since:.0f} s since last (period {gps.period_s:.0f} s)"
+        return False, f"next GPS fix in {gps.period_s - (state.time_s - max(gps.last_fix_s, gps.last_try_s)):.0f} s"
 
 
 @node

@@ -68,6 +68,20 @@ def test_gps_denied_gives_up_after_the_maximum_time_at_the_surface():
     assert g.failed == 1
 
 
+def test_a_surfacing_that_gave_up_still_counts_the_fix_as_old_as_it_is():
+    g = GpsSurfacing(600.0, 120.0)
+    ev: list[SafetyEvent] = []
+    st = VehicleState(time_s=600.0, x=0, y=0, depth=0.1)
+    due(g, st, ev)
+    g.progress(st, ev)
+    st.time_s = 721.0
+    assert g.progress(st, ev) == "gave_up"
+    st.time_s = 1300.0
+    assert not due(g, st, ev)                       # the next try comes a period after the last one
+    st.time_s = 1322.0
+    assert due(g, st, ev) and ev[-1].detail == "surfacing for GPS: 1322 s since last fix"
+
+
 def test_region_monitor_uses_trigger_times_both_ways():
     r = RegionMonitor(Region(((0, 0), (100, 0), (100, 100), (0, 100))), 10.0, 2.0, 3.0)
     ev: list[SafetyEvent] = []
@@ -151,6 +165,37 @@ def test_a_current_push_out_of_the_region_is_answered_by_going_back_in():
     assert "region_exit" in kinds and "region_entry" in kinds
     assert kinds.index("region_exit") < kinds.index("region_entry")
     assert s["outcome"] == "localized"
+
+
+def test_a_way_home_begun_outside_the_region_goes_back_in_first():
+    """The battery guard sits above the region guard: from outside, the way home ran on along the
+    outside of the edge (520 m of it where recovery lay down the same edge)."""
+    from autonomy.search.geometry import InsideRouter
+
+    square = Region(((0, 0), (860, 0), (860, 1500), (0, 1500)))
+    router = InsideRouter(square)
+    here, home = (870.0, 733.0), (845.0, 20.0)
+    back = router.next_point(here, home)
+    assert square.contains(*back) and back[1] == pytest.approx(733.0) and 835.0 <= back[0] < 860.0
+    assert router.distance_m(here, home) == pytest.approx(math.dist(here, back) + math.dist(back, home))
+    assert router.next_point((500.0, 733.0), home) == home      # inside: straight, as before
+    m = dataclasses.replace(load_mission(), region=square, recovery=home)
+    s = run_mission(dataclasses.replace(m, faults=[Fault("current_push", 2000.0, 490.0, current=(0.8, 0.0)),
+                                                   Fault("battery_drop", 2488.0, wh=450.0)]))
+    events = [(e["t"], e["kind"]) for e in s["events"]]
+    exit_t = next(t for t, k in events if k == "region_exit")
+    entry_t = next(t for t, k in events if k == "region_entry" and t > exit_t)
+    assert any(k == "battery_reserve" for _, k in events) and entry_t - exit_t < 60.0   # was 526 s
+
+
+def test_the_battery_reserve_met_on_a_timeouts_way_home_is_noted():
+    m = load_mission()
+    m = dataclasses.replace(m, safety=dataclasses.replace(m.safety, timeout_s=1860.0),
+                            faults=[Fault("battery_drop", 1900.0, wh=465.0)])
+    s = run_mission(m)
+    assert s["outcome"] == "timeout"
+    late = [e for e in s["events"] if e["kind"] == "battery_reserve"]
+    assert len(late) == 1 and "while already returning (timeout)" in late[0]["detail"]
 
 
 def test_a_guard_of_ones_own_that_sends_the_vehicle_home_names_itself_in_the_abort_reason():

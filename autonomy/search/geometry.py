@@ -258,17 +258,21 @@ class InsideRouter:
 
     def next_point(self, here: Point, goal: Point) -> Point:
         """The goal, or the first corner (m) of the shortest way to it inside the region; from
-        outside the region, the nearest point inside it; the goal when no way is found."""
+        outside the region (convex or not), the nearest point inside it first, so a way home
+        begun outside does not run on along the outside of an edge; the goal when no way is found."""
+        if not self.region.contains(*here) and self.region.contains(*goal):  # back in, square to the edge
+            return self.region._nearest_inside_by_edges(here[0], here[1], self.inset_m / 2)
         if self.convex or segment_inside(self.region, here, goal):
             return goal
-        if not self.region.contains(*here):  # back in first, square to the nearest edge
-            return self.region.nearest_inside(here[0], here[1], self.inset_m / 2)
         route = inside_route(self.region, here, goal, self.inset_m)
         return route[0] if route else goal
 
     def distance_m(self, here: Point, goal: Point) -> float:
-        """Length (m) of the way from here to the goal that :meth:`next_point` steers: straight
-        when that stays inside, else round the inward corners."""
+        """Length (m) of the way from here to the goal that :meth:`next_point` steers: back inside
+        first from outside, then straight when that stays inside, else round the inward corners."""
+        if not self.region.contains(*here) and self.region.contains(*goal):
+            back = self.region._nearest_inside_by_edges(here[0], here[1], self.inset_m / 2)
+            return math.dist(here, back) + self.distance_m(back, goal)
         if self.convex or segment_inside(self.region, here, goal):
             return math.dist(here, goal)
         route = inside_route(self.region, here, goal, self.inset_m) or []
