@@ -260,17 +260,21 @@ class InsideRouter:
         """The goal, or the first corner (m) of the shortest way to it inside the region; from
         outside the region (convex or not), the nearest point inside it first, so a way home
         begun outside does not run on along the outside of an edge; the goal when no way is found."""
-        if not self.region.contains(*here) and self.region.contains(*goal):  # back in, square to the edge
+        if self._outside(here) and self.region.contains(*goal):  # back in, square to the edge
             return self.region._nearest_inside_by_edges(here[0], here[1], self.inset_m / 2)
         if self.convex or segment_inside(self.region, here, goal):
             return goal
         route = inside_route(self.region, here, goal, self.inset_m)
         return route[0] if route else goal
 
+    def _outside(self, p: Point) -> bool:
+        """Outside the region by more than a metre (a vertex or a point on an edge is not)."""
+        return not self.region.contains(*p) and self.region.distance_inside(*p) < -1.0
+
     def distance_m(self, here: Point, goal: Point) -> float:
         """Length (m) of the way from here to the goal that :meth:`next_point` steers: back inside
         first from outside, then straight when that stays inside, else round the inward corners."""
-        if not self.region.contains(*here) and self.region.contains(*goal):
+        if self._outside(here) and self.region.contains(*goal):
             back = self.region._nearest_inside_by_edges(here[0], here[1], self.inset_m / 2)
             return math.dist(here, back) + self.distance_m(back, goal)
         if self.convex or segment_inside(self.region, here, goal):
