@@ -173,6 +173,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         self._pilot_t = -math.inf
         self._pilot_input_t = t0  # failsafe.last_pilot_input_ms: boot, then each MANUAL_CONTROL
         self.pilot_failsafe = False  # failsafe.pilot_input
+        self.pilot_failsafe_at: tuple[float, float] | None = None
         self._arm_when_heard: int | None = None
         self._depth_target = 0.0
         self._heading_hold = vehicle.body.heading
@@ -375,6 +376,7 @@ class MavlinkSubEmulator(TimeWarpedEmulator):
         if self.pilot_failsafe:
             return  # only act once
         self.pilot_failsafe = True
+        self.pilot_failsafe_at = (t, self._pilot_input_t)  # (when, the last input before it), s
         self.stats["pilot_failsafes"] += 1
         self._text(mavlink2.MAV_SEVERITY_CRITICAL, "Lost manual control")
         self.pilot = NEUTRAL_PILOT

@@ -123,7 +123,8 @@ def test_pilot_input_times_out_after_3_s_in_alt_hold(fs_pilot_input):
         wait_wall(lambda: em.time_s > last_input + 2.0, 3.0)
         assert em.vehicle.body.speed >= speed_then - 0.02 and em.armed  # the last input holds for FS_PILOT_TIMEOUT...
         wait_wall(lambda: em.pilot_failsafe, 3.0)
-        assert 3.0 <= em.time_s - last_input < 4.0 and "Lost manual control" in em.statustext
+        fired, last_input = em.pilot_failsafe_at   # (the emulator's own times: a busy machine may look late)
+        assert 3.0 <= fired - last_input < 3.6 and "Lost manual control" in em.statustext
         assert em.armed == (fs_pilot_input == 1)                      # ...then the failsafe: disarm by default
         wait_wall(lambda: em.vehicle.body.speed < 0.1, 3.0)
         # neutral or motors off, the hull coasts down (speed_tau 4 s: about 11 s from 1.5 m/s)
