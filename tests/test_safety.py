@@ -66,19 +66,9 @@ def test_gps_denied_gives_up_after_the_maximum_time_at_the_surface():
     st.time_s = 721.0
     assert g.progress(st, ev) == "gave_up" and ev[-1].kind == "gps_denied"
     assert g.failed == 1
-
-
-def test_a_surfacing_that_gave_up_still_counts_the_fix_as_old_as_it_is():
-    g = GpsSurfacing(600.0, 120.0)
-    ev: list[SafetyEvent] = []
-    st = VehicleState(time_s=600.0, x=0, y=0, depth=0.1)
-    due(g, st, ev)
-    g.progress(st, ev)
-    st.time_s = 721.0
-    assert g.progress(st, ev) == "gave_up"
     st.time_s = 1300.0
-    assert not due(g, st, ev)                       # the next try comes a period after the last one
-    st.time_s = 1322.0
+    assert not due(g, st, ev)                       # the next try comes a period after the last one,
+    st.time_s = 1322.0                              # and it counts the fix as old as it is
     assert due(g, st, ev) and ev[-1].detail == "surfacing for GPS: 1322 s since last fix"
 
 
