@@ -33,3 +33,10 @@ class LocalFrame:
         lat, lon, _ = pymap3d.enu2geodetic(np.asarray(x, dtype=float), np.asarray(y, dtype=float), 0.0,
                                            self.lat0, float(wrap_longitude(self.lon0)), 0.0)
         return np.asarray(lat), np.asarray(lon)
+
+    def to_geodetic_continuous(self, x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`to_geodetic`, with longitudes run on continuously about the origin's (179.99
+        is followed by 180.01, not -179.99), so shapes across the antimeridian stay whole."""
+        lat, lon = self.to_geodetic(x, y)
+        lon0 = float(wrap_longitude(self.lon0))
+        return lat, lon0 + wrap_longitude(lon - lon0)

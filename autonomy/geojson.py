@@ -18,9 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from autonomy.geo import LocalFrame, wrap_longitude
+from autonomy.geo import LocalFrame
 from autonomy.search.geometry import signed_area_m2
 
 Point = tuple[float, float]
@@ -33,9 +31,7 @@ def _lonlat(frame: LocalFrame, pts: Sequence[Point]) -> list[list[float]]:
     """[lon, lat] of local points (m)."""
     if not pts:
         return []
-    lat, lon = frame.to_geodetic([p[0] for p in pts], [p[1] for p in pts])
-    lon0 = float(wrap_longitude(frame.lon0))
-    lon = lon0 + wrap_longitude(np.asarray(lon) - lon0)  # continuous about the origin's longitude
+    lat, lon = frame.to_geodetic_continuous([p[0] for p in pts], [p[1] for p in pts])
     return [[round(float(a), DIGITS), round(float(b), DIGITS)] for a, b in zip(lon, lat)]
 
 

@@ -27,7 +27,7 @@ from autonomy.safety import GpsSurfacing, MissionStatus, RegionMonitor
 from autonomy.search.geometry import far_corner_round_trip_m
 from autonomy.search.state import EDGE_MARGIN_M, SearchState
 from autonomy.tree import load_tree, short_name
-from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState, link_counters, safe_stop
+from autonomy.vehicles.base import DesiredCourse, VehicleInterface, VehicleState, is_simulated, link_counters, safe_stop
 from behaviours.direct_tick import tick_tree
 
 S = py_trees.common.Status
@@ -413,8 +413,7 @@ def summarize(run: MissionRun, tick_times: list[float], wall_s: float, aborted_w
     m, search = run.mission, run.search
     # the truth is known where the plume is the world: the model sensor, the simulator (whose
     # vehicle reads that plume whichever sensor it reports), or a vent the mission names
-    simulated = link_counters(run.vehicle) is None
-    vent = m.true_source() if m.sensor == "model" or simulated or m.vent_xy else None
+    vent = m.true_source() if m.sensor == "model" or is_simulated(run.vehicle) or m.vent_xy else None
     cands = []
     for c in search.candidates(5):
         lat, lon = m.frame.to_geodetic(c["x"], c["y"])

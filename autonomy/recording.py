@@ -69,6 +69,7 @@ import rerun.blueprint as rrb
 from autonomy.errors import UserError
 from autonomy.search.bins import bin_label, bin_slug
 from autonomy.tree import short_name
+from autonomy.vehicles.base import is_simulated
 
 if TYPE_CHECKING:
     from rerun.blueprint.api import VisualizerLike
@@ -437,12 +438,8 @@ class RerunRecorder:
     def _geo(self, xy: Any) -> np.ndarray:
         """[lat, lon] of local points (m); longitudes continuous about the origin's, so a mission
         across the antimeridian is not drawn as lines round the whole globe."""
-        from autonomy.geo import wrap_longitude
-
         xy = np.asarray(xy, float).reshape(-1, 2)
-        lat, lon = self.frame.to_geodetic(xy[:, 0], xy[:, 1])
-        lon0 = float(wrap_longitude(self.frame.lon0))
-        lon = lon0 + wrap_longitude(np.asarray(lon, float) - lon0)
+        lat, lon = self.frame.to_geodetic_continuous(xy[:, 0], xy[:, 1])
         return np.column_stack([np.asarray(lat, float), np.asarray(lon, float)])
 
     @staticmethod
@@ -484,7 +481,7 @@ class RerunRecorder:
         self.z_map = self.z(max_depth) - 0.5 * self.vex
         # the truth is drawn where it is known: the model sensor, the simulator (its vehicle reads
         # the plume whatever sensor it reports: no link counters), or a vent the mission names
-        simulated = getattr(run.vehicle, "link_status", None) is None
+        simulated = is_simulated(run.vehicle)
         self.sim = m.sensor == "model" or simulated or m.vent_xy is not None
         self.source = m.true_source() if self.sim else None
         self.plume = None

@@ -58,7 +58,12 @@ class GpsSurfacing:
     def is_due(self, state: VehicleState) -> bool:
         """True while a surfacing is needed or under way (reads only): a period after the last
         fix, or after the last surfacing that gave up without one."""
-        return self.active or state.time_s - max(self.last_fix_s, self.last_try_s) >= self.period_s
+        return self.active or state.time_s >= self.next_due_s()
+
+    def next_due_s(self) -> float:
+        """Mission time (s) of the next surfacing: a period after the last fix, or after the last
+        surfacing that gave up without one."""
+        return max(self.last_fix_s, self.last_try_s) + self.period_s
 
     def start(self, state: VehicleState, events: list[SafetyEvent]) -> None:
         """Begin a surfacing (once per period)."""

@@ -137,7 +137,7 @@ class GpsFixDue(Guard):
         since = state.time_s - gps.last_fix_s
         if gps.is_due(state):
             return True, f"GPS fix due: {since:.0f} s since last (period {gps.period_s:.0f} s)"
-        return False, f"next GPS fix in {gps.period_s - (state.time_s - max(gps.last_fix_s, gps.last_try_s)):.0f} s"
+        return False, f"next GPS fix in {gps.next_due_s() - state.time_s:.0f} s"
 
 
 @node

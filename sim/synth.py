@@ -190,8 +190,7 @@ def synthetic_plume(section: dict, base_dir: Path, origin_latlon: tuple[float, f
     """
     where = "[plume]"
     check_keys(section, SYNTHETIC_KEYS | PLACEMENT_KEYS | {"variable"}, where)
-    world = load_world(resolve_file(section, "world", Path(base_dir), where))
-    check_keys(world.placement, PLACEMENT_KEYS, f"{world.path}: [placement]")
+    world = load_world(resolve_file(section, "world", Path(base_dir), where))  # (its [placement] checked)
     merged = {**world.placement, **{k: v for k, v in section.items() if k in PLACEMENT_KEYS}}
     placement = Placement.from_section(merged, f"{where} (with {world.path.name} [placement])")
     cache = section.get("cache_dir")

@@ -100,6 +100,12 @@ def safe_stop(vehicle: object, reason: str) -> None:
         stop(reason)
 
 
+def is_simulated(vehicle: object) -> bool:
+    """Whether the vehicle is the in-process simulator (it has no link, so no link counters),
+    whose plume reading is the mission's plume: the truth is known."""
+    return not isinstance(getattr(vehicle, "link_status", None), LinkStatus)
+
+
 def link_counters(vehicle: object) -> dict[str, int] | None:
     """A link's counters for the summary (None for the simulator): frames sent and received,
     refused commands, checksum errors, garbled input, foreign frames and the rest of ``extra``."""

@@ -574,7 +574,12 @@ class Iver2Vehicle:
         """True while the frontseat takes ``$OMS``: an accepting OSI mode, no safety return path
         and no safety error code (a rule that fired, such as ``Srp`` or ``Sed``, leaves the
         vehicle to the frontseat whatever its mode letter says)."""
-        return self._mode in ACCEPTING_MODES and not self._srp_active and self._frontseat_error in ("", "N")
+        return self._mode in ACCEPTING_MODES and not self._srp_active and not self._safety_error
+
+    @property
+    def _safety_error(self) -> str:
+        """The OSI error code of a frontseat safety rule that fired ("" for none: N or empty)."""
+        return "" if self._frontseat_error in ("", "N") else self._frontseat_error
 
     def _note_control(self) -> None:
         """After an OSI: pause ``$OMS`` when the frontseat took control, resume when it hands back."""
@@ -582,7 +587,7 @@ class Iver2Vehicle:
             return
         self._paused = not self._paused
         why = (f"mode {self._mode or '(none)'}" + (", safety return path" if self._srp_active else "")
-               + (f", error {self._frontseat_error}" if self._frontseat_error not in ("", "N") else ""))
+               + (f", error {self._safety_error}" if self._safety_error else ""))
         if self._paused:
             self._count("oms_paused")
             self._messages.append(f"frontseat in control ({why}): $OMS withheld")
@@ -712,8 +717,8 @@ class Iver2Vehicle:
         age = t - self._last_heard_t if self._last_heard_t > -math.inf else math.inf
         fix_age = t - self._last_fix_t
         faults = [f"ack_error_{err}" for err in sorted(set(self._ack_errors.values()))]
-        if self._frontseat_error not in ("", "N"):
-            faults.append(f"frontseat_error_{self._frontseat_error}")
+        if self._safety_error:
+            faults.append(f"frontseat_error_{self._safety_error}")
         if age > self.stale_after_s:
             faults.append("link_stale")
         if not self._connected:

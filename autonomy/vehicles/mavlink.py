@@ -514,12 +514,13 @@ class MavlinkVehicle:
         try:
             while True:
                 now = wall_clock()
-                waited = self.clock.now(now) - t0
+                vehicle_now = self.clock.now(now)
+                waited = vehicle_now - t0
                 if self._depth <= GPS_SURFACE_DEPTH_M:
                     return f"at the surface after {waited:.0f} s (from {depth0:.1f} m)"
                 if not self._armed or self._yielded or self._custom_mode != mode:
                     return f"stopped waiting for the surface at {self._depth:.1f} m: the vehicle is {self._describe()}"
-                if self._age(self.clock.now(now), self._last_hb_t, self._hb_wall) > self.heartbeat_timeout_s:
+                if self._age(vehicle_now, self._last_hb_t, self._hb_wall) > self.heartbeat_timeout_s:
                     return (f"the vehicle is not heard (last at {self._depth:.1f} m): not waiting for it to surface; "
                             "it is left to its own failsafes")
                 if waited >= limit_s or now - wall0 >= limit_s:
